@@ -1,0 +1,1 @@
+"""The CAN motor link: codecs (bytes ⇄ frozen dataclasses), bus, drive protocols."""

@@ -1,0 +1,381 @@
+"""Validated configuration: the vehicle file and the rider calibration profile.
+
+Every parameter of the controller lives in one vehicle YAML file (shipped ones
+in ``firmware_bridge/vehicles/``, selectable by name, or any path); a rider's
+calibration lives in a profile YAML file. Both are validated here; a bad file
+is refused with a :class:`~firmware_bridge.errors.ConfigError` naming the file,
+line, key path and what was expected. Units are in the key names.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from firmware_bridge.errors import ConfigError
+from firmware_bridge.yamlio import load_model
+
+VEHICLE_DIR = Path(__file__).parent / "vehicles"
+
+PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+PosInt = Annotated[int, Field(gt=0)]
+Name = Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+
+class AdcConfig(_Strict):
+    """ADC range and units (raw values are in ``units``)."""
+
+    units: str = Field(min_length=1)
+    min_value: FiniteFloat
+    max_value: FiniteFloat
+    saturation_value: FiniteFloat
+    resolution_bits: PosInt
+
+    @model_validator(mode="after")
+    def _range(self) -> AdcConfig:
+        if not self.min_value < self.max_value:
+            raise ValueError("min_value must be below max_value")
+        if not self.min_value < self.saturation_value <= self.max_value:
+            raise ValueError("saturation_value must lie in (min_value, max_value]")
+        return self
+
+    @property
+    def lsb(self) -> float:
+        """One quantisation step, in ADC units."""
+        return (self.max_value - self.min_value) / (2**self.resolution_bits - 1)
+
+
+class ColumnConfig(_Strict):
+    """One sensor column: its x position (m, +x to the robot's left) and channels."""
+
+    x_m: FiniteFloat
+    channels: list[Name] = Field(min_length=1)
+
+
+class ThumbsConfig(_Strict):
+    left: Name
+    right: Name
+
+
+class SensorsConfig(_Strict):
+    columns: list[ColumnConfig] = Field(min_length=2)
+    thumbs: ThumbsConfig
+
+    @field_validator("columns")
+    @classmethod
+    def _increasing(cls, cols: list[ColumnConfig]) -> list[ColumnConfig]:
+        xs = [c.x_m for c in cols]
+        if any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
+            raise ValueError("column x_m must be strictly increasing (x_1 < ... < x_n)")
+        return cols
+
+
+class IntentConfig(_Strict):
+    """Body-to-velocity mapping (DESIGN.md section 2); pressures in calibrated units."""
+
+    rate_hz: PosInt
+    p_neutral: PosFloat
+    k1_mps_per_unit: PosFloat
+    k2_radps_per_unit: PosFloat
+
+
+class MotionConfig(_Strict):
+    rate_hz: PosInt
+
+
+class LimitsConfig(_Strict):
+    """Hard limits of the command (DESIGN.md section 4 stage 5)."""
+
+    v_max_mps: PosFloat
+    v_back_max_mps: PosFloat
+    omega_max_radps: PosFloat
+    a_max_mps2: PosFloat
+    alpha_max_radps2: PosFloat
+    a_emergency_mps2: PosFloat
+    alpha_emergency_radps2: PosFloat
+
+    @model_validator(mode="after")
+    def _order(self) -> LimitsConfig:
+        if not self.v_back_max_mps < self.v_max_mps:
+            raise ValueError("v_back_max_mps must be below v_max_mps")
+        if self.a_emergency_mps2 < self.a_max_mps2:
+            raise ValueError("a_emergency_mps2 must be at least a_max_mps2")
+        if self.alpha_emergency_radps2 < self.alpha_max_radps2:
+            raise ValueError("alpha_emergency_radps2 must be at least alpha_max_radps2")
+        return self
+
+
+class GeometryConfig(_Strict):
+    wheel_radius_m: PosFloat
+    track_m: PosFloat
+    gear_ratio: PosFloat
+    motor_rpm_max: PosFloat
+
+    @property
+    def wheel_max_radps(self) -> float:
+        """The wheel speed limit implied by the motor limit, rad/s at the wheel."""
+        return self.motor_rpm_max / self.gear_ratio * 2.0 * math.pi / 60.0
+
+
+class SafetyConfig(_Strict):
+    """Safety chain parameters (DESIGN.md section 4)."""
+
+    neutral_hold_s: PosFloat
+    stale_sample_s: PosFloat
+    stuck_s: PosFloat | None
+    stuck_tolerance: NonNegFloat
+    thumb_press_threshold: PosFloat
+    thumb_full_press: PosFloat
+    thumb_debounce_s: NonNegFloat
+    standstill_v_mps: PosFloat
+    standstill_omega_radps: PosFloat
+
+    @model_validator(mode="after")
+    def _thumbs(self) -> SafetyConfig:
+        if not self.thumb_full_press > self.thumb_press_threshold:
+            raise ValueError("thumb_full_press must exceed thumb_press_threshold")
+        return self
+
+
+class CalibrationConfig(_Strict):
+    """Algorithm 1 parameters (DESIGN.md section 3)."""
+
+    p_max: PosFloat
+    top_fraction: Annotated[float, Field(gt=0, le=1)]
+    segments: Literal[10] = 10
+    min_segment_s: PosFloat
+    min_neutral_s: PosFloat
+    min_beta_spacing: PosFloat
+    min_posture_separation: PosFloat
+    min_press_adc: PosFloat
+
+
+class WheelPair(_Strict):
+    left: int
+    right: int
+
+
+class DriveConfig(_Strict):
+    """The motor drives and their watchdog bounds."""
+
+    protocol: Literal["odrive_can_simple"]
+    node_ids: WheelPair
+    wheel_signs: WheelPair
+    heartbeat_timeout_s: PosFloat
+    feedback_timeout_s: PosFloat
+    startup_timeout_s: PosFloat
+    command_watchdog_s: PosFloat
+    heartbeat_period_s: PosFloat
+    encoder_period_s: PosFloat
+
+    @model_validator(mode="after")
+    def _ids(self) -> DriveConfig:
+        for side in ("left", "right"):
+            nid = getattr(self.node_ids, side)
+            if not 0 <= nid <= 0x3F:
+                raise ValueError(f"node_ids.{side} must be in 0..63 (ODrive CAN Simple)")
+            if getattr(self.wheel_signs, side) not in (-1, 1):
+                raise ValueError(f"wheel_signs.{side} must be +1 or -1")
+        if self.node_ids.left == self.node_ids.right:
+            raise ValueError("node_ids.left and node_ids.right must differ")
+        if self.heartbeat_timeout_s <= self.heartbeat_period_s:
+            raise ValueError("heartbeat_timeout_s must exceed heartbeat_period_s")
+        if self.feedback_timeout_s <= self.encoder_period_s:
+            raise ValueError("feedback_timeout_s must exceed encoder_period_s")
+        return self
+
+
+class CanConfig(_Strict):
+    """The python-can bus: interface by name, channel, bitrate, interface options."""
+
+    interface: Name
+    channel: str | int
+    bitrate: PosInt
+    options: dict[str, Any] = Field(default_factory=dict)
+
+
+class VehicleConfig(_Strict):
+    """A whole vehicle file. See ``firmware_bridge/vehicles/qolo.yaml``."""
+
+    name: Name
+    description: str = ""
+    channels: list[Name] = Field(min_length=3)
+    adc: AdcConfig
+    sensors: SensorsConfig
+    intent: IntentConfig
+    motion: MotionConfig
+    limits: LimitsConfig
+    geometry: GeometryConfig
+    safety: SafetyConfig
+    calibration: CalibrationConfig
+    drive: DriveConfig
+    can: CanConfig
+    nominal_profile: str = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _channels(self) -> VehicleConfig:
+        seen: set[str] = set()
+        for ch in self.channels:
+            if ch in seen:
+                raise ValueError(f"channel {ch!r} listed twice in channels")
+            seen.add(ch)
+        used: dict[str, str] = {}
+        for i, col in enumerate(self.sensors.columns):
+            for ch in col.channels:
+                where = f"sensors.columns[{i}]"
+                if ch not in seen:
+                    raise ValueError(f"{where}: channel {ch!r} is not in channels")
+                if ch in used:
+                    raise ValueError(f"{where}: channel {ch!r} already used by {used[ch]}")
+                used[ch] = where
+        for side in ("left", "right"):
+            ch = getattr(self.sensors.thumbs, side)
+            if ch not in seen:
+                raise ValueError(f"sensors.thumbs.{side}: channel {ch!r} is not in channels")
+            if ch in used:
+                raise ValueError(
+                    f"sensors.thumbs.{side}: thumb channel {ch!r} is inside {used[ch]}"
+                    " (thumb pads never enter the COP)"
+                )
+            used[ch] = f"sensors.thumbs.{side}"
+        if self.sensors.thumbs.left == self.sensors.thumbs.right:
+            raise ValueError("sensors.thumbs: left and right must be different channels")
+        if self.motion.rate_hz < self.intent.rate_hz:
+            raise ValueError("motion.rate_hz must be at least intent.rate_hz")
+        return self
+
+    # Derived views ------------------------------------------------------------
+    @property
+    def column_channels(self) -> list[list[str]]:
+        return [list(c.channels) for c in self.sensors.columns]
+
+    def channel_index(self, name: str) -> int:
+        """ADC index of a channel name (raises KeyError if unknown)."""
+        return self.channels.index(name)
+
+
+class RiderProfile(_Strict):
+    """A rider's calibration (DESIGN.md section 3): z, α, β, P_max and provenance."""
+
+    vehicle: Name
+    rider: str = Field(min_length=1)
+    created: str = Field(min_length=1)
+    method: Literal["nominal", "algorithm1"]
+    source: dict[str, str] = Field(default_factory=dict)
+    zero_offset: dict[Name, FiniteFloat]
+    alpha: list[PosFloat]
+    beta: list[FiniteFloat] = Field(min_length=4, max_length=4)
+    p_max: PosFloat
+    posture_cop: list[FiniteFloat] | None = None
+
+    @field_validator("beta")
+    @classmethod
+    def _beta(cls, beta: list[float]) -> list[float]:
+        if any(b <= a for a, b in zip(beta, beta[1:], strict=False)):
+            raise ValueError("beta must be strictly increasing (β1 < β2 < β3 < β4)")
+        if beta[0] <= -1.0 or beta[-1] >= 1.0:
+            raise ValueError("beta must lie inside (-1, 1)")
+        return beta
+
+    def check_against(self, vehicle: VehicleConfig, file: str) -> None:
+        """Validate the profile against a vehicle (channel names, column count, spacing).
+
+        Raises:
+            ConfigError: the profile does not fit the vehicle.
+        """
+        if self.vehicle != vehicle.name:
+            raise ConfigError(file, "vehicle", f"profile is for {self.vehicle!r}, "
+                              f"not for vehicle {vehicle.name!r}")
+        missing = [c for c in vehicle.channels if c not in self.zero_offset]
+        if missing:
+            raise ConfigError(file, f"zero_offset.{missing[0]}", "missing offset for channel")
+        extra = [c for c in self.zero_offset if c not in vehicle.channels]
+        if extra:
+            raise ConfigError(file, f"zero_offset.{extra[0]}", "unknown channel for this vehicle")
+        n = len(vehicle.sensors.columns)
+        if len(self.alpha) != n:
+            raise ConfigError(file, "alpha", f"expected {n} values (one per column), "
+                              f"got {len(self.alpha)}")
+        gap = min(b - a for a, b in zip(self.beta, self.beta[1:], strict=False))
+        if gap < vehicle.calibration.min_beta_spacing:
+            raise ConfigError(file, "beta", f"β points closer than min_beta_spacing "
+                              f"{vehicle.calibration.min_beta_spacing}")
+
+
+def resolve_vehicle_path(name_or_path: str | Path) -> Path:
+    """A shipped vehicle name (``qolo``) or a path to a vehicle YAML file.
+
+    Raises:
+        ConfigError: neither a shipped name nor an existing file.
+    """
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.exists():
+            raise ConfigError(str(p), "", "vehicle file not found")
+        return p
+    shipped = VEHICLE_DIR / f"{name_or_path}.yaml"
+    if shipped.exists():
+        return shipped
+    names = ", ".join(shipped_vehicles())
+    raise ConfigError(str(name_or_path), "vehicle", f"unknown vehicle (shipped: {names}; "
+                      "or give a path to a .yaml file)")
+
+
+def shipped_vehicles() -> list[str]:
+    """Names of the vehicle files shipped in the package."""
+    return sorted(p.stem for p in VEHICLE_DIR.glob("*.yaml") if not p.stem.endswith("_nominal"))
+
+
+def load_vehicle(name_or_path: str | Path) -> VehicleConfig:
+    """Load and validate a vehicle file by shipped name or path.
+
+    Raises:
+        ConfigError: one line naming the file, the key path and what was expected.
+    """
+    return load_model(resolve_vehicle_path(name_or_path), VehicleConfig)
+
+
+def nominal_profile_path(vehicle_name_or_path: str | Path) -> Path:
+    """The nominal profile file that ships beside a vehicle file."""
+    vpath = resolve_vehicle_path(vehicle_name_or_path)
+    vehicle = load_model(vpath, VehicleConfig)
+    return (vpath.parent / vehicle.nominal_profile).resolve()
+
+
+def load_profile(path: str | Path, vehicle: VehicleConfig) -> RiderProfile:
+    """Load a rider profile and check it fits ``vehicle``.
+
+    Raises:
+        ConfigError: the file is malformed or does not fit the vehicle.
+    """
+    prof = load_model(path, RiderProfile)
+    prof.check_against(vehicle, str(path))
+    return prof
+
+
+def load_vehicle_and_profile(
+    vehicle: str | Path, profile: str | Path | None = None
+) -> tuple[VehicleConfig, RiderProfile]:
+    """Vehicle plus profile (the vehicle's nominal one when ``profile`` is None)."""
+    vpath = resolve_vehicle_path(vehicle)
+    veh = load_model(vpath, VehicleConfig)
+    ppath = Path(profile) if profile is not None else vpath.parent / veh.nominal_profile
+    return veh, load_profile(ppath, veh)
+
+
+__all__ = [
+    "AdcConfig", "CalibrationConfig", "CanConfig", "ColumnConfig", "DriveConfig",
+    "GeometryConfig", "IntentConfig", "LimitsConfig", "MotionConfig", "RiderProfile",
+    "SafetyConfig", "SensorsConfig", "VehicleConfig", "load_profile", "load_vehicle",
+    "load_vehicle_and_profile", "nominal_profile_path", "resolve_vehicle_path",
+    "shipped_vehicles",
+]

@@ -1,0 +1,49 @@
+"""The typed error hierarchy of qolo-hil (firmware side; the bench reuses it).
+
+Every error a user can cause with bad input is a :class:`QoloError`; the CLI
+prints ``str(err)`` on one line and exits 2.
+"""
+
+from __future__ import annotations
+
+
+class QoloError(Exception):
+    """Base of every error qolo-hil raises on purpose."""
+
+
+class ConfigError(QoloError):
+    """A configuration file (vehicle, profile, scenario, recording) is invalid.
+
+    Example scenarios: a missing key, a wrong type, a negative wheel radius,
+    β out of order, a channel used twice, a YAML syntax error.
+
+    The message is one line: ``FILE[:LINE]: KEY.PATH: what was expected``.
+    """
+
+    def __init__(self, file: str, key: str, expected: str, line: int | None = None) -> None:
+        self.file = str(file)
+        self.key = key
+        self.expected = expected
+        self.line = line
+        where = self.file if line is None else f"{self.file}:{line}"
+        text = f"{where}: {key}: {expected}" if key else f"{where}: {expected}"
+        super().__init__(" ".join(text.split()))
+
+
+class CalibrationError(QoloError):
+    """A recording cannot yield a valid calibration (too short, flat, a posture
+    missing, β not increasing, α not finite). No profile is written."""
+
+
+class CanLinkError(QoloError):
+    """The CAN link failed (bus cannot be opened, send failed, bus-off)."""
+
+
+class DriveStartupError(CanLinkError):
+    """A drive did not come up (no heartbeat, or not in closed-loop control in time).
+
+    The message names the drive (side and node id)."""
+
+
+class SafetyFault(QoloError):
+    """Raised only by code that must refuse to continue in an unsafe state."""

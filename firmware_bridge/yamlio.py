@@ -1,0 +1,112 @@
+"""YAML loading with line numbers, and one-line errors for pydantic models.
+
+``load_model(path, Model)`` reads a YAML file, validates it with a pydantic
+model and turns any failure into a :class:`ConfigError` naming the file, the
+line (where the YAML library knows it), the key path and what was expected.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, TypeVar
+
+import pydantic
+import yaml
+
+from firmware_bridge.errors import ConfigError
+
+M = TypeVar("M", bound=pydantic.BaseModel)
+
+
+def _node_line(node: yaml.Node | None, loc: tuple[int | str, ...]) -> int | None:
+    """The 1-based line of the node at key path ``loc`` (deepest one found)."""
+    line = None if node is None else node.start_mark.line + 1
+    for part in loc:
+        if isinstance(node, yaml.MappingNode):
+            nxt = None
+            for k, v in node.value:
+                if isinstance(k, yaml.ScalarNode) and k.value == str(part):
+                    nxt = v
+                    line = k.start_mark.line + 1
+                    break
+            node = nxt
+        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
+            node = node.value[part] if 0 <= part < len(node.value) else None
+            if node is not None:
+                line = node.start_mark.line + 1
+        else:
+            break
+        if node is None:
+            break
+    return line
+
+
+def format_loc(loc: tuple[int | str, ...]) -> str:
+    """``('a', 0, 'b')`` → ``a[0].b``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def read_yaml(path: str | Path) -> tuple[Any, yaml.Node | None]:
+    """Read a YAML file; returns (data, composed node tree).
+
+    Raises:
+        ConfigError: the file is missing, unreadable or not valid YAML.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(str(p), "", "file not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(str(p), "", f"cannot read file ({err})") from err
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        data = yaml.safe_load(text)
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark
+        line = None if mark is None else mark.line + 1
+        raise ConfigError(str(p), "", f"YAML syntax error: {err.problem}", line=line) from err
+    except yaml.YAMLError as err:
+        raise ConfigError(str(p), "", f"YAML error: {err}") from err
+    return data, node
+
+
+def validation_error(
+    path: str | Path, err: pydantic.ValidationError, node: yaml.Node | None = None
+) -> ConfigError:
+    """Turn the first error of a pydantic ValidationError into a ConfigError."""
+    first = err.errors(include_url=False)[0]
+    loc = tuple(p for p in first["loc"] if not (isinstance(p, str) and p.startswith("function-")))
+    msg = str(first["msg"])
+    if first["type"] == "extra_forbidden":
+        msg = "unknown key (not part of the format)"
+    elif first["type"] == "missing":
+        msg = "missing required key"
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    if first["type"] not in ("missing", "extra_forbidden") and "input" in first:
+        shown = repr(first["input"])
+        if len(shown) <= 60 and not isinstance(first["input"], dict | list):
+            msg = f"{msg} (got {shown})"
+    return ConfigError(str(path), format_loc(loc), msg, line=_node_line(node, loc))
+
+
+def load_model(path: str | Path, model: type[M], context: dict[str, Any] | None = None) -> M:
+    """Read and validate a YAML file as ``model``.
+
+    Raises:
+        ConfigError: naming file, line, key path and what was expected.
+    """
+    data, node = read_yaml(path)
+    if not isinstance(data, dict):
+        raise ConfigError(str(path), "", "expected a mapping at the top level")
+    try:
+        return model.model_validate(data, context=context)
+    except pydantic.ValidationError as err:
+        raise validation_error(path, err, node) from err
