@@ -1,0 +1,200 @@
+"""The recorded signal table of a run: one row per motion tick, plus events.
+
+Column names and meanings are fixed here (``BASE_COLUMNS``, then one
+``adc_<name>`` column per ADC channel). The recorder appends rows into
+preallocated numpy chunks (no per-sample allocation), and ``Signals`` is the
+finished, read-only table that checks, metrics, reports, golden references and
+traces consume. ``signals.csv`` is written and read here.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from firmware_bridge.errors import ConfigError
+
+Level = Literal["INFO", "WARN", "ERROR"]
+
+
+class ControllerState(IntEnum):
+    """Controller states (DESIGN.md section 4); the int code is what arrays hold."""
+
+    BOOT = 0
+    WAIT_NEUTRAL = 1
+    READY = 2
+    DRIVING = 3
+    FAULT = 4
+    CALIBRATING = 5
+    ESTOP = 6
+
+
+#: columns every run records, in CSV order (``adc_<name>`` columns follow)
+BASE_COLUMNS: tuple[str, ...] = (
+    "t_s",
+    "state",
+    "cop",
+    "pressure",
+    "v_ref_mps",
+    "omega_ref_radps",
+    "v_cmd_mps",
+    "omega_cmd_radps",
+    "wheel_left_cmd_radps",
+    "wheel_right_cmd_radps",
+    "wheel_left_meas_radps",
+    "wheel_right_meas_radps",
+    "thumb_left",
+    "thumb_right",
+    "backward_gate",
+    "x_m",
+    "y_m",
+    "heading_rad",
+    "fault_latched",
+    "intent_active",
+    "cmd_frames_left",
+    "cmd_frames_right",
+)
+
+#: columns written as integers in the CSV (``state`` is written by name)
+INT_COLUMNS = frozenset(
+    {"backward_gate", "fault_latched", "intent_active", "cmd_frames_left", "cmd_frames_right"}
+)
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """Something that happened at a time: a state change, a fault injection, a violation."""
+
+    t_s: float
+    kind: str  # "state" | "fault_injection" | "violation" | "info"
+    level: Level
+    text: str
+
+
+def column_names(adc_channels: Sequence[str]) -> tuple[str, ...]:
+    """All column names for a vehicle with these ADC channels."""
+    return BASE_COLUMNS + tuple(f"adc_{c}" for c in adc_channels)
+
+
+@dataclass
+class Signals:
+    """A finished signal table. ``columns[name]`` is a float64 array (T,)."""
+
+    columns: dict[str, np.ndarray]
+    adc_channels: tuple[str, ...]
+    events: list[Event] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.columns["t_s"])
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return column_names(self.adc_channels)
+
+    def state_names(self) -> list[str]:
+        """The state column as names."""
+        return [ControllerState(int(c)).name for c in self.columns["state"]]
+
+    def to_csv_text(self) -> str:
+        """The CSV text (deterministic: the same table gives the same bytes)."""
+        names = self.names
+        buf = io.StringIO()
+        buf.write(",".join(names) + "\n")
+        state_lut = {int(s): s.name for s in ControllerState}
+        fmts = []
+        for n in names:
+            fmts.append("%s" if n == "state" else "%d" if n in INT_COLUMNS else "%.9g")
+        row_fmt = ",".join(fmts) + "\n"
+        cols = []
+        for n in names:
+            col = self.columns[n]
+            if n == "state":
+                cols.append([state_lut[int(c)] for c in col])
+            elif n in INT_COLUMNS:
+                cols.append(col.astype(np.int64).tolist())
+            else:
+                cols.append(col.tolist())
+        buf.writelines(row_fmt % row for row in zip(*cols, strict=True))
+        return buf.getvalue()
+
+    def write_csv(self, path: str | Path) -> None:
+        """Write ``signals.csv``."""
+        Path(path).write_text(self.to_csv_text(), encoding="utf-8")
+
+    @classmethod
+    def read_csv(cls, path: str | Path) -> Signals:
+        """Read a ``signals.csv`` written by :meth:`write_csv`.
+
+        Raises:
+            ConfigError: not a signals file (missing columns, bad values).
+        """
+        p = Path(path)
+        with p.open(newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            try:
+                header = next(reader)
+            except StopIteration:
+                raise ConfigError(str(p), "", "empty file, expected a signals CSV") from None
+            missing = [c for c in BASE_COLUMNS if c not in header]
+            if missing:
+                raise ConfigError(str(p), missing[0], "missing column of a signals CSV")
+            rows = list(reader)
+        adc = tuple(h[len("adc_"):] for h in header if h.startswith("adc_"))
+        lut = {s.name: float(s.value) for s in ControllerState}
+        data: dict[str, list[float]] = {h: [] for h in header}
+        for lineno, row in enumerate(rows, start=2):
+            if len(row) != len(header):
+                raise ConfigError(str(p), "", f"expected {len(header)} fields", line=lineno)
+            for h, v in zip(header, row, strict=True):
+                try:
+                    data[h].append(lut[v] if h == "state" else float(v))
+                except (KeyError, ValueError):
+                    raise ConfigError(str(p), h, f"bad value {v!r}", line=lineno) from None
+        cols = {h: np.asarray(v, dtype=np.float64) for h, v in data.items()}
+        return cls(columns=cols, adc_channels=adc)
+
+
+class SignalRecorder:
+    """Appends rows (tuples in ``column_names(adc_channels)`` order) into numpy chunks."""
+
+    def __init__(self, adc_channels: Sequence[str], chunk_rows: int = 8192) -> None:
+        self.adc_channels = tuple(adc_channels)
+        self.names = column_names(self.adc_channels)
+        self._ncols = len(self.names)
+        self._chunk_rows = chunk_rows
+        self._chunks: list[np.ndarray] = []
+        self._buf = np.empty((chunk_rows, self._ncols))
+        self._i = 0
+        self.events: list[Event] = []
+
+    def append(self, row: Sequence[float]) -> None:
+        """Append one row (len == number of columns)."""
+        self._buf[self._i] = row
+        self._i += 1
+        if self._i == self._chunk_rows:
+            self._chunks.append(self._buf)
+            self._buf = np.empty((self._chunk_rows, self._ncols))
+            self._i = 0
+
+    def event(self, t_s: float, kind: str, level: Level, text: str) -> None:
+        self.events.append(Event(t_s, kind, level, text))
+
+    def __len__(self) -> int:
+        return len(self._chunks) * self._chunk_rows + self._i
+
+    def finish(self) -> Signals:
+        """The table recorded so far (can be called again; recording may continue)."""
+        parts = [*self._chunks, self._buf[: self._i]]
+        table = np.concatenate(parts) if parts else np.empty((0, self._ncols))
+        cols = {n: np.ascontiguousarray(table[:, j]) for j, n in enumerate(self.names)}
+        return Signals(columns=cols, adc_channels=self.adc_channels, events=list(self.events))
