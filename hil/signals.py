@@ -13,27 +13,15 @@ import csv
 import io
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from enum import IntEnum
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
 from firmware_bridge.errors import ConfigError
+from firmware_bridge.states import ControllerState
 
 Level = Literal["INFO", "WARN", "ERROR"]
-
-
-class ControllerState(IntEnum):
-    """Controller states (DESIGN.md section 4); the int code is what arrays hold."""
-
-    BOOT = 0
-    WAIT_NEUTRAL = 1
-    READY = 2
-    DRIVING = 3
-    FAULT = 4
-    CALIBRATING = 5
-    ESTOP = 6
 
 
 #: columns every run records, in CSV order (``adc_<name>`` columns follow)
