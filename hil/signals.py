@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -155,7 +155,14 @@ class Signals:
 class SignalRecorder:
     """Appends rows (tuples in ``column_names(adc_channels)`` order) into numpy chunks."""
 
-    def __init__(self, adc_channels: Sequence[str], chunk_rows: int = 8192) -> None:
+    def __init__(
+        self,
+        adc_channels: Sequence[str],
+        chunk_rows: int = 8192,
+        on_chunk: Callable[[dict[str, np.ndarray]], None] | None = None,
+    ) -> None:
+        """``on_chunk`` receives each full chunk as ``{column: array}`` (e.g. a trace sink)."""
+        self.on_chunk = on_chunk
         self.adc_channels = tuple(adc_channels)
         self.names = column_names(self.adc_channels)
         self._ncols = len(self.names)
@@ -171,6 +178,8 @@ class SignalRecorder:
         self._i += 1
         if self._i == self._chunk_rows:
             self._chunks.append(self._buf)
+            if self.on_chunk is not None:
+                self.on_chunk({n: self._buf[:, j] for j, n in enumerate(self.names)})
             self._buf = np.empty((self._chunk_rows, self._ncols))
             self._i = 0
 
@@ -179,6 +188,11 @@ class SignalRecorder:
 
     def __len__(self) -> int:
         return len(self._chunks) * self._chunk_rows + self._i
+
+    def pending_chunk(self) -> dict[str, np.ndarray]:
+        """The rows not yet handed to ``on_chunk`` (the partial last chunk)."""
+        part = self._buf[: self._i]
+        return {n: part[:, j] for j, n in enumerate(self.names)}
 
     def finish(self) -> Signals:
         """The table recorded so far (can be called again; recording may continue)."""
