@@ -90,6 +90,7 @@ class IntentConfig(_Strict):
 
 class MotionConfig(_Strict):
     rate_hz: PosInt
+    wall_spin_ns: Annotated[int, Field(ge=0)] = 200_000  # WallClock busy-wait margin
 
 
 class LimitsConfig(_Strict):

@@ -28,6 +28,7 @@ intent:
   k2_radps_per_unit: 0.000491 # w_m = min(k2 * P, w_max): saturates at P = 2400
 motion:
   rate_hz: 500
+  wall_spin_ns: 200000        # wall clock: sleep, then busy-wait this long before a deadline
 limits:
   v_max_mps: 1.5
   v_back_max_mps: 0.7
