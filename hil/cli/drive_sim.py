@@ -1,0 +1,187 @@
+"""``hil drive-sim``: both simulated drives of a vehicle, in real time, on a CAN bus.
+
+Typical use: ``hil drive-sim --interface udp_multicast --vehicle qolo`` in one
+process and the controller on the same udp_multicast group in another. Runs
+until Ctrl-C / SIGTERM (or ``--duration``), prints a one-line status every
+``--status-period`` seconds and exits 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from collections.abc import Callable
+from types import FrameType
+from typing import Any
+
+import numpy as np
+from can.interfaces.udp_multicast import UdpMulticastBus
+
+from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.bus import open_bus
+from firmware_bridge.clock import Clock, WallClock
+from firmware_bridge.config import CanConfig, load_vehicle
+from firmware_bridge.errors import ConfigError, QoloError
+from hil.drive_sim import DriveSimPair, FaultKind, SimulatedDrive
+
+#: python-can's own default group; IPv6 and IPv4 both work on loopback here
+DEFAULT_UDP_GROUP = UdpMulticastBus.DEFAULT_GROUP_IPv6
+#: busy-wait margin before each deadline when the vehicle file gives none (ns)
+DEFAULT_SPIN_NS = 200_000
+
+
+def run_realtime(tick: Callable[[int], None], rate_hz: int, clock: Clock, *,
+                 should_stop: Callable[[], bool], duration_s: float | None = None,
+                 status: Callable[[int], None] | None = None,
+                 status_period_s: float = 1.0) -> int:
+    """Call ``tick(t_ns)`` at ``rate_hz`` on ``clock`` (ns since start) until
+    ``should_stop()`` or ``duration_s`` (s); ``status(t_ns)`` every
+    ``status_period_s`` (s). Deadlines are exact (k·1e9 // rate_hz); after a
+    stall of more than 10 periods the schedule resynchronises instead of
+    bursting. Returns the number of ticks run."""
+    period_ns = 1_000_000_000 // rate_hz
+    start = base = clock.now_ns()
+    end = None if duration_s is None else start + round(duration_s * 1e9)
+    status_ns = round(status_period_s * 1e9)
+    next_status = start + status_ns
+    k = ticks = 0
+    while not should_stop():
+        deadline = base + (k * 1_000_000_000) // rate_hz
+        if end is not None and deadline >= end:
+            break
+        clock.sleep_until(deadline)
+        now = clock.now_ns()
+        if now - deadline > 10 * period_ns:
+            base, k = now, 0
+        tick(now - start)
+        k += 1
+        ticks += 1
+        if status is not None and now >= next_status:
+            status(now - start)
+            next_status = max(next_status + status_ns, now)
+    return ticks
+
+
+def parse_fault(text: str) -> tuple[str, str, dict[str, Any]]:
+    """``KIND[:key=value[,key=value]][@left|@right]`` → (side, kind, params).
+
+    Values are int (``0x20`` too), float, or text.
+
+    Raises:
+        ConfigError: malformed.
+    """
+    side = "both"
+    if "@" in text:
+        text, side = text.rsplit("@", 1)
+        if side not in ("left", "right"):
+            raise ConfigError("--fault", side, "side must be left or right")
+    kind, _, rest = text.partition(":")
+    if kind not in set(FaultKind):
+        raise ConfigError("--fault", kind, "one of " + ", ".join(FaultKind))
+    params: dict[str, Any] = {}
+    for item in filter(None, rest.split(",")):
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise ConfigError("--fault", item, "expected key=value")
+        params[key] = _value(value)
+    return side, kind, params
+
+
+def _value(text: str) -> Any:
+    for conv in (lambda s: int(s, 0), float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _status_line(t_ns: int, pair: DriveSimPair) -> str:
+    def one(name: str, d: SimulatedDrive) -> str:
+        state = oc.AxisState(d.axis_state).name if d.axis_state in set(oc.AxisState) else "?"
+        faults = ",".join(d.faults) or "-"
+        return (f"{name}[{d.node_id}] {state} err=0x{d.axis_error:X} "
+                f"vel={d.vel_turns_s:+.2f}t/s rx={d.counters.rx_frames} "
+                f"tx={d.counters.tx_frames} faults={faults}")
+    return f"drive-sim t={t_ns / 1e9:7.1f}s  {one('L', pair.left)}  {one('R', pair.right)}"
+
+
+def _do_drive_sim(args: argparse.Namespace) -> int:
+    vehicle = load_vehicle(args.vehicle)
+    node_ids = None
+    if args.node_ids:
+        try:
+            left, right = (int(x, 0) for x in args.node_ids.split(","))
+        except ValueError:
+            raise ConfigError("--node-ids", args.node_ids, "expected L,R (two integers)") from None
+        node_ids = (left, right)
+    channel = args.channel or (DEFAULT_UDP_GROUP if args.interface == "udp_multicast"
+                               else str(vehicle.can.channel))
+    rate_hz = args.rate or vehicle.motion.rate_hz
+    faults = [parse_fault(f) for f in args.fault]
+    bus = open_bus(CanConfig(interface=args.interface, channel=channel,
+                             bitrate=args.bitrate or vehicle.can.bitrate))
+    stop = {"flag": False}
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        stop["flag"] = True
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        pair = DriveSimPair(bus, vehicle, rng=np.random.default_rng(args.seed),
+                            tick_rate_hz=rate_hz, node_ids=node_ids)
+        for side, kind, params in faults:
+            pair.set_fault(kind, side, **params)
+        print(f"drive-sim: {vehicle.name} nodes {pair.left.node_id},{pair.right.node_id} on "
+              f"{args.interface}:{channel} at {rate_hz} Hz (Ctrl-C to stop)", flush=True)
+        clock = WallClock(getattr(vehicle.motion, "wall_spin_ns", DEFAULT_SPIN_NS))
+        run_realtime(pair.tick, rate_hz, clock, should_stop=lambda: stop["flag"],
+                     duration_s=args.duration, status_period_s=args.status_period,
+                     status=lambda t: print(_status_line(t, pair), flush=True))
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        bus.shutdown()
+    print("drive-sim: stopped", flush=True)
+    return 0
+
+
+def add_subparser(subparsers: Any) -> None:
+    """Register ``drive-sim`` on the ``hil`` parser."""
+    p = subparsers.add_parser(
+        "drive-sim", help="run the two simulated ODrive drives in real time on a CAN bus",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--interface", default="udp_multicast",
+                   help="python-can interface (default udp_multicast)")
+    p.add_argument("--channel", default=None,
+                   help=f"channel / multicast group (udp_multicast default {DEFAULT_UDP_GROUP})")
+    p.add_argument("--vehicle", default="qolo", help="shipped vehicle name or YAML path")
+    p.add_argument("--bitrate", type=int, default=None, help="bit/s (default: vehicle file)")
+    p.add_argument("--node-ids", default=None, metavar="L,R",
+                   help="node ids (default: vehicle drive.node_ids)")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND[:k=v,..][@SIDE]",
+                   help="inject a fault at start: " + ", ".join(FaultKind)
+                   + " (e.g. drop:p=0.1, error:axis_error=0x20@left); repeatable")
+    p.add_argument("--rate", type=int, default=None, help="tick rate, Hz (default motion rate)")
+    p.add_argument("--seed", type=int, default=0, help="rng seed for drop/corrupt faults")
+    p.add_argument("--duration", type=float, default=None, help="stop after this many s")
+    p.add_argument("--status-period", type=float, default=1.0, help="status line period, s")
+    p.set_defaults(func=_do_drive_sim)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m hil.cli.drive_sim drive-sim ...``: this subcommand alone, without the
+    other ``hil`` subcommands (errors a user can cause: one line, exit 2)."""
+    parser = argparse.ArgumentParser(prog="hil")
+    add_subparser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except QoloError as err:
+        print(f"hil {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
