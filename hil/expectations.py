@@ -32,7 +32,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from firmware_bridge.states import ControllerState
-from hil.checks import CheckResult
+from hil.checks import CheckResult, Verdict
 from hil.signals import Signals
 
 Op = Literal["<", "<=", ">", ">=", "==", "!="]
@@ -203,7 +203,7 @@ def _eval_state_at(e: StateAtExpect, t: np.ndarray, s: np.ndarray) -> CheckResul
     if i < 0:
         return CheckResult(e.name, "fail", f"no row at or before t = {_fmt(e.t_s)} s")
     got = ControllerState(int(s[i]))
-    verdict = "pass" if got == want else "fail"
+    verdict: Verdict = "pass" if got == want else "fail"
     return CheckResult(
         e.name,
         verdict,
