@@ -1,0 +1,170 @@
+"""Sensor health (safety stage 1): NaN, range, saturation, stuck channel, stale sample.
+
+Bounds restated here (second specification) and checked against the vehicle file.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from firmware_bridge.config import load_vehicle
+from firmware_bridge.safety import SensorHealth
+
+# Restated independently (DESIGN.md §9: ADS1256, mV, 5 V reference; vehicle file safety).
+ADC_MIN_MV = 0.0
+ADC_MAX_MV = 5000.0
+ADC_SATURATION_MV = 4990.0
+STALE_SAMPLE_S = 0.02
+STUCK_S = 2.0
+STUCK_TOLERANCE = 0.0
+INTENT_HZ = 150
+NS = 1_000_000_000
+STALE_NS = round(STALE_SAMPLE_S * NS)
+
+VEHICLE = load_vehicle("qolo")
+CHANNELS = tuple(VEHICLE.channels)
+N = len(CHANNELS)
+
+
+def tick(k: int) -> int:
+    return k * NS // INTENT_HZ
+
+
+def healthy(k: int) -> tuple[float, ...]:
+    """Values that change every tick (never stuck), well inside the range."""
+    return tuple(1000.0 + 10.0 * i + (k % 7) for i in range(N))
+
+
+def make(stuck: bool = True) -> SensorHealth:
+    if stuck:
+        return SensorHealth.from_config(VEHICLE)
+    safety = VEHICLE.safety.model_copy(update={"stuck_s": None})
+    return SensorHealth(VEHICLE.channels, VEHICLE.adc, safety)
+
+
+@pytest.mark.parametrize("name", ["qolo", "qolo_row8", "qolo_matrix"])
+def test_vehicle_file_agrees(name: str) -> None:
+    v = load_vehicle(name)
+    assert (v.adc.min_value, v.adc.max_value) == (ADC_MIN_MV, ADC_MAX_MV)
+    assert v.adc.saturation_value == ADC_SATURATION_MV
+    assert v.safety.stale_sample_s == STALE_SAMPLE_S
+    assert v.safety.stuck_s == STUCK_S
+    assert v.safety.stuck_tolerance == STUCK_TOLERANCE
+    assert v.intent.rate_hz == INTENT_HZ
+
+
+def test_healthy_stream_never_faults() -> None:
+    h = make()
+    for k in range(INTENT_HZ * 5):
+        assert h.check(healthy(k), tick(k), tick(k)) is None
+
+
+@pytest.mark.parametrize("bad,word", [(math.nan, "NaN"), (math.inf, "infinite"),
+                                      (-math.inf, "infinite")])
+@pytest.mark.parametrize("ch", range(N))
+def test_non_finite_names_channel(bad: float, word: str, ch: int) -> None:
+    values = list(healthy(0))
+    values[ch] = bad
+    assert make().check(values, 0, 0) == f"sensor {CHANNELS[ch]} {word}"
+
+
+def test_range_and_saturation_dense_sweep() -> None:
+    lo, hi = ADC_MIN_MV - 200.0, ADC_MAX_MV + 200.0
+    n = 5401
+    sweep = [lo + (hi - lo) * i / (n - 1) for i in range(n)]
+    sweep += [ADC_MIN_MV, math.nextafter(ADC_MIN_MV, -1), ADC_SATURATION_MV,
+              math.nextafter(ADC_SATURATION_MV, 0), ADC_MAX_MV, math.nextafter(ADC_MAX_MV, 1e9)]
+    assert min(sweep) < ADC_MIN_MV and max(sweep) > ADC_MAX_MV  # the sweep checks itself
+    h = make(stuck=False)
+    for k, x in enumerate(sweep):
+        values = list(healthy(k))
+        values[2] = x
+        cause = h.check(values, tick(k), tick(k))
+        if ADC_MIN_MV <= x < ADC_SATURATION_MV:
+            assert cause is None, x
+        else:
+            assert cause is not None and cause.startswith(f"sensor {CHANNELS[2]} "), x
+            word = "saturated" if ADC_SATURATION_MV <= x <= ADC_MAX_MV else "out of range"
+            assert word in cause
+
+
+finite_or_not = st.one_of(
+    st.floats(ADC_MIN_MV - 100, ADC_MAX_MV + 100),
+    st.sampled_from([math.nan, math.inf, -math.inf, ADC_SATURATION_MV, ADC_MAX_MV]),
+)
+
+
+@given(st.lists(finite_or_not, min_size=N, max_size=N))
+def test_fault_iff_a_channel_is_bad(values: list[float]) -> None:
+    bad = [i for i, x in enumerate(values) if not ADC_MIN_MV <= x < ADC_SATURATION_MV]
+    cause = make(stuck=False).check(values, 0, 0)
+    if bad:
+        assert cause is not None and cause.startswith(f"sensor {CHANNELS[bad[0]]} ")
+    else:
+        assert cause is None
+
+
+def test_stale_sample_at_the_bound() -> None:
+    # Age <= stale_sample_s passes, one nanosecond more is a fault; sweep ±2 intent ticks.
+    h = make()
+    t_sample = tick(10)
+    step = tick(1) // 50
+    ages = range(STALE_NS - 2 * tick(1), STALE_NS + 2 * tick(1), step)
+    assert min(ages) < STALE_NS < max(ages)  # the sweep straddles the bound
+    for age in [*ages, STALE_NS - 1, STALE_NS, STALE_NS + 1]:
+        if age < 0:
+            continue
+        cause = h.check(healthy(10), t_sample, t_sample + age)
+        if age <= STALE_NS:
+            assert cause is None, age
+        else:
+            assert cause is not None and "stale" in cause, age
+
+
+def test_missing_future_backwards_and_wrong_length() -> None:
+    h = make()
+    assert h.check(None, None, 0) == "no ADC sample"
+    assert h.check_sample(None, 0) == "no ADC sample"
+    assert "future" in (h.check(healthy(0), 10, 9) or "")
+    assert h.check(healthy(1), tick(5), tick(5)) is None
+    assert "backwards" in (h.check(healthy(2), tick(4), tick(5)) or "")
+    assert "values" in (make().check(healthy(0)[:-1], 0, 0) or "")
+
+
+@pytest.mark.parametrize("ch", [0, N - 1])
+def test_stuck_channel_at_the_bound(ch: int) -> None:
+    stuck_ticks = math.ceil(STUCK_S * INTENT_HZ)  # first tick with held >= stuck_s
+    h = make()
+    for k in range(stuck_ticks + 3):
+        values = list(healthy(k))
+        values[ch] = 1234.5
+        cause = h.check(values, tick(k), tick(k))
+        if tick(k) - tick(0) < round(STUCK_S * NS):
+            assert cause is None, k
+        else:
+            assert cause is not None and cause.startswith(f"sensor {CHANNELS[ch]} stuck"), k
+
+
+def test_stuck_history_restarts_on_change_and_disabled_by_null() -> None:
+    h = make()
+    half = INTENT_HZ  # 1 s
+    for k in range(6 * half):
+        values = list(healthy(k))
+        values[0] = 1000.0 if (k // half) % 2 == 0 else 1001.0  # changes every second
+        assert h.check(values, tick(k), tick(k)) is None
+    off = make(stuck=False)
+    for k in range(4 * INTENT_HZ):
+        assert off.check([1000.0] * N, tick(k), tick(k)) is None
+
+
+def test_check_sample_duck_types_adc_sample() -> None:
+    class Sample:
+        def __init__(self, t_ns: int, values: tuple[float, ...]) -> None:
+            self.t_ns, self.values = t_ns, values
+
+    assert make().check_sample(Sample(0, healthy(0)), 0) is None
+    assert make().check_sample(Sample(0, (math.nan,) * N), 0) == f"sensor {CHANNELS[0]} NaN"
