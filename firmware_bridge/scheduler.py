@@ -276,7 +276,7 @@ class Scheduler:
             task.last_start = start
             task.calls = jit.n = i + 1
             jit.buf[slot] = start - d
-            if start - d > jit.max:
+            if start - d > jit.max:  # noqa: PLR1730 (hot path)
                 jit.max = start - d
             k = task.k + 1
             nd = task.phase_ns + (k * NS_PER_S) // task.rate_hz
