@@ -65,3 +65,11 @@ def test_reverse_and_heading_wrap() -> None:
     p.step(10**9, -w, w)  # +1 rad past 3.0 wraps
     assert p.heading_rad == pytest.approx(4.0 - 2 * math.pi)
     assert wrap_angle(-math.pi) == math.pi
+
+
+def test_agrees_with_firmware_kinematics() -> None:
+    from firmware_bridge.kinematics import wheel_speeds
+
+    left, right = wheel_speeds(0.7, -0.4, GEOM)
+    p = Plant(GEOM)
+    assert p.body_speeds(left, right) == pytest.approx((0.7, -0.4))
