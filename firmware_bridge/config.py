@@ -158,6 +158,11 @@ class CalibrationConfig(_Strict):
     min_beta_spacing: PosFloat
     min_posture_separation: PosFloat
     min_press_adc: PosFloat
+    #: fraction of each sweep segment used (its middle; the transition edges are trimmed)
+    segment_keep_fraction: Annotated[float, Field(gt=0, le=1)] = 0.6
+    #: a posture is missing when fewer than this fraction of a segment's kept
+    #: samples have P >= intent.p_neutral
+    min_active_fraction: Annotated[float, Field(gt=0, le=1)] = 0.5
 
 
 class WheelPair(_Strict):

@@ -48,10 +48,13 @@ ALPHA = (1.0, 2.0, 1.0, 0.5, 1.0)
 BETA = (-0.6, -0.2, 0.2, 0.6)
 
 
+LOADED = {name: load_vehicle_and_profile(name) for name in LAYOUTS}
+
+
 def make_params(layout: str = "qolo", *, alpha: list[float] | None = None,
                 beta: list[float] | None = None,
                 zero: dict[str, float] | None = None) -> IntentParams:
-    vehicle, nominal = load_vehicle_and_profile(layout)
+    vehicle, nominal = LOADED[layout]
     data = nominal.model_dump()
     if alpha is not None:
         data["alpha"] = alpha
@@ -220,7 +223,7 @@ def betas(draw: st.DrawFn) -> list[float]:
 @st.composite
 def cases(draw: st.DrawFn, rows: int = 1) -> tuple[IntentParams, np.ndarray]:
     layout = draw(st.sampled_from(LAYOUTS))
-    vehicle, _ = load_vehicle_and_profile(layout)
+    vehicle, _ = LOADED[layout]
     n_col = len(vehicle.sensors.columns)
     alpha = draw(st.lists(st.floats(0.05, 20.0), min_size=n_col, max_size=n_col))
     params = make_params(layout, alpha=alpha, beta=draw(betas()))
@@ -304,7 +307,7 @@ def test_raised_cosine_ends() -> None:
 
 
 def blob_raw(layout: str, centre_m: float, sigma_m: float, amp: float) -> tuple[float, ...]:
-    vehicle, _ = load_vehicle_and_profile(layout)
+    vehicle, _ = LOADED[layout]
     raw = [0.0] * len(vehicle.channels)
     for col in vehicle.sensors.columns:
         for ch in col.channels:
