@@ -135,6 +135,8 @@ def test_gate_matches_model_and_never_reverses_while_closed(seq) -> None:
         assert not math.isnan(out.v_ref_mps) and not math.isnan(out.omega_ref_radps)
         if not (tl > THUMB_THRESHOLD or tr > THUMB_THRESHOLD):
             assert not out.open and out.v_ref_mps >= 0.0  # release closes at once
+        if out.thumbs_pressed == 0:
+            assert not out.open  # a thumb still debouncing never keeps the gate open
         assert out.open == g.is_open
         # the exact rules
         assert tuple(out) == m.step(t, tl, tr, v_int, w_int, p, v_cmd, w_cmd)
@@ -228,6 +230,15 @@ def test_two_to_one_thumb_stays_open_one_to_none_closes() -> None:
     assert out.open and out.thumbs_pressed == 1
     out = press(g, 22, 1, left=0.0, right=0.0, v_cmd=-0.6)
     assert not out.open and out.v_ref_mps >= 0.0
+
+
+def test_handover_to_a_thumb_still_debouncing_closes() -> None:
+    g = new_gate()
+    assert press(g, 1, 20).open
+    # left released in the same tick the right thumb starts: right is not yet pressed
+    out = press(g, 21, 1, left=0.0, right=3000.0, v_cmd=-0.3)
+    assert not out.open and out.v_ref_mps >= 0.0 and out.thumbs_pressed == 0
+    assert not press(g, 22, 30, left=0.0, right=3000.0, v_cmd=0.0).open  # pressed while moving
 
 
 def test_thumb_held_at_power_up_and_after_reset_must_be_released() -> None:
