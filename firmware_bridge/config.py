@@ -16,7 +16,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from firmware_bridge.errors import ConfigError
-from firmware_bridge.yamlio import load_model
+from firmware_bridge.yamlio import key_line, load_model, read_yaml
 
 VEHICLE_DIR = Path(__file__).parent / "vehicles"
 
@@ -89,8 +89,11 @@ class IntentConfig(_Strict):
 
 
 class MotionConfig(_Strict):
+    """The 500 Hz motion loop: its rate and, in wall-clock time, its timing bounds."""
+
     rate_hz: PosInt
-    wall_spin_ns: Annotated[int, Field(ge=0)] = 200_000  # WallClock busy-wait margin
+    wall_spin_ns: Annotated[int, Field(ge=0)]  # WallClock busy-wait margin before a deadline
+    jitter_bound_ns: PosInt  # wall clock: p99 start jitter of the motion task must stay below
 
 
 class LimitsConfig(_Strict):
@@ -232,7 +235,7 @@ class VehicleConfig(_Strict):
         seen: set[str] = set()
         for ch in self.channels:
             if ch in seen:
-                raise ValueError(f"channel {ch!r} listed twice in channels")
+                raise ValueError(f"channels: channel {ch!r} listed twice")
             seen.add(ch)
         used: dict[str, str] = {}
         for i, col in enumerate(self.sensors.columns):
@@ -256,7 +259,7 @@ class VehicleConfig(_Strict):
         if self.sensors.thumbs.left == self.sensors.thumbs.right:
             raise ValueError("sensors.thumbs: left and right must be different channels")
         if self.motion.rate_hz < self.intent.rate_hz:
-            raise ValueError("motion.rate_hz must be at least intent.rate_hz")
+            raise ValueError("motion.rate_hz: must be at least intent.rate_hz")
         return self
 
     # Derived views ------------------------------------------------------------
@@ -364,7 +367,13 @@ def load_profile(path: str | Path, vehicle: VehicleConfig) -> RiderProfile:
         ConfigError: the file is malformed or does not fit the vehicle.
     """
     prof = load_model(path, RiderProfile)
-    prof.check_against(vehicle, str(path))
+    try:
+        prof.check_against(vehicle, str(path))
+    except ConfigError as err:
+        if err.line is not None or not err.key:
+            raise
+        _, node = read_yaml(path)  # add the line of the offending key
+        raise ConfigError(err.file, err.key, err.expected, line=key_line(node, err.key)) from None
     return prof
 
 

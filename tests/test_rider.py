@@ -25,10 +25,13 @@ def reference_cop_and_p(vehicle, raw: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.clip(lam @ s / lam.sum(axis=1), -1, 1), lam.max(axis=1)
 
 
+NOISELESS = {"like": "nominal", "noise_std_adc": 0.0}  # the nominal body without ADC noise
+
+
 @pytest.mark.parametrize("veh", VEHICLES)
 def test_nominal_rider_reproduces_requested_cop_and_pressure(veh: str) -> None:
     vehicle, profile = load_vehicle_and_profile(veh)
-    model = RiderModel(vehicle, load_rider("nominal"), np.random.default_rng(0),
+    model = RiderModel(vehicle, load_rider(NOISELESS), np.random.default_rng(0),
                        p_max=profile.p_max)
     cop = np.linspace(-0.8, 0.8, 161)
     pressure = np.linspace(0.2, 1.0, 161)
@@ -45,7 +48,7 @@ def test_nominal_rider_reproduces_requested_cop_and_pressure(veh: str) -> None:
 
 def test_bar_ends_are_clamped_towards_centre_only_slightly() -> None:
     vehicle, _ = load_vehicle_and_profile("qolo")
-    model = RiderModel(vehicle, load_rider("nominal"), np.random.default_rng(0))
+    model = RiderModel(vehicle, load_rider(NOISELESS), np.random.default_rng(0))
     lo, hi = model.cop_range
     assert -1 < lo < -0.97 and 0.97 < hi < 1
     delta, _ = reference_cop_and_p(vehicle, model.channels([-1.0, 1.0], 0.8))
@@ -54,7 +57,7 @@ def test_bar_ends_are_clamped_towards_centre_only_slightly() -> None:
 
 def test_thumbs_from_fractions() -> None:
     vehicle, _ = load_vehicle_and_profile("qolo")
-    model = RiderModel(vehicle, load_rider("nominal"), np.random.default_rng(0),
+    model = RiderModel(vehicle, load_rider(NOISELESS), np.random.default_rng(0),
                        zero_offset_adc=100.0)
     raw = model.channels(np.zeros(3), 0.0, [0.0, 0.5, 2.0], [1.0, 0.0, 0.25])
     full = vehicle.safety.thumb_full_press

@@ -31,7 +31,7 @@ riders:
     bmi: 22.0
     xiphisternum_m: 0.19
     asymmetry: 0.0
-    noise_std_adc: 0.0
+    noise_std_adc: 1.0          # the ADC's own noise floor: a live sensor never reads exactly constant
     baseline_adc: 0.0
     gain: 1.0
     curvature: 0.0

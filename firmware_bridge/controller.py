@@ -1,0 +1,344 @@
+"""The vehicle controller: the state machine and its two periodic tasks.
+
+``BOOT → WAIT_NEUTRAL → READY ⇄ DRIVING → FAULT``, plus ``CALIBRATING`` and
+``ESTOP`` (DESIGN.md section 4). :meth:`Controller.intent_task` runs at the
+intent rate (150 Hz): ADC sample → sensor health → intent law → start
+interlock → backward gate → hold-to-run → reference (v_ref, ω_ref).
+:meth:`Controller.motion_task` runs at the motion rate (500 Hz): drive
+feedback → link watchdog → limits → wheel speeds → one batch of CAN commands.
+
+Time is the integer ``t_ns`` each task is called with (the scheduler's
+deadline); the controller never reads a clock, so it runs the same in
+simulated and wall-clock time. Every state change is recorded with its time
+and cause in :attr:`Controller.transitions` (and passed to ``on_transition``).
+
+A fault (sensor, link, drive, CAN send, start-up) latches: the command ramps
+to zero at the emergency decelerations, then both drives are sent zero
+velocity and IDLE. Only :meth:`Controller.request_reset` clears it, and only
+while the rider is neutral and no fault condition is present; the drives are
+then started again and the start interlock must be satisfied anew.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import can
+
+from firmware_bridge.adc import AdcSample, AdcSource
+from firmware_bridge.can.protocol import DriveProtocol, DriveSide
+from firmware_bridge.config import RiderProfile, VehicleConfig
+from firmware_bridge.errors import CanLinkError
+from firmware_bridge.intent import Intent, IntentParams, intent_tick, thumb_pressures
+from firmware_bridge.safety import (
+    BackwardGate,
+    FaultLatch,
+    LinkWatchdog,
+    MotionLimiter,
+    SensorHealth,
+    StartInterlock,
+)
+from firmware_bridge.safety.limits import LimitedCommand
+from firmware_bridge.safety.watchdog import RUNNING_AXIS_STATE
+from firmware_bridge.states import ControllerState
+
+S = ControllerState
+_ZERO_INTENT = Intent(0.0, 0.0, 0.0, 0.0, False)
+_ZERO_CMD = LimitedCommand(0.0, 0.0, 0.0, 0.0, 1.0)
+_MOVING_STATES = (S.READY, S.DRIVING)
+_STOPPING_STATES = (S.FAULT, S.ESTOP)
+
+
+@dataclass(frozen=True, slots=True)
+class Transition:
+    """A state change: when (ns), from, to, and why."""
+
+    t_ns: int
+    src: ControllerState
+    dst: ControllerState
+    cause: str
+
+
+class _AliveView:
+    """A drive's link status with axis state and error masked: used to ask whether
+    the link itself (heartbeat, feedback) is alive while the drive is idle."""
+
+    __slots__ = ("_fb", "axis_error", "axis_state")
+
+    def __init__(self, fb: object, running_state: int) -> None:
+        self._fb = fb
+        self.axis_error = 0
+        self.axis_state = running_state
+
+    @property
+    def heartbeat_t_ns(self) -> int | None:
+        return self._fb.heartbeat_t_ns  # type: ignore[attr-defined,no-any-return]
+
+    @property
+    def encoder_t_ns(self) -> int | None:
+        return self._fb.encoder_t_ns  # type: ignore[attr-defined,no-any-return]
+
+
+class Controller:
+    """The controller of one vehicle (one rider profile at a time).
+
+    Args:
+        vehicle: the validated vehicle file.
+        profile: the rider's calibration profile.
+        adc: the ADC source (real board driver or the bench's replay).
+        drives: the drive protocol on the CAN bus.
+        start_ns: power-up time, ns.
+        on_transition: called with every :class:`Transition` as it happens.
+    """
+
+    def __init__(
+        self,
+        vehicle: VehicleConfig,
+        profile: RiderProfile,
+        adc: AdcSource,
+        drives: DriveProtocol,
+        *,
+        start_ns: int = 0,
+        on_transition: Callable[[Transition], None] | None = None,
+    ) -> None:
+        self.vehicle = vehicle
+        self.params = IntentParams.from_config(vehicle, profile)
+        self.profile = profile
+        self.adc = adc
+        self.drives = drives
+        self.health = SensorHealth.from_config(vehicle)
+        self.interlock = StartInterlock.from_config(vehicle)
+        self.gate = BackwardGate.from_config(vehicle)
+        self.limiter = MotionLimiter.from_config(vehicle)
+        self.watchdog = LinkWatchdog.from_config(vehicle, start_ns)
+        self.latch = FaultLatch()
+        self.on_transition = on_transition
+        self._p_neutral = vehicle.intent.p_neutral
+        self._running_state = RUNNING_AXIS_STATE[vehicle.drive.protocol]
+        self._fb_left = drives.feedback(DriveSide.LEFT)
+        self._fb_right = drives.feedback(DriveSide.RIGHT)
+        self._alive = (_AliveView(self._fb_left, self._running_state),
+                       _AliveView(self._fb_right, self._running_state))
+
+        self.state: ControllerState = S.BOOT
+        self.transitions: list[Transition] = [Transition(start_ns, S.BOOT, S.BOOT, "power-up")]
+        # Outputs of the latest ticks, read by recorders and traces.
+        self.sample: AdcSample | None = None
+        self.intent: Intent = _ZERO_INTENT
+        self.thumbs: tuple[float, float] = (0.0, 0.0)
+        self.v_ref_mps = 0.0
+        self.omega_ref_radps = 0.0
+        self.gate_open = False
+        self.neutral = False
+        self.cmd: LimitedCommand = _ZERO_CMD
+        self.cmd_frames: tuple[int, int] = (0, 0)
+        self.sample_age_ns = 0
+        self._send_failures = 0
+        self._drives_idle = False
+
+    # State changes -----------------------------------------------------------
+    def _go(self, t_ns: int, dst: ControllerState, cause: str) -> None:
+        if dst == self.state:
+            return
+        tr = Transition(t_ns, self.state, dst, cause)
+        self.state = dst
+        self.transitions.append(tr)
+        if self.on_transition is not None:
+            self.on_transition(tr)
+
+    def trip(self, cause: str, t_ns: int) -> None:
+        """Latch a fault (first cause kept) and start the controlled stop."""
+        self.latch.trip(cause, t_ns)
+        self.v_ref_mps = self.omega_ref_radps = 0.0
+        self.gate.reset()
+        if self.state not in _STOPPING_STATES:
+            self._go(t_ns, S.FAULT, cause)
+
+    def estop(self, t_ns: int, cause: str = "emergency stop requested") -> None:
+        """Emergency stop: Estop to both drives (they disarm at once), latched."""
+        self.latch.trip(cause, t_ns)
+        self.v_ref_mps = self.omega_ref_radps = 0.0
+        self.gate.reset()
+        try:
+            self.drives.estop(t_ns)
+        except CanLinkError:
+            self._send_failures += 1
+        self._drives_idle = True
+        self._go(t_ns, S.ESTOP, cause)
+
+    def request_reset(self, t_ns: int) -> bool:
+        """Ask to clear a latched fault (FAULT or ESTOP).
+
+        Accepted only when the command has ramped to zero, the rider is neutral
+        (P < p_neutral) and no fault condition is present now; the drives are
+        then started again (BOOT) and neutral must be held anew.
+
+        Returns:
+            True if the fault was cleared (or none was latched).
+        """
+        if self.state not in _STOPPING_STATES:
+            return not self.latch.latched
+        stopped = self.cmd.v_mps == 0.0 and self.cmd.omega_radps == 0.0
+        active = self._sensor_cause(t_ns) is not None or self.watchdog.check(
+            t_ns, *self._alive) is not None
+        if not stopped or not self.latch.request_reset(t_ns, neutral=self.neutral,
+                                                       fault_active=active):
+            return False
+        self.limiter.reset()
+        self.gate.reset()
+        self.interlock.reset(t_ns)
+        self.health.reset()
+        reset_startup = getattr(self.drives, "reset_startup", None)
+        if reset_startup is not None:
+            reset_startup()
+        self._drives_idle = False
+        self._send_failures = 0
+        self._go(t_ns, S.BOOT, "fault reset (neutral seen, reset requested)")
+        return True
+
+    def begin_calibration(self, t_ns: int) -> bool:
+        """Enter CALIBRATING (only from WAIT_NEUTRAL or READY, at standstill)."""
+        if self.state not in (S.WAIT_NEUTRAL, S.READY) or self.cmd.v_mps or self.cmd.omega_radps:
+            return False
+        self._go(t_ns, S.CALIBRATING, "calibration started")
+        return True
+
+    def end_calibration(self, t_ns: int, profile: RiderProfile | None) -> None:
+        """Leave CALIBRATING, with a new profile if one was made (None keeps the old)."""
+        if self.state != S.CALIBRATING:
+            return
+        if profile is not None:
+            self.params = IntentParams.from_config(self.vehicle, profile)
+            self.profile = profile
+        self.interlock.reset(t_ns)
+        self._go(t_ns, S.WAIT_NEUTRAL, "calibration ended" if profile else "calibration aborted")
+
+    # The 150 Hz task -----------------------------------------------------------
+    def _sensor_cause(self, t_ns: int) -> str | None:
+        return self.health.check_sample(self.adc.read(t_ns), t_ns)
+
+    def intent_task(self, t_ns: int) -> None:
+        """One intent tick at ``t_ns``: sample → health → intent → gate → reference."""
+        sample = self.adc.read(t_ns)
+        cause = self.health.check_sample(sample, t_ns)
+        if sample is not None:
+            self.sample = sample
+        if cause is not None:
+            self.intent = _ZERO_INTENT
+            self.neutral = False
+            if self.state not in _STOPPING_STATES and self.state != S.BOOT:
+                self.trip(cause, t_ns)
+            return
+        assert sample is not None  # health passed
+        params = self.params
+        intent = intent_tick(sample.values, params)
+        self.intent = intent
+        tl, tr = thumb_pressures(sample.values, params)
+        self.thumbs = (tl, tr)
+        self.neutral = intent.pressure < self._p_neutral
+        state = self.state
+        if state == S.WAIT_NEUTRAL and self.interlock.update(intent.pressure, t_ns):
+            self._go(t_ns, S.READY, "neutral held (start interlock satisfied)")
+            state = S.READY
+        cmd = self.cmd
+        gated = self.gate.update(t_ns, tl, tr, intent.v_mps, intent.omega_radps,
+                                 intent.pressure, cmd.v_mps, cmd.omega_radps)
+        self.gate_open = gated.open
+        if state in _MOVING_STATES:
+            v, w = gated.v_ref_mps, gated.omega_ref_radps
+            if not intent.active and gated.thumbs_pressed < 2:  # hold-to-run
+                v = w = 0.0
+            self.v_ref_mps, self.omega_ref_radps = v, w
+            if state == S.READY and (v != 0.0 or w != 0.0):
+                self._go(t_ns, S.DRIVING, "rider intent")
+        else:
+            self.v_ref_mps = self.omega_ref_radps = 0.0
+
+    # The 500 Hz task -------------------------------------------------------------
+    def motion_task(self, t_ns: int) -> None:
+        """One motion tick at ``t_ns``: feedback → watchdog → limits → CAN batch."""
+        drives = self.drives
+        state = self.state
+        self.cmd_frames = (0, 0)
+        if state == S.BOOT:
+            self._boot_step(t_ns)
+            return
+        drives.poll(t_ns)
+        if state not in _STOPPING_STATES:
+            cause = self.watchdog.check(
+                t_ns, self._fb_left, self._fb_right, send_failures=self._send_failures,
+                **self._bus_flags())
+            self._send_failures = 0
+            if cause is not None:
+                self.trip(cause, t_ns)
+                state = self.state
+        if state in _STOPPING_STATES:
+            self._stop_step(t_ns)
+            return
+        if state in _MOVING_STATES:
+            cmd = self.limiter.step(self.v_ref_mps, self.omega_ref_radps)
+        else:
+            cmd = self.limiter.step(0.0, 0.0)
+        self.cmd = cmd
+        if self.sample is not None:
+            self.sample_age_ns = t_ns - self.sample.t_ns
+        try:
+            drives.command(cmd.left_radps, cmd.right_radps, t_ns)
+        except CanLinkError as err:
+            self._send_failures += 1
+            self.trip(str(err), t_ns)
+            return
+        self.cmd_frames = (1, 1)
+        if state == S.DRIVING and cmd.v_mps == 0.0 and cmd.omega_radps == 0.0 and (
+                self.v_ref_mps == 0.0 and self.omega_ref_radps == 0.0):
+            self._go(t_ns, S.READY, "released, stopped")
+
+    def _bus_flags(self) -> dict[str, bool]:
+        """python-can reports bus-off as ``BusState.ERROR``, error-passive as ``PASSIVE``."""
+        st = self.drives.bus_state()
+        return {"bus_off": st == can.BusState.ERROR, "error_passive": st == can.BusState.PASSIVE}
+
+    def _boot_step(self, t_ns: int) -> None:
+        try:
+            status = self.drives.startup_step(t_ns)
+        except CanLinkError as err:
+            self.trip(f"drive start-up: {err}", t_ns)
+            self._drives_idle = True
+            return
+        if status.ready:
+            self.watchdog.restart(t_ns)
+            self.interlock.reset(t_ns)
+            self._go(t_ns, S.WAIT_NEUTRAL, "drives up (closed-loop control)")
+        elif status.failed:
+            self.trip(f"drive start-up failed: {status.message}", t_ns)
+            self._drives_idle = True
+
+    def _stop_step(self, t_ns: int) -> None:
+        """Controlled stop at the emergency decelerations, then drives to idle."""
+        cmd = self.limiter.step(0.0, 0.0, emergency=True)
+        self.cmd = cmd
+        if self._drives_idle:
+            return
+        try:
+            if cmd.v_mps == 0.0 and cmd.omega_radps == 0.0:
+                self.drives.stop(t_ns)
+                self._drives_idle = True
+                self.cmd_frames = (1, 1)
+            else:
+                self.drives.command(cmd.left_radps, cmd.right_radps, t_ns)
+                self.cmd_frames = (1, 1)
+        except CanLinkError:
+            self._send_failures += 1
+            if cmd.v_mps == 0.0 and cmd.omega_radps == 0.0:
+                self._drives_idle = True  # nothing more we can do on this bus
+
+    # Introspection -----------------------------------------------------------------
+    @property
+    def fault_latched(self) -> bool:
+        return self.latch.latched
+
+    @property
+    def fault_cause(self) -> str | None:
+        return self.latch.cause
+

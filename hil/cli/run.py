@@ -1,0 +1,86 @@
+"""``hil run``: run scenarios on virtual CAN with simulated drives.
+
+Exit 0 when every scenario meets its expected verdict, 1 when any does not,
+2 on bad input (nothing run), 130 when interrupted (what was recorded is written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from hil.report import ScenarioResult, format_summary_table, write_junit_xml, write_report_json
+from hil.runner import RunOptions, suite_meets_expectations
+from hil.suite import load_suite, run_suite, timestamp_dir
+
+
+def add_subparser(sub: Any) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run scenarios in simulated (or wall-clock) time and check them",
+        description="Run scenario files or folders on virtual CAN with simulated drives; "
+        "write report.json, junit.xml and per scenario signals.csv, the CAN log and a "
+        "Rerun trace.",
+    )
+    p.add_argument("paths", nargs="+", metavar="PATH", help="scenario file or folder")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default runs/<timestamp>/)")
+    p.add_argument("--realtime", action="store_true", help="run in wall-clock time")
+    p.add_argument("--seed", type=int, default=None, help="override every scenario's seed")
+    p.add_argument("-k", dest="patterns", action="append", default=[], metavar="PATTERN",
+                   help="only scenarios whose name or path contains PATTERN (repeatable)")
+    p.add_argument("-j", dest="jobs", type=int, default=1, metavar="N",
+                   help="run in N worker processes (same results)")
+    p.add_argument("--update-golden", action="store_true",
+                   help="store each scenario's command stream as its golden reference")
+    p.add_argument("--no-trace", action="store_true", help="do not write trace.rrd")
+    p.add_argument("--can-log", choices=["blf", "asc"], default="blf",
+                   help="CAN log format (default blf)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_do_run)
+
+
+def _progress(quiet: bool):
+    start = time.monotonic()
+
+    def show(done: int, total: int, res: ScenarioResult) -> None:
+        if quiet:
+            return
+        width = 24
+        filled = int(width * done / max(total, 1))
+        bar = "#" * filled + "-" * (width - filled)
+        print(f"[{bar}] {done:>3}/{total} {res.name:<40.40} {res.verdict:<5} "
+              f"{time.monotonic() - start:6.1f} s", file=sys.stderr, flush=True)
+
+    return show
+
+
+def _do_run(args: argparse.Namespace) -> int:
+    if args.jobs < 1:
+        print("hil run: error: -j: expected a whole number >= 1", file=sys.stderr)
+        return 2
+    entries = load_suite(args.paths, args.patterns)
+    if not entries:
+        print("hil run: error: -k: no scenario matches", file=sys.stderr)
+        return 2
+    out = args.out if args.out is not None else timestamp_dir(Path("runs"))
+    out.mkdir(parents=True, exist_ok=True)
+    opts = RunOptions(realtime=args.realtime, seed=args.seed, trace=not args.no_trace,
+                      can_log_suffix="." + args.can_log, update_golden=args.update_golden)
+    t0 = time.monotonic()
+    outcome = run_suite(entries, out, opts, jobs=args.jobs, progress=_progress(args.quiet))
+    meta = {"paths": [str(p) for p in args.paths], "out": str(out), "jobs": args.jobs,
+            "realtime": args.realtime, "seed": args.seed, "interrupted": outcome.interrupted,
+            "wall_s": round(time.monotonic() - t0, 3)}
+    write_report_json(out / "report.json", outcome.results, meta)
+    write_junit_xml(out / "junit.xml", outcome.results)
+    print(format_summary_table(outcome.results))
+    print(f"outputs: {out}/ (report.json, junit.xml, one folder per scenario)")
+    if outcome.interrupted:
+        print(f"hil run: interrupted after {len(outcome.results)} of {len(entries)} scenarios",
+              file=sys.stderr)
+        return 130
+    return 0 if suite_meets_expectations(outcome.results) else 1

@@ -1,0 +1,203 @@
+"""The bench rig: the controller, its CAN link, drives (simulated or real), the
+plant and the recorder, wired onto one scheduler.
+
+:class:`Rig` is shared by ``hil run`` (simulated drives on a ``virtual`` bus,
+simulated time by default) and ``hil bench`` (real drives on any python-can
+bus, wall-clock time). Task order at one instant (docs/internals.md): fault
+timeline 5, drive simulators 10, controller intent 20, controller motion 30,
+plant + recorder 40.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import can
+import numpy as np
+
+from firmware_bridge.adc import AdcSource
+from firmware_bridge.can.bus import open_bus
+from firmware_bridge.can.log import CanLog
+from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
+from firmware_bridge.controller import Controller, Transition
+from firmware_bridge.scheduler import Scheduler
+from firmware_bridge.states import ControllerState
+from hil.drive_sim import DriveSimPair, SimDriveParams
+from hil.plant import Plant
+from hil.signals import SignalRecorder
+
+NS_PER_S = 1_000_000_000
+TWO_PI = 2.0 * math.pi
+
+
+class SendFailureBus:
+    """Fault injection in front of a python-can bus: while ``failing`` is set,
+    ``send`` raises :class:`can.CanOperationError` as a dead transceiver would;
+    everything else is delegated to the real bus."""
+
+    def __init__(self, bus: can.BusABC) -> None:
+        self._bus = bus
+        self.failing = False
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.failing:
+            raise can.CanOperationError("injected CAN send failure (transceiver fault)")
+        self._bus.send(msg, timeout)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._bus, name)
+
+
+@dataclass(frozen=True)
+class TimedAction:
+    """Something the fault timeline does at ``t_ns``."""
+
+    t_ns: int
+    text: str
+    apply: Callable[[], None]
+
+
+class Rig:
+    """One controller with its bus, drives, plant and recorder on a scheduler.
+
+    Args:
+        vehicle, profile: the configuration.
+        adc: the ADC source the controller reads.
+        scheduler: the scheduler (simulated or wall clock).
+        can_log_path: where to write every CAN frame (.blf/.asc), or None.
+        simulate_drives: run two simulated drives on the same bus (``virtual``
+            channel unique to this rig unless ``can_cfg`` says otherwise).
+        can_cfg: the bus; default the vehicle's, with a fresh virtual channel
+            when simulating.
+        sim_params: drive simulator overrides.
+        rng: randomness for the simulators (frame loss, corruption).
+        on_chunk: passed to the recorder (e.g. a trace writer).
+    """
+
+    def __init__(
+        self,
+        vehicle: VehicleConfig,
+        profile: RiderProfile,
+        adc: AdcSource,
+        scheduler: Scheduler,
+        *,
+        can_log_path: Any = None,
+        simulate_drives: bool = True,
+        can_cfg: CanConfig | None = None,
+        sim_params: SimDriveParams | None = None,
+        rng: np.random.Generator | None = None,
+        on_chunk: Callable[[dict[str, np.ndarray]], None] | None = None,
+    ) -> None:
+        self.vehicle = vehicle
+        self.scheduler = scheduler
+        rng = rng if rng is not None else np.random.default_rng(0)
+        if can_cfg is None:
+            can_cfg = vehicle.can
+            if simulate_drives and can_cfg.interface == "virtual":
+                can_cfg = can_cfg.model_copy(update={"channel": f"hil-{uuid.uuid4().hex}"})
+        self.can_cfg = can_cfg
+        self.can_log = CanLog(can_log_path) if can_log_path is not None else None
+        self.bus = open_bus(can_cfg)
+        self.sim_bus: can.BusABC | None = None
+        self.sims: DriveSimPair | None = None
+        if simulate_drives:
+            self.sim_bus = open_bus(can_cfg)
+            self.sims = DriveSimPair(self.sim_bus, vehicle, rng=rng,
+                                     tick_rate_hz=vehicle.motion.rate_hz, params=sim_params)
+        self.link_bus = SendFailureBus(self.bus)
+        self.drives = OdriveCanSimple(self.link_bus, vehicle.drive, vehicle.geometry,  # type: ignore[arg-type]
+                                      log=self.can_log)
+        self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk)
+        self.controller = Controller(vehicle, profile, adc, self.drives,
+                                     on_transition=self._on_transition)
+        self.plant = Plant(vehicle.geometry)
+        self._actions: list[TimedAction] = []
+        self._next_action = 0
+        g = vehicle.geometry
+        s = vehicle.drive.wheel_signs
+        self._sim_k = (TWO_PI / (g.gear_ratio * s.left), TWO_PI / (g.gear_ratio * s.right))
+        self._zeros = (0.0,) * len(vehicle.channels)
+        self._closed = False
+
+    # Wiring --------------------------------------------------------------------
+    def add_actions(self, actions: list[TimedAction]) -> None:
+        """Timed fault injections (applied at the start of their motion tick)."""
+        self._actions = sorted([*self._actions, *actions], key=lambda a: a.t_ns)
+
+    def add_tasks(self) -> None:
+        """Put every task of the rig on the scheduler."""
+        sched, rate = self.scheduler, self.vehicle.motion.rate_hz
+        if self._actions:
+            sched.add_task("faults", rate, self._fault_task, order=5)
+        if self.sims is not None:
+            self.sims.add_to(sched, order=10)
+        sched.add_task("intent", self.vehicle.intent.rate_hz, self.controller.intent_task,
+                       order=20)
+        sched.add_task("motion", rate, self.controller.motion_task, order=30)
+        sched.add_task("record", rate, self.record_task, order=40)
+
+    def _on_transition(self, tr: Transition) -> None:
+        level = "WARN" if tr.dst in (ControllerState.FAULT, ControllerState.ESTOP) else "INFO"
+        self.recorder.event(tr.t_ns / NS_PER_S, "state",
+                            level, f"{tr.src.name} -> {tr.dst.name}: {tr.cause}")
+
+    def _fault_task(self, t_ns: int) -> None:
+        acts = self._actions
+        while self._next_action < len(acts) and acts[self._next_action].t_ns <= t_ns:
+            a = acts[self._next_action]
+            self._next_action += 1
+            a.apply()
+            self.recorder.event(t_ns / NS_PER_S, "fault_injection", "WARN", a.text)
+
+    # The per-tick record --------------------------------------------------------
+    def wheel_speeds_true(self) -> tuple[float, float]:
+        """The wheels' actual speeds (rad/s): the simulators' state, else the feedback."""
+        if self.sims is not None:
+            kl, kr = self._sim_k
+            return self.sims.left.vel_turns_s * kl, self.sims.right.vel_turns_s * kr
+        c = self.controller
+        return c._fb_left.wheel_radps, c._fb_right.wheel_radps
+
+    def record_task(self, t_ns: int) -> None:
+        """Advance the plant and append one signal row (after the motion tick)."""
+        c = self.controller
+        wl, wr = self.wheel_speeds_true()
+        x, y, h = self.plant.advance_to(t_ns, wl, wr)
+        cmd, it = c.cmd, c.intent
+        sample = c.sample
+        values = sample.values if sample is not None else self._zeros
+        fl, fr = c.cmd_frames
+        self.recorder.append((
+            t_ns / NS_PER_S, int(c.state), it.cop, it.pressure, c.v_ref_mps, c.omega_ref_radps,
+            cmd.v_mps, cmd.omega_radps, cmd.left_radps, cmd.right_radps,
+            c._fb_left.wheel_radps, c._fb_right.wheel_radps, c.thumbs[0], c.thumbs[1],
+            float(c.gate_open), x, y, h, float(c.latch.latched), float(it.active),
+            float(fl), float(fr), *values))
+
+    # Shutdown -----------------------------------------------------------------
+    def shutdown(self, t_ns: int) -> None:
+        """Zero velocity and idle to every drive (best effort), then close the buses
+        and the CAN log. Safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        self.link_bus.failing = False
+        # Shutdown must go on whatever the bus says (a failed bus is why we may be here).
+        with contextlib.suppress(Exception):
+            self.drives.stop(t_ns)
+        if self.sims is not None:
+            # let the simulators see the stop frames before the bus closes
+            with contextlib.suppress(Exception):
+                self.sims.tick(t_ns)
+                self.drives.poll(t_ns)
+        for bus in (self.bus, self.sim_bus):
+            if bus is not None:
+                bus.shutdown()
+        if self.can_log is not None:
+            self.can_log.stop()

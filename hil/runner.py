@@ -1,0 +1,289 @@
+"""Running one scenario: stimulus → rig → scheduler → signals → checks → outputs.
+
+``run_scenario_file`` never raises for a scenario problem: a bad file or a
+crash becomes an ``error`` result with its message (or traceback), so a suite
+goes on. The outputs are written in a ``finally`` (also on Ctrl-C, which is
+re-raised after them): ``signals.csv``, the CAN log, ``trace.rrd``, and for a
+calibrating scenario the ``profile.yaml`` it made.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+import traceback
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from firmware_bridge.calibration import calibrate, write_profile
+from firmware_bridge.clock import SimClock, WallClock
+from firmware_bridge.config import RiderProfile, VehicleConfig, load_profile, nominal_profile_path
+from firmware_bridge.errors import QoloError
+from firmware_bridge.scheduler import Scheduler
+from hil import scenario as sc
+from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
+from hil.expectations import evaluate
+from hil.golden import compare_golden, golden_path, write_golden
+from hil.metrics import metrics_from_columns
+from hil.replay_adc import ReplayAdc
+from hil.report import ScenarioResult
+from hil.rig import Rig, TimedAction
+from hil.signals import Signals
+from hil.stimulus import build_stimulus, sweep_recordings
+
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run: ``realtime`` wall clock, ``seed`` override, outputs to write."""
+
+    realtime: bool = False
+    seed: int | None = None
+    trace: bool = True
+    can_log_suffix: str = ".blf"
+    update_golden: bool = False
+
+
+def scenario_meets_expectation(res: ScenarioResult) -> bool:
+    """A scenario met its expected verdict (negative scenarios must fail a check)."""
+    return res.suite_passed
+
+
+def suite_meets_expectations(results: Sequence[ScenarioResult]) -> bool:
+    return all(scenario_meets_expectation(r) for r in results)
+
+
+def _ns(t_s: float) -> int:
+    return round(t_s * NS_PER_S)
+
+
+def reaction_bound_s(kind: str, vehicle: VehicleConfig) -> float | None:
+    """How soon (s) the controller must latch a fault after an injection starts.
+
+    None for kinds that need not fault (a fraction of frames lost or corrupted).
+    Each bound is the detection rule's own time plus the task periods that
+    sample it: one intent period for sensor faults, two motion ticks for link
+    faults (the frame in flight and the tick that sees its absence).
+    """
+    intent_s = 1.0 / vehicle.intent.rate_hz
+    tick_s = 1.0 / vehicle.motion.rate_hz
+    d, s = vehicle.drive, vehicle.safety
+    bounds = {
+        "sensor_nan": intent_s + tick_s,
+        "sensor_out_of_range": intent_s + tick_s,
+        "sensor_stale": s.stale_sample_s + 2 * intent_s + tick_s,
+        "sensor_stuck": None if s.stuck_s is None else s.stuck_s + 2 * intent_s + tick_s,
+        "drive_silent": d.feedback_timeout_s + 2 * tick_s,
+        "drive_no_feedback": d.feedback_timeout_s + 2 * tick_s,
+        "drive_error": d.heartbeat_period_s + 2 * tick_s,
+        "can_send_failure": 2 * tick_s,
+    }
+    return bounds.get(kind)
+
+
+def _drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
+    """The fault timeline of the drive- and link-side faults."""
+    acts: list[TimedAction] = []
+    sims = rig.sims
+    for f in scn.faults:
+        if isinstance(f, sc.SENSOR_FAULTS):
+            continue
+        start, end = _ns(f.t_s), None if f.until_s is None else _ns(f.until_s)
+        if isinstance(f, sc.CanSendFailure):
+            def on(r: Rig = rig) -> None:
+                r.link_bus.failing = True
+
+            def off(r: Rig = rig) -> None:
+                r.link_bus.failing = False
+            acts.append(TimedAction(start, "CAN send failure injected", on))
+            if end is not None:
+                acts.append(TimedAction(end, "CAN send failure cleared", off))
+            continue
+        if sims is None:
+            continue
+        kind, params = _sim_fault(f)
+        side = f.side
+
+        def on_f(k: str = kind, p: dict[str, Any] = params, sd: str = side) -> None:
+            sims.set_fault(k, sd, **p)
+
+        def off_f(k: str = kind, sd: str = side) -> None:
+            sims.clear_fault(k, sd)
+        acts.append(TimedAction(start, f"{f.kind} injected ({side})", on_f))
+        if end is not None:
+            acts.append(TimedAction(end, f"{f.kind} cleared ({side})", off_f))
+    return acts
+
+
+def _sim_fault(f: Any) -> tuple[str, dict[str, Any]]:
+    """Scenario fault → (drive simulator fault kind, parameters)."""
+    if isinstance(f, sc.DriveSilent):
+        return "silent", {}
+    if isinstance(f, sc.DriveErrorFault):
+        return "error", {"axis_error": f.axis_error}
+    if isinstance(f, sc.DriveNoFeedback):
+        return "no_feedback", {}
+    if isinstance(f, sc.FrameLoss):
+        return "drop", {"p": f.fraction}
+    if isinstance(f, sc.FrameCorrupt):
+        return "corrupt", {"p": f.fraction}
+    raise TypeError(f"not a drive fault: {f!r}")
+
+
+def _profile_for(scn: sc.Scenario, out_dir: Path, rng: np.random.Generator) -> RiderProfile:
+    """The scenario's profile; with ``calibrate``, Algorithm 1 on a replayed sweep."""
+    res = scn.resolved
+    if scn.calibrate is None:
+        assert res.profile is not None
+        return res.profile
+    vehicle = res.vehicle
+    nominal = load_profile(nominal_profile_path(res.vehicle_path), vehicle)
+    neutral, sweep = sweep_recordings(vehicle, nominal, res.rider, rng,
+                                      scn.calibrate.neutral_s, scn.calibrate.sweep_segment_s)
+    prof = calibrate(vehicle, neutral, sweep, rider=res.rider.name,
+                     created=datetime.now(UTC).isoformat(timespec="seconds"),
+                     sources={"neutral": f"synthetic rider {res.rider.name}, "
+                              f"{scn.calibrate.neutral_s} s",
+                              "sweep": f"synthetic sweep, 10 x {scn.calibrate.sweep_segment_s} s",
+                              "scenario": str(res.file)})
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_profile(prof, out_dir / "profile.yaml")
+    return prof
+
+
+def scenario_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioResult:
+    """Run a loaded scenario and write its outputs under ``out_dir``.
+
+    Raises:
+        QoloError: configuration problems found while building the run.
+        KeyboardInterrupt: after the outputs recorded so far are written.
+    """
+    res = scn.resolved
+    vehicle = res.vehicle
+    name = scn.name or res.file.stem
+    seed = scn.seed if opts.seed is None else opts.seed
+    rng = np.random.default_rng(seed)
+    rng_cal, rng_stim, rng_sim = rng.spawn(3)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    profile = _profile_for(scn, out_dir, rng_cal)
+    stim = build_stimulus(scn, vehicle, profile, rng_stim)
+    adc = ReplayAdc(vehicle.channels, stim.t_ns, stim.values, stim.frozen)
+    clock = WallClock(spin_ns=vehicle.motion.wall_spin_ns) if opts.realtime else SimClock()
+    sched = Scheduler(clock)
+    trace = None
+    if opts.trace:
+        from hil.trace_rerun import CourseMarker, TraceWriter
+
+        trace = TraceWriter(out_dir / "trace.rrd", scenario_name=name, vehicle=vehicle,
+                            profile=profile, adc_channels=vehicle.channels,
+                            course_markers=[CourseMarker(m.name, m.x_m, m.y_m)
+                                            for m in scn.course])
+    can_log = out_dir / f"can{opts.can_log_suffix}"
+    rig = Rig(vehicle, profile, adc, sched, can_log_path=can_log, simulate_drives=True,
+              sim_params=scn.drives, rng=rng_sim,
+              on_chunk=trace.write_chunk if trace is not None else None)
+    rig.add_actions(_drive_actions(rig, scn))
+    rig.add_tasks()
+    end_ns = _ns(scn.duration_s)
+    wall0 = time.perf_counter()
+    signals: Signals | None = None
+    try:
+        sched.run(until_ns=end_ns)
+    finally:
+        rig.shutdown(end_ns)
+        signals = rig.recorder.finish()
+        signals.write_csv(out_dir / "signals.csv")
+        if trace is not None:
+            trace.write_chunk(rig.recorder.pending_chunk())
+            trace.write_events(signals.events)
+            trace.close()
+    wall_s = time.perf_counter() - wall0
+    checks = _all_checks(scn, vehicle, signals, sched, opts)
+    for c in checks:
+        if not c.passed and c.t_s is not None:
+            signals.events.append(_violation(c))
+    if trace is not None:
+        _add_violations_and_can(out_dir / "trace.rrd", name, vehicle, profile, signals, can_log,
+                                checks, scn)
+    metrics = metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict()
+    metrics["real_time_factor"] = round(scn.duration_s / wall_s, 2) if wall_s > 0 else None
+    outputs = {"signals": str(out_dir / "signals.csv"), "can_log": str(can_log)}
+    if trace is not None:
+        outputs["trace"] = str(out_dir / "trace.rrd")
+    if scn.calibrate is not None:
+        outputs["profile"] = str(out_dir / "profile.yaml")
+    return ScenarioResult.from_checks(
+        name, str(res.file), checks, expected_verdict=scn.expected_verdict, metrics=metrics,
+        outputs=outputs, duration_s=scn.duration_s, wall_time_s=round(wall_s, 3))
+
+
+def _violation(c: CheckResult) -> Any:
+    from hil.signals import Event
+
+    return Event(float(c.t_s or 0.0), "violation", "ERROR", f"{c.name}: {c.detail}")
+
+
+def _add_violations_and_can(path: Path, name: str, vehicle: VehicleConfig, profile: RiderProfile,
+                            signals: Signals, can_log: Path, checks: list[CheckResult],
+                            scn: sc.Scenario) -> None:
+    """Rewrite the trace with the check violations and CAN statistics included."""
+    from hil.trace_rerun import CourseMarker, write_trace
+
+    write_trace(path, signals, scenario_name=name, vehicle=vehicle, profile=profile,
+                course_markers=[CourseMarker(m.name, m.x_m, m.y_m) for m in scn.course],
+                can_log=can_log)
+
+
+def _all_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals, sched: Scheduler,
+                opts: RunOptions) -> list[CheckResult]:
+    faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, vehicle))
+              for f in scn.faults]
+    jitter_p99 = jitter_bound = None
+    if opts.realtime:
+        st = sched.stats().get("motion")
+        jitter_p99 = st.jitter_p99_ns if st is not None else None
+        jitter_bound = vehicle.motion.jitter_bound_ns
+    ctx = CheckContext.from_vehicle(vehicle, faults, realtime=opts.realtime,
+                                    jitter_p99_ns=jitter_p99, jitter_bound_ns=jitter_bound)
+    checks = run_checks(signals, ctx)
+    checks += evaluate(scn.expect, signals)
+    gpath = golden_path(scn.resolved.file)
+    digest = scenario_hash(scn.resolved.file)
+    if opts.update_golden:
+        write_golden(gpath, signals, scenario_hash=digest)
+    elif not opts.realtime and opts.seed is None:
+        checks.append(compare_golden(gpath, signals, scenario_hash=digest))
+    return checks
+
+
+def run_scenario_file(path: str | Path, out_dir: Path, opts: RunOptions) -> ScenarioResult:
+    """Load and run one scenario file; problems become an ``error`` result."""
+    p = Path(path)
+    t0 = time.perf_counter()
+    try:
+        scn = sc.load_scenario(p)
+    except QoloError as err:
+        return ScenarioResult(name=p.stem, file=str(p), verdict="error", error=str(err))
+    try:
+        return run_scenario(scn, out_dir, opts)
+    except KeyboardInterrupt:
+        raise
+    except QoloError as err:
+        return ScenarioResult(name=scn.name or p.stem, file=str(p), verdict="error",
+                              expected_verdict=scn.expected_verdict, error=str(err),
+                              wall_time_s=round(time.perf_counter() - t0, 3))
+    except Exception:  # noqa: BLE001 - a crashing scenario must not stop the suite
+        return ScenarioResult(name=scn.name or p.stem, file=str(p), verdict="error",
+                              expected_verdict=scn.expected_verdict,
+                              error=traceback.format_exc(),
+                              wall_time_s=round(time.perf_counter() - t0, 3))

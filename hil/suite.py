@@ -1,0 +1,163 @@
+"""Running a suite of scenarios: discovery, filtering, validation first, ``-j N``.
+
+All scenario files are loaded and validated before anything runs, so a bad
+file stops the suite with one line (exit 2) and nothing is run. Scenarios then
+run in order (or in ``jobs`` worker processes, with the same results) and the
+report is written even when the run is interrupted.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from firmware_bridge.errors import ConfigError
+from hil.report import ScenarioResult
+from hil.runner import RunOptions, run_scenario_file
+from hil.scenario import Scenario, load_scenario
+
+SCENARIO_SUFFIXES = (".yaml", ".yml")
+
+
+@dataclass(frozen=True)
+class SuiteEntry:
+    """One scenario of a suite: its file, its loaded form and its output folder name."""
+
+    path: Path
+    scenario: Scenario
+    out_name: str
+
+
+@dataclass
+class SuiteOutcome:
+    results: list[ScenarioResult] = field(default_factory=list)
+    interrupted: bool = False
+
+
+def discover(paths: Sequence[str | Path]) -> list[Path]:
+    """Scenario files named by ``paths`` (files, or folders searched recursively).
+
+    Raises:
+        ConfigError: a path does not exist, or a folder holds no scenario.
+    """
+    found: list[Path] = []
+    for raw in paths:
+        p = Path(raw)
+        if p.is_dir():
+            files = sorted(
+                f for f in p.rglob("*")
+                if f.suffix in SCENARIO_SUFFIXES and f.is_file()
+                and not any(part.startswith(".") for part in f.relative_to(p).parts)
+            )
+            if not files:
+                raise ConfigError(str(p), "", "no scenario files (*.yaml) in this folder")
+            found.extend(files)
+        elif p.is_file():
+            found.append(p)
+        else:
+            raise ConfigError(str(p), "", "no such scenario file or folder")
+    seen: set[Path] = set()
+    unique = []
+    for f in found:
+        key = f.resolve()
+        if key not in seen:
+            seen.add(key)
+            unique.append(f)
+    return unique
+
+
+def _out_name(path: Path, roots: Sequence[Path]) -> str:
+    for root in roots:
+        try:
+            rel = path.resolve().relative_to(root.resolve())
+        except ValueError:
+            continue
+        if rel.parts:
+            return "__".join(rel.with_suffix("").parts)
+    return path.stem
+
+
+def load_suite(paths: Sequence[str | Path], patterns: Sequence[str] = ()) -> list[SuiteEntry]:
+    """Discover, validate and filter (``-k``: case-insensitive substring of name or path).
+
+    Raises:
+        ConfigError: the first bad scenario file (nothing is run).
+    """
+    files = discover(paths)
+    roots = [Path(p) if Path(p).is_dir() else Path(p).parent for p in paths]
+    entries = []
+    for f in files:
+        sc = load_scenario(f)
+        entries.append(SuiteEntry(f, sc, _out_name(f, roots)))
+    if patterns:
+        pats = [p.lower() for p in patterns]
+        entries = [e for e in entries
+                   if any(p in e.scenario.name.lower() or p in str(e.path).lower() for p in pats)]
+    names = [e.out_name for e in entries]
+    dupes = {n for n in names if names.count(n) > 1}
+    if dupes:
+        raise ConfigError(str(paths[0]), "", f"two scenarios share the output name {min(dupes)!r}")
+    return entries
+
+
+def _run_one(path: Path, out_dir: Path, opts: RunOptions) -> ScenarioResult:
+    return run_scenario_file(path, out_dir, opts)
+
+
+def run_suite(
+    entries: Sequence[SuiteEntry],
+    out_dir: Path,
+    opts: RunOptions,
+    jobs: int = 1,
+    progress: Callable[[int, int, ScenarioResult], None] | None = None,
+) -> SuiteOutcome:
+    """Run every entry; results come back in suite order whatever ``jobs`` is."""
+    outcome = SuiteOutcome()
+    total = len(entries)
+    done = 0
+    if jobs <= 1:
+        try:
+            for e in entries:
+                res = _run_one(e.path, out_dir / e.out_name, opts)
+                outcome.results.append(res)
+                done += 1
+                if progress:
+                    progress(done, total, res)
+        except KeyboardInterrupt:
+            outcome.interrupted = True
+        return outcome
+    ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+    by_index: dict[int, ScenarioResult] = {}
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+    try:
+        futs = {pool.submit(_run_one, e.path, out_dir / e.out_name, opts): i
+                for i, e in enumerate(entries)}
+        for fut in cf.as_completed(futs):
+            res = fut.result()
+            by_index[futs[fut]] = res
+            done += 1
+            if progress:
+                progress(done, total, res)
+    except KeyboardInterrupt:
+        outcome.interrupted = True
+        pool.shutdown(wait=False, cancel_futures=True)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    outcome.results = [by_index[i] for i in sorted(by_index)]
+    return outcome
+
+
+def timestamp_dir(base: Path) -> Path:
+    """``runs/<timestamp>/``, unique."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = base / stamp
+    n = 1
+    while out.exists():
+        n += 1
+        out = base / f"{stamp}-{n}"
+    return out
