@@ -3,9 +3,10 @@
 Each entry is a pydantic model selected by its ``check:`` key (a discriminated
 union, :data:`Expectation`), always with a ``name``. Times are seconds of run
 time (the ``t_s`` column); values are in the unit of the named signal column
-(see :mod:`hil.signals`). Windows are half-open on the right only when
-``until_s`` is given: a row at time ``t`` is inside when
-``from_s <= t <= until_s``.
+(see :mod:`hil.signals`). Windows are closed: a row at time ``t`` is inside
+when ``from_s <= t <= until_s`` (``until_s`` omitted: the end of the run),
+give or take :data:`WINDOW_EPS_S` for float rounding of ``t_s``. Result names
+are ``expect:<name>``.
 
 Kinds:
 
@@ -47,6 +48,9 @@ OPS: dict[str, Callable[[np.ndarray, float], np.ndarray]] = {
     "!=": operator.ne,
 }
 
+#: rows this close (s) outside a window's ends count as inside (float rounding of t_s)
+WINDOW_EPS_S = 1e-9
+
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
@@ -60,8 +64,10 @@ class _Base(BaseModel):
 
 
 class _Windowed(_Base):
-    from_s: NonNegFloat = Field(0.0, description="window start, s of run time")
-    until_s: NonNegFloat | None = Field(None, description="window end, s (default: end of run)")
+    from_s: NonNegFloat = Field(default=0.0, description="window start, s of run time")
+    until_s: NonNegFloat | None = Field(
+        default=None, description="window end, s (default: end of run)"
+    )
 
     @model_validator(mode="after")
     def _window(self) -> _Windowed:
@@ -151,9 +157,9 @@ def _fmt(x: float) -> str:
 
 
 def _window_mask(t: np.ndarray, from_s: float, until_s: float | None) -> np.ndarray:
-    m = t >= from_s
+    m = t >= from_s - WINDOW_EPS_S
     if until_s is not None:
-        m &= t <= until_s
+        m &= t <= until_s + WINDOW_EPS_S
     return m
 
 
@@ -170,19 +176,22 @@ def _eval_bounds(e: BoundsExpect, t: np.ndarray, x: np.ndarray) -> CheckResult:
     tw, xw = t[m], x[m]
     lo = -np.inf if e.min is None else e.min
     hi = np.inf if e.max is None else e.max
-    # margin > 0 inside; NaN counts as a violation
-    margin = np.minimum(xw - lo, hi - xw)
-    margin = np.where(np.isnan(margin), -np.inf, margin)
+    margin = np.minimum(xw - lo, hi - xw)  # NaN stays NaN: argmin finds it, a violation
     i = int(np.argmin(margin))
     bound = lo if (xw[i] - lo) <= (hi - xw[i]) else hi
-    rng = f"[{_fmt(lo)}, {_fmt(hi)}]"
-    if margin[i] < 0:
-        bad = int(np.count_nonzero(margin < 0))
+    if e.min is None:
+        rng = f"<= {_fmt(hi)}"
+    elif e.max is None:
+        rng = f">= {_fmt(lo)}"
+    else:
+        rng = f"in [{_fmt(lo)}, {_fmt(hi)}]"
+    if not margin[i] >= 0:
+        bad = np.flatnonzero(~(margin >= 0))
         return CheckResult(
             e.name,
             "fail",
-            f"{e.signal} = {_fmt(xw[i])} outside {rng} at t = {_fmt(tw[i])} s"
-            f" ({bad} rows in {win})",
+            f"{e.signal} = {_fmt(xw[i])} not {rng} at t = {_fmt(tw[i])} s (worst; first at "
+            f"t = {_fmt(tw[bad[0]])} s, {bad.size} rows in {win})",
             float(tw[i]),
             float(xw[i]),
             float(bound),
@@ -190,7 +199,7 @@ def _eval_bounds(e: BoundsExpect, t: np.ndarray, x: np.ndarray) -> CheckResult:
     return CheckResult(
         e.name,
         "pass",
-        f"{e.signal} within {rng} in {win}; worst margin {_fmt(margin[i])}",
+        f"{e.signal} {rng} in {win}; worst margin {_fmt(margin[i])}",
         float(tw[i]),
         float(xw[i]),
         float(bound),
@@ -199,7 +208,7 @@ def _eval_bounds(e: BoundsExpect, t: np.ndarray, x: np.ndarray) -> CheckResult:
 
 def _eval_state_at(e: StateAtExpect, t: np.ndarray, s: np.ndarray) -> CheckResult:
     want = ControllerState[e.state]
-    i = int(np.searchsorted(t, e.t_s, side="right")) - 1
+    i = int(np.searchsorted(t, e.t_s + WINDOW_EPS_S, side="right")) - 1
     if i < 0:
         return CheckResult(e.name, "fail", f"no row at or before t = {_fmt(e.t_s)} s")
     got = ControllerState(int(s[i]))

@@ -41,8 +41,14 @@ def test_restated_limits_match_the_vehicle_file() -> None:
 
 
 def _pressure(t: float, cruise_until: float) -> float:
-    for end, p in ((1.2, 0.0), (cruise_until, 2000.0), (6.0, 0.0), (9.0, 1500.0),
-                   (10.0, 0.0), (13.0, 2000.0)):
+    for end, p in (
+        (1.2, 0.0),
+        (cruise_until, 2000.0),
+        (6.0, 0.0),
+        (9.0, 1500.0),
+        (10.0, 0.0),
+        (13.0, 2000.0),
+    ):
         if t < end:
             return p
     return 0.0
@@ -67,7 +73,7 @@ def clean_drive(
     """
     n = round(duration_s / T) + 1
     t = np.arange(n) * T
-    cols = {c: np.zeros(n) for c in BASE_COLUMNS}
+    cols: dict[str, np.ndarray] = {c: np.zeros(n) for c in BASE_COLUMNS}
     v = w = 0.0
     armed, epoch, since = False, 0.0, None
     for i, ti in enumerate(t):
@@ -90,8 +96,11 @@ def clean_drive(
                 vr, wr = cruise_v, cruise_w
             else:
                 vr = 0.8
-        a, al = (fault_decel, fault_decel * 3.0) if fault else (
-            (release_decel, release_decel * 3.0) if not active else (A_MAX, ALPHA_MAX))
+        a, al = (
+            (fault_decel, fault_decel * 3.0)
+            if fault
+            else ((release_decel, release_decel * 3.0) if not active else (A_MAX, ALPHA_MAX))
+        )
         v += float(np.clip(vr - v, -a * T, a * T))
         w += float(np.clip(wr - w, -al * T, al * T))
         if fault:
@@ -148,9 +157,19 @@ def test_clean_drive_passes_every_check() -> None:
     assert not bad, bad
     names = {r.name for r in res}
     assert names == {
-        "speed.v_max", "speed.v_back_max", "speed.omega_max", "speed.wheel_max", "accel.v",
-        "accel.omega", "gate.v_ref", "gate.reverse_stop", "interlock.start", "stop.release",
-        "stop.fault", "cycle.frames", "watchdog.reaction",
+        "speed.v_max",
+        "speed.v_back_max",
+        "speed.omega_max",
+        "speed.wheel_max",
+        "accel.v",
+        "accel.omega",
+        "gate.v_ref",
+        "gate.reverse_stop",
+        "interlock.start",
+        "stop.release",
+        "stop.fault",
+        "cycle.frames",
+        "watchdog.reaction",
     }
     # the clean run exercises each check (not vacuous)
     assert np.any(np.diff(CLEAN["backward_gate"]) < 0) and np.min(CLEAN["v_cmd_mps"]) < -0.4
@@ -263,8 +282,9 @@ def test_ten_minutes_checked_fast() -> None:
     parts = {k: np.tile(v, reps) for k, v in CLEAN.columns.items()}
     parts["t_s"] = np.arange(len(parts["t_s"])) * T
     big = Signals(columns={k: v[:300_000] for k, v in parts.items()}, adc_channels=())
-    c = ctx(faults=[InjectedFault(16.002 * k + 11.95, None, "drive_silent", 0.1)
-                    for k in range(reps)])
+    c = ctx(
+        faults=[InjectedFault(16.002 * k + 11.95, None, "drive_silent", 0.1) for k in range(reps)]
+    )
     run_checks(big, c)  # warm up
     t0 = time.perf_counter()
     res = run_checks(big, c)
