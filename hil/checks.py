@@ -381,11 +381,8 @@ def check_stops(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
     allow = np.maximum(v0 / lim.a_emergency_mps2, w0 / lim.alpha_emergency_radps2) + T
     fault = _latency("stop.fault", t, flt, zero, allow, "fault latch")
     if fault.passed and flt.size:
-        resets = _falls(latched)
-        pos = np.searchsorted(resets, flt)
-        ends = np.where(pos < resets.size, resets[np.minimum(pos, resets.size - 1)], t.size)
-        if resets.size == 0:
-            ends = np.full(flt.size, t.size)
+        resets = np.concatenate((_falls(latched), [t.size]))  # sentinel: latched to the end
+        ends = resets[np.searchsorted(resets, flt)]
         k = _first_done(zero, flt)
         k = np.where((k >= 0) & (k < ends), k, ends)
         bad = _region(t.size, k, ends) & ~zero

@@ -291,3 +291,11 @@ def test_ten_minutes_checked_fast() -> None:
     elapsed = time.perf_counter() - t0
     assert all(r.passed for r in res), [r for r in res if not r.passed]
     assert elapsed < 0.2, elapsed
+
+
+def test_fault_latched_to_the_end_of_the_run() -> None:
+    sig = doctored(fault_latched=(12.0, 16.1, 1.0), state=(12.0, 16.1, float(S.FAULT)))
+    r = results(sig)
+    assert r["stop.fault"].passed and r["interlock.start"].passed, r
+    r = results(doctored(fault_latched=(12.0, 16.1, 1.0), v_cmd_mps=(15.0, None, 0.01)))
+    assert r["stop.fault"].verdict == "fail" and r["stop.fault"].t_s == pytest.approx(15.0)
