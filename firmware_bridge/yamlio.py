@@ -7,6 +7,7 @@ line (where the YAML library knows it), the key path and what was expected.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -16,6 +17,11 @@ import yaml
 from firmware_bridge.errors import ConfigError
 
 M = TypeVar("M", bound=pydantic.BaseModel)
+
+#: a validator message that starts with the key path it is about: ``a.b[0]: text``
+_PATH_PREFIX = re.compile(r"^([A-Za-z_]\w*(?:\[\d+\]|\.[A-Za-z_]\w*)*): (.+)$", re.DOTALL)
+_PATH_PART = re.compile(r"\[(\d+)\]|\.?([A-Za-z_]\w*)")
+_BLOCK_KEY = re.compile(r"^(\s*)(?:-\s+)?([A-Za-z_][\w-]*)\s*:")
 
 
 def _node_line(node: yaml.Node | None, loc: tuple[int | str, ...]) -> int | None:
@@ -39,6 +45,30 @@ def _node_line(node: yaml.Node | None, loc: tuple[int | str, ...]) -> int | None
         if node is None:
             break
     return line
+
+
+def parse_loc(path: str) -> tuple[int | str, ...]:
+    """``a[0].b`` → ``('a', 0, 'b')`` (the inverse of :func:`format_loc`)."""
+    return tuple(int(i) if i else name for i, name in _PATH_PART.findall(path))
+
+
+def key_line(node: yaml.Node | None, key_path: str) -> int | None:
+    """The 1-based line of ``key_path`` (e.g. ``sensors.columns[1]``) in a node tree."""
+    return _node_line(node, parse_loc(key_path))
+
+
+def _text_key_path(text: str, line: int) -> str:
+    """Best-effort block-style key path of 1-based ``line`` (for syntax errors)."""
+    parts: list[str] = []
+    indent: int | None = None
+    for raw in reversed(text.splitlines()[:line]):
+        m = _BLOCK_KEY.match(raw)
+        if m and (indent is None or len(m.group(1)) < indent):
+            parts.append(m.group(2))
+            indent = len(m.group(1))
+            if indent == 0:
+                break
+    return ".".join(reversed(parts))
 
 
 def format_loc(loc: tuple[int | str, ...]) -> str:
@@ -71,7 +101,13 @@ def read_yaml(path: str | Path) -> tuple[Any, yaml.Node | None]:
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark
         line = None if mark is None else mark.line + 1
-        raise ConfigError(str(p), "", f"YAML syntax error: {err.problem}", line=line) from err
+        ctx = err.context_mark
+        where = ctx if ctx is not None else mark
+        hint = f" ({err.context} started at line {ctx.line + 1})" if ctx and err.context else ""
+        key = "" if where is None else _text_key_path(text, where.line + 1)
+        hint += f" (in {key})" if key else ""
+        raise ConfigError(str(p), "", f"YAML syntax error: {err.problem}{hint}",
+                          line=line) from err
     except yaml.YAMLError as err:
         raise ConfigError(str(p), "", f"YAML error: {err}") from err
     return data, node
@@ -90,6 +126,10 @@ def validation_error(
         msg = "missing required key"
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
+        prefix = _PATH_PREFIX.match(msg)
+        if prefix:  # a model validator naming the key it is about: report that key
+            loc = (*loc, *parse_loc(prefix.group(1)))
+            msg = prefix.group(2)
     if first["type"] not in ("missing", "extra_forbidden") and "input" in first:
         shown = repr(first["input"])
         if len(shown) <= 60 and not isinstance(first["input"], dict | list):
