@@ -33,8 +33,9 @@ from hil.metrics import metrics_from_columns
 from hil.replay_adc import ReplayAdc
 from hil.report import ScenarioResult
 from hil.rig import Rig, TimedAction
-from hil.signals import Signals
+from hil.signals import Event, Signals
 from hil.stimulus import build_stimulus, sweep_recordings
+from hil.trace_rerun import CourseMarker, TraceWriter
 
 NS_PER_S = 1_000_000_000
 
@@ -123,17 +124,8 @@ def _drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
 
 def _sim_fault(f: Any) -> tuple[str, dict[str, Any]]:
     """Scenario fault → (drive simulator fault kind, parameters)."""
-    if isinstance(f, sc.DriveSilent):
-        return "silent", {}
-    if isinstance(f, sc.DriveErrorFault):
-        return "error", {"axis_error": f.axis_error}
-    if isinstance(f, sc.DriveNoFeedback):
-        return "no_feedback", {}
-    if isinstance(f, sc.FrameLoss):
-        return "drop", {"p": f.fraction}
-    if isinstance(f, sc.FrameCorrupt):
-        return "corrupt", {"p": f.fraction}
-    raise TypeError(f"not a drive fault: {f!r}")
+    kind, _side, params = sc.drive_sim_fault(f)
+    return kind, params
 
 
 def _profile_for(scn: sc.Scenario, out_dir: Path, rng: np.random.Generator) -> RiderProfile:
@@ -180,10 +172,8 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
     adc = ReplayAdc(vehicle.channels, stim.t_ns, stim.values, stim.frozen)
     clock = WallClock(spin_ns=vehicle.motion.wall_spin_ns) if opts.realtime else SimClock()
     sched = Scheduler(clock)
-    trace = None
+    trace: TraceWriter | None = None
     if opts.trace:
-        from hil.trace_rerun import CourseMarker, TraceWriter
-
         trace = TraceWriter(out_dir / "trace.rrd", scenario_name=name, vehicle=vehicle,
                             profile=profile, adc_channels=vehicle.channels,
                             course_markers=[CourseMarker(m.name, m.x_m, m.y_m)
@@ -196,25 +186,21 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
     rig.add_tasks()
     end_ns = _ns(scn.duration_s)
     wall0 = time.perf_counter()
-    signals: Signals | None = None
+    completed = False
     try:
         sched.run(until_ns=end_ns)
+        completed = True
     finally:
         rig.shutdown(end_ns)
         signals = rig.recorder.finish()
         signals.write_csv(out_dir / "signals.csv")
-        if trace is not None:
-            trace.write_chunk(rig.recorder.pending_chunk())
-            trace.write_events(signals.events)
-            trace.close()
+        if trace is not None and not completed:  # crash or Ctrl-C: keep what was recorded
+            _close_trace(trace, rig, signals, can_log)
     wall_s = time.perf_counter() - wall0
     checks = _all_checks(scn, vehicle, signals, sched, opts)
-    for c in checks:
-        if not c.passed and c.t_s is not None:
-            signals.events.append(_violation(c))
+    signals.events.extend(_violation(c) for c in checks if not c.passed and c.t_s is not None)
     if trace is not None:
-        _add_violations_and_can(out_dir / "trace.rrd", name, vehicle, profile, signals, can_log,
-                                checks, scn)
+        _close_trace(trace, rig, signals, can_log)
     metrics = metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict()
     metrics["real_time_factor"] = round(scn.duration_s / wall_s, 2) if wall_s > 0 else None
     outputs = {"signals": str(out_dir / "signals.csv"), "can_log": str(can_log)}
@@ -227,21 +213,19 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
         outputs=outputs, duration_s=scn.duration_s, wall_time_s=round(wall_s, 3))
 
 
-def _violation(c: CheckResult) -> Any:
-    from hil.signals import Event
-
+def _violation(c: CheckResult) -> Event:
     return Event(float(c.t_s or 0.0), "violation", "ERROR", f"{c.name}: {c.detail}")
 
 
-def _add_violations_and_can(path: Path, name: str, vehicle: VehicleConfig, profile: RiderProfile,
-                            signals: Signals, can_log: Path, checks: list[CheckResult],
-                            scn: sc.Scenario) -> None:
-    """Rewrite the trace with the check violations and CAN statistics included."""
-    from hil.trace_rerun import CourseMarker, write_trace
-
-    write_trace(path, signals, scenario_name=name, vehicle=vehicle, profile=profile,
-                course_markers=[CourseMarker(m.name, m.x_m, m.y_m) for m in scn.course],
-                can_log=can_log)
+def _close_trace(trace: TraceWriter, rig: Rig, signals: Signals, can_log: Path) -> None:
+    """Send the last rows, the events and the CAN statistics, then close (footer)."""
+    try:
+        trace.write_chunk(rig.recorder.pending_chunk())
+        trace.write_events(signals.events)
+        if can_log.exists():
+            trace.write_can_stats(can_log)
+    finally:
+        trace.close()
 
 
 def _all_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals, sched: Scheduler,
