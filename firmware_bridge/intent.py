@@ -141,9 +141,9 @@ def calibrated_pressures(lam: Sequence[float], alpha: Sequence[float]) -> tuple[
 
 
 def centre_of_pressure(p: Sequence[float], s: Sequence[float]) -> float:
-    """Step 5: δ = Σ p̃_i s_i / Σ p̃_i clamped to [-1, 1]; 0.0 when Σ p̃ = 0."""
+    """Step 5: δ = Σ p̃_i s_i / Σ p̃_i clamped to [-1, 1]; 0.0 when Σ p̃ is 0 or infinite."""
     den = sum(p)
-    if not den > 0.0:
+    if not 0.0 < den < _INF:
         return 0.0
     cop = sum(pi * si for pi, si in zip(p, s, strict=True)) / den
     return -1.0 if cop < -1.0 else min(cop, 1.0)
@@ -205,8 +205,8 @@ def intent_tick(raw: Sequence[float], params: IntentParams) -> Intent:
     Args:
         raw: all ADC channels in vehicle.channels order, ADC units.
     Returns:
-        v = ω = 0 exactly (``active`` False) when P < p_neutral; ``cop`` is
-        reported even then (0.0 when no pressure at all).
+        v = ω = 0 exactly (``active`` False) when P < p_neutral (or P is not
+        finite); ``cop`` is reported even then (0.0 when Σp̃ is 0 or infinite).
     """
     z = params.zero_offset
     alpha = params.alpha
@@ -223,7 +223,7 @@ def intent_tick(raw: Sequence[float], params: IntentParams) -> Intent:
         den += p
         if p > pressure:  # noqa: PLR1730 (max() is 7x slower on this hot path)
             pressure = p
-    if den > 0.0:
+    if 0.0 < den < _INF:
         cop = num / den
         cop = -1.0 if cop < -1.0 else (1.0 if cop > 1.0 else cop)  # noqa: FURB136
     else:
@@ -276,13 +276,14 @@ def column_means_batch(
 
 
 def cop_batch(p: np.ndarray, s: Sequence[float]) -> np.ndarray:
-    """Step 5 over T ticks: (T, n_columns) p̃ → (T,) clamped δ, 0.0 where Σp̃ = 0."""
+    """Step 5 over T ticks: (T, n_columns) p̃ → (T,) clamped δ, 0.0 where Σp̃ is 0 or inf."""
     num = np.zeros(p.shape[0])
     den = np.zeros(p.shape[0])
-    for i, si in enumerate(s):  # same summation order as intent_tick
-        num = num + p[:, i] * si
-        den = den + p[:, i]
-    has = den > 0.0
+    with np.errstate(invalid="ignore", over="ignore"):  # inf·0 on a non-finite input
+        for i, si in enumerate(s):  # same summation order as intent_tick
+            num = num + p[:, i] * si
+            den = den + p[:, i]
+    has = (den > 0.0) & (den < _INF)
     cop = num / np.where(has, den, 1.0)
     return np.where(has, np.clip(cop, -1.0, 1.0), 0.0)
 

@@ -332,3 +332,14 @@ def test_matrix_has_two_sensor_columns() -> None:
 def test_batch_rejects_wrong_shape() -> None:
     with pytest.raises(ValueError, match="shape"):
         intent_batch(np.zeros((3, 4)), PARAMS["qolo"])
+
+
+def test_infinite_channel_never_drives(hand: IntentParams) -> None:
+    raw = (10.0, 20.0, math.inf, 40.0, 50.0, 0.0, 0.0)
+    out = intent_tick(raw, hand)
+    assert out.v_mps == 0.0 and out.omega_radps == 0.0 and out.active is False
+    assert out == intent_steps(raw, hand) and out.cop == 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        batch = intent_batch(np.asarray([raw]), hand)
+    assert batch.v_mps[0] == 0.0 and batch.omega_radps[0] == 0.0 and not batch.active[0]
