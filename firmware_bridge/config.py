@@ -162,10 +162,10 @@ class CalibrationConfig(_Strict):
     min_posture_separation: PosFloat
     min_press_adc: PosFloat
     #: fraction of each sweep segment used (its middle; the transition edges are trimmed)
-    segment_keep_fraction: Annotated[float, Field(gt=0, le=1)] = 0.6
+    segment_keep_fraction: Annotated[float, Field(gt=0, le=1)]
     #: a posture is missing when fewer than this fraction of a segment's kept
     #: samples have P >= intent.p_neutral
-    min_active_fraction: Annotated[float, Field(gt=0, le=1)] = 0.5
+    min_active_fraction: Annotated[float, Field(gt=0, le=1)]
 
 
 class WheelPair(_Strict):

@@ -62,6 +62,8 @@ calibration:
   min_beta_spacing: 0.05
   min_posture_separation: 0.05
   min_press_adc: 200.0        # a column whose top mean is below this is "flat"
+  segment_keep_fraction: 0.6  # the middle part of each sweep segment used for a posture's COP
+  min_active_fraction: 0.5    # fewer kept samples with P >= p_neutral: the posture is missing
 drive:
   protocol: odrive_can_simple
   node_ids: {left: 0, right: 1}
