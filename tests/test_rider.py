@@ -123,7 +123,7 @@ def test_named_riders_are_biased_but_usable_with_nominal_profile(name: str) -> N
 
 def test_per_channel_sensitivity_multiplier() -> None:
     vehicle, _ = load_vehicle_and_profile("qolo")
-    rider = load_rider({"like": "nominal", "sensitivity": {"fsr3": 0.5}})
+    rider = load_rider({**NOISELESS, "sensitivity": {"fsr3": 0.5}})
     raw = RiderModel(vehicle, rider, np.random.default_rng(0)).channels([0.0], 1.0)
     assert raw[0, vehicle.channel_index("fsr3")] == pytest.approx(0.5 * vehicle.calibration.p_max)
     with pytest.raises(ConfigError, match="sensitivity.thumb_left"):
