@@ -1,0 +1,183 @@
+"""A python-can bus built from the vehicle file's ``can:`` section.
+
+``interface`` is any python-can interface name (``virtual`` is the default in the
+shipped vehicles; ``udp_multicast`` links to a drive simulator in another
+process; ``socketcan`` drives real hardware on ``can0``/``vcan0``), or ``auto``.
+
+Configuration conventions:
+
+* An explicit interface: the vehicle file is authoritative. python-can's own
+  configuration sources (``can.rc``, ``CAN_INTERFACE``/``CAN_CHANNEL``/
+  ``CAN_BITRATE``/``CAN_CONFIG`` environment variables, ``~/can.conf``,
+  ``/etc/can.conf``, ``~/.can``, ``~/.canrc``) are ignored, so a stray file on a
+  bench PC cannot change which bus a run uses.
+* ``interface: auto``: the interface, channel, bitrate and extra options come from
+  python-can's configuration sources (:func:`can.util.load_config`, the
+  ``[default]`` section, or the section named by option ``config_context``);
+  the vehicle file's ``channel``/``bitrate``/``options`` fill only what those
+  sources leave unset.
+
+Options (``can.options`` and keyword overrides) are validated against the chosen
+backend's documented constructor parameters (its ``__init__`` signature and the
+``:param name:`` entries of its docstrings, plus :class:`can.BusABC`'s
+``can_filters``): an unknown key is a :class:`ConfigError` naming the key and the
+accepted ones, never silently ignored. Backends are imported lazily, only when
+chosen (``can.interfaces.BACKENDS``). ``bitrate`` is passed only to backends
+that take one (``virtual`` and ``udp_multicast`` have no bit rate).
+
+``udp_multicast`` always delivers a process's own frames back to it (multicast
+loopback) and refuses ``receive_own_messages=True``; the flag is therefore not
+passed to it, and the drive protocol filters echoed frames by direction.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import re
+from functools import cache
+from typing import Any
+
+import can
+from can.interfaces import BACKENDS
+
+from firmware_bridge.config import CanConfig
+from firmware_bridge.errors import CanLinkError, ConfigError
+
+AUTO = "auto"
+_CONFIG_FILE = "can config"
+_PARAM_RE = re.compile(r":param\s+(?:[\w\[\], .|]+\s+)?(\w+)\s*:")
+#: keys that python-can handles itself and never reach a backend as options
+_RESERVED = frozenset({"interface", "channel", "bustype", "context", "self", "kwargs", "args"})
+#: backends that echo own frames by design and refuse receive_own_messages=True
+_ALWAYS_ECHO = frozenset({"udp_multicast"})
+
+
+def bus_class(interface: str) -> type[can.BusABC]:
+    """The python-can bus class of an interface name, imported lazily.
+
+    Raises:
+        ConfigError: the name is not a python-can interface (lists the known ones).
+        CanLinkError: the backend module cannot be imported (a missing vendor driver).
+    """
+    try:
+        module_name, class_name = BACKENDS[interface]
+    except KeyError:
+        known = ", ".join(sorted(BACKENDS))
+        raise ConfigError(_CONFIG_FILE, "can.interface",
+                          f"unknown python-can interface {interface!r} "
+                          f"(known: {AUTO}, {known})") from None
+    try:
+        module = importlib.import_module(module_name)
+        cls = getattr(module, class_name)
+    except Exception as err:  # any import-time failure of a vendor backend
+        raise CanLinkError(f"CAN interface {interface!r} unavailable: "
+                           f"{type(err).__name__}: {err}") from err
+    if not (isinstance(cls, type) and issubclass(cls, can.BusABC)):
+        raise CanLinkError(f"CAN interface {interface!r}: {class_name} is not a can.BusABC")
+    return cls
+
+
+@cache
+def accepted_options(cls: type[can.BusABC]) -> frozenset[str]:
+    """Option names a bus class documents: its ``__init__`` parameters, the
+    ``:param x:`` entries of its class and ``__init__`` docstrings, and
+    ``can_filters`` (handled by :class:`can.BusABC` for every backend)."""
+    names: set[str] = {"can_filters"}
+    try:
+        sig = inspect.signature(cls.__init__)
+    except (TypeError, ValueError):  # pragma: no cover - C extensions
+        sig = None
+    if sig is not None:
+        for p in sig.parameters.values():
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY):
+                names.add(p.name)
+    for doc in (cls.__doc__, getattr(cls.__init__, "__doc__", None)):
+        if doc:
+            names.update(_PARAM_RE.findall(doc))
+    return frozenset(names - _RESERVED)
+
+
+def _validate(interface: str, cls: type[can.BusABC], options: dict[str, Any]) -> None:
+    ok = accepted_options(cls)
+    for key in options:
+        if key in _RESERVED or key not in ok:
+            raise ConfigError(_CONFIG_FILE, f"can.options.{key}",
+                              f"not an option of python-can interface {interface!r} "
+                              f"(accepted: {', '.join(sorted(ok))})")
+
+
+def _resolve_auto(can_cfg: CanConfig, options: dict[str, Any]) -> dict[str, Any]:
+    """python-can's own configuration (rc, environment, config files) for ``auto``."""
+    given = dict(options)
+    context = given.pop("config_context", None)
+    try:
+        cfg: dict[str, Any] = dict(can.util.load_config(config=given, context=context))
+    except (NotImplementedError, ValueError, TypeError) as err:
+        raise ConfigError(_CONFIG_FILE, "can.interface",
+                          f"auto: python-can configuration invalid: {err}") from err
+    if not cfg.get("interface"):
+        raise ConfigError(_CONFIG_FILE, "can.interface",
+                          "auto: no interface in python-can's configuration "
+                          "(can.rc, CAN_INTERFACE, ~/can.conf, ~/.canrc)")
+    if cfg.get("channel") is None:
+        cfg["channel"] = can_cfg.channel
+    cfg.setdefault("bitrate", can_cfg.bitrate)
+    return cfg
+
+
+def open_bus(can_cfg: CanConfig, *, receive_own_messages: bool = False,
+             **overrides: Any) -> can.BusABC:
+    """Open the python-can bus described by ``can_cfg``.
+
+    Args:
+        can_cfg: the vehicle file's ``can:`` section (interface, channel,
+            bitrate in bit/s, options).
+        receive_own_messages: deliver this bus's own frames back to it (where
+            the backend supports it; ``udp_multicast`` always does).
+        **overrides: backend options that replace ``can_cfg.options`` entries.
+
+    Returns:
+        An open :class:`can.BusABC`; the caller shuts it down (it is a context
+        manager).
+
+    Raises:
+        ConfigError: unknown interface name or an option the backend does not take.
+        CanLinkError: the bus cannot be opened (no driver, no ``AF_CAN``, no such
+            device, permission denied...); chained ``from`` the backend's error.
+    """
+    options: dict[str, Any] = {**can_cfg.options, **overrides}
+    if can_cfg.interface == AUTO:
+        cfg = _resolve_auto(can_cfg, options)
+        interface = str(cfg.pop("interface"))
+        channel = cfg.pop("channel")
+        bitrate = cfg.pop("bitrate", None)
+        options = cfg
+    else:
+        interface, channel, bitrate = can_cfg.interface, can_cfg.channel, can_cfg.bitrate
+    cls = bus_class(interface)
+    _validate(interface, cls, options)
+    kwargs = dict(options)
+    accepted = accepted_options(cls)
+    if bitrate is not None and "bitrate" in accepted:
+        kwargs.setdefault("bitrate", bitrate)
+    if interface not in _ALWAYS_ECHO and "receive_own_messages" in accepted:
+        kwargs["receive_own_messages"] = receive_own_messages
+    try:
+        return cls(channel, **kwargs)
+    except (can.CanError, OSError, AttributeError, ValueError, TypeError,
+            NotImplementedError, ImportError) as err:
+        raise CanLinkError(f"cannot open CAN bus {interface}:{channel}: "
+                           f"{type(err).__name__}: {' '.join(str(err).split())}") from err
+
+
+def bus_state(bus: can.BusABC) -> can.BusState:
+    """The backend-reported bus state; :attr:`can.BusState.ACTIVE` where the
+    backend cannot tell (python-can's own default)."""
+    try:
+        return bus.state
+    except (NotImplementedError, can.CanError, OSError):
+        return can.BusState.ACTIVE
+
+
+__all__ = ["AUTO", "accepted_options", "bus_class", "bus_state", "open_bus"]

@@ -1,0 +1,199 @@
+"""The ODrive start sequence: a non-blocking state machine (mixed into
+:class:`~firmware_bridge.can.odrive.OdriveCanSimple`).
+
+Per drive: Clear_Errors -> Set_Controller_Mode (VELOCITY_CONTROL, PASSTHROUGH)
+-> Set_Input_Vel 0 -> Set_Axis_State CLOSED_LOOP_CONTROL, then wait until a
+heartbeat received after the request reports CLOSED_LOOP_CONTROL with no error.
+A drive that is not up after ``drive.heartbeat_timeout_s`` (and not busy
+calibrating) is asked again; after ``drive.startup_timeout_s`` the sequence
+fails with a message naming each drive (side and node id) that did not come up.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Protocol
+
+import can
+
+from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.protocol import DriveFeedback, DriveSide, StartupPhase, StartupStatus
+from firmware_bridge.errors import DriveStartupError
+
+#: axis states in which a drive is still working on a request (do not re-send it)
+_TRANSITIONAL = frozenset({2, 3, 4, 6, 7})
+_IN_PROGRESS = StartupStatus(StartupPhase.IN_PROGRESS)
+_READY = StartupStatus(StartupPhase.READY)
+
+
+class ClockLike(Protocol):
+    def now_ns(self) -> int: ...
+    def sleep_until(self, deadline_ns: int) -> None: ...
+
+
+def state_name(state: int) -> str:
+    """The AxisState name of a value, or ``state N``."""
+    try:
+        return oc.AxisState(state).name
+    except ValueError:
+        return f"state {state}"
+
+
+def error_text(err: int) -> str:
+    """``error 0x00000020 (DRV_FAULT)``: an ODrive error bit field with bit names."""
+    names = [f.name for f in oc.AxisError if f.value and err & f.value and f.name]
+    rest = err & ~sum(f.value for f in oc.AxisError)
+    if rest:
+        names.append(f"0x{rest:X}")
+    return f"error 0x{err:08X} ({'|'.join(names)})"
+
+
+class OdriveStartupMixin:
+    """The start sequence; needs the attributes and methods declared below."""
+
+    _fb: dict[DriveSide, DriveFeedback]
+    _nodes: dict[DriveSide, int]
+    _timeout_s: float
+    _default_timeout_s: float
+    _retry_ns: int
+    _poll_period_s: float
+    _t0_ns: int | None
+    _requested_ns: dict[DriveSide, int]
+    _startup_result: StartupStatus | None
+
+    def poll(self, now_ns: int) -> None:
+        raise NotImplementedError
+
+    def _frame(self, side: DriveSide, body: oc.OdriveMessage) -> can.Message:
+        raise NotImplementedError
+
+    def _send(self, msgs: list[can.Message], now_ns: int, what: str) -> None:
+        raise NotImplementedError
+
+    def _init_startup(self, timeout_s: float, retry_s: float, poll_period_s: float) -> None:
+        self._timeout_s = self._default_timeout_s = float(timeout_s)
+        self._retry_ns = int(retry_s * 1e9)
+        self._poll_period_s = float(poll_period_s)
+        self._t0_ns = None
+        self._requested_ns = {}
+        self._startup_result = None
+
+    def reset_startup(self, timeout_s: float | None = None) -> None:
+        """Forget any start-up progress; the next :meth:`startup_step` starts over.
+
+        Args:
+            timeout_s: replaces ``drive.startup_timeout_s`` for the next sequence
+                only (None: the vehicle file's value).
+        """
+        self._t0_ns = None
+        self._startup_result = None
+        self._requested_ns.clear()
+        self._timeout_s = self._default_timeout_s if timeout_s is None else float(timeout_s)
+
+    def _request_closed_loop(self, side: DriveSide, now_ns: int) -> None:
+        frames = [self._frame(side, oc.ClearErrors()),
+                  self._frame(side, oc.SetControllerMode(oc.ControlMode.VELOCITY_CONTROL,
+                                                         oc.InputMode.PASSTHROUGH)),
+                  self._frame(side, oc.SetInputVel(0.0)),
+                  self._frame(side, oc.SetAxisState(oc.AxisState.CLOSED_LOOP_CONTROL))]
+        self._requested_ns[side] = now_ns
+        self._send(frames, now_ns, "start sequence")
+
+    def _is_up(self, side: DriveSide) -> bool:
+        fb = self._fb[side]
+        return (fb.heartbeat_t_ns is not None and fb.heartbeat_t_ns > self._requested_ns[side]
+                and fb.axis_state == oc.AxisState.CLOSED_LOOP_CONTROL and fb.axis_error == 0)
+
+    def _why_not_up(self, side: DriveSide, t0_ns: int) -> str:
+        fb = self._fb[side]
+        who = f"drive {side} (node {self._nodes[side]})"
+        within = f"within {self._timeout_s} s"
+        if fb.heartbeat_t_ns is None or fb.heartbeat_t_ns <= t0_ns:
+            return f"{who}: no heartbeat {within}"
+        if fb.axis_error:
+            return (f"{who}: {error_text(fb.axis_error)} in {state_name(fb.axis_state)}, "
+                    f"not CLOSED_LOOP_CONTROL {within}")
+        return f"{who}: {state_name(fb.axis_state)}, not CLOSED_LOOP_CONTROL {within}"
+
+    def startup_step(self, now_ns: int) -> StartupStatus:
+        """One non-blocking step of the start sequence; call every tick until done.
+
+        Polls, then: on the first step sends to each drive Clear_Errors,
+        Set_Controller_Mode (VELOCITY_CONTROL, PASSTHROUGH), Set_Input_Vel 0 and
+        Set_Axis_State CLOSED_LOOP_CONTROL; READY once both drives' heartbeats,
+        received after the request, report CLOSED_LOOP_CONTROL with no error. A
+        drive not up after ``drive.heartbeat_timeout_s`` (and not calibrating) is
+        asked again. FAILED after ``drive.startup_timeout_s``, naming each drive
+        (side and node id) that did not come up. The result is kept until
+        :meth:`reset_startup` or :meth:`stop`.
+
+        Raises:
+            CanLinkError: a start frame could not be sent.
+        """
+        if self._startup_result is not None:
+            return self._startup_result
+        self.poll(now_ns)
+        if self._t0_ns is None:
+            self._t0_ns = now_ns
+            for side in DriveSide:
+                self._requested_ns[side] = now_ns
+            try:
+                for side in DriveSide:
+                    self._request_closed_loop(side, now_ns)
+            except Exception:
+                self.reset_startup(self._timeout_s)   # the next step starts over
+                raise
+            return _IN_PROGRESS
+        pending = [s for s in DriveSide if not self._is_up(s)]
+        if not pending:
+            self._startup_result = _READY
+        elif now_ns - self._t0_ns >= int(self._timeout_s * 1e9):
+            text = "; ".join(self._why_not_up(s, self._t0_ns) for s in pending)
+            self._startup_result = StartupStatus(StartupPhase.FAILED, text)
+        else:
+            for side in pending:
+                if (now_ns - self._requested_ns[side] >= self._retry_ns
+                        and self._fb[side].axis_state not in _TRANSITIONAL):
+                    self._request_closed_loop(side, now_ns)
+            return _IN_PROGRESS
+        return self._startup_result
+
+    def start_blocking(self, clock_or_sleep: ClockLike | Callable[[float], None] = time.sleep,
+                       timeout_s: float | None = None) -> None:
+        """Run the start sequence to completion (wall-clock convenience).
+
+        Args:
+            clock_or_sleep: a clock with ``now_ns()``/``sleep_until(ns)`` (e.g.
+                ``firmware_bridge.clock.WallClock``), or a ``sleep(seconds)``
+                function, in which case ``time.monotonic_ns`` is the time base.
+            timeout_s: overrides ``drive.startup_timeout_s``.
+
+        Raises:
+            DriveStartupError: a drive did not come up (names side and node id).
+            CanLinkError: a start frame could not be sent.
+        """
+        if hasattr(clock_or_sleep, "now_ns") and hasattr(clock_or_sleep, "sleep_until"):
+            clock: ClockLike = clock_or_sleep  # type: ignore[assignment]
+            now, sleep_until = clock.now_ns, clock.sleep_until
+        else:
+            sleep: Callable[[float], None] = clock_or_sleep  # type: ignore[assignment]
+            now = time.monotonic_ns
+
+            def sleep_until(deadline_ns: int) -> None:
+                sleep(max(0.0, (deadline_ns - time.monotonic_ns()) * 1e-9))
+
+        self.reset_startup(timeout_s)
+        period_ns = int(self._poll_period_s * 1e9)
+        t = now()
+        while True:
+            status = self.startup_step(t)
+            if status.ready:
+                return
+            if status.failed:
+                raise DriveStartupError(status.message)
+            sleep_until(t + period_ns)
+            t = now()
+
+
+__all__ = ["ClockLike", "OdriveStartupMixin", "error_text", "state_name"]
