@@ -4,8 +4,10 @@ plant and the recorder, wired onto one scheduler.
 :class:`Rig` is shared by ``hil run`` (simulated drives on a ``virtual`` bus,
 simulated time by default) and ``hil bench`` (real drives on any python-can
 bus, wall-clock time). Task order at one instant (docs/internals.md): fault
-timeline 5, drive simulators 10, controller intent 20, controller motion 30,
-plant + recorder 40.
+timeline 5, drive simulators 10, controller intent 20, controller motion 30
+(the controller's motion tick, then :attr:`Rig.after_motion`, then the plant
+and the signal row of that same tick: one row per motion tick, stamped with
+the tick's time, even when a wall-clock loop overruns).
 """
 
 from __future__ import annotations
@@ -34,6 +36,18 @@ from hil.signals import SignalRecorder
 
 NS_PER_S = 1_000_000_000
 TWO_PI = 2.0 * math.pi
+
+
+def _tee(log: Callable[[can.Message], None] | None,
+         tap: Callable[[can.Message], None] | None) -> Callable[[can.Message], None] | None:
+    """One frame callback from an optional log and an optional tap (log first)."""
+    if log is None or tap is None:
+        return log if tap is None else tap
+
+    def both(msg: can.Message) -> None:
+        log(msg)
+        tap(msg)
+    return both
 
 
 class SendFailureBus:
@@ -78,6 +92,8 @@ class Rig:
         sim_params: drive simulator overrides.
         rng: randomness for the simulators (frame loss, corruption).
         on_chunk: passed to the recorder (e.g. a trace writer).
+        frame_tap: called with every CAN frame the drive protocol sends or
+            receives (after the CAN log), e.g. per-drive frame statistics.
     """
 
     def __init__(
@@ -93,6 +109,7 @@ class Rig:
         sim_params: SimDriveParams | None = None,
         rng: np.random.Generator | None = None,
         on_chunk: Callable[[dict[str, np.ndarray]], None] | None = None,
+        frame_tap: Callable[[can.Message], None] | None = None,
     ) -> None:
         self.vehicle = vehicle
         self.scheduler = scheduler
@@ -112,7 +129,7 @@ class Rig:
                                      tick_rate_hz=vehicle.motion.rate_hz, params=sim_params)
         self.link_bus = SendFailureBus(self.bus)
         self.drives = OdriveCanSimple(self.link_bus, vehicle.drive, vehicle.geometry,  # type: ignore[arg-type]
-                                      log=self.can_log)
+                                      log=_tee(self.can_log, frame_tap))
         self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk)
         self.controller = Controller(vehicle, profile, adc, self.drives,
                                      on_transition=self._on_transition)
@@ -124,6 +141,9 @@ class Rig:
         self._sim_k = (TWO_PI / (g.gear_ratio * s.left), TWO_PI / (g.gear_ratio * s.right))
         self._zeros = (0.0,) * len(vehicle.channels)
         self._closed = False
+        #: called with the tick time (ns) right after each controller motion tick
+        #: (frames handed to the bus), before the signal row is recorded
+        self.after_motion: Callable[[int], None] | None = None
 
     # Wiring --------------------------------------------------------------------
     def add_actions(self, actions: list[TimedAction]) -> None:
@@ -139,8 +159,14 @@ class Rig:
             self.sims.add_to(sched, order=10)
         sched.add_task("intent", self.vehicle.intent.rate_hz, self.controller.intent_task,
                        order=20)
-        sched.add_task("motion", rate, self.controller.motion_task, order=30)
-        sched.add_task("record", rate, self.record_task, order=40)
+        sched.add_task("motion", rate, self.motion_task, order=30)
+
+    def motion_task(self, t_ns: int) -> None:
+        """One motion tick: the controller's, :attr:`after_motion`, then its signal row."""
+        self.controller.motion_task(t_ns)
+        if self.after_motion is not None:
+            self.after_motion(t_ns)
+        self.record_task(t_ns)
 
     def _on_transition(self, tr: Transition) -> None:
         level = "WARN" if tr.dst in (ControllerState.FAULT, ControllerState.ESTOP) else "INFO"
@@ -165,7 +191,7 @@ class Rig:
         return c._fb_left.wheel_radps, c._fb_right.wheel_radps
 
     def record_task(self, t_ns: int) -> None:
-        """Advance the plant and append one signal row (after the motion tick)."""
+        """Advance the plant and append one signal row for the motion tick at ``t_ns``."""
         c = self.controller
         wl, wr = self.wheel_speeds_true()
         x, y, h = self.plant.advance_to(t_ns, wl, wr)

@@ -164,20 +164,10 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
     vehicle = res.vehicle
     name = scn.name or res.file.stem
     seed = scn.seed if opts.seed is None else opts.seed
-    rng = np.random.default_rng(seed)
-    rng_cal, rng_stim, rng_sim = rng.spawn(3)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    profile = _profile_for(scn, out_dir, rng_cal)
-    stim = build_stimulus(scn, vehicle, profile, rng_stim)
-    adc = ReplayAdc(vehicle.channels, stim.t_ns, stim.values, stim.frozen)
+    profile, adc, rng_sim = prepare_inputs(scn, vehicle, out_dir, seed)
     clock = WallClock(spin_ns=vehicle.motion.wall_spin_ns) if opts.realtime else SimClock()
     sched = Scheduler(clock)
-    trace: TraceWriter | None = None
-    if opts.trace:
-        trace = TraceWriter(out_dir / "trace.rrd", scenario_name=name, vehicle=vehicle,
-                            profile=profile, adc_channels=vehicle.channels,
-                            course_markers=[CourseMarker(m.name, m.x_m, m.y_m)
-                                            for m in scn.course])
+    trace = open_trace(scn, out_dir, name, vehicle, profile) if opts.trace else None
     can_log = out_dir / f"can{opts.can_log_suffix}"
     rig = Rig(vehicle, profile, adc, sched, can_log_path=can_log, simulate_drives=True,
               sim_params=scn.drives, rng=rng_sim,
@@ -198,19 +188,73 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
             _close_trace(trace, rig, signals, can_log)
     wall_s = time.perf_counter() - wall0
     checks = _all_checks(scn, vehicle, signals, sched, opts)
+    return finish_result(scn, name, profile, signals, checks, rig, out_dir, trace, can_log,
+                         duration_s=scn.duration_s, wall_s=wall_s)
+
+
+def prepare_inputs(scn: sc.Scenario, vehicle: VehicleConfig, out_dir: Path,
+                   seed: int) -> tuple[RiderProfile, ReplayAdc, np.random.Generator]:
+    """A scenario's rider profile (made by Algorithm 1 first with ``calibrate``), its
+    replay ADC and the drive simulators' generator, all from ``seed``; creates ``out_dir``.
+
+    Raises:
+        QoloError: the calibration or the stimulus cannot be built.
+    """
+    rng = np.random.default_rng(seed)
+    rng_cal, rng_stim, rng_sim = rng.spawn(3)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    profile = _profile_for(scn, out_dir, rng_cal)
+    stim = build_stimulus(scn, vehicle, profile, rng_stim)
+    adc = ReplayAdc(vehicle.channels, stim.t_ns, stim.values, stim.frozen)
+    return profile, adc, rng_sim
+
+
+def open_trace(scn: sc.Scenario, out_dir: Path, name: str, vehicle: VehicleConfig,
+               profile: RiderProfile) -> TraceWriter:
+    """The streaming Rerun trace of a run, ``out_dir/trace.rrd``."""
+    return TraceWriter(out_dir / "trace.rrd", scenario_name=name, vehicle=vehicle,
+                       profile=profile, adc_channels=vehicle.channels,
+                       course_markers=[CourseMarker(m.name, m.x_m, m.y_m) for m in scn.course])
+
+
+def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: Signals,
+                  checks: list[CheckResult], rig: Rig, out_dir: Path,
+                  trace: TraceWriter | None, can_log: Path, *, duration_s: float,
+                  wall_s: float) -> ScenarioResult:
+    """A finished run's result: failed checks become violation events, the trace (if
+    any) is closed with them and the CAN statistics, then metrics and outputs.
+    ``duration_s``: the run time covered (s); ``wall_s``: the wall time it took (s)."""
     signals.events.extend(_violation(c) for c in checks if not c.passed and c.t_s is not None)
     if trace is not None:
         _close_trace(trace, rig, signals, can_log)
     metrics = metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict()
-    metrics["real_time_factor"] = round(scn.duration_s / wall_s, 2) if wall_s > 0 else None
+    metrics["real_time_factor"] = round(duration_s / wall_s, 2) if wall_s > 0 else None
     outputs = {"signals": str(out_dir / "signals.csv"), "can_log": str(can_log)}
     if trace is not None:
         outputs["trace"] = str(out_dir / "trace.rrd")
     if scn.calibrate is not None:
         outputs["profile"] = str(out_dir / "profile.yaml")
     return ScenarioResult.from_checks(
-        name, str(res.file), checks, expected_verdict=scn.expected_verdict, metrics=metrics,
-        outputs=outputs, duration_s=scn.duration_s, wall_time_s=round(wall_s, 3))
+        name, str(scn.resolved.file), checks, expected_verdict=scn.expected_verdict,
+        metrics=metrics, outputs=outputs, duration_s=duration_s, wall_time_s=round(wall_s, 3))
+
+
+def close_trace(trace: TraceWriter, rig: Rig, signals: Signals, can_log: Path) -> None:
+    """Close a trace of a run that did not finish (crash, Ctrl-C): keep what was recorded."""
+    _close_trace(trace, rig, signals, can_log)
+
+
+def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
+    """The fault timeline of a scenario's drive- and link-side faults (drive faults
+    only when the rig simulates its drives)."""
+    return _drive_actions(rig, scn)
+
+
+def scenario_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals,
+                    sched: Scheduler, opts: RunOptions) -> list[CheckResult]:
+    """The always-on checks against ``vehicle``'s limits, the scenario's expectations
+    and, in simulated time without a seed override, its golden reference."""
+    return _all_checks(scn, vehicle, signals, sched, opts)
 
 
 def _violation(c: CheckResult) -> Event:

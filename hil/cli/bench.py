@@ -1,0 +1,197 @@
+"""``hil bench``: run scenarios in wall-clock time against real drives on a CAN bus.
+
+Example (wheels lifted, two ODrives on can0)::
+
+    ip link set can0 up type can bitrate 500000
+    hil bench scenarios/bench/forward.yaml --vehicle qolo --interface socketcan \\
+        --channel can0 --wheels-lifted
+
+Refuses to start unless the wheels are confirmed off the ground
+(``--wheels-lifted``, or typing ``lifted`` at the prompt on a terminal). The
+vehicle's limits are scaled by ``--limits-scale`` (default 0.25, at most 1).
+Exit 0 when every scenario meets its expected verdict, 1 when any does not or
+a drive did not come up, 2 on bad input or a refused interlock (nothing sent),
+130 when interrupted (the drives are stopped and the report is written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+from firmware_bridge.config import CanConfig, load_vehicle
+from firmware_bridge.errors import ConfigError
+from hil.bench import (
+    DEFAULT_LIMITS_SCALE,
+    BenchOptions,
+    bench_report_dict,
+    refuse_simulator_faults,
+    run_bench,
+    scaled_vehicle,
+)
+from hil.bench_checks import load_bench_params
+from hil.report import format_summary_table, write_junit_xml
+from hil.runner import suite_meets_expectations
+from hil.suite import load_suite, timestamp_dir
+
+CONFIRM_WORD = "lifted"
+
+
+def add_subparser(sub: Any) -> None:
+    """Register ``bench`` on the ``hil`` parser."""
+    p = sub.add_parser(
+        "bench", help="run scenarios in real time against real drives (wheels lifted)",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("paths", nargs="+", metavar="SCENARIO", help="scenario file or folder")
+    p.add_argument("--vehicle", required=True,
+                   help="vehicle name or YAML path (must match the scenarios' vehicle)")
+    p.add_argument("--interface", default="socketcan",
+                   help="python-can interface (default socketcan; any python-can name)")
+    p.add_argument("--channel", default="can0", help="CAN channel (default can0)")
+    p.add_argument("--bitrate", type=int, default=None,
+                   help="bit/s (default: the vehicle file's can.bitrate)")
+    p.add_argument("--can-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="python-can interface option (validated), repeatable")
+    p.add_argument("--limits-scale", type=float, default=DEFAULT_LIMITS_SCALE,
+                   help="fraction of the vehicle's speed and acceleration limits, in (0, 1] "
+                   f"(default {DEFAULT_LIMITS_SCALE})")
+    p.add_argument("--wheels-lifted", action="store_true",
+                   help="confirm that the wheels are off the ground")
+    p.add_argument("--bench-config", type=Path, default=None,
+                   help="YAML overrides of the bench check parameters (BenchParams)")
+    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                   help="SCHED_FIFO priority N (1..99), where permitted")
+    p.add_argument("--cpu", type=int, default=None, metavar="N", help="pin to CPU N")
+    p.add_argument("-k", dest="patterns", action="append", default=[], metavar="PATTERN",
+                   help="only scenarios whose name or path contains PATTERN")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default runs/bench-<timestamp>/)")
+    p.add_argument("--no-trace", action="store_true", help="do not write trace.rrd")
+    p.add_argument("--can-log", choices=["blf", "asc"], default="blf",
+                   help="CAN log format (default blf)")
+    p.set_defaults(func=_do_bench)
+
+
+def apply_realtime(rt_priority: int | None, cpu: int | None) -> dict[str, str]:
+    """Ask for SCHED_FIFO ``rt_priority`` and pin to ``cpu``, where permitted; says what
+    happened per request (e.g. ``"refused: [Errno 1] Operation not permitted"``)."""
+    out = {"sched_fifo": "not requested", "affinity": "not requested"}
+    if rt_priority is not None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt_priority))
+            out["sched_fifo"] = f"priority {rt_priority}"
+        except (OSError, AttributeError, ValueError) as err:
+            out["sched_fifo"] = f"SCHED_FIFO refused: {err}"
+    if cpu is not None:
+        try:
+            os.sched_setaffinity(0, {cpu})
+            out["affinity"] = f"cpu {cpu}"
+        except (OSError, AttributeError, ValueError) as err:
+            out["affinity"] = f"affinity refused: {err}"
+    return out
+
+
+def _fail(text: str) -> int:
+    print(f"hil bench: error: {text}", file=sys.stderr)
+    return 2
+
+
+def confirm_wheels_lifted(flag: bool, stdin: TextIO, stderr: TextIO) -> bool:
+    """True with ``--wheels-lifted``, or when a terminal user types ``lifted``."""
+    if flag:
+        return True
+    if not stdin.isatty():
+        return False
+    stderr.write("The drives will turn the wheels. Are both wheels off the ground? "
+                 f"Type '{CONFIRM_WORD}' to continue: ")
+    stderr.flush()
+    try:
+        return stdin.readline().strip().lower() == CONFIRM_WORD
+    except (EOFError, KeyboardInterrupt):
+        return False
+
+
+def _options(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise ConfigError("--can-option", item, "expected KEY=VALUE")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def _do_bench(args: argparse.Namespace) -> int:
+    scale = args.limits_scale
+    if not (math.isfinite(scale) and 0.0 < scale <= 1.0):
+        return _fail(f"--limits-scale: expected a number in (0, 1], got {scale:g}")
+    params = load_bench_params(args.bench_config)
+    vehicle = load_vehicle(args.vehicle)
+    entries = load_suite(args.paths, args.patterns)
+    if not entries:
+        return _fail("-k: no scenario matches")
+    for e in entries:
+        if e.scenario.resolved.vehicle.name != vehicle.name:
+            raise ConfigError(str(e.path), "vehicle", f"scenario is for vehicle "
+                              f"{e.scenario.resolved.vehicle.name!r}, not {vehicle.name!r}")
+    refuse_simulator_faults(entries)
+    can_cfg = CanConfig(interface=args.interface, channel=args.channel,
+                        bitrate=args.bitrate or vehicle.can.bitrate,
+                        options=_options(args.can_option))
+    if not confirm_wheels_lifted(args.wheels_lifted, sys.stdin, sys.stderr):
+        return _fail("refusing to start: confirm that the wheels are off the ground "
+                     "(--wheels-lifted)")
+    realtime = apply_realtime(args.rt_priority, args.cpu)
+    opts = BenchOptions(vehicle=scaled_vehicle(vehicle, scale), can_cfg=can_cfg,
+                        limits_scale=scale, params=params, trace=not args.no_trace,
+                        can_log_suffix="." + args.can_log, realtime=realtime)
+    out = args.out if args.out is not None else timestamp_dir(Path("runs") / "bench")
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"hil bench: {len(entries)} scenario(s) on {can_cfg.interface}:{can_cfg.channel}, "
+          f"limits x{scale:g}; {realtime['sched_fifo']}; {realtime['affinity']}",
+          file=sys.stderr, flush=True)
+    t0 = time.monotonic()
+    outcome = run_bench(entries, out, opts)
+    meta = {"command": "bench", "paths": [str(p) for p in args.paths], "out": str(out),
+            "vehicle": vehicle.name, "limits_scale": scale, "interface": can_cfg.interface,
+            "channel": str(can_cfg.channel), "bitrate": can_cfg.bitrate,
+            "realtime": realtime, "interrupted": outcome.interrupted,
+            "aborted": outcome.aborted, "wall_s": round(time.monotonic() - t0, 3)}
+    text = json.dumps(bench_report_dict(outcome, meta), indent=2, ensure_ascii=False,
+                      allow_nan=False)
+    (out / "report.json").write_text(text + "\n", encoding="utf-8")
+    write_junit_xml(out / "junit.xml", outcome.results, suite_name="qolo-hil-bench")
+    if outcome.results:
+        print(format_summary_table(outcome.results))
+    for res, bench in zip(outcome.results, outcome.benches, strict=True):
+        print(_loop_line(res.name, bench))
+    print(f"outputs: {out}/ (report.json, junit.xml, one folder per scenario)")
+    if outcome.interrupted:
+        print(f"hil bench: interrupted after {len(outcome.results)} of {len(entries)} "
+              "scenarios; drives stopped (zero velocity, IDLE)", file=sys.stderr)
+        return 130
+    if outcome.aborted is not None:
+        print(f"hil bench: aborted: {outcome.aborted}", file=sys.stderr)
+        return 1
+    return 0 if suite_meets_expectations(outcome.results) else 1
+
+
+def _loop_line(name: str, bench: dict[str, Any]) -> str:
+    m = bench.get("loop", {}).get("tasks", {}).get("motion")
+    if not m:
+        return f"{name}: {bench.get('ended', {}).get('reason', 'not run')}"
+
+    def us(x: float | None) -> str:
+        return "-" if x is None or not math.isfinite(x) else f"{x / 1e3:.0f}"
+    return (f"{name}: motion loop {m['calls']} ticks, jitter p50/p99/max "
+            f"{us(m['jitter_p50_ns'])}/{us(m['jitter_p99_ns'])}/{us(m['jitter_max_ns'])} us, "
+            f"{m['overruns']} overruns; ended: {bench['ended']['reason']}")
