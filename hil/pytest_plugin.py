@@ -2,7 +2,8 @@
 scenario as a test item with the same verdicts as ``hil run``.
 
 Registered as a pytest plugin (entry point ``pytest11``). Files ``*.yaml``
-below a folder named ``scenarios`` are collected. A negative scenario
+below a folder named ``scenarios`` are collected, except support files in
+folders named ``vehicles`` or ``profiles`` (``hil.suite.SUPPORT_DIRS``). A negative scenario
 (``expected_verdict: fail``) passes when at least one of its checks fails.
 Options: ``--hil-out DIR`` (outputs; default a temporary folder),
 ``--hil-trace`` (also write Rerun traces, off by default for speed).
@@ -27,8 +28,11 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 def pytest_collect_file(file_path: Path, parent: pytest.Collector) -> pytest.Collector | None:
-    if file_path.suffix in (".yaml", ".yml") and "scenarios" in file_path.parts:
-        return ScenarioFile.from_parent(parent, path=file_path)
+    parts = file_path.parts
+    if file_path.suffix in (".yaml", ".yml") and "scenarios" in parts:
+        below = parts[len(parts) - parts[::-1].index("scenarios"):-1]
+        if not any(d in _SUPPORT_DIRS for d in below):
+            return ScenarioFile.from_parent(parent, path=file_path)
     return None
 
 
@@ -75,3 +79,5 @@ class ScenarioItem(pytest.Item):
 
 
 _OUT_KEY = pytest.StashKey[str]()
+#: as hil.suite.SUPPORT_DIRS (not imported here: the plugin loads before hil is needed)
+_SUPPORT_DIRS = ("vehicles", "profiles")

@@ -22,6 +22,9 @@ from hil.runner import RunOptions, run_scenario_file
 from hil.scenario import Scenario, load_scenario
 
 SCENARIO_SUFFIXES = (".yaml", ".yml")
+#: folders of support files that scenarios refer to (vehicle files, rider
+#: profiles), skipped when a folder is searched for scenarios
+SUPPORT_DIRS = ("vehicles", "profiles")
 
 
 @dataclass(frozen=True)
@@ -40,7 +43,8 @@ class SuiteOutcome:
 
 
 def discover(paths: Sequence[str | Path]) -> list[Path]:
-    """Scenario files named by ``paths`` (files, or folders searched recursively).
+    """Scenario files named by ``paths`` (files, or folders searched recursively,
+    skipping hidden names and :data:`SUPPORT_DIRS`).
 
     Raises:
         ConfigError: a path does not exist, or a folder holds no scenario.
@@ -52,7 +56,9 @@ def discover(paths: Sequence[str | Path]) -> list[Path]:
             files = sorted(
                 f for f in p.rglob("*")
                 if f.suffix in SCENARIO_SUFFIXES and f.is_file()
-                and not any(part.startswith(".") for part in f.relative_to(p).parts)
+                and not any(part.startswith(".") or part in SUPPORT_DIRS
+                            for part in f.relative_to(p).parts[:-1])
+                and not f.name.startswith(".")
             )
             if not files:
                 raise ConfigError(str(p), "", "no scenario files (*.yaml) in this folder")

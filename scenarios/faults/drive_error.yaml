@@ -1,0 +1,19 @@
+description: >-
+  drive_error: the left drive enters its error state (DC_BUS_UNDER_VOLTAGE, axis IDLE).
+  The next heartbeat (within drive.heartbeat_period_s) carries the error and
+  the controller latches a fault and stops.
+vehicle: qolo
+duration_s: 6
+seed: 45
+input:
+  - {t_s: 0, posture: neutral}
+  - {t_s: 1.5, posture: forward, ramp_s: 0.5}
+faults:
+  - {t_s: 4, kind: drive_error, side: left, code: DC_BUS_UNDER_VOLTAGE}
+expect:
+  - {name: no fault before the injection, check: never, signal: fault_latched, op: "==", value: 1, until_s: 3.998}
+  - {name: latched within 0.11 s, check: reaches, signal: fault_latched, value: 1, within_s: 0.11, from_s: 4}
+  - {name: controlled stop, check: reaches, signal: v_cmd_mps, value: 0, within_s: 0.5, from_s: 4}
+  - {name: stays stopped, check: bounds, signal: v_cmd_mps, min: 0, max: 0, from_s: 4.55}
+  - {name: latched to the end, check: bounds, signal: fault_latched, min: 1, from_s: 4.12}
+  - {name: in FAULT at the end, check: state_at, t_s: 6, state: FAULT}
