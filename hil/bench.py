@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import contextlib
 import gc
-import math
 import signal
 import time
 import traceback
@@ -44,7 +43,7 @@ from firmware_bridge.scheduler import Scheduler
 from hil import bench_checks as bc
 from hil import scenario as sc
 from hil.checks import CheckResult
-from hil.report import ScenarioResult, report_dict
+from hil.report import ScenarioResult
 from hil.rig import Rig
 from hil.runner import (
     RunOptions,
@@ -80,19 +79,6 @@ def scaled_vehicle(vehicle: VehicleConfig, scale: float) -> VehicleConfig:
         "omega_max_radps": lim.omega_max_radps * scale, "a_max_mps2": lim.a_max_mps2 * scale,
         "alpha_max_radps2": lim.alpha_max_radps2 * scale})
     return vehicle.model_copy(update={"limits": scaled})
-
-
-def refuse_simulator_faults(entries: list[SuiteEntry]) -> None:
-    """Real drives cannot take injected drive faults (silence, error, frame loss...).
-
-    Raises:
-        ConfigError: a scenario injects one (names the file and the fault).
-    """
-    for e in entries:
-        for i, f in enumerate(e.scenario.faults):
-            if not isinstance(f, (*sc.SENSOR_FAULTS, sc.CanSendFailure)):
-                raise ConfigError(str(e.path), f"faults[{i}].kind",
-                                  f"{f.kind} needs simulated drives; not possible on the bench")
 
 
 @dataclass(frozen=True)
@@ -446,25 +432,6 @@ def run_bench(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions) -> B
     return out
 
 
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {str(k): _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
-    return x
-
-
-def bench_report_dict(outcome: BenchOutcome, meta: dict[str, Any]) -> dict[str, Any]:
-    """``hil run``'s report layout, with a ``bench`` section in every scenario."""
-    d = report_dict(outcome.results, meta)
-    for s, b in zip(d["scenarios"], outcome.benches, strict=True):
-        s["bench"] = _json_safe(b)
-    return d
-
-
 __all__ = ["DEFAULT_LIMITS_SCALE", "BenchOptions", "BenchOutcome", "Monitor", "SlackGc",
-           "StopRequest", "bench_report_dict", "gc_paused",
-           "refuse_simulator_faults", "run_bench", "run_bench_scenario", "scaled_vehicle",
+           "StopRequest", "gc_paused", "run_bench", "run_bench_scenario", "scaled_vehicle",
            "start_drives", "stop_and_confirm"]

@@ -96,7 +96,7 @@ class Listener:
                 self.frames.append(m)
 
     def host_cmds(self, node: int) -> list[tuple[int, object]]:
-        out = []
+        out: list[tuple[int, object]] = []
         for m in list(self.frames):
             n, cmd = oc.split_id(m.arbitration_id)
             if n == node and cmd in HOST_CMDS and not m.is_remote_frame:
@@ -179,7 +179,7 @@ def _checks(scn: dict) -> dict[str, dict]:
 
 def _last_two_from_log(path: Path, node: int) -> list[object]:
     """The last two host-to-drive commands to ``node`` in the bench's CAN log."""
-    sent = []
+    sent: list[object] = []
     for m in can.LogReader(path):
         n, cmd = oc.split_id(m.arbitration_id)
         if n == node and cmd in HOST_CMDS and not m.is_rx and not m.is_remote_frame:
@@ -330,7 +330,7 @@ def test_sigint_stops_drives_then_reports(group: str, listener: Listener, tmp_pa
         _assert_stopped([x for _, x in listener.host_cmds(node)][-2:])
     hb = [oc.decode(oc.CMD_HEARTBEAT, bytes(m.data)) for m in listener.frames
           if m.arbitration_id == oc.arbitration_id(0, oc.CMD_HEARTBEAT)]
-    assert hb[-1].axis_state == oc.AxisState.IDLE  # type: ignore[attr-defined]
+    assert isinstance(hb[-1], oc.Heartbeat) and hb[-1].axis_state == oc.AxisState.IDLE
 
 
 # -- socketcan (vcan0) ----------------------------------------------------------------------

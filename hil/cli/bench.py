@@ -27,18 +27,18 @@ from typing import Any, TextIO
 
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import ConfigError
+from hil import scenario as sc
 from hil.bench import (
     DEFAULT_LIMITS_SCALE,
     BenchOptions,
-    bench_report_dict,
-    refuse_simulator_faults,
+    BenchOutcome,
     run_bench,
     scaled_vehicle,
 )
 from hil.bench_checks import load_bench_params
-from hil.report import format_summary_table, write_junit_xml
+from hil.report import format_summary_table, report_dict, write_junit_xml
 from hil.runner import suite_meets_expectations
-from hil.suite import load_suite, timestamp_dir
+from hil.suite import SuiteEntry, load_suite, timestamp_dir
 
 CONFIRM_WORD = "lifted"
 
@@ -95,6 +95,37 @@ def apply_realtime(rt_priority: int | None, cpu: int | None) -> dict[str, str]:
         except (OSError, AttributeError, ValueError) as err:
             out["affinity"] = f"affinity refused: {err}"
     return out
+
+
+def refuse_simulator_faults(entries: list[SuiteEntry]) -> None:
+    """Real drives cannot take injected drive faults (silence, error, frame loss...).
+
+    Raises:
+        ConfigError: a scenario injects one (names the file and the fault).
+    """
+    for e in entries:
+        for i, f in enumerate(e.scenario.faults):
+            if not isinstance(f, (*sc.SENSOR_FAULTS, sc.CanSendFailure)):
+                raise ConfigError(str(e.path), f"faults[{i}].kind",
+                                  f"{f.kind} needs simulated drives; not possible on the bench")
+
+
+def _json_safe(x: Any) -> Any:
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {str(k): _json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_json_safe(v) for v in x]
+    return x
+
+
+def bench_report_dict(outcome: BenchOutcome, meta: dict[str, Any]) -> dict[str, Any]:
+    """``hil run``'s report layout, with a ``bench`` section in every scenario."""
+    d = report_dict(outcome.results, meta)
+    for s, b in zip(d["scenarios"], outcome.benches, strict=True):
+        s["bench"] = _json_safe(b)
+    return d
 
 
 def _fail(text: str) -> int:
