@@ -85,22 +85,29 @@ def _suite(r: dict[str, Any]) -> list[Row]:
 
 
 def _loop(r: dict[str, Any]) -> list[Row]:
-    if "ours" not in r:
-        return [("wall-clock loop", "see JSON", "-", "-", "-", "-")]
+    if "peer" in r:   # bench/loop_jitter_bench.py's schema
+        o, p = r["ours"], r["peer"]
+        ratio = r.get("ratio_p99")
+        return [("loop jitter p50/p99/max",
+                 (f"{o['jitter_p50_us']:.0f}/{o['jitter_p99_us']:.0f}/"
+                  f"{o['jitter_max_us']:.0f} µs, {o['overruns']} overruns"),
+                 (f"send_periodic {p['jitter_p50_us']:.0f}/{p['jitter_p99_us']:.0f}/"
+                  f"{p['jitter_max_us']:.0f} µs, {p['overruns']} overruns"),
+                 f"p99 {ratio:.2f}×" if ratio is not None else "-", "p99 ≤ 0.5× peer",
+                 _yn(ratio <= 0.5) if ratio is not None else "-")]
     o, p = r["ours"], r["peer_send_periodic"]
-    src = " [fallback]" if r.get("source", "").startswith("fallback") else ""
     ratio = r.get("p99_ratio_ours_vs_peer")
-    return [(f"loop period jitter p50/p99/max{src}",
+    return [("loop period jitter p50/p99/max [fallback]",
              (f"{o['period_jitter_p50_us']:.0f}/{o['period_jitter_p99_us']:.0f}/"
-             f"{o['period_jitter_max_us']:.0f} µs"),
+              f"{o['period_jitter_max_us']:.0f} µs"),
              (f"send_periodic {p['period_jitter_p50_us']:.0f}/{p['period_jitter_p99_us']:.0f}/"
-             f"{p['period_jitter_max_us']:.0f} µs"),
+              f"{p['period_jitter_max_us']:.0f} µs"),
              f"p99 {ratio}×" if ratio is not None else "-", "p99 ≤ 0.5× peer",
              _yn(ratio <= 0.5) if ratio is not None else "-"),
-            (f"loop deadline jitter p99, overruns, missed{src}",
+            ("loop deadline jitter p99, overruns, missed [fallback]",
              f"{o['deadline_jitter_p99_us']:.0f} µs, {o['overruns']}, {o['missed_slots']}",
              (f"send_periodic {p['deadline_jitter_p99_us']:.0f} µs, {p['overruns']}, "
-             f"{p['missed_slots']}"), f"{r['rate_hz']} Hz, {r['seconds_each']:g} s each",
+              f"{p['missed_slots']}"), f"{r['rate_hz']} Hz, {r['seconds_each']:g} s each",
              "-", "-")]
 
 
