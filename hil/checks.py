@@ -370,6 +370,10 @@ def check_stops(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
     zero, T = _zero(v, w), ctx.motion_period_ns / NS_PER_S
     active, latched = _col(sig, "intent_active"), _col(sig, "fault_latched")
     rel = _falls(active)
+    # A body release while the backward gate is open is not a release of the
+    # command: with both thumbs the thumbs hold reverse (DESIGN.md §2), and the
+    # gate's closing is checked by gate.reverse_stop.
+    rel = rel[_col(sig, "backward_gate")[rel] < 0.5]
     v0, w0 = np.abs(_prev(v, rel)), np.abs(_prev(w, rel))
     allow = np.maximum(v0 / lim.a_max_mps2, w0 / lim.alpha_max_radps2)
     allow = allow + ctx.intent_period_ns / NS_PER_S + T

@@ -214,7 +214,7 @@ def open_trace(scn: sc.Scenario, out_dir: Path, name: str, vehicle: VehicleConfi
     """The streaming Rerun trace of a run, ``out_dir/trace.rrd``."""
     return TraceWriter(out_dir / "trace.rrd", scenario_name=name, vehicle=vehicle,
                        profile=profile, adc_channels=vehicle.channels,
-                       course_markers=[CourseMarker(m.name, m.x_m, m.y_m) for m in scn.course])
+                       course_markers=[CourseMarker(m.x_m, m.y_m, m.name) for m in scn.course])
 
 
 def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: Signals,
