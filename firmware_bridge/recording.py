@@ -37,8 +37,11 @@ class Recording:
 
     @property
     def duration_s(self) -> float:
-        """Time from the first to the last sample, seconds (0.0 when < 2 samples)."""
-        return float(self.t_s[-1] - self.t_s[0]) if self.t_s.size >= 2 else 0.0
+        """The time the samples cover, seconds: first to last sample plus one (median)
+        sample period, so N samples at rate f cover N/f s (0.0 when < 2 samples)."""
+        if self.t_s.size < 2:
+            return 0.0
+        return float(self.t_s[-1] - self.t_s[0] + np.median(np.diff(self.t_s)))
 
 
 def _number(text: str, file: str, column: str, line: int) -> float:
