@@ -30,6 +30,7 @@ from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
 from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState
+from hil.can_stats import FrameStats
 from hil.drive_sim import DriveSimPair, SimDriveParams
 from hil.plant import Plant
 from hil.signals import SignalRecorder
@@ -128,8 +129,11 @@ class Rig:
             self.sims = DriveSimPair(self.sim_bus, vehicle, rng=rng,
                                      tick_rate_hz=vehicle.motion.rate_hz, params=sim_params)
         self.link_bus = SendFailureBus(self.bus)
+        #: every frame the protocol sends or receives, for the trace's bus statistics
+        self.frame_stats = FrameStats()
+        tap = self.frame_stats if frame_tap is None else _tee(self.frame_stats, frame_tap)
         self.drives = OdriveCanSimple(self.link_bus, vehicle.drive, vehicle.geometry,  # type: ignore[arg-type]
-                                      log=_tee(self.can_log, frame_tap))
+                                      log=_tee(self.can_log, tap))
         self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk)
         self.controller = Controller(vehicle, profile, adc, self.drives,
                                      on_transition=self._on_transition)

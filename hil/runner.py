@@ -266,8 +266,7 @@ def _close_trace(trace: TraceWriter, rig: Rig, signals: Signals, can_log: Path) 
     try:
         trace.write_chunk(rig.recorder.pending_chunk())
         trace.write_events(signals.events)
-        if can_log.exists():
-            trace.write_can_stats(can_log)
+        trace.write_frame_stats(rig.frame_stats)
     finally:
         trace.close()
 

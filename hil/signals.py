@@ -10,11 +10,10 @@ traces consume. ``signals.csv`` is written and read here.
 from __future__ import annotations
 
 import csv
-import io
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -93,31 +92,35 @@ class Signals:
         """The state column as names."""
         return [ControllerState(int(c)).name for c in self.columns["state"]]
 
+    def _csv_blocks(self, rows_per_block: int = 8192) -> Iterator[str]:
+        """The CSV text in blocks of rows (header first); bounded memory."""
+        names = self.names
+        yield ",".join(names) + "\n"
+        state_lut = {int(s): s.name for s in ControllerState}
+        fmts = ["%s" if n == "state" else "%d" if n in INT_COLUMNS else "%.9g" for n in names]
+        row_fmt = ",".join(fmts) + "\n"
+        n_rows = len(self)
+        for lo in range(0, n_rows, rows_per_block):
+            hi = min(lo + rows_per_block, n_rows)
+            cols: list[list[Any]] = []
+            for n in names:
+                col = self.columns[n][lo:hi]
+                if n == "state":
+                    cols.append([state_lut[int(c)] for c in col])
+                elif n in INT_COLUMNS:
+                    cols.append(col.astype(np.int64).tolist())
+                else:
+                    cols.append(col.tolist())
+            yield "".join(row_fmt % row for row in zip(*cols, strict=True))
+
     def to_csv_text(self) -> str:
         """The CSV text (deterministic: the same table gives the same bytes)."""
-        names = self.names
-        buf = io.StringIO()
-        buf.write(",".join(names) + "\n")
-        state_lut = {int(s): s.name for s in ControllerState}
-        fmts = []
-        for n in names:
-            fmts.append("%s" if n == "state" else "%d" if n in INT_COLUMNS else "%.9g")
-        row_fmt = ",".join(fmts) + "\n"
-        cols = []
-        for n in names:
-            col = self.columns[n]
-            if n == "state":
-                cols.append([state_lut[int(c)] for c in col])
-            elif n in INT_COLUMNS:
-                cols.append(col.astype(np.int64).tolist())
-            else:
-                cols.append(col.tolist())
-        buf.writelines(row_fmt % row for row in zip(*cols, strict=True))
-        return buf.getvalue()
+        return "".join(self._csv_blocks())
 
     def write_csv(self, path: str | Path) -> None:
-        """Write ``signals.csv``."""
-        Path(path).write_text(self.to_csv_text(), encoding="utf-8")
+        """Write ``signals.csv`` block by block (the same bytes as :meth:`to_csv_text`)."""
+        with Path(path).open("w", encoding="utf-8", newline="") as fh:
+            fh.writelines(self._csv_blocks())
 
     @classmethod
     def read_csv(cls, path: str | Path) -> Signals:

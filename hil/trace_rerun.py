@@ -27,6 +27,7 @@ import rerun.blueprint as rrb
 
 from firmware_bridge.config import RiderProfile, VehicleConfig
 from firmware_bridge.states import ControllerState
+from hil.can_stats import FrameStats, frame_bits
 from hil.signals import Event, Signals
 
 APPLICATION_ID = "qolo-hil"
@@ -74,18 +75,6 @@ class CourseMarker:
 def recording_id_for(scenario_name: str) -> str:
     """A deterministic recording id (UUIDv5 of the scenario name)."""
     return str(uuid.uuid5(uuid.NAMESPACE_URL, f"qolo-hil/scenario/{scenario_name}"))
-
-
-def frame_bits(dlc: int, *, extended: bool = False, remote: bool = False) -> int:
-    """Bits on the wire of one classic CAN frame with worst-case bit stuffing.
-
-    Standard frames: ``47 + 8·n + floor((34 + 8·n − 1) / 4)``; extended frames:
-    ``67 + 8·n + floor((54 + 8·n − 1) / 4)``, n data bytes (0 for remote frames).
-    """
-    n = 0 if remote else min(dlc, 8)
-    if extended:
-        return 67 + 8 * n + (54 + 8 * n - 1) // 4
-    return 47 + 8 * n + (34 + 8 * n - 1) // 4
 
 
 def default_blueprint() -> rrb.Blueprint:
@@ -231,6 +220,18 @@ class TraceWriter:
         if not stamps:
             return
         t = np.asarray(stamps) - stamps[0] + first_frame_t_s
+        self.write_can_frames(t, np.asarray(ids), np.asarray(bits, dtype=np.float64))
+
+    def write_frame_stats(self, stats: FrameStats) -> None:
+        """:meth:`write_can_frames` from frames collected during the run (times in run s)."""
+        if len(stats):
+            self.write_can_frames(*stats.arrays())
+
+    def write_can_frames(self, t: np.ndarray, id_arr: np.ndarray, bits: np.ndarray) -> None:
+        """Log CAN bus load (%) and frames per id per 100 ms window, from per-frame
+        arrays: time (s, run time), arbitration id, bits on the wire."""
+        if t.size == 0:
+            return
         w0 = math.floor(t.min() / CAN_WINDOW_S + 1e-9)
         win = np.floor(t / CAN_WINDOW_S + 1e-9).astype(np.int64) - w0
         n_win = int(win.max()) + 1
@@ -239,7 +240,6 @@ class TraceWriter:
         bits_win = np.bincount(win, weights=np.asarray(bits, dtype=np.float64), minlength=n_win)
         load = bits_win * (100.0 / (self._vehicle.can.bitrate * CAN_WINDOW_S))
         self._rec.send_columns("can/bus_load", indexes=idx, columns=rr.Scalars.columns(scalars=load))
-        id_arr = np.asarray(ids)
         lines = ["| id | frames | frames/s |", "| --- | ---: | ---: |"]
         span_s = n_win * CAN_WINDOW_S
         for aid in np.unique(id_arr):
