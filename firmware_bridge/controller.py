@@ -180,8 +180,9 @@ class Controller:
         if self.state not in _STOPPING_STATES:
             return not self.latch.latched
         stopped = self.cmd.v_mps == 0.0 and self.cmd.omega_radps == 0.0
+        # A failing bus (error-passive, bus-off) is a present fault condition too.
         active = self._sensor_cause(t_ns) is not None or self.watchdog.check(
-            t_ns, *self._alive) is not None
+            t_ns, self._alive[0], self._alive[1], **self._bus_flags()) is not None
         if not stopped or not self.latch.request_reset(t_ns, neutral=self.neutral,
                                                        fault_active=active):
             return False
@@ -303,16 +304,17 @@ class Controller:
         try:
             status = self.drives.startup_step(t_ns)
         except CanLinkError as err:
+            # _stop_step still tries zero velocity + IDLE once (a drive may be up)
             self.trip(f"drive start-up: {err}", t_ns)
-            self._drives_idle = True
             return
         if status.ready:
             self.watchdog.restart(t_ns)
             self.interlock.reset(t_ns)
             self._go(t_ns, S.WAIT_NEUTRAL, "drives up (closed-loop control)")
         elif status.failed:
+            # The drive that did come up is in closed-loop control: send it zero
+            # velocity and IDLE (_stop_step) instead of leaving it to its own watchdog.
             self.trip(f"drive start-up failed: {status.message}", t_ns)
-            self._drives_idle = True
 
     def _stop_step(self, t_ns: int) -> None:
         """Controlled stop at the emergency decelerations, then drives to idle."""

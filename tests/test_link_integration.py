@@ -1,0 +1,471 @@
+"""The controller commanding two drives over a real python-can bus (issue 4, "must show").
+
+1. **Contract** (written once, python-can ``back2back`` style: subclasses change
+   only class attributes): startup (both drives report CLOSED_LOOP_CONTROL, the
+   controller reaches WAIT_NEUTRAL, then READY after the neutral hold), driving
+   (DRIVING, a forward command), the measured wheel speeds follow the commanded
+   ones (within 5 % + 0.3 rad/s once the ramp is over), and shutdown (zero
+   velocity + IDLE: both drives report IDLE in their heartbeats). Judged only from
+   the controller's side of the link, so it runs on every backend:
+
+   * ``virtual`` with two in-process simulated drives, simulated time;
+   * ``udp_multicast`` with ``hil drive-sim`` as a separate process (fresh
+     multicast group per run; our own frames are echoed and filtered by the
+     protocol), wall-clock time;
+   * ``socketcan`` (``vcan0``) the same, skipped when the kernel has no AF_CAN.
+
+2. **Faults** on ``virtual`` in simulated time, each while driving at ~1 m/s,
+   injected at t0 = 2.0 s; bound on latching the fault (T = 2 ms):
+
+   ====================  =====================================
+   drive silent          feedback_timeout_s (0.05 s) + 2T
+   no feedback           feedback_timeout_s + 2T
+   drive error           heartbeat_period_s (0.1 s) + 2T
+   heartbeat missing     heartbeat_timeout_s (0.25 s) + 2T (vehicle with a 0.5 s
+                         feedback timeout, so the heartbeat is what is missed)
+   CAN send failure      T (the next command fails)
+   error-passive/bus-off T (the next poll reads the SocketCAN error frame)
+   ====================  =====================================
+
+   then the safe stop: the command reaches zero within ``|v|/a_emergency + T``
+   of the trip, and both drives are IDLE within ``command_watchdog_s + 2T`` of
+   that (the healthy one through our zero velocity + IDLE frames, a silent or
+   unreachable one through its own command watchdog). Garbage frames (unknown
+   ids, wrong lengths, non-finite values, extended ids, foreign RTRs) never
+   fault and are each counted in their class.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from typing import ClassVar
+
+import can
+import numpy as np
+import pytest
+
+from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.bus import open_bus
+from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can.protocol import DriveSide
+from firmware_bridge.clock import SimClock, WallClock
+from firmware_bridge.config import CanConfig, VehicleConfig, load_vehicle_and_profile
+from firmware_bridge.controller import Controller
+from firmware_bridge.errors import CanLinkError
+from firmware_bridge.scheduler import Scheduler
+from firmware_bridge.states import ControllerState as S
+from hil.drive_sim import DriveSimPair
+from hil.replay_adc import ReplayAdc, sample_times_ns
+from hil.rider import RiderModel, load_rider
+from hil.rig import Rig, TimedAction
+
+VEHICLE, PROFILE = load_vehicle_and_profile("qolo")
+NS = 1_000_000_000
+T_S = 0.002
+A_EMERGENCY_MPS2 = 3.0
+IDLE = int(oc.AxisState.IDLE)
+CLOSED_LOOP = int(oc.AxisState.CLOSED_LOOP_CONTROL)
+
+
+def rider_adc(vehicle: VehicleConfig, lean: tuple[float, float], pressure: float,
+              duration_s: float) -> ReplayAdc:
+    """Neutral, then a straight forward lean over ``lean`` (s), then neutral."""
+    t = sample_times_ns(1000, round(duration_s * NS) + NS)
+    ts = t / NS
+    pr = np.where((ts >= lean[0]) & (ts < lean[1]), pressure, 0.0)
+    rider = RiderModel(vehicle, load_rider("nominal"), np.random.default_rng(1))
+    return ReplayAdc(vehicle.channels, t, rider.channels(np.zeros(t.size), pr))
+
+
+# -- 1. the contract, once for every backend ----------------------------------------------
+class _LinkContract:
+    INTERFACE: ClassVar[str]
+    REALTIME: ClassVar[bool] = True
+    LEAN: ClassVar[tuple[float, float]] = (1.6, 3.4)
+    END_S: ClassVar[float] = 4.2
+
+    def start_drives(self, can_cfg: CanConfig, sched: Scheduler) -> Callable[[], None]:
+        """Bring up the two drives on ``can_cfg``; returns their cleanup."""
+        raise NotImplementedError
+
+    def channel(self) -> str:
+        raise NotImplementedError
+
+    def test_startup_driving_feedback_shutdown(self) -> None:
+        can_cfg = CanConfig(interface=self.INTERFACE, channel=self.channel(), bitrate=500_000)
+        clock = WallClock(VEHICLE.motion.wall_spin_ns) if self.REALTIME else SimClock()
+        sched = Scheduler(clock)
+        cleanup = self.start_drives(can_cfg, sched)
+        bus = open_bus(can_cfg)
+        try:
+            self._contract(bus, sched)
+        finally:
+            bus.shutdown()
+            cleanup()
+
+    def _contract(self, bus: can.BusABC, sched: Scheduler) -> None:
+        drives = OdriveCanSimple(bus, VEHICLE.drive, VEHICLE.geometry)
+        adc = rider_adc(VEHICLE, self.LEAN, 0.6, self.END_S)
+        c = Controller(VEHICLE, PROFILE, adc, drives)
+        fb = (drives.feedback(DriveSide.LEFT), drives.feedback(DriveSide.RIGHT))
+        rows: list[tuple[float, int, float, float, float, float, float]] = []
+        running = {"on": True}
+
+        def motion(t: int) -> None:
+            if running["on"]:
+                c.motion_task(t)
+                rows.append((t / NS, int(c.state), c.cmd.v_mps, c.cmd.left_radps,
+                             c.cmd.right_radps, fb[0].wheel_radps, fb[1].wheel_radps))
+            else:
+                drives.poll(t)
+
+        def intent(t: int) -> None:
+            if running["on"]:
+                c.intent_task(t)
+
+        sched.add_task("intent", 150, intent, order=20)
+        sched.add_task("motion", 500, motion, order=30)
+        sched.run(round(self.END_S * NS))
+        states = [tr.dst for tr in c.transitions]
+        assert states[:5] == [S.BOOT, S.WAIT_NEUTRAL, S.READY, S.DRIVING, S.READY], (
+            [(tr.t_ns / NS, tr.dst.name, tr.cause) for tr in c.transitions])
+        assert not c.fault_latched
+        arr = np.array(rows)
+        t, v = arr[:, 0], arr[:, 2]
+        assert v.max() > 1.0 and np.all(v >= 0.0)
+        win = (t > self.LEAN[0] + 1.0) & (t < self.LEAN[1])
+        assert win.sum() > 100
+        for cmd_i, meas_i in ((3, 5), (4, 6)):
+            cmd, meas = arr[win, cmd_i], arr[win, meas_i]
+            assert np.all(np.abs(meas - cmd) <= 0.05 * np.abs(cmd) + 0.3), (
+                f"feedback does not follow: max error {np.abs(meas - cmd).max():.3f} rad/s")
+            assert np.abs(cmd).min() > 5.0  # really driving (~1.1 m/s: 7.4 rad/s)
+        assert np.all(arr[t > self.LEAN[1] + 1.0, 2] == 0.0)  # released: stopped
+        # shutdown: zero velocity then IDLE; the drives' heartbeats report IDLE
+        running["on"] = False
+        now = sched.clock.now_ns()
+        drives.stop(now)
+        sched.run(now + 300_000_000)
+        assert fb[0].axis_state == IDLE and fb[1].axis_state == IDLE
+        assert fb[0].heartbeat_t_ns is not None and fb[0].heartbeat_t_ns > now
+        assert drives.counters.rx_bad_length == drives.counters.rx_unknown == 0
+
+
+class TestVirtualLink(_LinkContract):
+    INTERFACE = "virtual"
+    REALTIME = False
+
+    def channel(self) -> str:
+        return f"link-contract-{os.getpid()}-{time.monotonic_ns()}"
+
+    def start_drives(self, can_cfg: CanConfig, sched: Scheduler) -> Callable[[], None]:
+        sim_bus = open_bus(can_cfg)
+        pair = DriveSimPair(sim_bus, VEHICLE, rng=np.random.default_rng(0), tick_rate_hz=500)
+        pair.add_to(sched, order=10)
+        return sim_bus.shutdown
+
+
+class _ProcessDrives(_LinkContract):
+    """``hil drive-sim`` in its own process, real time."""
+
+    def start_drives(self, can_cfg: CanConfig, sched: Scheduler) -> Callable[[], None]:
+        args = ["drive-sim", "--interface", self.INTERFACE, "--channel", str(can_cfg.channel),
+                "--vehicle", "qolo", "--duration", "60", "--status-period", "30"]
+        proc = None
+        for entry in (["-m", "hil.cli.main"], ["-m", "hil.cli.drive_sim"]):
+            proc = subprocess.Popen([sys.executable, *entry, *args], stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True)
+            assert proc.stdout is not None
+            line = proc.stdout.readline()  # "drive-sim: ... (Ctrl-C to stop)" once running
+            if line.startswith("drive-sim:"):
+                break
+            proc.kill()
+            proc.communicate()
+            proc = None
+        if proc is None:
+            pytest.fail("hil drive-sim did not start (neither hil.cli.main nor the module)")
+
+        def cleanup() -> None:
+            assert proc is not None
+            proc.terminate()
+            try:
+                proc.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.communicate()
+            assert proc.returncode == 0, f"drive-sim exited {proc.returncode}"
+        return cleanup
+
+
+def _udp_group() -> str:
+    return f"ff15::5147:{os.getpid() & 0xFFFF:x}:{time.monotonic_ns() & 0xFFFF:x}"
+
+
+def _udp_unusable(group: str) -> str | None:
+    try:
+        with can.Bus(interface="udp_multicast", channel=group) as a, \
+                can.Bus(interface="udp_multicast", channel=group) as b:
+            a.send(can.Message(arbitration_id=0x7FF, is_extended_id=False, data=b"\x01"))
+            return None if b.recv(2.0) is not None else "no frame looped back"
+    except (can.CanError, OSError) as err:
+        return f"{type(err).__name__}: {err}"
+
+
+class TestUdpMulticastLink(_ProcessDrives):
+    INTERFACE = "udp_multicast"
+
+    def channel(self) -> str:
+        group = _udp_group()
+        why = _udp_unusable(group)
+        if why is not None:
+            pytest.skip(f"udp_multicast unusable on this machine: {why}")
+        return group
+
+
+def _socketcan_unusable() -> str | None:
+    if not hasattr(socket, "AF_CAN"):
+        return "this Python has no socket.AF_CAN"
+    try:
+        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    except OSError as err:
+        return f"the kernel has no AF_CAN: {err}"
+    try:
+        s.bind(("vcan0",))
+    except OSError as err:
+        return f"no vcan0 interface: {err}"
+    finally:
+        s.close()
+    return None
+
+
+_NO_SOCKETCAN = _socketcan_unusable()
+
+
+@pytest.mark.socketcan
+@pytest.mark.skipif(_NO_SOCKETCAN is not None, reason=f"socketcan: {_NO_SOCKETCAN}")
+class TestSocketcanLink(_ProcessDrives):
+    INTERFACE = "socketcan"
+
+    def channel(self) -> str:
+        return "vcan0"
+
+
+def test_socketcan_variant_is_skipped_with_a_reason_here() -> None:
+    if _NO_SOCKETCAN is None:
+        pytest.skip("this machine has AF_CAN: the socketcan contract runs for real")
+    assert "AF_CAN" in _NO_SOCKETCAN or "vcan0" in _NO_SOCKETCAN
+
+
+# -- 2. faults, in simulated time -----------------------------------------------------------
+def _slow_feedback() -> VehicleConfig:
+    return VEHICLE.model_copy(update={"drive": VEHICLE.drive.model_copy(
+        update={"feedback_timeout_s": 0.5})})
+
+
+class FaultRun:
+    T0_S = 2.0
+
+    def __init__(self, vehicle: VehicleConfig = VEHICLE, lean_until_s: float = 9.0) -> None:
+        self.sched = Scheduler(SimClock())
+        adc = rider_adc(vehicle, (1.2, lean_until_s), 0.6, 4.0)
+        self.rig = Rig(vehicle, PROFILE, adc, self.sched)
+        assert self.rig.sims is not None
+        self.sims = self.rig.sims
+        self.c = self.rig.controller
+        self.injector = open_bus(self.rig.can_cfg)
+        self.rows: list[tuple[float, int, float, float, int, int]] = []
+        self._wired = False
+
+    def _row(self, t: int) -> None:
+        c = self.c
+        self.rows.append((t / NS, int(c.state), c.cmd.v_mps, float(c.fault_latched),
+                          self.sims.left.axis_state, self.sims.right.axis_state))
+
+    def at(self, t_s: float, fn: Callable[[], None], text: str = "inject") -> None:
+        self.rig.add_actions([TimedAction(round(t_s * NS), text, fn)])
+
+    def run(self, t_s: float) -> None:
+        if not self._wired:  # the rig's fault timeline task exists only if actions do
+            self._wired = True
+            self.rig.add_tasks()
+            self.sched.add_task("rows", 500, self._row, order=45)
+        self.sched.run(round(t_s * NS))
+
+    def close(self) -> None:
+        self.rig.shutdown(self.sched.clock.now_ns())
+        self.injector.shutdown()
+
+    def assert_safe_stop(self, bound_s: float, cause: str) -> None:
+        c = self.c
+        assert c.state == S.FAULT and c.fault_latched
+        assert (c.fault_cause or "").startswith(cause), c.fault_cause
+        t_f = next(tr.t_ns for tr in c.transitions if tr.dst == S.FAULT) / NS
+        assert self.T0_S <= t_f <= self.T0_S + bound_s + 1e-9, t_f
+        arr = np.array(self.rows)
+        t, v = arr[:, 0], arr[:, 2]
+        i = int(np.searchsorted(t, t_f - 1e-9))
+        v_f = v[i]
+        assert v[i - 1] > 0.8  # it was driving
+        i_zero = i + int(np.flatnonzero(v[i:] == 0.0)[0])
+        assert t[i_zero] - t[i] <= v_f / A_EMERGENCY_MPS2 + T_S + 1e-9
+        assert np.all(v[i_zero:] == 0.0) and np.all(arr[i:, 3] == 1.0)
+        j = int(np.searchsorted(t, t[i_zero] + VEHICLE.drive.command_watchdog_s + 2 * T_S))
+        assert j < t.size
+        assert np.all(arr[j:, 4] == IDLE) and np.all(arr[j:, 5] == IDLE), "drives not IDLE"
+
+
+def _make(kind: str) -> tuple[VehicleConfig, Callable[[FaultRun], None], float, str]:
+    d = VEHICLE.drive
+    if kind == "drive_silent":
+        return VEHICLE, lambda r: r.sims.set_fault("silent", "left"), \
+            d.feedback_timeout_s + 2 * T_S, "drive left (node 0) feedback missing"
+    if kind == "drive_no_feedback":
+        return VEHICLE, lambda r: r.sims.set_fault("no_feedback", "right"), \
+            d.feedback_timeout_s + 2 * T_S, "drive right (node 1) feedback missing"
+    if kind == "drive_error":
+        return VEHICLE, lambda r: r.sims.set_fault("error", "left", axis_error=0x20), \
+            d.heartbeat_period_s + 2 * T_S, "drive left (node 0) in error: axis_error 0x00000020"
+    if kind == "heartbeat_missing":
+        return _slow_feedback(), lambda r: r.sims.set_fault("silent", "right"), \
+            d.heartbeat_timeout_s + 2 * T_S, "drive right (node 1) heartbeat missing"
+    if kind == "can_send_failure":
+        return VEHICLE, lambda r: setattr(r.rig.link_bus, "failing", True), T_S, \
+            "CAN send of Set_Input_Vel"
+    if kind == "error_passive":
+        return VEHICLE, lambda r: r.injector.send(_error_frame(0x004, 0x20)), T_S, \
+            "CAN bus error-passive"
+    if kind == "bus_off":
+        return VEHICLE, lambda r: r.injector.send(_error_frame(0x040, 0)), T_S, "CAN bus-off"
+    raise AssertionError(kind)
+
+
+def _error_frame(cls: int, ctrl: int) -> can.Message:
+    """A SocketCAN error frame (linux/can/error.h): class in the id, controller byte 1."""
+    return can.Message(arbitration_id=cls, is_error_frame=True, is_extended_id=False,
+                       data=bytes([0, ctrl, 0, 0, 0, 0, 0, 0]))
+
+
+FAULTS = ["drive_silent", "drive_no_feedback", "drive_error", "heartbeat_missing",
+          "can_send_failure", "error_passive", "bus_off"]
+
+
+@pytest.mark.parametrize("kind", FAULTS)
+def test_each_fault_gives_the_safe_stop_and_a_latched_fault(kind: str) -> None:
+    vehicle, inject, bound_s, cause = _make(kind)
+    r = FaultRun(vehicle)
+    r.at(r.T0_S, lambda: inject(r), kind)
+    r.run(3.5)
+    try:
+        r.assert_safe_stop(bound_s, cause)
+    finally:
+        r.close()
+
+
+def test_bus_off_latches_until_the_bus_recovers_and_a_reset_is_asked() -> None:
+    r = FaultRun(lean_until_s=2.2)
+    r.at(2.0, lambda: r.injector.send(_error_frame(0x040, 0)), "bus-off")
+    r.at(3.0, lambda: r.injector.send(_error_frame(0x100, 0)), "restarted")
+    r.run(2.9)
+    try:
+        assert r.c.state == S.FAULT and r.c.neutral and r.c.cmd.v_mps == 0.0
+        assert not r.c.request_reset(r.sched.clock.now_ns())  # the bus is still off
+        r.run(3.1)
+        assert r.c.drives.bus_state() == can.BusState.ACTIVE
+        assert r.c.request_reset(r.sched.clock.now_ns())
+        r.run(3.4)
+        assert r.c.state == S.WAIT_NEUTRAL and not r.c.fault_latched
+    finally:
+        r.close()
+
+
+def _garbage(rng: np.random.Generator, n: int) -> tuple[list[can.Message], dict[str, int]]:
+    """Frames that are not well-formed traffic of our drives, and the counter each hits."""
+    ours_fb = [oc.arbitration_id(i, c) for i in (0, 1)
+               for c in (oc.CMD_HEARTBEAT, oc.CMD_GET_ENCODER_ESTIMATES)]
+    ours_host = [oc.arbitration_id(i, c) for i in (0, 1)
+                 for c in (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE, oc.CMD_CLEAR_ERRORS)]
+    msgs: list[can.Message] = []
+    expect = {"rx_unknown": 0, "rx_bad_length": 0, "rx_bad_value": 0, "rx_remote": 0,
+              "rx_echo": 0}
+    for _ in range(n):
+        k = int(rng.integers(0, 6))
+        dlc = int(rng.integers(0, 9))
+        data = rng.integers(0, 256, dlc, dtype=np.uint8).tobytes()
+        if k == 0:  # foreign nodes 2..63, any command
+            aid = int(rng.integers(2, 64)) << 5 | int(rng.integers(0, 32))
+            msgs.append(can.Message(arbitration_id=aid, is_extended_id=False, data=data))
+            expect["rx_unknown"] += 1
+        elif k == 1:  # our feedback ids, wrong length
+            dlc = int(rng.integers(0, 8))
+            msgs.append(can.Message(arbitration_id=int(rng.choice(ours_fb)),
+                                    is_extended_id=False, data=data[:dlc]))
+            expect["rx_bad_length"] += 1
+        elif k == 2:  # our encoder ids, non-finite velocity
+            vel = [math.nan, math.inf, -math.inf][int(rng.integers(0, 3))]
+            aid = oc.arbitration_id(int(rng.integers(0, 2)), oc.CMD_GET_ENCODER_ESTIMATES)
+            msgs.append(can.Message(arbitration_id=aid, is_extended_id=False,
+                                    data=oc.pack_encoder_estimates(0.0, vel)))
+            expect["rx_bad_value"] += 1
+        elif k == 3:  # extended ids
+            msgs.append(can.Message(arbitration_id=int(rng.integers(0, 2**29)),
+                                    is_extended_id=True, data=data))
+            expect["rx_unknown"] += 1
+        elif k == 4:  # foreign RTR
+            aid = int(rng.integers(2, 64)) << 5 | int(rng.integers(0, 32))
+            msgs.append(can.Message(arbitration_id=aid, is_extended_id=False,
+                                    is_remote_frame=True, dlc=dlc))
+            expect["rx_remote"] += 1
+        else:  # host-command ids of our drives with a wrong length: the drives refuse them
+            aid = int(rng.choice(ours_host))
+            good = oc.DLC[aid & 0x1F]
+            dlc = (good + 1 + int(rng.integers(0, 8))) % 9
+            msgs.append(can.Message(arbitration_id=aid, is_extended_id=False, data=data[:dlc]
+                                    if dlc <= len(data) else bytes(dlc)))
+            expect["rx_echo"] += 1
+    return msgs, expect
+
+
+def test_garbage_frames_are_counted_and_never_fault() -> None:
+    r = FaultRun()
+    msgs, expect = _garbage(np.random.default_rng(7), 3000)
+    before: dict[str, int] = {}
+    sent = {"i": 0}
+
+    def burst(t: int) -> None:  # 30 garbage frames per motion tick over 0.2 s
+        if t < round(r.T0_S * NS):
+            return
+        if not before:
+            before.update(r.c.drives.counters.as_dict())
+        for m in msgs[sent["i"]:sent["i"] + 30]:
+            r.injector.send(m)
+        sent["i"] += 30
+
+    r.sched.add_task("garbage", 500, burst, order=7)
+    r.run(3.5)
+    try:
+        assert sent["i"] >= len(msgs)
+        assert r.c.state == S.DRIVING and not r.c.fault_latched
+        assert r.c.cmd.v_mps > 0.8
+        after = r.c.drives.counters.as_dict()
+        for key, n in expect.items():
+            assert after[key] - before[key] == n, (key, after[key] - before[key], n)
+        assert r.c.drives.counters.rx_classified() == r.c.drives.counters.rx_frames
+        assert all(d.axis_state == CLOSED_LOOP and d.axis_error == 0 for d in r.sims.drives)
+    finally:
+        r.close()
+
+
+def test_send_failure_on_shutdown_is_reported_not_swallowed() -> None:
+    r = FaultRun()
+    r.run(1.0)
+    r.rig.link_bus.failing = True
+    with pytest.raises(CanLinkError, match="CAN send of stop"):
+        r.c.drives.stop(r.sched.clock.now_ns())
+    r.rig.link_bus.failing = False
+    r.close()
