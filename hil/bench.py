@@ -269,15 +269,18 @@ def stop_and_confirm(rig: Rig, clock: WallClock, timeout_s: float) -> dict[str, 
         return got
     end = t0 + round(timeout_s * NS_PER_S)
     now = t0
-    while now < end and any(v is None for v in got.values()):
-        clock.sleep_until(now + 5_000_000)
-        now = clock.now_ns()
-        rig.drives.poll(now)
-        for side in DriveSide:
-            fb = rig.drives.feedback(side)
-            if (got[side.value] is None and fb.heartbeat_t_ns is not None
-                    and fb.heartbeat_t_ns > t0 and fb.axis_state == oc.AxisState.IDLE):
-                got[side.value] = (fb.heartbeat_t_ns - t0) / NS_PER_S
+    try:
+        while now < end and any(v is None for v in got.values()):
+            clock.sleep_until(now + 5_000_000)
+            now = clock.now_ns()
+            rig.drives.poll(now)
+            for side in DriveSide:
+                fb = rig.drives.feedback(side)
+                if (got[side.value] is None and fb.heartbeat_t_ns is not None
+                        and fb.heartbeat_t_ns > t0 and fb.axis_state == oc.AxisState.IDLE):
+                    got[side.value] = (fb.heartbeat_t_ns - t0) / NS_PER_S
+    except KeyboardInterrupt:
+        pass  # a second Ctrl-C skips the confirmation; the stop frames were sent
     return got
 
 
@@ -346,15 +349,7 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
             close_trace(trace, rig, signals, can_log)  # crash, abort: keep what was recorded
     wall_s = time.perf_counter() - wall0
     run_s = float(signals.columns["t_s"][-1]) if len(signals.columns["t_s"]) else 0.0
-    bench: dict[str, Any] = {
-        "limits_scale": opts.limits_scale, "limits": vehicle.limits.model_dump(),
-        "bus": {"interface": opts.can_cfg.interface, "channel": str(opts.can_cfg.channel),
-                "bitrate": opts.can_cfg.bitrate, "options": dict(opts.can_cfg.options)},
-        "startup": {"ready": status.ready, "message": status.message,
-                    "duration_s": startup_s, "can_log_offset_s": lead / NS_PER_S},
-        "realtime": {**opts.realtime, "gc": slack.figures()},
-        "params": params.model_dump(), "link_counters": rig.drives.counters.as_dict(),
-    }
+    bench = _bench_section(opts, status, startup_s, lead, slack, rig)
     if not status.ready:
         bench["ended"] = {"reason": "drive start-up failed", "cause": status.message, "t_s": 0.0}
         res = ScenarioResult(name=name, file=str(entry.path), verdict="error",
@@ -372,6 +367,21 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
     result = finish_result(scn, name, profile, signals, checks + extra, rig, out_dir, trace,
                            can_log, duration_s=run_s, wall_s=wall_s)
     return result, bench, None
+
+
+def _bench_section(opts: BenchOptions, status: StartupStatus, startup_s: float, lead_ns: int,
+                   slack: SlackGc, rig: Rig) -> dict[str, Any]:
+    """The run-independent part of a scenario's ``bench`` report section."""
+    cfg = opts.can_cfg
+    return {
+        "limits_scale": opts.limits_scale, "limits": opts.vehicle.limits.model_dump(),
+        "bus": {"interface": cfg.interface, "channel": str(cfg.channel),
+                "bitrate": cfg.bitrate, "options": dict(cfg.options)},
+        "startup": {"ready": status.ready, "message": status.message,
+                    "duration_s": startup_s, "can_log_offset_s": lead_ns / NS_PER_S},
+        "realtime": {**opts.realtime, "gc": slack.figures()},
+        "params": opts.params.model_dump(), "link_counters": rig.drives.counters.as_dict(),
+    }
 
 
 def _end_checks(monitor: Monitor, run_s: float,
