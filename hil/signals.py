@@ -200,6 +200,10 @@ class SignalRecorder:
     def finish(self) -> Signals:
         """The table recorded so far (can be called again; recording may continue)."""
         parts = [*self._chunks, self._buf[: self._i]]
-        table = np.concatenate(parts) if parts else np.empty((0, self._ncols))
-        cols = {n: np.ascontiguousarray(table[:, j]) for j, n in enumerate(self.names)}
+        out = np.empty((self._ncols, len(self)))  # one copy: column j is out[j], contiguous
+        lo = 0
+        for part in parts:
+            out[:, lo:lo + len(part)] = part.T
+            lo += len(part)
+        cols = {n: out[j] for j, n in enumerate(self.names)}
         return Signals(columns=cols, adc_channels=self.adc_channels, events=list(self.events))
