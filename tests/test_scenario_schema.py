@@ -18,6 +18,7 @@ from hil.scenario import (
     load_scenario,
     scenario_json_schema,
 )
+from hil.suite import discover
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -223,7 +224,7 @@ def test_every_fault_kind_loads(tmp_path: Path) -> None:
     assert [f.kind for f in scn.faults] == list(params)
 
 
-SHIPPED = sorted((REPO / "scenarios").rglob("*.yaml"))
+SHIPPED = discover([REPO / "scenarios"])  # as hil run finds them (support folders skipped)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[str(p.relative_to(REPO)) for p in SHIPPED])
