@@ -1,6 +1,9 @@
 """``hil bench`` against the emulated bench: ``hil drive-sim`` processes on udp_multicast.
 
-Every test uses its own multicast group, so parallel runs do not hear each other.
+Every test uses its own multicast group *and UDP port*: python-can's udp_multicast
+binds the wildcard address, so on one host every group on a port hears the others
+(parallel test runs would cross-talk); ``hil drive-sim`` has no port option, so its
+process is started through a two-line launcher that sets the bus's default port.
 A listener on the group sees what went over the "bus" independently of the
 bench's own CAN log. Timing checks (jitter, overruns) depend on the machine and
 are not pass criteria here; the safety, tracking and link checks are.
@@ -51,12 +54,21 @@ def _group() -> str:
     return f"ff15::5147:{os.getpid() & 0xFFFF:x}:{random.getrandbits(16):x}"
 
 
+PORT = random.randint(20_000, 60_000)   # re-drawn per test by the ``group`` fixture
+_LAUNCH = ("import sys, can.interfaces.udp_multicast.bus as b; "
+           "f = b.UdpMulticastBus.__init__; "
+           "f.__defaults__ = (f.__defaults__[0], int(sys.argv[1]), *f.__defaults__[2:]); "
+           "from hil.cli.drive_sim import main; sys.exit(main(sys.argv[2:]))")
+
+
 @pytest.fixture
 def group() -> str:
+    global PORT
+    PORT = random.randint(20_000, 60_000)
     g = _group()
     try:
-        with can.Bus(interface="udp_multicast", channel=g) as a, \
-                can.Bus(interface="udp_multicast", channel=g) as b:
+        with can.Bus(interface="udp_multicast", channel=g, port=PORT) as a, \
+                can.Bus(interface="udp_multicast", channel=g, port=PORT) as b:
             a.send(can.Message(arbitration_id=0x7FF, is_extended_id=False, data=b"\x01"))
             if b.recv(2.0) is None:
                 pytest.skip("udp_multicast: no frame looped back")
@@ -83,7 +95,7 @@ class Listener:
     """Everything on the group, with arrival times (s, perf_counter), in a thread."""
 
     def __init__(self, channel: str, interface: str = "udp_multicast") -> None:
-        self.bus = can.Bus(interface=interface, channel=channel)
+        self.bus = can.Bus(interface=interface, channel=channel, port=PORT)
         self.frames: list[can.Message] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -137,7 +149,7 @@ def _realtime(p: subprocess.Popen[str]) -> subprocess.Popen[str]:
 
 def _sim(channel: str, node_ids: str | None = None, interface: str = "udp_multicast"
          ) -> subprocess.Popen[str]:
-    cmd = [sys.executable, "-m", "hil.cli.drive_sim", "drive-sim", "--interface", interface,
+    cmd = [sys.executable, "-c", _LAUNCH, str(PORT), "drive-sim", "--interface", interface,
            "--channel", channel, "--vehicle", "qolo", "--duration", "60",
            "--status-period", "100"]
     if node_ids:
@@ -166,7 +178,8 @@ def _bench(args: list[str], procs: list[subprocess.Popen[str]]) -> subprocess.Po
 
 def _udp_args(group: str, out: Path, *extra: str) -> list[str]:
     return ["--vehicle", "qolo", "--interface", "udp_multicast", "--channel", group,
-            "--out", str(out), "--rt-priority", str(RT_PRIORITY), *extra]
+            "--out", str(out), "--rt-priority", str(RT_PRIORITY),
+            "--can-option", f"port={PORT}", *extra]
 
 
 def _report(out: Path) -> dict:
