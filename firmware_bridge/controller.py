@@ -242,19 +242,23 @@ class Controller:
         if state == S.WAIT_NEUTRAL and self.interlock.update(intent.pressure, t_ns):
             self._go(t_ns, S.READY, "neutral held (start interlock satisfied)")
             state = S.READY
+        if state not in _MOVING_STATES:
+            # Nothing may start from a press made before READY: the gate stays closed
+            # and a thumb held into READY must be released and pressed again.
+            self.gate.reset()
+            self.gate_open = False
+            self.v_ref_mps = self.omega_ref_radps = 0.0
+            return
         cmd = self.cmd
         gated = self.gate.update(t_ns, tl, tr, intent.v_mps, intent.omega_radps,
                                  intent.pressure, cmd.v_mps, cmd.omega_radps)
         self.gate_open = gated.open
-        if state in _MOVING_STATES:
-            v, w = gated.v_ref_mps, gated.omega_ref_radps
-            if not intent.active and gated.thumbs_pressed < 2:  # hold-to-run
-                v = w = 0.0
-            self.v_ref_mps, self.omega_ref_radps = v, w
-            if state == S.READY and (v != 0.0 or w != 0.0):
-                self._go(t_ns, S.DRIVING, "rider intent")
-        else:
-            self.v_ref_mps = self.omega_ref_radps = 0.0
+        v, w = gated.v_ref_mps, gated.omega_ref_radps
+        if not intent.active and gated.thumbs_pressed < 2:  # hold-to-run
+            v = w = 0.0
+        self.v_ref_mps, self.omega_ref_radps = v, w
+        if state == S.READY and (v != 0.0 or w != 0.0):
+            self._go(t_ns, S.DRIVING, "rider intent")
 
     # The 500 Hz task -------------------------------------------------------------
     def motion_task(self, t_ns: int) -> None:
@@ -315,6 +319,14 @@ class Controller:
             # The drive that did come up is in closed-loop control: send it zero
             # velocity and IDLE (_stop_step) instead of leaving it to its own watchdog.
             self.trip(f"drive start-up failed: {status.message}", t_ns)
+        else:
+            # Keep the drives' own command watchdogs fed while they come up.
+            try:
+                self.drives.command(0.0, 0.0, t_ns)
+            except CanLinkError as err:
+                self.trip(f"drive start-up: {err}", t_ns)
+                return
+            self.cmd_frames = (1, 1)
 
     def _stop_step(self, t_ns: int) -> None:
         """Controlled stop at the emergency decelerations, then drives to idle."""

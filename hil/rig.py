@@ -65,6 +65,11 @@ class SendFailureBus:
             raise can.CanOperationError("injected CAN send failure (transceiver fault)")
         self._bus.send(msg, timeout)
 
+    @property
+    def state(self) -> can.BusState:
+        """The real bus's state (read every motion tick: no ``__getattr__`` detour)."""
+        return self._bus.state
+
     def __getattr__(self, name: str) -> Any:
         return getattr(self._bus, name)
 

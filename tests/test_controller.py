@@ -411,9 +411,11 @@ def test_start_up_failure_faults_and_idles_the_drive_that_came_up() -> None:
     assert 2.0 <= b.first(S.FAULT) <= 2.0 + 2 * T_S
     assert "drive right (node 1): no heartbeat within 2.0 s" in (b.c.fault_cause or "")
     assert b.sims.left.axis_state == IDLE and b.sims.left.input_vel_turns_s == 0.0
-    # zero velocity + IDLE were sent to both drives when start-up failed
+    # zero velocity + IDLE were sent to both drives when start-up failed (before
+    # that, zero velocity every tick during BOOT keeps the drives' watchdogs fed)
     stops = b.stop_frames()
-    assert stops[0] == stops[1] == [CMD_SET_INPUT_VEL, CMD_SET_AXIS_STATE], stops
+    assert stops[0][-2:] == stops[1][-2:] == [CMD_SET_INPUT_VEL, CMD_SET_AXIS_STATE], stops
+    assert set(stops[0][:-1]) == set(stops[1][:-1]) == {CMD_SET_INPUT_VEL}
     b.close()
 
 

@@ -97,8 +97,13 @@ class _LinkContract:
     def channel(self) -> str:
         raise NotImplementedError
 
+    def options(self) -> dict[str, object]:
+        """python-can interface options of the contract's bus (none by default)."""
+        return {}
+
     def test_startup_driving_feedback_shutdown(self) -> None:
-        can_cfg = CanConfig(interface=self.INTERFACE, channel=self.channel(), bitrate=500_000)
+        can_cfg = CanConfig(interface=self.INTERFACE, channel=self.channel(), bitrate=500_000,
+                            options=self.options())
         clock = WallClock(VEHICLE.motion.wall_spin_ns) if self.REALTIME else SimClock()
         sched = Scheduler(clock)
         cleanup = self.start_drives(can_cfg, sched)
@@ -177,6 +182,8 @@ class _ProcessDrives(_LinkContract):
     def start_drives(self, can_cfg: CanConfig, sched: Scheduler) -> Callable[[], None]:
         args = ["drive-sim", "--interface", self.INTERFACE, "--channel", str(can_cfg.channel),
                 "--vehicle", "qolo", "--duration", "60", "--status-period", "30"]
+        for key, value in can_cfg.options.items():
+            args += ["--can-option", f"{key}={value}"]
         proc = None
         for entry in (["-m", "hil.cli.main"], ["-m", "hil.cli.drive_sim"]):
             proc = subprocess.Popen([sys.executable, *entry, *args], stdout=subprocess.PIPE,
@@ -219,6 +226,11 @@ def _udp_unusable(group: str) -> str | None:
 
 class TestUdpMulticastLink(_ProcessDrives):
     INTERFACE = "udp_multicast"
+
+    def options(self) -> dict[str, object]:
+        # udp_multicast binds the wildcard address: every group on one port hears the
+        # others, so a port of our own keeps other runs on this host out of the test
+        return {"port": 43000 + (os.getpid() + time.monotonic_ns()) % 20000}
 
     def channel(self) -> str:
         group = _udp_group()

@@ -36,6 +36,7 @@ from hil.bench import (
     scaled_vehicle,
 )
 from hil.bench_checks import load_bench_params
+from hil.cli.common import parse_can_options
 from hil.report import format_summary_table, report_dict, write_junit_xml
 from hil.runner import suite_meets_expectations
 from hil.suite import SuiteEntry, load_suite, timestamp_dir
@@ -148,19 +149,6 @@ def confirm_wheels_lifted(flag: bool, stdin: TextIO, stderr: TextIO) -> bool:
         return False
 
 
-def _options(items: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        key, eq, value = item.partition("=")
-        if not eq or not key:
-            raise ConfigError("--can-option", item, "expected KEY=VALUE")
-        try:
-            out[key] = json.loads(value)
-        except ValueError:
-            out[key] = value
-    return out
-
-
 def _do_bench(args: argparse.Namespace) -> int:
     scale = args.limits_scale
     if not (math.isfinite(scale) and 0.0 < scale <= 1.0):
@@ -177,7 +165,7 @@ def _do_bench(args: argparse.Namespace) -> int:
     refuse_simulator_faults(entries)
     can_cfg = CanConfig(interface=args.interface, channel=args.channel,
                         bitrate=args.bitrate or vehicle.can.bitrate,
-                        options=_options(args.can_option))
+                        options=parse_can_options(args.can_option))
     if not confirm_wheels_lifted(args.wheels_lifted, sys.stdin, sys.stderr):
         return _fail("refusing to start: confirm that the wheels are off the ground "
                      "(--wheels-lifted)")

@@ -23,12 +23,12 @@ from firmware_bridge.can.bus import open_bus
 from firmware_bridge.clock import Clock, WallClock
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import ConfigError, QoloError
+from hil.cli.common import parse_can_options
 from hil.drive_sim import DriveSimPair, FaultKind, SimulatedDrive
 
 #: python-can's own default group; IPv6 and IPv4 both work on loopback here
 DEFAULT_UDP_GROUP = UdpMulticastBus.DEFAULT_GROUP_IPv6
 #: busy-wait margin before each deadline when the vehicle file gives none (ns)
-DEFAULT_SPIN_NS = 200_000
 
 
 def run_realtime(tick: Callable[[int], None], rate_hz: int, clock: Clock, *,
@@ -121,7 +121,8 @@ def _do_drive_sim(args: argparse.Namespace) -> int:
     rate_hz = args.rate or vehicle.motion.rate_hz
     faults = [parse_fault(f) for f in args.fault]
     bus = open_bus(CanConfig(interface=args.interface, channel=channel,
-                             bitrate=args.bitrate or vehicle.can.bitrate))
+                             bitrate=args.bitrate or vehicle.can.bitrate,
+                             options=parse_can_options(args.can_option)))
     stop = {"flag": False}
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -135,7 +136,7 @@ def _do_drive_sim(args: argparse.Namespace) -> int:
             pair.set_fault(kind, side, **params)
         print(f"drive-sim: {vehicle.name} nodes {pair.left.node_id},{pair.right.node_id} on "
               f"{args.interface}:{channel} at {rate_hz} Hz (Ctrl-C to stop)", flush=True)
-        clock = WallClock(getattr(vehicle.motion, "wall_spin_ns", DEFAULT_SPIN_NS))
+        clock = WallClock(vehicle.motion.wall_spin_ns)
         run_realtime(pair.tick, rate_hz, clock, should_stop=lambda: stop["flag"],
                      duration_s=args.duration, status_period_s=args.status_period,
                      status=lambda t: print(_status_line(t, pair), flush=True))
@@ -158,6 +159,8 @@ def add_subparser(subparsers: Any) -> None:
                    help=f"channel / multicast group (udp_multicast default {DEFAULT_UDP_GROUP})")
     p.add_argument("--vehicle", default="qolo", help="shipped vehicle name or YAML path")
     p.add_argument("--bitrate", type=int, default=None, help="bit/s (default: vehicle file)")
+    p.add_argument("--can-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="python-can interface option, e.g. port=51000 (repeatable)")
     p.add_argument("--node-ids", default=None, metavar="L,R",
                    help="node ids (default: vehicle drive.node_ids)")
     p.add_argument("--fault", action="append", default=[], metavar="KIND[:k=v,..][@SIDE]",
