@@ -10,6 +10,7 @@ line, key path and what was expected. Units are in the key names.
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -74,7 +75,7 @@ class SensorsConfig(_Strict):
     @classmethod
     def _increasing(cls, cols: list[ColumnConfig]) -> list[ColumnConfig]:
         xs = [c.x_m for c in cols]
-        if any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
+        if any(b <= a for a, b in pairwise(xs)):
             raise ValueError("column x_m must be strictly increasing (x_1 < ... < x_n)")
         return cols
 
@@ -289,7 +290,7 @@ class RiderProfile(_Strict):
     @field_validator("beta")
     @classmethod
     def _beta(cls, beta: list[float]) -> list[float]:
-        if any(b <= a for a, b in zip(beta, beta[1:], strict=False)):
+        if any(b <= a for a, b in pairwise(beta)):
             raise ValueError("beta must be strictly increasing (β1 < β2 < β3 < β4)")
         if beta[0] <= -1.0 or beta[-1] >= 1.0:
             raise ValueError("beta must lie inside (-1, 1)")
@@ -314,7 +315,7 @@ class RiderProfile(_Strict):
         if len(self.alpha) != n:
             raise ConfigError(file, "alpha", f"expected {n} values (one per column), "
                               f"got {len(self.alpha)}")
-        gap = min(b - a for a, b in zip(self.beta, self.beta[1:], strict=False))
+        gap = min(b - a for a, b in pairwise(self.beta))
         if gap < vehicle.calibration.min_beta_spacing:
             raise ConfigError(file, "beta", f"β points closer than min_beta_spacing "
                               f"{vehicle.calibration.min_beta_spacing}")

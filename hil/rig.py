@@ -33,7 +33,7 @@ from firmware_bridge.states import ControllerState
 from hil.can_stats import FrameStats
 from hil.drive_sim import DriveSimPair, SimDriveParams
 from hil.plant import Plant
-from hil.signals import SignalRecorder
+from hil.signals import Level, SignalRecorder
 
 NS_PER_S = 1_000_000_000
 TWO_PI = 2.0 * math.pi
@@ -178,7 +178,7 @@ class Rig:
         self.record_task(t_ns)
 
     def _on_transition(self, tr: Transition) -> None:
-        level = "WARN" if tr.dst in (ControllerState.FAULT, ControllerState.ESTOP) else "INFO"
+        level: Level = "WARN" if tr.dst in (ControllerState.FAULT, ControllerState.ESTOP) else "INFO"
         self.recorder.event(tr.t_ns / NS_PER_S, "state",
                             level, f"{tr.src.name} -> {tr.dst.name}: {tr.cause}")
 

@@ -227,7 +227,8 @@ def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: S
     signals.events.extend(_violation(c) for c in checks if not c.passed and c.t_s is not None)
     if trace is not None:
         _close_trace(trace, rig, signals, can_log)
-    metrics = metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict()
+    metrics: dict[str, Any] = dict(
+        metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict())
     metrics["real_time_factor"] = round(duration_s / wall_s, 2) if wall_s > 0 else None
     outputs = {"signals": str(out_dir / "signals.csv"), "can_log": str(can_log)}
     if trace is not None:

@@ -103,7 +103,8 @@ def load_suite(paths: Sequence[str | Path], patterns: Sequence[str] = ()) -> lis
     if patterns:
         pats = [p.lower() for p in patterns]
         entries = [e for e in entries
-                   if any(p in e.scenario.name.lower() or p in str(e.path).lower() for p in pats)]
+                   if any(p in (e.scenario.name or e.path.stem).lower() or p in str(e.path).lower()
+                          for p in pats)]
     names = [e.out_name for e in entries]
     dupes = {n for n in names if names.count(n) > 1}
     if dupes:
