@@ -52,7 +52,7 @@ TARGETS: tuple[tuple[str, str, Any, str], ...] = (
     ("trace.write_chunk", "rerun", TraceWriter, "write_chunk"),
     ("trace.close", "rerun", TraceWriter, "close"),
     ("trace.write_can_stats", "rerun", TraceWriter, "write_can_stats"),
-    ("checks", "ours", runner, "_all_checks"),
+    ("checks", "ours", runner, "scenario_checks"),
 )
 
 

@@ -88,7 +88,7 @@ def reaction_bound_s(kind: str, vehicle: VehicleConfig) -> float | None:
     return bounds.get(kind)
 
 
-def _drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
+def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
     """The fault timeline of the drive- and link-side faults."""
     acts: list[TimedAction] = []
     sims = rig.sims
@@ -172,7 +172,7 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
     rig = Rig(vehicle, profile, adc, sched, can_log_path=can_log, simulate_drives=True,
               sim_params=scn.drives, rng=rng_sim,
               on_chunk=trace.write_chunk if trace is not None else None)
-    rig.add_actions(_drive_actions(rig, scn))
+    rig.add_actions(drive_actions(rig, scn))
     rig.add_tasks()
     end_ns = _ns(scn.duration_s)
     wall0 = time.perf_counter()
@@ -185,9 +185,9 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
         signals = rig.recorder.finish()
         signals.write_csv(out_dir / "signals.csv")
         if trace is not None and not completed:  # crash or Ctrl-C: keep what was recorded
-            _close_trace(trace, rig, signals, can_log)
+            close_trace(trace, rig, signals, can_log)
     wall_s = time.perf_counter() - wall0
-    checks = _all_checks(scn, vehicle, signals, sched, opts)
+    checks = scenario_checks(scn, vehicle, signals, sched, opts)
     return finish_result(scn, name, profile, signals, checks, rig, out_dir, trace, can_log,
                          duration_s=scn.duration_s, wall_s=wall_s)
 
@@ -226,7 +226,7 @@ def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: S
     ``duration_s``: the run time covered (s); ``wall_s``: the wall time it took (s)."""
     signals.events.extend(_violation(c) for c in checks if not c.passed and c.t_s is not None)
     if trace is not None:
-        _close_trace(trace, rig, signals, can_log)
+        close_trace(trace, rig, signals, can_log)
     metrics: dict[str, Any] = dict(
         metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict())
     metrics["real_time_factor"] = round(duration_s / wall_s, 2) if wall_s > 0 else None
@@ -240,29 +240,11 @@ def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: S
         metrics=metrics, outputs=outputs, duration_s=duration_s, wall_time_s=round(wall_s, 3))
 
 
-def close_trace(trace: TraceWriter, rig: Rig, signals: Signals, can_log: Path) -> None:
-    """Close a trace of a run that did not finish (crash, Ctrl-C): keep what was recorded."""
-    _close_trace(trace, rig, signals, can_log)
-
-
-def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
-    """The fault timeline of a scenario's drive- and link-side faults (drive faults
-    only when the rig simulates its drives)."""
-    return _drive_actions(rig, scn)
-
-
-def scenario_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals,
-                    sched: Scheduler, opts: RunOptions) -> list[CheckResult]:
-    """The always-on checks against ``vehicle``'s limits, the scenario's expectations
-    and, in simulated time without a seed override, its golden reference."""
-    return _all_checks(scn, vehicle, signals, sched, opts)
-
-
 def _violation(c: CheckResult) -> Event:
     return Event(float(c.t_s or 0.0), "violation", "ERROR", f"{c.name}: {c.detail}")
 
 
-def _close_trace(trace: TraceWriter, rig: Rig, signals: Signals, can_log: Path) -> None:
+def close_trace(trace: TraceWriter, rig: Rig, signals: Signals, can_log: Path) -> None:
     """Send the last rows, the events and the CAN statistics, then close (footer)."""
     try:
         trace.write_chunk(rig.recorder.pending_chunk())
@@ -272,7 +254,7 @@ def _close_trace(trace: TraceWriter, rig: Rig, signals: Signals, can_log: Path) 
         trace.close()
 
 
-def _all_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals, sched: Scheduler,
+def scenario_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals, sched: Scheduler,
                 opts: RunOptions) -> list[CheckResult]:
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, vehicle))
               for f in scn.faults]
