@@ -162,8 +162,9 @@ def test_can_log_opens_with_python_can_and_decodes_with_the_dbc(tmp_path: Path) 
                 vel[msg.arbitration_id].append(float(sig["Input_Vel"]))
     assert {0x001, 0x021, 0x009, 0x029} <= ids  # heartbeats and encoder estimates
     n_left, n_right = len(vel[left.frame_id]), len(vel[right.frame_id])
-    # one Set_Input_Vel per drive per motion tick once the drives are up (~2.9 s of 3 s)
-    assert 1300 <= n_left == n_right <= 1500
+    # one Set_Input_Vel per drive per motion tick (zero while the drives come up), plus
+    # the zero of the start sequence and of the shutdown: 1500 ticks in 3 s
+    assert 1500 <= n_left == n_right <= 1500 + 2
     # driving forward: the left motor turns positive, the right (sign -1) negative
     assert max(vel[left.frame_id]) > 5.0
     assert min(vel[right.frame_id]) < -5.0
