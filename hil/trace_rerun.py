@@ -7,7 +7,7 @@ buffers them and sends them with ``send_columns`` on two timelines, ``sim_time``
 signal table). Each trace has its own in-memory ``RecordingStream`` saved to one
 ``.rrd`` file with the default blueprint of :func:`default_blueprint`; the file's
 footer is written by :meth:`TraceWriter.close` (also on exceptions and Ctrl-C when
-used as a context manager). Entity paths are listed in ``docs/trace.md``.
+used as a context manager). Entity paths are listed in the README (Reviewing a run in Rerun).
 """
 
 from __future__ import annotations

@@ -246,3 +246,71 @@ def test_run_suite_results_in_suite_order(tmp_path: Path) -> None:
                         progress=lambda done, total, r: seen.append(r.name))
     assert [r.name for r in outcome.results] == ["a", "b", "c"]
     assert sorted(seen) == ["a", "b", "c"] and not outcome.interrupted
+
+
+# -- the trace is never lost ------------------------------------------------------------
+def _verify_rrd(path: Path) -> None:
+    import subprocess
+    import sys
+
+    from rerun.chunk import RrdReader  # the SDK's own reader
+
+    rerun_bin = Path(sys.executable).with_name("rerun")
+    out = subprocess.run([str(rerun_bin), "rrd", "verify", str(path)], check=False,
+                         capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert RrdReader(str(path)) is not None
+
+
+WRONG = DRIVE + """\
+expect:
+  - {{name: claims a spin, check: bounds, signal: v_cmd_mps, max: 0.0}}
+"""
+
+
+def test_failing_scenario_leaves_a_verified_trace(tmp_path: Path) -> None:
+    scn = write(tmp_path / "s", "wrong", WRONG)
+    res = run_scenario_file(scn, tmp_path / "out", RunOptions(trace=True))
+    assert res.verdict == "fail" and "expect:claims a spin" in [c.name for c in res.failures]
+    _verify_rrd(tmp_path / "out" / "trace.rrd")
+
+
+def test_interrupted_scenario_leaves_a_verified_trace_and_signals(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from hil.rig import Rig
+
+    real = Rig.record_task
+    calls = {"n": 0}
+
+    def interrupting(self: Rig, t_ns: int) -> None:
+        calls["n"] += 1
+        if calls["n"] == 700:  # 1.4 s into the run: Ctrl-C
+            raise KeyboardInterrupt
+        real(self, t_ns)
+
+    monkeypatch.setattr(Rig, "record_task", interrupting)
+    scn = write(tmp_path / "s", "cut", dur=3)
+    with pytest.raises(KeyboardInterrupt):
+        run_scenario_file(scn, tmp_path / "out", RunOptions(trace=True))
+    _verify_rrd(tmp_path / "out" / "trace.rrd")
+    rows = (tmp_path / "out" / "signals.csv").read_text().splitlines()
+    assert len(rows) - 1 == 699  # every row recorded before the interrupt, no more
+
+
+def test_crashing_scenario_leaves_a_verified_trace(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from firmware_bridge.controller import Controller
+
+    real = Controller.motion_task
+
+    def crashing(self: Controller, t_ns: int) -> None:
+        if t_ns >= 1_000_000_000:
+            raise RuntimeError("injected crash in the motion task")
+        real(self, t_ns)
+
+    monkeypatch.setattr(Controller, "motion_task", crashing)
+    scn = write(tmp_path / "s", "crash", dur=3)
+    res = run_scenario_file(scn, tmp_path / "out", RunOptions(trace=True))
+    assert res.verdict == "error" and "injected crash" in (res.error or "")
+    _verify_rrd(tmp_path / "out" / "trace.rrd")
