@@ -61,7 +61,7 @@ def codec_speed(n: int = 20_000, seed: int = 1) -> dict[str, Any]:
         for v in vels)
     hb = oc.Heartbeat(axis_error=0, axis_state=8)
     hb_bytes = oc.encode(hb)[1]
-    identical = identical and hb_bytes == m_hb.encode(
+    identical = identical and hb_bytes == oc.pack_heartbeat(0, 8) == m_hb.encode(
         {"Axis_Error": 0, "Axis_State": 8, "Procedure_Result": 0, "Trajectory_Done_Flag": 0})
     v = vels[7]
     vel_bytes = oc.pack_set_input_vel(v)
@@ -74,7 +74,7 @@ def codec_speed(n: int = 20_000, seed: int = 1) -> dict[str, Any]:
             lambda: oc.unpack_ff(oc.pack_encoder_estimates(v, v)),
             lambda: m_enc.decode(m_enc.encode({"Pos_Estimate": v, "Vel_Estimate": v}))),
         "heartbeat": (
-            lambda: oc.decode(oc.CMD_HEARTBEAT, oc.encode(hb)[1]),
+            lambda: oc.unpack_heartbeat(oc.pack_heartbeat(0, 8)),
             lambda: m_hb.decode(m_hb.encode({"Axis_Error": 0, "Axis_State": 8,
                                              "Procedure_Result": 0,
                                              "Trajectory_Done_Flag": 0}))),

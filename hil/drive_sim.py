@@ -357,7 +357,7 @@ class SimulatedDrive:
         key = (self.axis_error, self.axis_state)
         if key != self._hb_key:
             self._hb_key = key
-            self._hb_msg.data[:] = oc.encode(oc.Heartbeat(key[0] & 0xFFFFFFFF, key[1]))[1]
+            self._hb_msg.data[:] = oc.pack_heartbeat(key[0] & 0xFFFFFFFF, key[1])
         self._send(self._hb_msg, now_ns)
 
     def _send_encoder(self, now_ns: int) -> None:

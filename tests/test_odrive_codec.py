@@ -149,3 +149,13 @@ def test_dbc_for_nodes_matches_file_and_other_ids(tmp_path) -> None:
     with pytest.raises(ValueError):
         dbc_for_nodes([64])
     assert DBC_PATH.is_file()
+
+
+@given(U32, U8, U8, U8)
+def test_heartbeat_hot_path_matches_cantools(err: int, state: int, result: int, done: int) -> None:
+    m = DB.get_message_by_name("Axis0_Heartbeat")
+    data = oc.pack_heartbeat(err, state, result, done)
+    assert data == m.encode({"Axis_Error": err, "Axis_State": state,
+                             "Procedure_Result": result, "Trajectory_Done_Flag": done})
+    assert oc.unpack_heartbeat(data) == (err, state, result, done)
+    assert data == oc.encode(oc.Heartbeat(err, state, result, done))[1]

@@ -164,6 +164,17 @@ def pack_encoder_estimates(pos_turns: float, vel_turns_s: float) -> bytes:
     return _FF.pack(pos_turns, vel_turns_s)
 
 
+def pack_heartbeat(axis_error: int, axis_state: int, procedure_result: int = 0,
+                   trajectory_done: int = 0) -> bytes:
+    """Hot path: the 8-byte payload of Heartbeat."""
+    return _HB.pack(axis_error, axis_state, procedure_result, trajectory_done)
+
+
+def unpack_heartbeat(data: bytes) -> tuple[int, int, int, int]:
+    """Hot path: (axis_error, axis_state, procedure_result, trajectory_done) of a Heartbeat."""
+    return _HB.unpack(data)  # type: ignore[return-value]
+
+
 def unpack_ff(data: bytes) -> tuple[float, float]:
     """Hot path: two little-endian float32 (Set_Input_Vel, Get_Encoder_Estimates)."""
     return _FF.unpack(data)  # type: ignore[return-value]
