@@ -8,13 +8,16 @@ report is written even when the run is interrupted.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import multiprocessing
+import queue
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import FrameType
+from typing import Any
 
 from firmware_bridge.errors import ConfigError
 from hil.report import ScenarioResult
@@ -22,6 +25,9 @@ from hil.runner import RunOptions, run_scenario_file
 from hil.scenario import Scenario, load_scenario
 
 SCENARIO_SUFFIXES = (".yaml", ".yml")
+#: how often the parent looks for dead workers, and how long it waits for one to stop, s
+_POLL_S = 0.5
+_JOIN_S = 30.0
 #: folders of support files that scenarios refer to (vehicle files, rider
 #: profiles), skipped when a folder is searched for scenarios
 SUPPORT_DIRS = ("vehicles", "profiles")
@@ -112,10 +118,6 @@ def load_suite(paths: Sequence[str | Path], patterns: Sequence[str] = ()) -> lis
     return entries
 
 
-def _run_one(path: Path, out_dir: Path, opts: RunOptions) -> ScenarioResult:
-    return run_scenario_file(path, out_dir, opts)
-
-
 def run_suite(
     entries: Sequence[SuiteEntry],
     out_dir: Path,
@@ -130,7 +132,7 @@ def run_suite(
     if jobs <= 1:
         try:
             for e in entries:
-                res = _run_one(e.path, out_dir / e.out_name, opts)
+                res = run_scenario_file(e.path, out_dir / e.out_name, opts)
                 outcome.results.append(res)
                 done += 1
                 if progress:
@@ -138,23 +140,75 @@ def run_suite(
         except KeyboardInterrupt:
             outcome.interrupted = True
         return outcome
-    ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    by_index: dict[int, ScenarioResult] = {}
-    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+    return _run_parallel(entries, out_dir, opts, jobs, progress)
+
+
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
+def _worker(tasks: Any, results: Any, out_dir: Path, opts: RunOptions) -> None:
+    """A worker process: run scenarios from ``tasks`` until the sentinel None.
+
+    Ctrl-C is the parent's to handle (SIGINT ignored here); the parent stops a
+    worker with SIGTERM, which interrupts the running scenario like Ctrl-C
+    would, so it writes what it recorded.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
-        futs = {pool.submit(_run_one, e.path, out_dir / e.out_name, opts): i
-                for i, e in enumerate(entries)}
-        for fut in cf.as_completed(futs):
-            res = fut.result()
-            by_index[futs[fut]] = res
-            done += 1
+        while (item := tasks.get()) is not None:
+            index, path, out_name = item
+            results.put((index, run_scenario_file(path, out_dir / out_name, opts)))
+    except KeyboardInterrupt:
+        return
+
+
+def _run_parallel(entries: Sequence[SuiteEntry], out_dir: Path, opts: RunOptions, jobs: int,
+                  progress: Callable[[int, int, ScenarioResult], None] | None) -> SuiteOutcome:
+    """``jobs`` worker processes fed from one task queue; results in suite order."""
+    ctx: Any = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+    tasks, results = ctx.Queue(), ctx.Queue()
+    for i, e in enumerate(entries):
+        tasks.put((i, e.path, e.out_name))
+    for _ in range(jobs):
+        tasks.put(None)
+    procs = [ctx.Process(target=_worker, args=(tasks, results, out_dir, opts), daemon=True)
+             for _ in range(min(jobs, len(entries)))]
+    for p in procs:
+        p.start()
+    outcome = SuiteOutcome()
+    by_index: dict[int, ScenarioResult] = {}
+    try:
+        while len(by_index) < len(entries):
+            try:
+                index, res = results.get(timeout=_POLL_S)
+            except queue.Empty:
+                if not any(p.is_alive() for p in procs):
+                    break  # every worker is gone (killed from outside): report what came back
+                continue
+            by_index[index] = res
             if progress:
-                progress(done, total, res)
+                progress(len(by_index), len(entries), res)
     except KeyboardInterrupt:
         outcome.interrupted = True
-        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()  # SIGTERM: the running scenario writes what it recorded
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        for p in procs:
+            p.join(timeout=_JOIN_S)
+            if p.is_alive():
+                p.kill()
+                p.join()
+        while True:  # results that arrived while stopping
+            try:
+                index, res = results.get_nowait()
+            except queue.Empty:
+                break
+            by_index[index] = res
+    if not outcome.interrupted and len(by_index) < len(entries):
+        outcome.interrupted = True  # workers died before finishing
     outcome.results = [by_index[i] for i in sorted(by_index)]
     return outcome
 
