@@ -256,3 +256,14 @@ def test_ctrl_c_stops_cleanly_with_what_was_recorded(tmp_path: Path, jobs: int,
         cut = out / f"s{len(done) + 1}" / "signals.csv"
         rows = cut.read_text().count("\n") - 1
         assert 0 < rows < 60 * 500
+
+
+def test_out_that_is_a_file_is_refused_with_one_line(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "out"
+    blocker.write_text("not a folder")
+    scn = REPO / "scenarios" / "postures" / "forward.yaml"
+    assert main(["run", str(scn), "--out", str(blocker)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--out" in err and "not a folder" in err
+    assert "Traceback" not in err

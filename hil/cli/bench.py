@@ -36,7 +36,7 @@ from hil.bench import (
     scaled_vehicle,
 )
 from hil.bench_checks import load_bench_params
-from hil.cli.common import parse_can_options
+from hil.cli.common import make_output_dir, parse_can_options
 from hil.report import format_summary_table, report_dict, write_junit_xml
 from hil.runner import suite_meets_expectations
 from hil.suite import SuiteEntry, load_suite, timestamp_dir
@@ -174,7 +174,7 @@ def _do_bench(args: argparse.Namespace) -> int:
                         limits_scale=scale, params=params, trace=not args.no_trace,
                         can_log_suffix="." + args.can_log, realtime=realtime)
     out = args.out if args.out is not None else timestamp_dir(Path("runs") / "bench")
-    out.mkdir(parents=True, exist_ok=True)
+    make_output_dir(out)
     print(f"hil bench: {len(entries)} scenario(s) on {can_cfg.interface}:{can_cfg.channel}, "
           f"limits x{scale:g}; {realtime['sched_fifo']}; {realtime['affinity']}",
           file=sys.stderr, flush=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 from firmware_bridge.errors import ConfigError
@@ -27,4 +28,20 @@ def parse_can_options(items: list[str]) -> dict[str, Any]:
             out[key] = json.loads(value)
         except ValueError:
             out[key] = value
+    return out
+
+
+def make_output_dir(out: Path) -> Path:
+    """Create the ``--out`` folder (and its parents).
+
+    Raises:
+        ConfigError: it exists as a file, or cannot be created.
+    """
+    if out.exists() and not out.is_dir():
+        raise ConfigError(str(out), "--out", "exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError(str(out), "--out", f"cannot create the output folder "
+                          f"({err.strerror})") from err
     return out

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from hil.cli.common import make_output_dir
 from hil.report import ScenarioResult, format_summary_table, write_junit_xml, write_report_json
 from hil.runner import RunOptions, suite_meets_expectations
 from hil.suite import load_suite, run_suite, timestamp_dir
@@ -67,7 +68,7 @@ def _do_run(args: argparse.Namespace) -> int:
         print("hil run: error: -k: no scenario matches", file=sys.stderr)
         return 2
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
-    out.mkdir(parents=True, exist_ok=True)
+    make_output_dir(out)
     opts = RunOptions(realtime=args.realtime, seed=args.seed, trace=not args.no_trace,
                       can_log_suffix="." + args.can_log, update_golden=args.update_golden)
     t0 = time.monotonic()
