@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import can
 
@@ -62,14 +62,12 @@ class OdriveStartupMixin:
     _requested_ns: dict[DriveSide, int]
     _startup_result: StartupStatus | None
 
-    def poll(self, now_ns: int) -> None:
-        raise NotImplementedError
+    if TYPE_CHECKING:  # provided by the protocol class this is mixed into
+        def poll(self, now_ns: int) -> None: ...
 
-    def _frame(self, side: DriveSide, body: oc.OdriveMessage) -> can.Message:
-        raise NotImplementedError
+        def _frame(self, side: DriveSide, body: oc.OdriveMessage) -> can.Message: ...
 
-    def _send(self, msgs: list[can.Message], now_ns: int, what: str) -> None:
-        raise NotImplementedError
+        def _send(self, msgs: list[can.Message], now_ns: int, what: str) -> None: ...
 
     def _init_startup(self, timeout_s: float, retry_s: float, poll_period_s: float) -> None:
         self._timeout_s = self._default_timeout_s = float(timeout_s)
