@@ -48,6 +48,9 @@ _ZERO_INTENT = Intent(0.0, 0.0, 0.0, 0.0, False)
 _ZERO_CMD = LimitedCommand(0.0, 0.0, 0.0, 0.0, 1.0)
 _MOVING_STATES = (S.READY, S.DRIVING)
 _STOPPING_STATES = (S.FAULT, S.ESTOP)
+# Module constants for the 500 Hz path (saves the enum class attribute lookups).
+_BOOT, _READY, _DRIVING = S.BOOT, S.READY, S.DRIVING
+_BUS_OFF, _BUS_PASSIVE = can.BusState.ERROR, can.BusState.PASSIVE
 
 
 @dataclass(frozen=True, slots=True)
@@ -266,14 +269,17 @@ class Controller:
         drives = self.drives
         state = self.state
         self.cmd_frames = (0, 0)
-        if state == S.BOOT:
+        if state == _BOOT:
             self._boot_step(t_ns)
             return
         drives.poll(t_ns)
         if state not in _STOPPING_STATES:
+            # The bus state is read every tick (no bus-off detection latency);
+            # same flags as _bus_flags(), without building a dict.
+            bus = drives.bus_state()
             cause = self.watchdog.check(
                 t_ns, self._fb_left, self._fb_right, send_failures=self._send_failures,
-                **self._bus_flags())
+                bus_off=bus == _BUS_OFF, error_passive=bus == _BUS_PASSIVE)
             self._send_failures = 0
             if cause is not None:
                 self.trip(cause, t_ns)
@@ -286,8 +292,9 @@ class Controller:
         else:
             cmd = self.limiter.step(0.0, 0.0)
         self.cmd = cmd
-        if self.sample is not None:
-            self.sample_age_ns = t_ns - self.sample.t_ns
+        sample = self.sample
+        if sample is not None:
+            self.sample_age_ns = t_ns - sample.t_ns
         try:
             drives.command(cmd.left_radps, cmd.right_radps, t_ns)
         except CanLinkError as err:
@@ -295,14 +302,14 @@ class Controller:
             self.trip(str(err), t_ns)
             return
         self.cmd_frames = (1, 1)
-        if state == S.DRIVING and cmd.v_mps == 0.0 and cmd.omega_radps == 0.0 and (
+        if state == _DRIVING and cmd.v_mps == 0.0 and cmd.omega_radps == 0.0 and (
                 self.v_ref_mps == 0.0 and self.omega_ref_radps == 0.0):
-            self._go(t_ns, S.READY, "released, stopped")
+            self._go(t_ns, _READY, "released, stopped")
 
     def _bus_flags(self) -> dict[str, bool]:
         """python-can reports bus-off as ``BusState.ERROR``, error-passive as ``PASSIVE``."""
         st = self.drives.bus_state()
-        return {"bus_off": st == can.BusState.ERROR, "error_passive": st == can.BusState.PASSIVE}
+        return {"bus_off": st == _BUS_OFF, "error_passive": st == _BUS_PASSIVE}
 
     def _boot_step(self, t_ns: int) -> None:
         try:

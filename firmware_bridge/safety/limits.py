@@ -68,8 +68,8 @@ class MotionLimiter:
     """Clamps, rate-limits and wheel-limits the velocity command (500 Hz)."""
 
     __slots__ = (
-        "_a", "_a_em", "_al", "_al_em", "_geometry", "_omega", "_omega_max", "_period_ns",
-        "_v", "_v_back", "_v_max", "_wheel_max",
+        "_a", "_a_em", "_al", "_al_em", "_geometry", "_half_track", "_omega", "_omega_max",
+        "_period_ns", "_radius", "_v", "_v_back", "_v_max", "_wheel_max",
     )
 
     def __init__(self, limits: LimitsConfig, geometry: GeometryConfig, period_ns: int) -> None:
@@ -94,6 +94,9 @@ class MotionLimiter:
         self._a_em = limits.a_emergency_mps2 * dt
         self._al_em = limits.alpha_emergency_radps2 * dt
         self._wheel_max = geometry.wheel_max_radps
+        # kinematics.wheel_speeds' two constants, for the inlined copy in step()
+        self._half_track = 0.5 * geometry.track_m
+        self._radius = geometry.wheel_radius_m
         self._v = 0.0
         self._omega = 0.0
 
@@ -136,25 +139,34 @@ class MotionLimiter:
         Returns:
             The limited command and its wheel speeds (rad/s at the wheel).
         """
+        # Hot path (500 Hz): _clamp, kinematics.wheel_speeds and the in-limit case of
+        # limit_wheels are inlined here with exactly the same float operations.
+        wmax = self._wheel_max
+        ht, r = self._half_track, self._radius
         scale = 1.0
         if emergency:
             vt = wt = 0.0
             dv, dw = self._a_em, self._al_em
         else:
-            vt = _clamp(v_target_mps, -self._v_back, self._v_max)
-            wt = _clamp(omega_target_radps, -self._omega_max, self._omega_max)
-            left, right = wheel_speeds(vt, wt, self._geometry)
-            _, _, scale = limit_wheels(left, right, self._wheel_max)
+            vt, wt = v_target_mps, omega_target_radps
+            lo, hi = -self._v_back, self._v_max
+            if not lo <= vt <= hi:
+                vt = _clamp(vt, lo, hi)
+            hi = self._omega_max
+            if not -hi <= wt <= hi:
+                wt = _clamp(wt, -hi, hi)
+            left, right = (vt - wt * ht) / r, (vt + wt * ht) / r
+            if not (abs(left) <= wmax and abs(right) <= wmax):
+                _, _, scale = limit_wheels(left, right, wmax)
             if scale < 1.0:
                 vt *= scale
                 wt *= scale
             dv, dw = self._a, self._al
         v0, w0 = self._v, self._omega
         ev, ew = vt - v0, wt - w0
-        v1 = v0 + _clamp(ev, -dv, dv)
-        w1 = w0 + _clamp(ew, -dw, dw)
-        left, right = wheel_speeds(v1, w1, self._geometry)
-        wmax = self._wheel_max
+        v1 = v0 + (ev if -dv <= ev <= dv else _clamp(ev, -dv, dv))
+        w1 = w0 + (ew if -dw <= ew <= dw else _clamp(ew, -dw, dw))
+        left, right = (v1 - w1 * ht) / r, (v1 + w1 * ht) / r
         if abs(left) > wmax or abs(right) > wmax:
             # Straight line to the (feasible) target, shortened to the rate bounds.
             mu = 1.0

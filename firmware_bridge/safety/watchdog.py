@@ -111,6 +111,19 @@ class LinkWatchdog:
             return "CAN bus error-passive"
         if send_failures > 0:
             return f"CAN send failed ({send_failures} since the last check)"
+        # Fast path (every motion tick): both drives healthy, the same tests as
+        # _drive() negated; any failure goes through _drive() for its cause text.
+        start, hb_max, fb_max, running = (self._start_ns, self._hb_ns, self._fb_ns,
+                                          self._running_state)
+        hb, fb = left.heartbeat_t_ns, left.encoder_t_ns
+        if (now_ns - (start if hb is None else hb) <= hb_max
+                and now_ns - (start if fb is None else fb) <= fb_max
+                and not left.axis_error and left.axis_state == running):
+            hb, fb = right.heartbeat_t_ns, right.encoder_t_ns
+            if (now_ns - (start if hb is None else hb) <= hb_max
+                    and now_ns - (start if fb is None else fb) <= fb_max
+                    and not right.axis_error and right.axis_state == running):
+                return None
         return self._drive(now_ns, left, self._names[0]) or self._drive(
             now_ns, right, self._names[1])
 
