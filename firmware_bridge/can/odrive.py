@@ -50,6 +50,7 @@ _ERR_CRTL, _ERR_BUSOFF, _ERR_RESTARTED = 0x004, 0x040, 0x100
 _CRTL_PASSIVE, _CRTL_ACTIVE = 0x10 | 0x20, 0x40
 #: python-can has three states: PASSIVE stands for error-passive, ERROR for bus-off
 _STATE_RANK = {can.BusState.ACTIVE: 0, can.BusState.PASSIVE: 1, can.BusState.ERROR: 2}
+_ACTIVE = can.BusState.ACTIVE
 
 FrameLog = Callable[[can.Message], None]
 
@@ -119,6 +120,8 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
         frames reported: ``ACTIVE``; ``PASSIVE`` (error-passive); ``ERROR``
         (bus-off). Anything but ``ACTIVE`` is a fault for the controller."""
         backend = _backend_state(self._bus)
+        if self._error_state is _ACTIVE:  # rank 0 is never worse: skip the enum hashing
+            return backend
         if _STATE_RANK.get(self._error_state, 0) > _STATE_RANK.get(backend, 0):
             return self._error_state
         return backend
