@@ -40,17 +40,21 @@ class FrameStats:
         self._t = array("d")
         self._id = array("q")
         self._bits = array("q")
+        # bound appends: called for every frame (the arrays are never replaced)
+        self._t_append = self._t.append
+        self._id_append = self._id.append
+        self._bits_append = self._bits.append
 
     def __call__(self, msg: can.Message) -> None:
         if msg.is_error_frame:
             return
-        self._t.append(msg.timestamp)
-        self._id.append(msg.arbitration_id)
+        self._t_append(msg.timestamp)
+        self._id_append(msg.arbitration_id)
         if msg.is_extended_id or msg.is_remote_frame:
-            self._bits.append(frame_bits(msg.dlc, extended=msg.is_extended_id,
+            self._bits_append(frame_bits(msg.dlc, extended=msg.is_extended_id,
                                          remote=msg.is_remote_frame))
         else:
-            self._bits.append(_STD_DATA_BITS[msg.dlc])
+            self._bits_append(_STD_DATA_BITS[msg.dlc])
 
     def __len__(self) -> int:
         return len(self._t)

@@ -17,6 +17,7 @@ real-time standalone mode is ``hil drive-sim`` (:mod:`hil.cli.drive_sim`).
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any, Literal, Protocol
@@ -37,6 +38,15 @@ _ESTOP = int(oc.AxisError.ESTOP_REQUESTED)
 _CONTROL_MODES = frozenset(int(m) for m in oc.ControlMode)
 _INPUT_MODES = frozenset(int(m) for m in oc.InputMode)
 _UBUF = 1024  # uniforms drawn from the rng at a time (drop/corrupt decisions)
+# Hot-path copies of codec constants (module globals are cheaper than oc.X lookups).
+_NODE_SHIFT, _CMD_MASK = oc.NODE_SHIFT, oc.CMD_MASK
+_CMD_HEARTBEAT, _CMD_ENCODER = oc.CMD_HEARTBEAT, oc.CMD_GET_ENCODER_ESTIMATES
+_CMD_SET_INPUT_VEL = oc.CMD_SET_INPUT_VEL
+_DLC_GET = oc.DLC.get
+#: Set_Input_Vel / Get_Encoder_Estimates payload, two float32 LE (as oc.unpack_ff,
+#: oc.pack_encoder_estimates), used in place on the frame's bytearray
+_FF = struct.Struct("<ff")
+_isfinite = math.isfinite
 
 
 class SimDriveParams(BaseModel):
@@ -243,7 +253,8 @@ class SimulatedDrive:
         self._last_ns = now_ns
         if self._fault_error:
             self.axis_error |= self._fault_error
-        if self._cl_at_ns is not None and now_ns >= self._cl_at_ns:
+        cl_at = self._cl_at_ns
+        if cl_at is not None and now_ns >= cl_at:
             self._cl_at_ns = None
             if self.axis_error == 0:
                 self.axis_state = _CLOSED_LOOP
@@ -257,11 +268,12 @@ class SimulatedDrive:
                 self.axis_state = _IDLE
         if dt_ns > 0:
             self._integrate(dt_ns)
-        if self._next_hb_ns is None:
-            self._next_hb_ns = self._next_enc_ns = now_ns
-        if now_ns >= self._next_hb_ns:
+        next_hb = self._next_hb_ns
+        if next_hb is None:
+            next_hb = self._next_hb_ns = self._next_enc_ns = now_ns
+        if now_ns >= next_hb:
             self._send_heartbeat(now_ns)
-            nxt = self._next_hb_ns + self._hb_ns
+            nxt = next_hb + self._hb_ns
             self._next_hb_ns = nxt if nxt > now_ns else now_ns + self._hb_ns
         if now_ns >= self._next_enc_ns:
             if not self._no_feedback:
@@ -296,33 +308,34 @@ class SimulatedDrive:
     def handle(self, msg: can.Message, now_ns: int) -> None:
         """Handle one received frame at ``now_ns`` (ns); never raises on bad frames."""
         arb = msg.arbitration_id
-        if msg.is_extended_id or msg.is_error_frame or (arb >> oc.NODE_SHIFT) != self.node_id:
-            self.counters.rx_other += 1
+        c = self.counters
+        if msg.is_extended_id or msg.is_error_frame or (arb >> _NODE_SHIFT) != self.node_id:
+            c.rx_other += 1
             return
         if self._silent or (self._drop_p and self._uniform() < self._drop_p):
-            self.counters.rx_dropped += 1
+            c.rx_dropped += 1
             return
-        cmd = arb & oc.CMD_MASK
+        cmd = arb & _CMD_MASK
         if msg.is_remote_frame:
-            if cmd == oc.CMD_GET_ENCODER_ESTIMATES:
-                self.counters.rx_frames += 1
+            if cmd == _CMD_ENCODER:
+                c.rx_frames += 1
                 if not self._no_feedback:
                     self._send_encoder(now_ns)
             else:
-                self.counters.rx_bad += 1
+                c.rx_bad += 1
             return
-        if cmd == oc.CMD_HEARTBEAT or cmd == oc.CMD_GET_ENCODER_ESTIMATES:
-            self.counters.rx_echo += 1
+        if cmd == _CMD_HEARTBEAT or cmd == _CMD_ENCODER:
+            c.rx_echo += 1
             return
         data = msg.data
-        if len(data) != oc.DLC.get(cmd, -1):
-            self.counters.rx_bad += 1
+        if len(data) != _DLC_GET(cmd, -1):
+            c.rx_bad += 1
             return
-        self.counters.rx_frames += 1
-        if cmd == oc.CMD_SET_INPUT_VEL:
-            vel = oc.unpack_ff(bytes(data))[0]
-            if not math.isfinite(vel):
-                self.counters.rx_bad += 1
+        c.rx_frames += 1
+        if cmd == _CMD_SET_INPUT_VEL:
+            vel = _FF.unpack_from(data)[0]  # len(data) == 8 checked above
+            if not _isfinite(vel):
+                c.rx_bad += 1
                 return
             if self.axis_state == _CLOSED_LOOP:
                 self._fed_ns = now_ns
@@ -361,7 +374,7 @@ class SimulatedDrive:
         self._send(self._hb_msg, now_ns)
 
     def _send_encoder(self, now_ns: int) -> None:
-        self._enc_msg.data[:] = oc.pack_encoder_estimates(self.pos_turns, self.vel_turns_s)
+        _FF.pack_into(self._enc_msg.data, 0, self.pos_turns, self.vel_turns_s)
         self._send(self._enc_msg, now_ns)
 
     def _send(self, msg: can.Message, now_ns: int) -> None:
@@ -412,6 +425,8 @@ class DriveSimPair:
         self.right = SimulatedDrive(bus, ids[1], vehicle, rng=rr, tick_rate_hz=tick_rate_hz,
                                     params=params, drain=False)
         self._by_node = {ids[0]: self.left, ids[1]: self.right}
+        #: node id → bound ``handle`` (the per-frame routing in tick)
+        self._handle_by_node = {ids[0]: self.left.handle, ids[1]: self.right.handle}
 
     @property
     def drives(self) -> tuple[SimulatedDrive, SimulatedDrive]:
@@ -423,10 +438,11 @@ class DriveSimPair:
 
     def tick(self, now_ns: int) -> None:
         """Drain the bus, route frames to their drive, then step both drives (ns)."""
-        recv, by_node, left = self.bus.recv, self._by_node, self.left
+        recv, route, left = self.bus.recv, self._handle_by_node.get, self.left
+        other = left.handle  # frames of other nodes: the left drive counts them
         msg = recv(0.0)
         while msg is not None:
-            by_node.get(msg.arbitration_id >> oc.NODE_SHIFT, left).handle(msg, now_ns)
+            route(msg.arbitration_id >> _NODE_SHIFT, other)(msg, now_ns)
             msg = recv(0.0)
         left.step(now_ns)
         self.right.step(now_ns)

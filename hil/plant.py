@@ -88,15 +88,22 @@ class Plant:
         """
         if dt_ns < 0:
             raise ValueError(f"dt_ns must be >= 0 (got {dt_ns})")
-        v, w = self.body_speeds(left_radps, right_radps)
+        # body_speeds(), _sinc() and wrap_angle() inlined (500 Hz): the same float operations
+        r = self.radius_m
+        v = r * (right_radps + left_radps) / 2.0
+        w = r * (right_radps - left_radps) / self.track_m
         self.v_mps, self.omega_radps = v, w
         dt = dt_ns / NS_PER_S
         dth = w * dt
-        ds = v * dt * _sinc(dth / 2.0)
-        mid = self.heading_rad + dth / 2.0
+        half = dth / 2.0
+        sinc = 1.0 - half * half / 6.0 if abs(half) < _SINC_SERIES else math.sin(half) / half
+        ds = v * dt * sinc
+        heading = self.heading_rad
+        mid = heading + half
         self.x_m += ds * math.cos(mid)
         self.y_m += ds * math.sin(mid)
-        self.heading_rad = wrap_angle(self.heading_rad + dth)
+        h = math.remainder(heading + dth, math.tau)
+        self.heading_rad = math.pi if h == -math.pi else h
         self.distance_m += abs(v) * dt
         self.t_ns += dt_ns
         return Pose(self.x_m, self.y_m, self.heading_rad)

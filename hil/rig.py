@@ -59,6 +59,8 @@ class SendFailureBus:
     def __init__(self, bus: can.BusABC) -> None:
         self._bus = bus
         self.failing = False
+        #: delegated as an attribute: polled every motion tick, no ``__getattr__`` detour
+        self.recv = bus.recv
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if self.failing:
@@ -202,7 +204,12 @@ class Rig:
     def record_task(self, t_ns: int) -> None:
         """Advance the plant and append one signal row for the motion tick at ``t_ns``."""
         c = self.controller
-        wl, wr = self.wheel_speeds_true()
+        sims = self.sims
+        if sims is not None:  # wheel_speeds_true(), inlined (hot path)
+            kl, kr = self._sim_k
+            wl, wr = sims.left.vel_turns_s * kl, sims.right.vel_turns_s * kr
+        else:
+            wl, wr = c._fb_left.wheel_radps, c._fb_right.wheel_radps
         x, y, h = self.plant.advance_to(t_ns, wl, wr)
         cmd, it = c.cmd, c.intent
         sample = c.sample

@@ -177,9 +177,10 @@ class SignalRecorder:
 
     def append(self, row: Sequence[float]) -> None:
         """Append one row (len == number of columns)."""
-        self._buf[self._i] = row
-        self._i += 1
-        if self._i == self._chunk_rows:
+        i = self._i
+        self._buf[i] = row
+        self._i = i = i + 1
+        if i == self._chunk_rows:
             self._chunks.append(self._buf)
             if self.on_chunk is not None:
                 self.on_chunk({n: self._buf[:, j] for j, n in enumerate(self.names)})
