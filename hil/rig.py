@@ -58,14 +58,25 @@ class SendFailureBus:
 
     def __init__(self, bus: can.BusABC) -> None:
         self._bus = bus
-        self.failing = False
         #: delegated as an attribute: polled every motion tick, no ``__getattr__`` detour
         self.recv = bus.recv
+        self.send: Callable[..., None] = bus.send
+        self.failing = False
 
-    def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        if self.failing:
-            raise can.CanOperationError("injected CAN send failure (transceiver fault)")
-        self._bus.send(msg, timeout)
+    @property
+    def failing(self) -> bool:
+        """While True, ``send`` raises; setting it swaps ``send`` between the real
+        bus's ``send`` (called directly: no wrapper frame per frame) and the failure."""
+        return self._failing
+
+    @failing.setter
+    def failing(self, value: bool) -> None:
+        self._failing = value
+        self.send = self._failing_send if value else self._bus.send
+
+    @staticmethod
+    def _failing_send(msg: can.Message, timeout: float | None = None) -> None:
+        raise can.CanOperationError("injected CAN send failure (transceiver fault)")
 
     @property
     def state(self) -> can.BusState:
