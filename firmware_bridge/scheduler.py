@@ -275,9 +275,10 @@ class Scheduler:
                 task.period_max = start - task.last_start
             task.last_start = start
             task.calls = jit.n = i + 1
-            jit.buf[slot] = start - d
-            if start - d > jit.max:  # noqa: PLR1730 (hot path)
-                jit.max = start - d
+            lag = start - d
+            jit.buf[slot] = lag
+            if lag > jit.max:  # noqa: PLR1730 (hot path)
+                jit.max = lag
             k = task.k + 1
             nd = task.phase_ns + (k * NS_PER_S) // task.rate_hz
             if start > nd:
