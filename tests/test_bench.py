@@ -15,7 +15,6 @@ import json
 import os
 import random
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -26,6 +25,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from can_env import vcan0_unusable
 
 from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.config import load_vehicle
@@ -347,23 +347,7 @@ def test_sigint_stops_drives_then_reports(group: str, listener: Listener, tmp_pa
 
 
 # -- socketcan (vcan0) ----------------------------------------------------------------------
-def _vcan_reason() -> str | None:
-    if not hasattr(socket, "AF_CAN"):
-        return "no AF_CAN in this Python"
-    try:
-        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
-    except OSError as err:
-        return f"kernel has no AF_CAN: {err}"
-    try:
-        s.bind(("vcan0",))
-    except OSError as err:
-        return f"no vcan0 (modprobe vcan; ip link add dev vcan0 type vcan; ...): {err}"
-    finally:
-        s.close()
-    return None
-
-
-@pytest.mark.skipif(_vcan_reason() is not None, reason=str(_vcan_reason()))
+@pytest.mark.skipif(vcan0_unusable() is not None, reason=str(vcan0_unusable()))
 def test_socketcan_vcan_end_to_end(tmp_path: Path, procs: list[subprocess.Popen[str]]) -> None:
     procs.append(_sim("vcan0", interface="socketcan"))
     out = tmp_path / "out"

@@ -8,7 +8,6 @@ a drive; everything else it receives is its own echo.
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -17,6 +16,7 @@ from collections.abc import Iterator
 
 import can
 import pytest
+from can_env import udp_multicast_unusable, unique_udp_group
 
 from firmware_bridge.can import odrive_codec as oc
 
@@ -26,24 +26,10 @@ START_TIMEOUT_S = 20.0
 DRIVE_S = 2.0
 
 
-def _group() -> str:
-    return f"ff15::5146:{os.getpid() & 0xFFFF:x}:{time.monotonic_ns() & 0xFFFF:x}"
-
-
-def _udp_works(group: str) -> str | None:
-    try:
-        with can.Bus(interface="udp_multicast", channel=group) as a, \
-                can.Bus(interface="udp_multicast", channel=group) as b:
-            a.send(can.Message(arbitration_id=0x7FF, is_extended_id=False, data=b"\x01"))
-            return None if b.recv(2.0) is not None else "no frame looped back"
-    except (can.CanError, OSError) as err:
-        return f"{type(err).__name__}: {err}"
-
-
 @pytest.fixture
 def sim() -> Iterator[tuple[subprocess.Popen[str], can.BusABC]]:
-    group = _group()
-    why = _udp_works(group)
+    group = unique_udp_group(0x5146)
+    why = udp_multicast_unusable(group)
     if why is not None:
         pytest.skip(f"udp_multicast unusable on this machine: {why}")
     bus = can.Bus(interface="udp_multicast", channel=group)

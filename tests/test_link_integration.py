@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -49,6 +48,7 @@ from typing import ClassVar
 import can
 import numpy as np
 import pytest
+from can_env import udp_multicast_unusable, unique_udp_group, vcan0_unusable
 
 from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.can.bus import open_bus
@@ -210,20 +210,6 @@ class _ProcessDrives(_LinkContract):
         return cleanup
 
 
-def _udp_group() -> str:
-    return f"ff15::5147:{os.getpid() & 0xFFFF:x}:{time.monotonic_ns() & 0xFFFF:x}"
-
-
-def _udp_unusable(group: str) -> str | None:
-    try:
-        with can.Bus(interface="udp_multicast", channel=group) as a, \
-                can.Bus(interface="udp_multicast", channel=group) as b:
-            a.send(can.Message(arbitration_id=0x7FF, is_extended_id=False, data=b"\x01"))
-            return None if b.recv(2.0) is not None else "no frame looped back"
-    except (can.CanError, OSError) as err:
-        return f"{type(err).__name__}: {err}"
-
-
 class TestUdpMulticastLink(_ProcessDrives):
     INTERFACE = "udp_multicast"
 
@@ -233,30 +219,14 @@ class TestUdpMulticastLink(_ProcessDrives):
         return {"port": 43000 + (os.getpid() + time.monotonic_ns()) % 20000}
 
     def channel(self) -> str:
-        group = _udp_group()
-        why = _udp_unusable(group)
+        group = unique_udp_group(0x5147)
+        why = udp_multicast_unusable(group)
         if why is not None:
             pytest.skip(f"udp_multicast unusable on this machine: {why}")
         return group
 
 
-def _socketcan_unusable() -> str | None:
-    if not hasattr(socket, "AF_CAN"):
-        return "this Python has no socket.AF_CAN"
-    try:
-        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
-    except OSError as err:
-        return f"the kernel has no AF_CAN: {err}"
-    try:
-        s.bind(("vcan0",))
-    except OSError as err:
-        return f"no vcan0 interface: {err}"
-    finally:
-        s.close()
-    return None
-
-
-_NO_SOCKETCAN = _socketcan_unusable()
+_NO_SOCKETCAN = vcan0_unusable()
 
 
 @pytest.mark.socketcan
