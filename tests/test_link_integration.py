@@ -39,15 +39,19 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import ClassVar
 
 import can
 import numpy as np
 import pytest
+import yaml
 from can_env import udp_multicast_unusable, unique_udp_group, vcan0_unusable
 
 from firmware_bridge.can import odrive_codec as oc
@@ -55,7 +59,12 @@ from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.can.protocol import DriveSide
 from firmware_bridge.clock import SimClock, WallClock
-from firmware_bridge.config import CanConfig, VehicleConfig, load_vehicle_and_profile
+from firmware_bridge.config import (
+    CanConfig,
+    VehicleConfig,
+    load_vehicle_and_profile,
+    nominal_profile_path,
+)
 from firmware_bridge.controller import Controller
 from firmware_bridge.errors import CanLinkError
 from firmware_bridge.scheduler import Scheduler
@@ -66,6 +75,12 @@ from hil.rider import RiderModel, load_rider
 from hil.rig import Rig, TimedAction
 
 VEHICLE, PROFILE = load_vehicle_and_profile("qolo")
+#: the cross-process runs share this machine's two cores with the test process and
+#: UDP may stall under load: their watchdog bounds are relaxed (the contract, not
+#: the timing, is under test here; the bounds are tested in simulated time)
+RELAXED = VEHICLE.model_copy(update={"drive": VEHICLE.drive.model_copy(update={
+    "command_watchdog_s": 0.5, "heartbeat_timeout_s": 1.0, "feedback_timeout_s": 0.5,
+    "startup_timeout_s": 5.0})})
 NS = 1_000_000_000
 T_S = 0.002
 A_EMERGENCY_MPS2 = 3.0
@@ -86,6 +101,7 @@ def rider_adc(vehicle: VehicleConfig, lean: tuple[float, float], pressure: float
 # -- 1. the contract, once for every backend ----------------------------------------------
 class _LinkContract:
     INTERFACE: ClassVar[str]
+    VEHICLE: ClassVar[VehicleConfig] = VEHICLE
     REALTIME: ClassVar[bool] = True
     LEAN: ClassVar[tuple[float, float]] = (1.6, 3.4)
     END_S: ClassVar[float] = 4.2
@@ -104,7 +120,7 @@ class _LinkContract:
     def test_startup_driving_feedback_shutdown(self) -> None:
         can_cfg = CanConfig(interface=self.INTERFACE, channel=self.channel(), bitrate=500_000,
                             options=self.options())
-        clock = WallClock(VEHICLE.motion.wall_spin_ns) if self.REALTIME else SimClock()
+        clock = WallClock(self.VEHICLE.motion.wall_spin_ns) if self.REALTIME else SimClock()
         sched = Scheduler(clock)
         cleanup = self.start_drives(can_cfg, sched)
         bus = open_bus(can_cfg)
@@ -115,9 +131,10 @@ class _LinkContract:
             cleanup()
 
     def _contract(self, bus: can.BusABC, sched: Scheduler) -> None:
-        drives = OdriveCanSimple(bus, VEHICLE.drive, VEHICLE.geometry)
-        adc = rider_adc(VEHICLE, self.LEAN, 0.6, self.END_S)
-        c = Controller(VEHICLE, PROFILE, adc, drives)
+        vehicle = self.VEHICLE
+        drives = OdriveCanSimple(bus, vehicle.drive, vehicle.geometry)
+        adc = rider_adc(vehicle, self.LEAN, 0.6, self.END_S)
+        c = Controller(vehicle, PROFILE, adc, drives)
         fb = (drives.feedback(DriveSide.LEFT), drives.feedback(DriveSide.RIGHT))
         rows: list[tuple[float, int, float, float, float, float, float]] = []
         running = {"on": True}
@@ -171,7 +188,8 @@ class TestVirtualLink(_LinkContract):
 
     def start_drives(self, can_cfg: CanConfig, sched: Scheduler) -> Callable[[], None]:
         sim_bus = open_bus(can_cfg)
-        pair = DriveSimPair(sim_bus, VEHICLE, rng=np.random.default_rng(0), tick_rate_hz=500)
+        pair = DriveSimPair(sim_bus, self.VEHICLE, rng=np.random.default_rng(0),
+                            tick_rate_hz=500)
         pair.add_to(sched, order=10)
         return sim_bus.shutdown
 
@@ -179,9 +197,16 @@ class TestVirtualLink(_LinkContract):
 class _ProcessDrives(_LinkContract):
     """``hil drive-sim`` in its own process, real time."""
 
+    VEHICLE = RELAXED
+
     def start_drives(self, can_cfg: CanConfig, sched: Scheduler) -> Callable[[], None]:
+        folder = Path(tempfile.mkdtemp(prefix="link-vehicle-"))
+        vehicle_file = folder / "qolo_relaxed.yaml"
+        data = self.VEHICLE.model_dump(mode="json")
+        data["nominal_profile"] = str(nominal_profile_path("qolo"))
+        vehicle_file.write_text(yaml.safe_dump(data, sort_keys=False))
         args = ["drive-sim", "--interface", self.INTERFACE, "--channel", str(can_cfg.channel),
-                "--vehicle", "qolo", "--duration", "60", "--status-period", "30"]
+                "--vehicle", str(vehicle_file), "--duration", "60", "--status-period", "30"]
         for key, value in can_cfg.options.items():
             args += ["--can-option", f"{key}={value}"]
         proc = None
@@ -206,6 +231,7 @@ class _ProcessDrives(_LinkContract):
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.communicate()
+            shutil.rmtree(folder, ignore_errors=True)
             assert proc.returncode == 0, f"drive-sim exited {proc.returncode}"
         return cleanup
 
