@@ -25,13 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
-        try:
-            mod = importlib.import_module(f"hil.cli.{name}")
-        except ModuleNotFoundError as err:
-            if err.name == f"hil.cli.{name}":
-                continue  # subcommand not built yet
-            raise
-        mod.add_subparser(sub)
+        importlib.import_module(f"hil.cli.{name}").add_subparser(sub)
     return parser
 
 
