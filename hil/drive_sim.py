@@ -27,6 +27,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.frame import Frame
 from firmware_bridge.config import VehicleConfig
 from firmware_bridge.errors import ConfigError
 
@@ -124,7 +125,7 @@ class _Bus(Protocol):
 
 
 def _msg(arb_id: int, dlc: int) -> can.Message:
-    return can.Message(arbitration_id=arb_id, is_extended_id=False, data=bytes(dlc))
+    return Frame(arbitration_id=arb_id, is_extended_id=False, data=bytes(dlc))
 
 
 class SimulatedDrive:
@@ -401,7 +402,7 @@ class SimulatedDrive:
         if mode == "length":
             n = (n + 1 + int(self._uniform() * 8)) % 9  # any length 0..8 but the right one
         data = self._rng.integers(0, 256, size=n, dtype=np.uint8).tobytes()
-        return can.Message(arbitration_id=msg.arbitration_id, is_extended_id=False, data=data)
+        return Frame(arbitration_id=msg.arbitration_id, is_extended_id=False, data=data)
 
 
 class DriveSimPair:

@@ -16,9 +16,11 @@ the Get_Encoder_Estimates RTR request) are our own echoed frames (udp_multicast
 loops them back; ``receive_own_messages``) and are counted in ``rx_echo``; only
 heartbeats and encoder estimates of our nodes update the feedback.
 
-Hot path (500 Hz): two prebuilt ``can.Message`` objects whose 8-byte payload is
-rewritten in place with a precompiled ``struct``; every python-can backend
-serialises (or copies) a frame inside ``send``, so reusing the object is safe.
+Hot path (500 Hz): two prebuilt frames whose 8-byte payload is rewritten in
+place with a precompiled ``struct``; every python-can backend serialises (or
+copies) a frame inside ``send``, so reusing the object is safe. Frames are
+:class:`~firmware_bridge.can.frame.Frame` (a ``can.Message`` that is cheap to
+deep-copy, as python-can's ``virtual`` bus does once per receiver).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import can
 
 from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.can.bus import bus_state as _backend_state
+from firmware_bridge.can.frame import Frame
 from firmware_bridge.can.odrive_startup import OdriveStartupMixin
 from firmware_bridge.can.protocol import (
     DriveFeedback,
@@ -129,13 +132,13 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
     # Transmit -----------------------------------------------------------------
     @staticmethod
     def _vel_frame(node_id: int) -> can.Message:
-        return can.Message(arbitration_id=oc.arbitration_id(node_id, oc.CMD_SET_INPUT_VEL),
-                           is_extended_id=False, is_rx=False, data=bytearray(8))
+        return Frame(arbitration_id=oc.arbitration_id(node_id, oc.CMD_SET_INPUT_VEL),
+                     is_extended_id=False, is_rx=False, data=bytearray(8))
 
     def _frame(self, side: DriveSide, body: oc.OdriveMessage) -> can.Message:
         cmd, payload = oc.encode(body)
-        return can.Message(arbitration_id=oc.arbitration_id(self._nodes[side], cmd),
-                           is_extended_id=False, is_rx=False, data=payload)
+        return Frame(arbitration_id=oc.arbitration_id(self._nodes[side], cmd),
+                     is_extended_id=False, is_rx=False, data=payload)
 
     def _send(self, msgs: list[can.Message], now_ns: int, what: str) -> None:
         """Send a batch; try every frame, then raise for the first failure."""
@@ -212,10 +215,10 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
         Raises:
             CanLinkError: the frame could not be sent.
         """
-        rtr = can.Message(arbitration_id=oc.arbitration_id(self._nodes[side],
-                                                           oc.CMD_GET_ENCODER_ESTIMATES),
-                          is_extended_id=False, is_remote_frame=True, is_rx=False,
-                          dlc=oc.DLC[oc.CMD_GET_ENCODER_ESTIMATES])
+        rtr = Frame(arbitration_id=oc.arbitration_id(self._nodes[side],
+                                                     oc.CMD_GET_ENCODER_ESTIMATES),
+                    is_extended_id=False, is_remote_frame=True, is_rx=False,
+                    dlc=oc.DLC[oc.CMD_GET_ENCODER_ESTIMATES])
         self._send([rtr], now_ns, "Get_Encoder_Estimates RTR")
 
     def clear_errors(self, now_ns: int) -> None:
