@@ -314,7 +314,7 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
     trace = open_trace(scn, out_dir, name, vehicle, profile) if opts.trace else None
     try:
         rig = Rig(vehicle, profile, adc, sched, can_log_path=can_log, simulate_drives=False,
-                  can_cfg=opts.can_cfg, frame_tap=tap,
+                  can_cfg=opts.can_cfg, frame_tap=tap, frame_stats=trace is not None,
                   on_chunk=trace.write_chunk if trace is not None else None)
     except BaseException:
         if trace is not None:

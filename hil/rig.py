@@ -4,10 +4,13 @@ plant and the recorder, wired onto one scheduler.
 :class:`Rig` is shared by ``hil run`` (simulated drives on a ``virtual`` bus,
 simulated time by default) and ``hil bench`` (real drives on any python-can
 bus, wall-clock time). Task order at one instant (docs/internals.md): fault
-timeline 5, drive simulators 10, controller intent 20, controller motion 30
-(the controller's motion tick, then :attr:`Rig.after_motion`, then the plant
-and the signal row of that same tick: one row per motion tick, stamped with
-the tick's time, even when a wall-clock loop overruns).
+timeline 5, controller intent 20, motion 30: the simulated drives' tick (when
+simulated), the controller's motion tick, then :attr:`Rig.after_motion`, then
+the plant and the signal row of that same tick (one row per motion tick,
+stamped with the tick's time, even when a wall-clock loop overruns). The
+simulators read only the bus and the intent task never does, so ticking them
+inside the motion task gives the same bytes as a task of their own before
+intent (pinned by a test) at one scheduler dispatch less per tick.
 """
 
 from __future__ import annotations
@@ -113,6 +116,8 @@ class Rig:
         on_chunk: passed to the recorder (e.g. a trace writer).
         frame_tap: called with every CAN frame the drive protocol sends or
             receives (after the CAN log), e.g. per-drive frame statistics.
+        frame_stats: collect :attr:`frame_stats` (time, id and bits of every
+            frame, for the trace's bus load); off, it is None.
     """
 
     def __init__(
@@ -129,6 +134,7 @@ class Rig:
         rng: np.random.Generator | None = None,
         on_chunk: Callable[[dict[str, np.ndarray]], None] | None = None,
         frame_tap: Callable[[can.Message], None] | None = None,
+        frame_stats: bool = True,
     ) -> None:
         self.vehicle = vehicle
         self.scheduler = scheduler
@@ -148,8 +154,8 @@ class Rig:
                                      tick_rate_hz=vehicle.motion.rate_hz, params=sim_params)
         self.link_bus = SendFailureBus(self.bus)
         #: every frame the protocol sends or receives, for the trace's bus statistics
-        self.frame_stats = FrameStats()
-        tap = self.frame_stats if frame_tap is None else _tee(self.frame_stats, frame_tap)
+        self.frame_stats = FrameStats() if frame_stats else None
+        tap = _tee(self.frame_stats, frame_tap)
         self.drives = OdriveCanSimple(self.link_bus, vehicle.drive, vehicle.geometry,  # type: ignore[arg-type]
                                       log=_tee(self.can_log, tap))
         self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk)
@@ -177,11 +183,24 @@ class Rig:
         sched, rate = self.scheduler, self.vehicle.motion.rate_hz
         if self._actions:
             sched.add_task("faults", rate, self._fault_task, order=5)
-        if self.sims is not None:
-            self.sims.add_to(sched, order=10)
         sched.add_task("intent", self.vehicle.intent.rate_hz, self.controller.intent_task,
                        order=20)
+        if self.sims is not None and self.sims.tick_rate_hz == rate:
+            # one scheduler task per motion tick: simulators first, as a drive's frames
+            # are on the bus before the controller polls (the same order as two tasks)
+            sched.add_task("motion", rate, self.sim_motion_task, order=30)
+            return
+        if self.sims is not None:
+            self.sims.add_to(sched, order=10)
         sched.add_task("motion", rate, self.motion_task, order=30)
+
+    def sim_motion_task(self, t_ns: int) -> None:
+        """The simulated drives' tick, then :meth:`motion_task` (one scheduler task)."""
+        self.sims.tick(t_ns)  # type: ignore[union-attr]  # only scheduled with simulators
+        self.controller.motion_task(t_ns)
+        if self.after_motion is not None:
+            self.after_motion(t_ns)
+        self.record_task(t_ns)
 
     def motion_task(self, t_ns: int) -> None:
         """One motion tick: the controller's, :attr:`after_motion`, then its signal row."""

@@ -170,7 +170,7 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
     trace = open_trace(scn, out_dir, name, vehicle, profile) if opts.trace else None
     can_log = out_dir / f"can{opts.can_log_suffix}"
     rig = Rig(vehicle, profile, adc, sched, can_log_path=can_log, simulate_drives=True,
-              sim_params=scn.drives, rng=rng_sim,
+              sim_params=scn.drives, rng=rng_sim, frame_stats=trace is not None,
               on_chunk=trace.write_chunk if trace is not None else None)
     rig.add_actions(drive_actions(rig, scn))
     rig.add_tasks()
@@ -249,7 +249,8 @@ def close_trace(trace: TraceWriter, rig: Rig, signals: Signals, can_log: Path) -
     try:
         trace.write_chunk(rig.recorder.pending_chunk())
         trace.write_events(signals.events)
-        trace.write_frame_stats(rig.frame_stats)
+        if rig.frame_stats is not None:
+            trace.write_frame_stats(rig.frame_stats)
     finally:
         trace.close()
 

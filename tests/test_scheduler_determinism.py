@@ -69,6 +69,31 @@ def test_whole_controller_is_bit_identical_across_runs() -> None:
     assert any(a.columns[n].tobytes() != c.columns[n].tobytes() for n in a.columns)
 
 
+def test_simulators_inside_the_motion_task_equal_a_task_of_their_own() -> None:
+    """Rig.add_tasks runs the simulated drives at the start of each motion task; the
+    same run with the simulators as their own earlier task gives the same bytes."""
+    fused = _run(5)
+    sched = Scheduler(SimClock())
+    rig = Rig(VEHICLE, PROFILE, _adc(4.8), sched, rng=np.random.default_rng(5))
+    assert rig.sims is not None
+    sims = rig.sims
+    rig.add_actions([
+        TimedAction(round(1.5 * NS), "drop 5 %", lambda: sims.set_fault("drop", "both", p=0.05)),
+        TimedAction(round(2.5 * NS), "drop off", lambda: sims.clear_fault("drop", "both")),
+    ])
+    sched.add_task("faults", VEHICLE.motion.rate_hz, rig._fault_task, order=5)
+    sims.add_to(sched, order=10)
+    sched.add_task("intent", VEHICLE.intent.rate_hz, rig.controller.intent_task, order=20)
+    sched.add_task("motion", VEHICLE.motion.rate_hz, rig.motion_task, order=30)
+    end = round(4.8 * NS)
+    sched.run(end)
+    rig.shutdown(end)
+    split = rig.recorder.finish()
+    for name in fused.columns:
+        assert fused.columns[name].tobytes() == split.columns[name].tobytes(), name
+    assert fused.events == split.events
+
+
 def test_wall_clock_run_of_the_full_rig_reports_plausible_jitter() -> None:
     sched = Scheduler(WallClock(VEHICLE.motion.wall_spin_ns))
     rig = Rig(VEHICLE, PROFILE, _adc(2.0), sched)
@@ -76,7 +101,7 @@ def test_wall_clock_run_of_the_full_rig_reports_plausible_jitter() -> None:
     sched.run(2 * NS)
     rig.shutdown(sched.clock.now_ns())
     stats = sched.stats()
-    assert {"drive_sim", "intent", "motion"} <= set(stats)
+    assert set(stats) == {"intent", "motion"}  # the simulators tick inside the motion task
     for name, st in stats.items():
         expected = 2 * st.rate_hz
         assert st.calls + st.missed in range(expected - 2, expected + 1), (name, st)
