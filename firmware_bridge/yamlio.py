@@ -82,6 +82,21 @@ def format_loc(loc: tuple[int | str, ...]) -> str:
     return out
 
 
+#: libyaml's parser where PyYAML was built with it (the wheels are), else the pure one
+_SAFE_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def _parse(text: str) -> tuple[yaml.Node | None, Any]:
+    """One parse: the composed node tree (for line numbers) and the data built from it."""
+    loader = _SAFE_LOADER(text)
+    try:
+        node = loader.get_single_node()
+        data = None if node is None else loader.construct_document(node)
+    finally:
+        loader.dispose()
+    return node, data
+
+
 def read_yaml(path: str | Path) -> tuple[Any, yaml.Node | None]:
     """Read a YAML file; returns (data, composed node tree).
 
@@ -96,8 +111,7 @@ def read_yaml(path: str | Path) -> tuple[Any, yaml.Node | None]:
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(str(p), "", f"cannot read file ({err})") from err
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
+        node, data = _parse(text)
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark
         line = None if mark is None else mark.line + 1
