@@ -88,7 +88,28 @@ class Plant:
         """
         if dt_ns < 0:
             raise ValueError(f"dt_ns must be >= 0 (got {dt_ns})")
-        # body_speeds(), _sinc() and wrap_angle() inlined (500 Hz): the same float operations
+        return Pose(*self.advance_xyh(self.t_ns + dt_ns, left_radps, right_radps))
+
+    def advance_to(self, t_ns: int, left_radps: float, right_radps: float) -> Pose:
+        """Advance from the last time to ``t_ns`` at these wheel speeds (a plant task).
+
+        Raises:
+            ValueError: ``t_ns`` is before the plant's time.
+        """
+        return Pose(*self.advance_xyh(t_ns, left_radps, right_radps))
+
+    def advance_xyh(self, t_ns: int, left_radps: float,
+                    right_radps: float) -> tuple[float, float, float]:
+        """:meth:`advance_to` as a plain ``(x_m, y_m, heading_rad)`` tuple (the rig's
+        per-tick call, no Pose built). body_speeds(), _sinc() and wrap_angle()
+        are inlined (500 Hz) with the same float operations.
+
+        Raises:
+            ValueError: ``t_ns`` is before the plant's time.
+        """
+        dt_ns = t_ns - self.t_ns
+        if dt_ns < 0:
+            raise ValueError(f"dt_ns must be >= 0 (got {dt_ns})")
         r = self.radius_m
         v = r * (right_radps + left_radps) / 2.0
         w = r * (right_radps - left_radps) / self.track_m
@@ -100,21 +121,13 @@ class Plant:
         ds = v * dt * sinc
         heading = self.heading_rad
         mid = heading + half
-        self.x_m += ds * math.cos(mid)
-        self.y_m += ds * math.sin(mid)
+        self.x_m = x = self.x_m + ds * math.cos(mid)
+        self.y_m = y = self.y_m + ds * math.sin(mid)
         h = math.remainder(heading + dth, math.tau)
-        self.heading_rad = math.pi if h == -math.pi else h
+        self.heading_rad = h = math.pi if h == -math.pi else h
         self.distance_m += abs(v) * dt
-        self.t_ns += dt_ns
-        return Pose(self.x_m, self.y_m, self.heading_rad)
-
-    def advance_to(self, t_ns: int, left_radps: float, right_radps: float) -> Pose:
-        """Advance from the last time to ``t_ns`` at these wheel speeds (a plant task).
-
-        Raises:
-            ValueError: ``t_ns`` is before the plant's time.
-        """
-        return self.step(t_ns - self.t_ns, left_radps, right_radps)
+        self.t_ns = t_ns
+        return x, y, h
 
 
 __all__ = ["ORIGIN", "Plant", "Pose", "wrap_angle"]

@@ -240,7 +240,7 @@ class Rig:
             wl, wr = sims.left.vel_turns_s * kl, sims.right.vel_turns_s * kr
         else:
             wl, wr = c._fb_left.wheel_radps, c._fb_right.wheel_radps
-        x, y, h = self.plant.advance_to(t_ns, wl, wr)
+        x, y, h = self.plant.advance_xyh(t_ns, wl, wr)
         cmd, it = c.cmd, c.intent
         sample = c.sample
         values = sample.values if sample is not None else self._zeros
