@@ -83,7 +83,15 @@ def _bus(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:
     floor = virtual_frame_cost(n=10_000 if quick else 50_000)
     t = _timed(ctx)
     comps = t["components"]
+    frames_per_s = comps["bus.send"]["calls"] / LAP_S
+    empty_per_s = max(comps["bus.recv"]["calls"] - comps["bus.send"]["calls"], 0) / LAP_S
+    ctx["bus_floor_us_per_sim_s"] = {
+        "frame": frames_per_s * floor["frame_us"] + empty_per_s * floor["empty_recv_us"],
+        "stock_message": (frames_per_s * floor["stock_message"]["frame_us"]
+                          + empty_per_s * floor["empty_recv_us"])}
     return {"virtual_floor": floor, "scenario": str(DRIVE_60S),
+            "frames_per_sim_s": round(frames_per_s, 1),
+            "empty_recv_per_sim_s": round(empty_per_s, 1),
             "bus_share_of_wall": t["bus_share_of_wall"],
             "bus_us_per_sim_s": t["bus_us_per_sim_s"],
             "bus_send_us_per_call_in_run": comps["bus.send"]["us_per_call"],
@@ -96,7 +104,17 @@ def _bus(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:
 
 def _rtf(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:
     from bench.rtf import real_time_factor
-    return real_time_factor(DRIVE_60S, LAP_S, repeats=1 if quick else 3)
+    res = real_time_factor(DRIVE_60S, LAP_S, repeats=1 if quick else 3)
+    floor = ctx.get("bus_floor_us_per_sim_s")
+    if floor is not None:
+        # issue 5's budget: the bare stack's wall time per simulated second, split into
+        # the bus (its measured floor at this run's frame and poll rates) and our code
+        bare = res["variants"]["no trace, no CAN log"]["wall_s_median"] / LAP_S * 1e6
+        res["split_us_per_sim_s"] = {
+            "stack": round(bare, 1), "bus_frame": round(floor["frame"], 1),
+            "ours": round(bare - floor["frame"], 1),
+            "bus_stock_message": round(floor["stock_message"], 1)}
+    return res
 
 
 def _scaling(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:

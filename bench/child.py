@@ -9,14 +9,12 @@ on Linux), and the verdict. ``--no-trace`` and ``--no-can-log`` as in
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import resource
 import tempfile
 import time
 from pathlib import Path
 
-from bench.components import without_can_log
 from hil.runner import RunOptions, run_scenario_file
 
 
@@ -31,10 +29,11 @@ def main() -> None:
     ap.add_argument("--no-can-log", action="store_true")
     args = ap.parse_args()
     rss_imports = _peak_rss_mb()
-    ctx = without_can_log() if args.no_can_log else contextlib.nullcontext()
-    with tempfile.TemporaryDirectory() as tmp, ctx:
+    opts = RunOptions(trace=not args.no_trace,
+                      can_log_suffix=None if args.no_can_log else ".blf")
+    with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        res = run_scenario_file(args.scenario, Path(tmp), RunOptions(trace=not args.no_trace))
+        res = run_scenario_file(args.scenario, Path(tmp), opts)
         wall_s = time.perf_counter() - t0
     print(json.dumps({"wall_s": wall_s, "sched_wall_s": res.wall_time_s,
                       "verdict": res.verdict, "error": res.error,

@@ -137,22 +137,6 @@ def instrumented(timers: Timers) -> Iterator[None]:
                 setattr(obj, attr, orig)
 
 
-@contextlib.contextmanager
-def without_can_log() -> Iterator[None]:
-    """Runs in this block build their rig with no CAN log (``can_log_path=None``):
-    the runner has no option for it, so the bench swaps ``hil.runner.Rig``."""
-    real = runner.Rig
-
-    def rig_no_log(*args: Any, **kwargs: Any) -> Rig:
-        kwargs["can_log_path"] = None
-        return real(*args, **kwargs)
-    runner.Rig = rig_no_log  # type: ignore[assignment,misc]
-    try:
-        yield
-    finally:
-        runner.Rig = real  # type: ignore[misc]
-
-
 def _run(path: Path, trace: bool, out: Path) -> Any:
     res = runner.run_scenario_file(path, out, runner.RunOptions(trace=trace))
     if res.verdict == "error":

@@ -6,6 +6,9 @@ from __future__ import annotations
 from typing import Any
 
 Row = tuple[str, str, str, str, str, str]
+#: the rtf variant that is the stack issue 5 names (controller, codec over virtual,
+#: two simulated drives, plant, checks, CSV): no Rerun trace, no CAN log
+ISSUE_STACK = "no trace, no CAN log"
 HEADER: Row = ("figure", "value", "peer / budget (same run)", "ratio", "goal", "met")
 
 
@@ -35,22 +38,35 @@ def _codec(r: dict[str, Any]) -> list[Row]:
 
 def _bus(r: dict[str, Any]) -> list[Row]:
     fl = r["virtual_floor"]
-    return [("python-can virtual send+recv", f"{fl['frame_us']:.2f} µs/frame",
-             f"send {fl['send_us']:.2f} + recv {fl['recv_us']:.2f}", "-", "-", "-"),
-            ("bus share of scenario wall", f"{r['bus_share_of_wall']:.1%}",
-             f"{r['bus_us_per_sim_s'] / 1e3:.1f} ms per sim s", "-",
-             "our code ≤ bus", "-")]
+    st = fl["stock_message"]
+    rows: list[Row] = [
+        ("python-can virtual send+recv, our Frame", f"{fl['frame_us']:.2f} µs/frame",
+         f"stock can.Message {st['frame_us']:.2f} µs/frame",
+         f"{fl['frame_us'] / st['frame_us']:.2f}", "-", "-"),
+        ("python-can virtual empty recv(0)", f"{fl['empty_recv_us']:.2f} µs", "-", "-", "-", "-"),
+        ("bus share of scenario wall (timed run)", f"{r['bus_share_of_wall']:.1%}",
+         f"{r['bus_us_per_sim_s'] / 1e3:.1f} ms per sim s", "-", "-", "-")]
+    return rows
 
 
 def _rtf(r: dict[str, Any]) -> list[Row]:
     v = r["variants"]
     rows: list[Row] = []
     for name, x in v.items():
-        goal = "≥ 50×" if name.startswith("full") else "-"
-        ok = x["rtf"] >= 50 if name.startswith("full") else None
+        goal = "≥ 50×" if name == ISSUE_STACK else "-"
+        ok = x["rtf"] >= 50 if name == ISSUE_STACK else None
         rows.append((f"real-time factor, {name}", f"{x['rtf']:.1f}×",
                      f"{r['duration_s']:g} s sim / {x['wall_s_median']:.2f} s wall",
                      "-", goal, _yn(ok)))
+    sp = r.get("split_us_per_sim_s")
+    if sp is not None:
+        rows.append((f"bus in the {ISSUE_STACK} run", f"{sp['bus_frame'] / 1e3:.1f} ms/sim s",
+                     f"of {sp['stack'] / 1e3:.1f} ms/sim s", f"{sp['bus_frame'] / sp['stack']:.1%}",
+                     "-", "-"))
+        rows.append(("our code in that run", f"{sp['ours'] / 1e3:.1f} ms/sim s",
+                     f"bus with stock can.Message {sp['bus_stock_message'] / 1e3:.1f} ms",
+                     f"{sp['ours'] / sp['bus_stock_message']:.2f}", "our code ≤ bus",
+                     _yn(sp["ours"] <= sp["bus_stock_message"])))
     rows.append(("tracing overhead", f"{r['trace_overhead']:+.1%}", "vs no trace",
                  f"{1 + r['trace_overhead']:.3f}", "≤ 15 %", _yn(r["trace_overhead"] <= 0.15)))
     rows.append(("CAN log overhead", f"{r['can_log_overhead']:+.1%}", "vs no CAN log",

@@ -13,7 +13,6 @@ subprocess (:mod:`bench.child`), for wall time and peak RSS.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import statistics
 import subprocess
@@ -23,7 +22,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bench.components import without_can_log
 from bench.scenario_gen import write_scenario
 from hil.runner import RunOptions, run_scenario_file
 
@@ -36,10 +34,10 @@ VARIANTS = {   # name: (trace, can_log)
 
 
 def _one(path: Path, trace: bool, can_log: bool) -> float:
-    ctx = contextlib.nullcontext() if can_log else without_can_log()
-    with tempfile.TemporaryDirectory() as tmp, ctx:
+    opts = RunOptions(trace=trace, can_log_suffix=".blf" if can_log else None)
+    with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        res = run_scenario_file(path, Path(tmp), RunOptions(trace=trace))
+        res = run_scenario_file(path, Path(tmp), opts)
         wall = time.perf_counter() - t0
     if res.verdict == "error":
         raise RuntimeError(f"benchmark scenario errored: {res.error}")

@@ -346,7 +346,7 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
         signals = rig.recorder.finish()
         signals.write_csv(out_dir / "signals.csv")
         if trace is not None and not (finished and status.ready):
-            close_trace(trace, rig, signals, can_log)  # crash, abort: keep what was recorded
+            close_trace(trace, rig, signals)  # crash, abort: keep what was recorded
     wall_s = time.perf_counter() - wall0
     run_s = float(signals.columns["t_s"][-1]) if len(signals.columns["t_s"]) else 0.0
     bench = _bench_section(opts, status, startup_s, lead, slack, rig)

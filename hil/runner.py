@@ -42,12 +42,13 @@ NS_PER_S = 1_000_000_000
 
 @dataclass(frozen=True)
 class RunOptions:
-    """How to run: ``realtime`` wall clock, ``seed`` override, outputs to write."""
+    """How to run: ``realtime`` wall clock, ``seed`` override, outputs to write
+    (``can_log_suffix`` None: no CAN log)."""
 
     realtime: bool = False
     seed: int | None = None
     trace: bool = True
-    can_log_suffix: str = ".blf"
+    can_log_suffix: str | None = ".blf"
     update_golden: bool = False
 
 
@@ -168,7 +169,7 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
     clock = WallClock(spin_ns=vehicle.motion.wall_spin_ns) if opts.realtime else SimClock()
     sched = Scheduler(clock)
     trace = open_trace(scn, out_dir, name, vehicle, profile) if opts.trace else None
-    can_log = out_dir / f"can{opts.can_log_suffix}"
+    can_log = None if opts.can_log_suffix is None else out_dir / f"can{opts.can_log_suffix}"
     rig = Rig(vehicle, profile, adc, sched, can_log_path=can_log, simulate_drives=True,
               sim_params=scn.drives, rng=rng_sim, frame_stats=trace is not None,
               on_chunk=trace.write_chunk if trace is not None else None)
@@ -185,7 +186,7 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
         signals = rig.recorder.finish()
         signals.write_csv(out_dir / "signals.csv")
         if trace is not None and not completed:  # crash or Ctrl-C: keep what was recorded
-            close_trace(trace, rig, signals, can_log)
+            close_trace(trace, rig, signals)
     wall_s = time.perf_counter() - wall0
     checks = scenario_checks(scn, vehicle, signals, sched, opts)
     return finish_result(scn, name, profile, signals, checks, rig, out_dir, trace, can_log,
@@ -219,18 +220,20 @@ def open_trace(scn: sc.Scenario, out_dir: Path, name: str, vehicle: VehicleConfi
 
 def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: Signals,
                   checks: list[CheckResult], rig: Rig, out_dir: Path,
-                  trace: TraceWriter | None, can_log: Path, *, duration_s: float,
+                  trace: TraceWriter | None, can_log: Path | None, *, duration_s: float,
                   wall_s: float) -> ScenarioResult:
     """A finished run's result: failed checks become violation events, the trace (if
     any) is closed with them and the CAN statistics, then metrics and outputs.
     ``duration_s``: the run time covered (s); ``wall_s``: the wall time it took (s)."""
     signals.events.extend(_violation(c) for c in checks if not c.passed and c.t_s is not None)
     if trace is not None:
-        close_trace(trace, rig, signals, can_log)
+        close_trace(trace, rig, signals)
     metrics: dict[str, Any] = dict(
         metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict())
     metrics["real_time_factor"] = round(duration_s / wall_s, 2) if wall_s > 0 else None
-    outputs = {"signals": str(out_dir / "signals.csv"), "can_log": str(can_log)}
+    outputs = {"signals": str(out_dir / "signals.csv")}
+    if can_log is not None:
+        outputs["can_log"] = str(can_log)
     if trace is not None:
         outputs["trace"] = str(out_dir / "trace.rrd")
     if scn.calibrate is not None:
@@ -244,7 +247,7 @@ def _violation(c: CheckResult) -> Event:
     return Event(float(c.t_s or 0.0), "violation", "ERROR", f"{c.name}: {c.detail}")
 
 
-def close_trace(trace: TraceWriter, rig: Rig, signals: Signals, can_log: Path) -> None:
+def close_trace(trace: TraceWriter, rig: Rig, signals: Signals) -> None:
     """Send the last rows, the events and the CAN statistics, then close (footer)."""
     try:
         trace.write_chunk(rig.recorder.pending_chunk())

@@ -178,6 +178,21 @@ def test_asc_can_log_also_opens(tmp_path: Path) -> None:
         assert sum(1 for m in reader if m.arbitration_id == 0x00D) > 500
 
 
+def test_can_log_none_writes_no_log_and_the_same_signals(tmp_path: Path) -> None:
+    scn = write(tmp_path / "s", "drive", dur=2)
+    assert main(["run", str(scn), "--out", str(tmp_path / "a"), "--no-trace", "-q"]) == 0
+    assert main(["run", str(scn), "--out", str(tmp_path / "b"), "--no-trace", "-q",
+                 "--can-log", "none"]) == 0
+    (a,), (b,) = (json.loads((tmp_path / d / "report.json").read_text())["scenarios"]
+                  for d in "ab")
+    assert "can_log" in a["outputs"] and "can_log" not in b["outputs"]
+    folder_a, folder_b = (Path(r["outputs"]["signals"]).parent for r in (a, b))
+    assert (folder_a / "can.blf").exists()
+    assert not list(folder_b.glob("can.*"))
+    assert (folder_a / "signals.csv").read_bytes() == (folder_b / "signals.csv").read_bytes()
+    assert [c["verdict"] for c in a["checks"]] == [c["verdict"] for c in b["checks"]]
+
+
 def test_junit_parses_with_one_testcase_per_scenario(tmp_path: Path) -> None:
     folder = tmp_path / "suite"
     for i in range(3):

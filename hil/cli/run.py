@@ -38,8 +38,8 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--update-golden", action="store_true",
                    help="store each scenario's command stream as its golden reference")
     p.add_argument("--no-trace", action="store_true", help="do not write trace.rrd")
-    p.add_argument("--can-log", choices=["blf", "asc"], default="blf",
-                   help="CAN log format (default blf)")
+    p.add_argument("--can-log", choices=["blf", "asc", "none"], default="blf",
+                   help="CAN log format (default blf); none writes no CAN log")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_do_run)
 
@@ -70,7 +70,8 @@ def _do_run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
     make_output_dir(out)
     opts = RunOptions(realtime=args.realtime, seed=args.seed, trace=not args.no_trace,
-                      can_log_suffix="." + args.can_log, update_golden=args.update_golden)
+                      can_log_suffix=None if args.can_log == "none" else "." + args.can_log,
+                      update_golden=args.update_golden)
     t0 = time.monotonic()
     outcome = run_suite(entries, out, opts, jobs=args.jobs, progress=_progress(args.quiet))
     meta = {"paths": [str(p) for p in args.paths], "out": str(out), "jobs": args.jobs,
