@@ -26,41 +26,44 @@ def frame_bits(dlc: int, *, extended: bool = False, remote: bool = False) -> int
     return 47 + 8 * n + (34 + 8 * n - 1) // 4
 
 
-_STD_DATA_BITS = tuple(frame_bits(d) for d in range(16))
+_DLC_SHIFT, _EXT_BIT, _RTR_BIT, _ERR_BIT = 32, 1 << 40, 1 << 41, 1 << 42
+_ID_MASK = (1 << 32) - 1
 
 
 class FrameStats:
     """Collects ``t_s`` (s, run time), arbitration id and wire bits of each frame.
 
-    Error frames are not counted. Storage is compact (``array``), about 20
-    bytes a frame.
+    Error frames are not counted. Per frame only the time and one packed integer
+    (id, DLC and the extended/remote/error flags) are stored, about 16 bytes;
+    the bits are worked out for all frames at once in :meth:`arrays`.
     """
 
     def __init__(self) -> None:
         self._t = array("d")
-        self._id = array("q")
-        self._bits = array("q")
+        self._key = array("q")
         # bound appends: called for every frame (the arrays are never replaced)
         self._t_append = self._t.append
-        self._id_append = self._id.append
-        self._bits_append = self._bits.append
+        self._key_append = self._key.append
 
     def __call__(self, msg: can.Message) -> None:
-        if msg.is_error_frame:
-            return
         self._t_append(msg.timestamp)
-        self._id_append(msg.arbitration_id)
-        if msg.is_extended_id or msg.is_remote_frame:
-            self._bits_append(frame_bits(msg.dlc, extended=msg.is_extended_id,
-                                         remote=msg.is_remote_frame))
-        else:
-            self._bits_append(_STD_DATA_BITS[msg.dlc])
+        self._key_append(msg.arbitration_id | msg.dlc << _DLC_SHIFT
+                         | (_EXT_BIT if msg.is_extended_id else 0)
+                         | (_RTR_BIT if msg.is_remote_frame else 0)
+                         | (_ERR_BIT if msg.is_error_frame else 0))
 
     def __len__(self) -> int:
-        return len(self._t)
+        return int(np.count_nonzero((np.frombuffer(self._key, dtype=np.int64) & _ERR_BIT) == 0))
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(t_s float64, arbitration ids int64, bits int64), one entry a frame."""
-        return (np.frombuffer(self._t, dtype=np.float64).copy(),
-                np.frombuffer(self._id, dtype=np.int64).copy(),
-                np.frombuffer(self._bits, dtype=np.int64).copy())
+        """(t_s float64, arbitration ids int64, bits int64), one entry a frame:
+        :func:`frame_bits` for each, error frames left out."""
+        key = np.frombuffer(self._key, dtype=np.int64)
+        keep = (key & _ERR_BIT) == 0
+        key = key[keep]
+        t = np.frombuffer(self._t, dtype=np.float64)[keep].copy()
+        ids = key & _ID_MASK
+        ext = (key & _EXT_BIT) != 0
+        n = np.where((key & _RTR_BIT) != 0, 0, np.minimum((key >> _DLC_SHIFT) & 0xFF, 8))
+        bits = np.where(ext, 67 + 8 * n + (54 + 8 * n - 1) // 4, 47 + 8 * n + (34 + 8 * n - 1) // 4)
+        return t, ids, bits.astype(np.int64)
