@@ -10,6 +10,7 @@ traces consume. ``signals.csv`` is written and read here.
 from __future__ import annotations
 
 import csv
+import struct
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -173,12 +174,23 @@ class SignalRecorder:
         self._chunks: list[np.ndarray] = []
         self._buf = np.empty((chunk_rows, self._ncols))
         self._i = 0
+        #: one row as native float64s, written straight into the chunk's buffer (about
+        #: half the cost of a numpy row assignment from a tuple)
+        self._row = struct.Struct(f"={self._ncols}d")
         self.events: list[Event] = []
 
     def append(self, row: Sequence[float]) -> None:
-        """Append one row (len == number of columns)."""
+        """Append one row (len == number of columns).
+
+        Raises:
+            ValueError: the row does not have one number per column (not recorded).
+        """
         i = self._i
-        self._buf[i] = row
+        try:
+            self._row.pack_into(self._buf, i * self._row.size, *row)
+        except struct.error as err:
+            raise ValueError(f"signal row of {len(row)} values, expected {self._ncols} "
+                             f"numbers: {err}") from None
         self._i = i = i + 1
         if i == self._chunk_rows:
             self._chunks.append(self._buf)
