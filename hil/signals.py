@@ -177,7 +177,7 @@ class SignalRecorder:
         #: one row as native float64s, written straight into the chunk's buffer (about
         #: half the cost of a numpy row assignment from a tuple)
         self._row = struct.Struct(f"={self._ncols}d")
-        self._mem = memoryview(self._buf.reshape(-1))  # the chunk's bytes, for pack_into
+        self._mem = self._buf.data  # the chunk's bytes, for pack_into
         self.events: list[Event] = []
 
     def append(self, row: Sequence[float]) -> None:
@@ -198,7 +198,7 @@ class SignalRecorder:
             if self.on_chunk is not None:
                 self.on_chunk({n: self._buf[:, j] for j, n in enumerate(self.names)})
             self._buf = np.empty((self._chunk_rows, self._ncols))
-            self._mem = memoryview(self._buf.reshape(-1))
+            self._mem = self._buf.data
             self._i = 0
 
     def event(self, t_s: float, kind: str, level: Level, text: str) -> None:
