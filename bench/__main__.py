@@ -104,7 +104,7 @@ def _bus(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:
 
 def _rtf(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:
     from bench.rtf import real_time_factor
-    res = real_time_factor(DRIVE_60S, LAP_S, repeats=1 if quick else 3)
+    res = real_time_factor(DRIVE_60S, LAP_S, repeats=1 if quick else 5)
     floor = ctx.get("bus_floor_us_per_sim_s")
     if floor is not None:
         # issue 5's budget: the bare stack's wall time per simulated second, split into

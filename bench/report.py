@@ -55,8 +55,9 @@ def _rtf(r: dict[str, Any]) -> list[Row]:
     for name, x in v.items():
         goal = "≥ 50×" if name == ISSUE_STACK else "-"
         ok = x["rtf"] >= 50 if name == ISSUE_STACK else None
+        best = f", best {x['rtf_best']:.1f}×" if "rtf_best" in x else ""
         rows.append((f"real-time factor, {name}", f"{x['rtf']:.1f}×",
-                     f"{r['duration_s']:g} s sim / {x['wall_s_median']:.2f} s wall",
+                     f"{r['duration_s']:g} s sim / {x['wall_s_median']:.2f} s wall{best}",
                      "-", goal, _yn(ok)))
     sp = r.get("split_us_per_sim_s")
     if sp is not None:

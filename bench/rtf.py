@@ -57,7 +57,8 @@ def real_time_factor(path: Path, duration_s: float, repeats: int) -> dict[str, A
         med = statistics.median(w)
         out["variants"][name] = {"wall_s_median": round(med, 3),
                                  "wall_s_all": [round(x, 3) for x in w],
-                                 "rtf": round(duration_s / med, 1)}
+                                 "rtf": round(duration_s / med, 1),
+                                 "rtf_best": round(duration_s / min(w), 1)}
     v = out["variants"]
     full, notrace = v["full (trace + CAN log)"]["wall_s_median"], v["no trace"]["wall_s_median"]
     nolog = v["no CAN log"]["wall_s_median"]
