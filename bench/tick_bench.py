@@ -29,10 +29,10 @@ import uuid
 from collections.abc import Callable
 from typing import Any
 
-import can
 import numpy as np
 
 from firmware_bridge.can.bus import open_bus
+from firmware_bridge.can.frame import Frame
 from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.clock import SimClock
 from firmware_bridge.config import load_vehicle_and_profile
@@ -118,14 +118,15 @@ def controller_ticks(duration_s: float) -> dict[str, Any]:
 
 
 def bus_costs(n: int) -> dict[str, float]:
-    """Median ns of ``send`` (Set_Input_Vel), ``recv`` of a waiting frame and of an
-    empty queue, on ``virtual`` with a receiver on the channel."""
+    """Median ns of ``send`` (Set_Input_Vel, as the :class:`Frame` the controller
+    sends), ``recv`` of a waiting frame and of an empty queue, on ``virtual`` with a
+    receiver on the channel."""
     vehicle, _ = load_vehicle_and_profile("qolo")
     cfg = vehicle.can.model_copy(update={"interface": "virtual",
                                          "channel": f"tick-bus-{uuid.uuid4().hex}"})
     tx, rxb = open_bus(cfg), open_bus(cfg)
-    msg = can.Message(arbitration_id=0x00D, is_extended_id=False, is_rx=False,
-                      data=bytearray(8))
+    # the frame type the controller sends (its deep copy on virtual is part of send)
+    msg = Frame(arbitration_id=0x00D, is_extended_id=False, is_rx=False, data=bytearray(8))
     now = time.perf_counter_ns
 
     def sample(fn: Callable[[], object], count: int) -> float:
