@@ -95,7 +95,7 @@ def _suite(r: dict[str, Any]) -> list[Row]:
     rows: list[Row] = []
     for x in r["runs"]:
         rows.append((f"suite -j {x['jobs']} {'trace' if x['trace'] else '--no-trace'}",
-                     f"{x['wall_s']:.1f} s ({r['scenarios']} files)",
+                     f"{x['wall_s']:.1f} s ({r['scenarios']} scenarios)",
                      f"{x['sim_s']:.0f} s simulated", f"{x['rtf']}×", "< 60 s on 2 cores",
                      _yn(x["wall_s"] < 60) if x["jobs"] == 2 else "-"))
     return rows

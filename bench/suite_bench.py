@@ -10,11 +10,18 @@ import time
 from pathlib import Path
 from typing import Any
 
+from firmware_bridge.errors import ConfigError
+from hil.suite import discover
+
 REPO = Path(__file__).resolve().parents[1]
 
 
 def _scenario_files(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file())
+    """The scenarios ``hil run`` finds in ``folder`` (support folders skipped)."""
+    try:
+        return discover([folder])
+    except ConfigError:
+        return []
 
 
 def suite_throughput(folder: Path = REPO / "scenarios", jobs: tuple[int, ...] = (1, 2),
