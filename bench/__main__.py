@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.machine import machine_info, machine_line
-from bench.report import rows_for, table
+from bench.report import ISSUE_STACK, rows_for, table
 from bench.scenario_gen import DRIVE_60S, LAP_S
 
 SECTIONS = ("tick", "codec", "bus", "rtf", "scaling", "suite", "loop", "busload", "profile")
@@ -109,7 +109,7 @@ def _rtf(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:
     if floor is not None:
         # issue 5's budget: the bare stack's wall time per simulated second, split into
         # the bus (its measured floor at this run's frame and poll rates) and our code
-        bare = res["variants"]["no trace, no CAN log"]["wall_s_median"] / LAP_S * 1e6
+        bare = res["variants"][ISSUE_STACK]["wall_s_median"] / LAP_S * 1e6
         res["split_us_per_sim_s"] = {
             "stack": round(bare, 1), "bus_frame": round(floor["frame"], 1),
             "ours": round(bare - floor["frame"], 1),
