@@ -58,7 +58,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from firmware_bridge.can.odrive_codec import AxisState
@@ -526,7 +526,15 @@ def check_detection(tr: Trace, sn: Seen) -> None:
     if f.kind in ("can_send_failure", "estop"):
         watched = lat[i0] == 0.0 and st_[i0] != int(S.BOOT)
     if watched:
-        assert lat[i1 - 1] == 1.0, f"{f.kind} at {t0} ns not latched by {due} ns"
+        hit = np.flatnonzero(lat[i0 + 1 : i1] == 1.0)
+        assert hit.size, f"{f.kind} at {t0} ns not latched by {due} ns"
+        if lat[i1 - 1] != 1.0:
+            # latched in time, then cleared within the window: only an accepted reset
+            # request may clear a latch
+            t_hit, t_end = t[i0 + 1 + hit[0]], t[i1 - 1]
+            assert any(t_hit <= q <= t_end for q in accepted_resets(tr)), (
+                f"{f.kind} at {t0} ns latched at {t_hit} ns, cleared by {t_end} ns "
+                "without an accepted reset")
 
 
 def accepted_resets(tr: Trace) -> list[int]:
@@ -639,6 +647,12 @@ def check_all(tr: Trace) -> None:
 # all 500 examples of the CI profile: random riding from power-up, and early faults with
 # random reset requests.
 @given(st.one_of(riding_cases(), fault_reset_cases()))
+# found by CI: an estop latched, then cleared 4 ms later by an accepted reset request
+@example(Case(segments=(Segment(dur_ms=1, pressure=0.0, cop=0.0, thumb_l=0.0, thumb_r=0.0),
+                        Segment(dur_ms=1, pressure=0.0, cop=0.0, thumb_l=0.0, thumb_r=0.0)),
+              duration_ms=1800, fault=Fault(kind="estop", t0_ms=246, t1_ms=None, side="left",
+                                            channel=0),
+              resets_ms=(10, 250), seed=0))
 def test_every_invariant_holds_for_random_riding_faults_and_resets(case: Case) -> None:
     check_all(run_case(case))
 
