@@ -18,7 +18,7 @@ from typing import Any
 
 import can
 
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.frame import Frame
 
 

@@ -23,8 +23,8 @@ from typing import Any
 
 import can
 
-from firmware_bridge.can import odrive_codec as oc
-from firmware_bridge.can.dbc import load_dbc
+from firmware_bridge.can.odrive import codec as oc
+from firmware_bridge.can.odrive.dbc import load_dbc
 from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.config import VehicleConfig, load_vehicle
 

@@ -24,7 +24,7 @@ from typing import Any
 import can
 import numpy as np
 
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.clock import WallClock
 from firmware_bridge.config import load_vehicle
 from firmware_bridge.scheduler import Scheduler

@@ -33,7 +33,7 @@ import numpy as np
 
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.frame import Frame
-from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.clock import SimClock
 from firmware_bridge.config import load_vehicle_and_profile
 from firmware_bridge.controller import Controller
@@ -73,7 +73,7 @@ def controller_ticks(duration_s: float) -> dict[str, Any]:
                                          "channel": f"tick-{uuid.uuid4().hex}"})
     bus, sim_bus = open_bus(cfg), open_bus(cfg)
     try:
-        drives = OdriveCanSimple(bus, vehicle.drive, vehicle.geometry)
+        drives = make_drive_protocol(vehicle, bus)
         c = Controller(vehicle, profile, _rider(vehicle, duration_s), drives)
         sims = DriveSimPair(sim_bus, vehicle, rng=np.random.default_rng(0), tick_rate_hz=500)
         sched = Scheduler(SimClock())

@@ -9,8 +9,10 @@ feedback → link watchdog → limits → wheel speeds → one batch of CAN comm
 
 Time is the integer ``t_ns`` each task is called with (the scheduler's
 deadline); the controller never reads a clock, so it runs the same in
-simulated and wall-clock time. Every state change is recorded with its time
-and cause in :attr:`Controller.transitions` (and passed to ``on_transition``).
+simulated and wall-clock time. Every state change is recorded with its time,
+a human ``reason`` and, for a fault, its typed
+:class:`~firmware_bridge.faults.FaultCause` in :attr:`Controller.transitions`
+(and passed to ``on_transition``).
 
 A fault (sensor, link, drive, CAN send, start-up) latches: the command ramps
 to zero at the emergency decelerations, then both drives are sent zero
@@ -30,6 +32,7 @@ from firmware_bridge.adc import AdcSample, AdcSource
 from firmware_bridge.can.protocol import DriveProtocol, DriveSide
 from firmware_bridge.config import RiderProfile, VehicleConfig
 from firmware_bridge.errors import CanLinkError
+from firmware_bridge.faults import FaultCause, FaultKind
 from firmware_bridge.intent import Intent, IntentParams, intent_tick, thumb_pressures
 from firmware_bridge.safety import (
     BackwardGate,
@@ -40,7 +43,6 @@ from firmware_bridge.safety import (
     StartInterlock,
 )
 from firmware_bridge.safety.limits import LimitedCommand
-from firmware_bridge.safety.watchdog import RUNNING_AXIS_STATE
 from firmware_bridge.states import ControllerState
 
 S = ControllerState
@@ -53,34 +55,48 @@ _BOOT, _READY, _DRIVING = S.BOOT, S.READY, S.DRIVING
 _BUS_OFF, _BUS_PASSIVE = can.BusState.ERROR, can.BusState.PASSIVE
 
 
+_ESTOP_CAUSE = FaultCause(FaultKind.ESTOP_REQUESTED, detail="emergency stop requested")
+
+
 @dataclass(frozen=True, slots=True)
 class Transition:
-    """A state change: when (ns), from, to, and why."""
+    """A state change: when (ns), from, to, why in words (``reason``), and for a
+    fault (to FAULT or ESTOP) its typed cause (``fault``; None otherwise)."""
 
     t_ns: int
     src: ControllerState
     dst: ControllerState
-    cause: str
+    reason: str
+    fault: FaultCause | None = None
+
+
+def send_failure_cause(err: CanLinkError) -> FaultCause:
+    """The typed cause of a failed send (``CAN_SEND_FAILED``)."""
+    if err.cause is not None:
+        return err.cause
+    return FaultCause(FaultKind.CAN_SEND_FAILED, "bus", detail=" ".join(str(err).split()))
 
 
 class _AliveView:
-    """A drive's link status with axis state and error masked: used to ask whether
+    """A drive's link status with running and faulted masked: used to ask whether
     the link itself (heartbeat, feedback) is alive while the drive is idle."""
 
-    __slots__ = ("_fb", "axis_error", "axis_state")
+    __slots__ = ("_fb", "error_code", "error_name", "faulted", "running")
 
-    def __init__(self, fb: object, running_state: int) -> None:
+    def __init__(self, fb: object) -> None:
         self._fb = fb
-        self.axis_error = 0
-        self.axis_state = running_state
+        self.running = True
+        self.faulted = False
+        self.error_code = 0
+        self.error_name = ""
 
     @property
     def heartbeat_t_ns(self) -> int | None:
         return self._fb.heartbeat_t_ns  # type: ignore[attr-defined,no-any-return]
 
     @property
-    def encoder_t_ns(self) -> int | None:
-        return self._fb.encoder_t_ns  # type: ignore[attr-defined,no-any-return]
+    def feedback_t_ns(self) -> int | None:
+        return self._fb.feedback_t_ns  # type: ignore[attr-defined,no-any-return]
 
 
 class Controller:
@@ -118,11 +134,9 @@ class Controller:
         self.latch = FaultLatch()
         self.on_transition = on_transition
         self._p_neutral = vehicle.intent.p_neutral
-        self._running_state = RUNNING_AXIS_STATE[vehicle.drive.protocol]
         self._fb_left = drives.feedback(DriveSide.LEFT)
         self._fb_right = drives.feedback(DriveSide.RIGHT)
-        self._alive = (_AliveView(self._fb_left, self._running_state),
-                       _AliveView(self._fb_right, self._running_state))
+        self._alive = (_AliveView(self._fb_left), _AliveView(self._fb_right))
 
         self.state: ControllerState = S.BOOT
         self.transitions: list[Transition] = [Transition(start_ns, S.BOOT, S.BOOT, "power-up")]
@@ -141,24 +155,25 @@ class Controller:
         self._drives_idle = False
 
     # State changes -----------------------------------------------------------
-    def _go(self, t_ns: int, dst: ControllerState, cause: str) -> None:
+    def _go(self, t_ns: int, dst: ControllerState, reason: str,
+            fault: FaultCause | None = None) -> None:
         if dst == self.state:
             return
-        tr = Transition(t_ns, self.state, dst, cause)
+        tr = Transition(t_ns, self.state, dst, reason, fault)
         self.state = dst
         self.transitions.append(tr)
         if self.on_transition is not None:
             self.on_transition(tr)
 
-    def trip(self, cause: str, t_ns: int) -> None:
+    def trip(self, cause: FaultCause, t_ns: int) -> None:
         """Latch a fault (first cause kept) and start the controlled stop."""
         self.latch.trip(cause, t_ns)
         self.v_ref_mps = self.omega_ref_radps = 0.0
         self.gate.reset()
         if self.state not in _STOPPING_STATES:
-            self._go(t_ns, S.FAULT, cause)
+            self._go(t_ns, S.FAULT, str(cause), cause)
 
-    def estop(self, t_ns: int, cause: str = "emergency stop requested") -> None:
+    def estop(self, t_ns: int, cause: FaultCause = _ESTOP_CAUSE) -> None:
         """Emergency stop: Estop to both drives (they disarm at once), latched."""
         self.latch.trip(cause, t_ns)
         self.v_ref_mps = self.omega_ref_radps = 0.0
@@ -168,7 +183,7 @@ class Controller:
         except CanLinkError:
             self._send_failures += 1
         self._drives_idle = True
-        self._go(t_ns, S.ESTOP, cause)
+        self._go(t_ns, S.ESTOP, str(cause), cause)
 
     def request_reset(self, t_ns: int) -> bool:
         """Ask to clear a latched fault (FAULT or ESTOP).
@@ -193,9 +208,7 @@ class Controller:
         self.gate.reset()
         self.interlock.reset(t_ns)
         self.health.reset()
-        reset_startup = getattr(self.drives, "reset_startup", None)
-        if reset_startup is not None:
-            reset_startup()
+        self.drives.reset_startup()
         self._drives_idle = False
         self._send_failures = 0
         self._go(t_ns, S.BOOT, "fault reset (neutral seen, reset requested)")
@@ -219,7 +232,7 @@ class Controller:
         self._go(t_ns, S.WAIT_NEUTRAL, "calibration ended" if profile else "calibration aborted")
 
     # The 150 Hz task -----------------------------------------------------------
-    def _sensor_cause(self, t_ns: int) -> str | None:
+    def _sensor_cause(self, t_ns: int) -> FaultCause | None:
         return self.health.check_sample(self.adc.read(t_ns), t_ns)
 
     def intent_task(self, t_ns: int) -> None:
@@ -299,7 +312,7 @@ class Controller:
             drives.command(cmd.left_radps, cmd.right_radps, t_ns)
         except CanLinkError as err:
             self._send_failures += 1
-            self.trip(str(err), t_ns)
+            self.trip(send_failure_cause(err), t_ns)
             return
         self.cmd_frames = (1, 1)
         if state == _DRIVING and cmd.v_mps == 0.0 and cmd.omega_radps == 0.0 and (
@@ -316,7 +329,7 @@ class Controller:
             status = self.drives.startup_step(t_ns)
         except CanLinkError as err:
             # _stop_step still tries zero velocity + IDLE once (a drive may be up)
-            self.trip(f"drive start-up: {err}", t_ns)
+            self.trip(send_failure_cause(err), t_ns)
             return
         if status.ready:
             self.watchdog.restart(t_ns)
@@ -325,13 +338,14 @@ class Controller:
         elif status.failed:
             # The drive that did come up is in closed-loop control: send it zero
             # velocity and IDLE (_stop_step) instead of leaving it to its own watchdog.
-            self.trip(f"drive start-up failed: {status.message}", t_ns)
+            self.trip(status.cause or FaultCause(FaultKind.DRIVE_STARTUP_FAILED,
+                                                 detail=status.message), t_ns)
         else:
             # Keep the drives' own command watchdogs fed while they come up.
             try:
                 self.drives.command(0.0, 0.0, t_ns)
             except CanLinkError as err:
-                self.trip(f"drive start-up: {err}", t_ns)
+                self.trip(send_failure_cause(err), t_ns)
                 return
             self.cmd_frames = (1, 1)
 
@@ -360,6 +374,7 @@ class Controller:
         return self.latch.latched
 
     @property
-    def fault_cause(self) -> str | None:
+    def fault_cause(self) -> FaultCause | None:
+        """The typed cause of the latched fault (the first one), or None."""
         return self.latch.cause
 

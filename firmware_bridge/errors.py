@@ -6,6 +6,8 @@ prints ``str(err)`` on one line and exits 2.
 
 from __future__ import annotations
 
+from firmware_bridge.faults import FaultCause
+
 
 class QoloError(Exception):
     """Base of every error qolo-hil raises on purpose."""
@@ -36,13 +38,22 @@ class CalibrationError(QoloError):
 
 
 class CanLinkError(QoloError):
-    """The CAN link failed (bus cannot be opened, send failed, bus-off)."""
+    """The CAN link failed (bus cannot be opened, send failed, bus-off).
+
+    ``cause`` is the typed cause where the failure is a fault of the safety
+    chain (a send that failed: ``CAN_SEND_FAILED`` naming the drive), else None.
+    """
+
+    def __init__(self, message: str, *, cause: FaultCause | None = None) -> None:
+        super().__init__(message)
+        self.cause = cause
 
 
 class DriveStartupError(CanLinkError):
     """A drive did not come up (no heartbeat, or not in closed-loop control in time).
 
-    The message names the drive (side and node id)."""
+    The message names the drive (side and node id); ``cause`` is the
+    ``DRIVE_STARTUP_FAILED`` cause."""
 
 
 class SafetyFault(QoloError):

@@ -34,11 +34,11 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.can.protocol import DriveSide, StartupPhase, StartupStatus
 from firmware_bridge.clock import WallClock
 from firmware_bridge.config import CanConfig, VehicleConfig
 from firmware_bridge.errors import CanLinkError, ConfigError
+from firmware_bridge.faults import FaultCause, FaultKind
 from firmware_bridge.scheduler import Scheduler
 from hil import bench_checks as bc
 from hil import scenario as sc
@@ -58,7 +58,8 @@ from hil.suite import SuiteEntry
 
 NS_PER_S = 1_000_000_000
 DEFAULT_LIMITS_SCALE = 0.25
-_LINK_CAUSES = ("drive ", "CAN ")
+#: fault families that end a bench scenario (the drives or the link failed)
+_LINK_FAMILIES = ("drive", "can")
 
 
 def scaled_vehicle(vehicle: VehicleConfig, scale: float) -> VehicleConfig:
@@ -183,13 +184,16 @@ class Monitor:
         self._send_ok = send_failure_injected
         self.interrupt_t_ns: int | None = None
         self.fault_t_ns: int | None = None
-        self.cause: str | None = None
+        self.cause: FaultCause | None = None
         self.ends_run = False
         self.stopped_t_ns: int | None = None
         self.ended_t_ns: int | None = None
 
-    def _link_fault(self, cause: str) -> bool:
-        return cause.startswith(_LINK_CAUSES) and not (self._send_ok and "CAN send" in cause)
+    def _link_fault(self, cause: FaultCause | None) -> bool:
+        """A drive or link fault, other than a send failure the scenario injected."""
+        if cause is None or cause.family not in _LINK_FAMILIES:
+            return False
+        return not (self._send_ok and cause.kind is FaultKind.CAN_SEND_FAILED)
 
     def after_motion(self, t_ns: int) -> None:
         c = self.rig.controller
@@ -200,12 +204,13 @@ class Monitor:
         if self.stop.name is not None and self.interrupt_t_ns is None:
             self.interrupt_t_ns = t_ns
             self.ends_run = True
-            c.trip(f"bench interrupted ({self.stop.name})", t_ns)
+            c.trip(FaultCause(FaultKind.STOP_REQUESTED, "bench",
+                              detail=f"bench interrupted ({self.stop.name})"), t_ns)
         if not c.fault_latched:
             return
         if self.fault_t_ns is None:
             self.fault_t_ns, self.cause = t_ns, c.fault_cause
-            self.ends_run = self.ends_run or self._link_fault(c.fault_cause or "")
+            self.ends_run = self.ends_run or self._link_fault(c.fault_cause)
         if not self.ends_run:
             return
         if self.stopped_t_ns is None and c.cmd.v_mps == 0.0 and c.cmd.omega_radps == 0.0:
@@ -223,8 +228,9 @@ def start_drives(rig: Rig, stop: StopRequest) -> tuple[StartupStatus, float, int
     zero velocity every motion tick (the drives' command watchdogs stay fed).
 
     Returns:
-        (status, duration in s, lead in ns): on READY the feedback times are rebased
-        so that run time 0 is now; the start-up frames lie in [-lead, 0).
+        (status, duration in s, lead in ns): on READY the protocol's times are rebased
+        (``DriveProtocol.rebase_time``) so that run time 0 is now; the start-up
+        frames lie in [-lead, 0).
 
     Raises:
         CanLinkError: a start frame could not be sent.
@@ -249,18 +255,14 @@ def start_drives(rig: Rig, stop: StopRequest) -> tuple[StartupStatus, float, int
             break
         k += 1
     shift = clock.now_ns() - lead
-    for side in DriveSide:
-        fb = drives.feedback(side)
-        if fb.heartbeat_t_ns is not None:
-            fb.heartbeat_t_ns -= shift
-        if fb.encoder_t_ns is not None:
-            fb.encoder_t_ns -= shift
+    drives.rebase_time(shift)
     return status, (shift + lead) / NS_PER_S, lead
 
 
 def stop_and_confirm(rig: Rig, clock: WallClock, timeout_s: float) -> dict[str, float | None]:
     """Zero velocity and IDLE to both drives now, then wait up to ``timeout_s`` for
-    each to report IDLE. Returns, per side, the seconds it took (None: never)."""
+    each to report that it no longer runs (a heartbeat after the stop, not in
+    closed-loop control). Returns, per side, the seconds it took (None: never)."""
     t0 = clock.now_ns()
     got: dict[str, float | None] = {s.value: None for s in DriveSide}
     try:
@@ -277,7 +279,7 @@ def stop_and_confirm(rig: Rig, clock: WallClock, timeout_s: float) -> dict[str, 
             for side in DriveSide:
                 fb = rig.drives.feedback(side)
                 if (got[side.value] is None and fb.heartbeat_t_ns is not None
-                        and fb.heartbeat_t_ns > t0 and fb.axis_state == oc.AxisState.IDLE):
+                        and fb.heartbeat_t_ns > t0 and not fb.running):
                     got[side.value] = (fb.heartbeat_t_ns - t0) / NS_PER_S
     except KeyboardInterrupt:
         pass  # a second Ctrl-C skips the confirmation; the stop frames were sent
@@ -308,8 +310,7 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
     profile, adc, _ = prepare_inputs(scn, vehicle, out_dir, scn.seed)
     clock = WallClock(vehicle.motion.wall_spin_ns)
     sched = Scheduler(clock)
-    nodes = {"left": vehicle.drive.node_ids.left, "right": vehicle.drive.node_ids.right}
-    tap = bc.DriveFrameTap(nodes)
+    tap = bc.DriveFrameTap()
     can_log = out_dir / f"can{opts.can_log_suffix}"
     trace = open_trace(scn, out_dir, name, vehicle, profile) if opts.trace else None
     try:
@@ -320,6 +321,8 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
         if trace is not None:
             trace.close()
         raise
+    tap.watch({s.value: rig.drives.cyclic_frame_ids(s) for s in DriveSide},
+              {s.value: rig.drives.feedback(s).node_id for s in DriveSide})
     rig.add_actions(drive_actions(rig, scn))
     monitor = Monitor(rig, clock, stop, params, send_failure_injected=any(
         isinstance(f, sc.CanSendFailure) for f in scn.faults))
@@ -351,7 +354,8 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
     run_s = float(signals.columns["t_s"][-1]) if len(signals.columns["t_s"]) else 0.0
     bench = _bench_section(opts, status, startup_s, lead, slack, rig)
     if not status.ready:
-        bench["ended"] = {"reason": "drive start-up failed", "cause": status.message, "t_s": 0.0}
+        bench["ended"] = {"reason": "drive start-up failed", "t_s": 0.0,
+                          "cause": None if status.cause is None else status.cause.as_dict()}
         res = ScenarioResult(name=name, file=str(entry.path), verdict="error",
                              expected_verdict=scn.expected_verdict,
                              error=f"drive start-up: {status.message}",
@@ -394,7 +398,9 @@ def _end_checks(monitor: Monitor, run_s: float,
     else:
         reason = "completed"
     fault_t_s = None if monitor.fault_t_ns is None else monitor.fault_t_ns / NS_PER_S
-    ended = {"reason": reason, "cause": monitor.cause, "t_s": run_s, "fault_t_s": fault_t_s}
+    cause = monitor.cause
+    ended = {"reason": reason, "cause": None if cause is None else cause.as_dict(),
+             "t_s": run_s, "fault_t_s": fault_t_s}
     fault_ok = not (monitor.ends_run and monitor.interrupt_t_ns is None)
     return [bc.make_check("bench.completed", reason == "completed",
                           f"{reason}: ran {run_s:.3f} s of {duration_s:g} s", run_s),

@@ -47,7 +47,6 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from pydantic import BaseModel, ConfigDict, Field
 
-from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.config import VehicleConfig
 from firmware_bridge.scheduler import LatencyStats, Scheduler, TaskStats
 from firmware_bridge.states import ControllerState as S
@@ -111,23 +110,32 @@ def load_bench_params(path: str | Path | None) -> BenchParams:
 
 @dataclass
 class DriveFrameTap:
-    """Arrival times (s of run time) of each drive's heartbeats and encoder estimates.
+    """Arrival times (s of run time) of each drive's heartbeats and speed feedback.
 
     Called with every frame the drive protocol sends or receives (``Rig(frame_tap=)``);
-    only heartbeat and non-RTR encoder frames of the two nodes are kept (only a drive
-    sends those, so our own echoed frames never count).
+    only non-RTR frames with the ids the protocol names
+    (``DriveProtocol.cyclic_frame_ids``: side -> (heartbeat id, feedback id)) are
+    kept (only a drive sends those, so our own echoed frames never count). The ids
+    may be given later with :meth:`watch` (the protocol is built with the tap).
+    ``node_ids`` (side -> node id) name the drives in the checks' messages.
     """
 
-    node_ids: dict[str, int]
+    frame_ids: dict[str, tuple[int, int]] = field(default_factory=dict)
+    node_ids: dict[str, int] = field(default_factory=dict)
     heartbeats: dict[str, list[float]] = field(default_factory=dict)
     encoders: dict[str, list[float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self._by_id: dict[int, list[float]] = {}
-        for side, nid in self.node_ids.items():
-            self.heartbeats[side] = self._by_id[oc.arbitration_id(nid, oc.CMD_HEARTBEAT)] = []
-            self.encoders[side] = self._by_id[
-                oc.arbitration_id(nid, oc.CMD_GET_ENCODER_ESTIMATES)] = []
+        self.watch(self.frame_ids, self.node_ids)
+
+    def watch(self, frame_ids: dict[str, tuple[int, int]], node_ids: dict[str, int]) -> None:
+        """Keep the frames of these drives: side -> (heartbeat id, feedback id); their
+        node ids, side -> id."""
+        self.frame_ids, self.node_ids = dict(frame_ids), dict(node_ids)
+        for side, (hb_id, fb_id) in self.frame_ids.items():
+            self.heartbeats[side] = self._by_id[hb_id] = []
+            self.encoders[side] = self._by_id[fb_id] = []
 
     def __call__(self, msg: can.Message) -> None:
         times = self._by_id.get(msg.arbitration_id)

@@ -1,7 +1,7 @@
 """A protocol-faithful ODrive "CAN Simple" drive simulator on a python-can bus.
 
 :class:`SimulatedDrive` answers the same frames as a real ODrive axis
-(``firmware_bridge.can.odrive_codec``): axis states, controller mode,
+(``firmware_bridge.can.odrive.codec``): axis states, controller mode,
 Set_Input_Vel, Clear_Errors, Estop, RTR Get_Encoder_Estimates; it sends its
 Heartbeat every ``drive.heartbeat_period_s`` and Get_Encoder_Estimates every
 ``drive.encoder_period_s``, runs its own command watchdog
@@ -26,7 +26,7 @@ import can
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.frame import Frame
 from firmware_bridge.config import VehicleConfig
 from firmware_bridge.errors import ConfigError
@@ -48,6 +48,23 @@ _DLC_GET = oc.DLC.get
 #: oc.pack_encoder_estimates), used in place on the frame's bytearray
 _FF = struct.Struct("<ff")
 _isfinite = math.isfinite
+
+
+#: axis error names a scenario's ``drive_error`` fault may use
+AXIS_ERROR_NAMES: tuple[str, ...] = tuple(e.name for e in oc.AxisError if e.value and e.name)
+
+
+def axis_error_bits(name: str) -> int:
+    """The axis error bit of a name in :data:`AXIS_ERROR_NAMES` (KeyError if none)."""
+    return int(oc.AxisError[name])
+
+
+def axis_state_name(state: int) -> str:
+    """The AxisState name of a value, or ``?``."""
+    try:
+        return oc.AxisState(state).name
+    except ValueError:
+        return "?"
 
 
 class SimDriveParams(BaseModel):

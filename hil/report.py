@@ -52,6 +52,9 @@ class ScenarioResult:
     outputs: dict[str, str] = field(default_factory=dict)
     duration_s: float = 0.0
     wall_time_s: float = 0.0
+    #: every transition to FAULT or ESTOP: ``{"t_s", "cause"}``, the cause as
+    #: ``FaultCause.as_dict()``
+    faults: list[dict[str, Any]] = field(default_factory=list)
 
     @classmethod
     def from_checks(
@@ -143,6 +146,7 @@ def report_dict(
             "error": r.error,
             "outputs": dict(r.outputs),
             "duration_s": _num(float(r.duration_s)),
+            "faults": _num(list(r.faults)),
         }
         if include_timing:
             d["wall_time_s"] = _num(float(r.wall_time_s))

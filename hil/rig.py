@@ -28,7 +28,7 @@ import numpy as np
 from firmware_bridge.adc import AdcSource
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.log import CanLog
-from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
 from firmware_bridge.scheduler import Scheduler
@@ -156,8 +156,8 @@ class Rig:
         #: every frame the protocol sends or receives, for the trace's bus statistics
         self.frame_stats = FrameStats() if frame_stats else None
         tap = _tee(self.frame_stats, frame_tap)
-        self.drives = OdriveCanSimple(self.link_bus, vehicle.drive, vehicle.geometry,  # type: ignore[arg-type]
-                                      log=_tee(self.can_log, tap))
+        self.drives = make_drive_protocol(vehicle, self.link_bus,  # type: ignore[arg-type]
+                                          log=_tee(self.can_log, tap))
         self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk)
         self.controller = Controller(vehicle, profile, adc, self.drives,
                                      on_transition=self._on_transition)
@@ -209,7 +209,7 @@ class Rig:
     def _on_transition(self, tr: Transition) -> None:
         level: Level = "WARN" if tr.dst in (ControllerState.FAULT, ControllerState.ESTOP) else "INFO"
         self.recorder.event(tr.t_ns / NS_PER_S, "state",
-                            level, f"{tr.src.name} -> {tr.dst.name}: {tr.cause}")
+                            level, f"{tr.src.name} -> {tr.dst.name}: {tr.reason}", tr.fault)
 
     def _fault_task(self, t_ns: int) -> None:
         acts = self._actions

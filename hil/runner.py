@@ -240,7 +240,15 @@ def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: S
         outputs["profile"] = str(out_dir / "profile.yaml")
     return ScenarioResult.from_checks(
         name, str(scn.resolved.file), checks, expected_verdict=scn.expected_verdict,
-        metrics=metrics, outputs=outputs, duration_s=duration_s, wall_time_s=round(wall_s, 3))
+        metrics=metrics, outputs=outputs, duration_s=duration_s, wall_time_s=round(wall_s, 3),
+        faults=fault_records(signals))
+
+
+def fault_records(signals: Signals) -> list[dict[str, Any]]:
+    """The faults of a run for report.json, in order: time (s) and the typed cause
+    (``FaultCause.as_dict()``) of each transition to FAULT or ESTOP."""
+    return [{"t_s": e.t_s, "cause": e.fault.as_dict()}
+            for e in signals.events if e.fault is not None]
 
 
 def _violation(c: CheckResult) -> Event:

@@ -27,13 +27,12 @@ import pydantic
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, StrictInt, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from firmware_bridge.can.odrive_codec import AxisError
 from firmware_bridge.config import RiderProfile, VehicleConfig, load_vehicle, resolve_vehicle_path
 from firmware_bridge.config import load_profile as _load_profile
 from firmware_bridge.errors import ConfigError
 from firmware_bridge.recording import Recording, read_recording_csv
 from firmware_bridge.yamlio import read_yaml, validation_error
-from hil.drive_sim import SimDriveParams
+from hil.drive_sim import AXIS_ERROR_NAMES, SimDriveParams, axis_error_bits
 from hil.expectations import Expectation, expectation_signals
 from hil.rider import RiderSpec, load_rider
 from hil.signals import column_names
@@ -52,8 +51,6 @@ POSTURE_PRESSURE: dict[str, float] = {
     "neutral": 0.0, "forward": 0.6, "turn_left": 0.5, "turn_right": 0.5,
     "spin_left": 0.5, "spin_right": 0.5,
 }
-#: AxisError names a ``drive_error`` fault may use
-AXIS_ERROR_NAMES: tuple[str, ...] = tuple(e.name for e in AxisError if e.value and e.name)
 DEFAULT_RIDER = "nominal"
 
 
@@ -190,7 +187,7 @@ FAULT_KINDS: tuple[str, ...] = (
 def drive_sim_fault(f: DriveFault) -> tuple[str, str, dict[str, Any]]:
     """``(kind, side, params)`` for ``hil.drive_sim.DriveSimPair.set_fault``."""
     if isinstance(f, DriveErrorFault):
-        return "error", f.side, {"axis_error": int(AxisError[f.code])}
+        return "error", f.side, {"axis_error": axis_error_bits(f.code)}
     if isinstance(f, FrameLoss | FrameCorrupt):
         return ("drop" if isinstance(f, FrameLoss) else "corrupt"), f.side, {"p": f.fraction}
     return ("silent" if isinstance(f, DriveSilent) else "no_feedback"), f.side, {}

@@ -19,6 +19,7 @@ from typing import Any, Literal
 import numpy as np
 
 from firmware_bridge.errors import ConfigError
+from firmware_bridge.faults import FaultCause
 from firmware_bridge.states import ControllerState
 
 Level = Literal["INFO", "WARN", "ERROR"]
@@ -64,6 +65,7 @@ class Event:
     kind: str  # "state" | "fault_injection" | "violation" | "info"
     level: Level
     text: str
+    fault: FaultCause | None = None  # the typed cause of a transition to FAULT/ESTOP
 
 
 def column_names(adc_channels: Sequence[str]) -> tuple[str, ...]:
@@ -201,8 +203,10 @@ class SignalRecorder:
             self._mem = self._buf.data
             self._i = 0
 
-    def event(self, t_s: float, kind: str, level: Level, text: str) -> None:
-        self.events.append(Event(t_s, kind, level, text))
+    def event(self, t_s: float, kind: str, level: Level, text: str,
+              fault: FaultCause | None = None) -> None:
+        """Record an event at ``t_s`` (s); ``fault``: its typed cause, if a fault."""
+        self.events.append(Event(t_s, kind, level, text, fault))
 
     def __len__(self) -> int:
         return len(self._chunks) * self._chunk_rows + self._i

@@ -180,10 +180,17 @@ class TraceWriter:
             self._send_pending()
 
     def write_events(self, events: Iterable[Event]) -> None:
-        """Log events as ``events/<kind>`` text logs at their time (level INFO/WARN/ERROR)."""
+        """Log events as ``events/<kind>`` text logs at their time (level INFO/WARN/ERROR);
+        the typed causes of faults also as ``events/fault_cause`` values (kind by name
+        and code, subject, value, bound, unit)."""
         by_kind: dict[str, list[Event]] = {}
+        faults: list[Event] = []
         for ev in sorted(events, key=lambda e: e.t_s):
             by_kind.setdefault(ev.kind, []).append(ev)
+            if ev.fault is not None:
+                faults.append(ev)
+        if faults:
+            self._write_fault_causes(faults)
         for kind, evs in by_kind.items():
             t = np.array([e.t_s for e in evs])
             self._rec.send_columns(
@@ -193,6 +200,22 @@ class TraceWriter:
                     text=[f"[{kind}] {e.text}" for e in evs], level=[e.level for e in evs]
                 ),
             )
+
+    def _write_fault_causes(self, evs: list[Event]) -> None:
+        causes = [e.fault for e in evs if e.fault is not None]
+        t = np.array([e.t_s for e in evs])
+        nan = float("nan")
+        self._rec.send_columns(
+            "events/fault_cause",
+            indexes=self._indexes(t, self._ticks_at(t)),
+            columns=rr.AnyValues.columns(
+                kind=[c.kind.name.lower() for c in causes],
+                code=[int(c.kind) for c in causes],
+                subject=[c.subject for c in causes],
+                value=[nan if c.value is None else c.value for c in causes],
+                bound=[nan if c.bound is None else c.bound for c in causes],
+                unit=[c.unit for c in causes]),
+        )
 
     def write_can_stats(self, log_path: str | Path, *, first_frame_t_s: float = 0.0) -> None:
         """Log CAN bus load (%) and frames per arbitration id per 100 ms window.

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 from can_env import vcan0_unusable
 
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.config import load_vehicle
 from firmware_bridge.errors import ConfigError
 from hil.bench import SlackGc, scaled_vehicle
@@ -304,7 +304,12 @@ def test_drive_killed_mid_run_stops_safely(group: str, listener: Listener, tmp_p
     scn = _report(out)["scenarios"][0]
     checks = _checks(scn)
     assert checks["bench.drive_fault"]["verdict"] == "fail"
-    assert "drive right (node 1)" in checks["bench.drive_fault"]["detail"]
+    assert "right" in checks["bench.drive_fault"]["detail"]
+    # the typed cause, in report.json: a missing drive (heartbeat or feedback), the right one
+    cause = scn["faults"][0]["cause"]
+    assert cause["kind"] in ("drive_heartbeat_missing", "drive_feedback_missing"), cause
+    assert cause["subject"] == "right" and cause["detail"] == "node 1"
+    assert scn["bench"]["ended"]["cause"] == cause
     assert checks["bench.alive.right"]["verdict"] == "fail"
     assert "went silent" in checks["bench.alive.right"]["detail"]
     assert checks["bench.alive.left"]["verdict"] == "pass"
@@ -458,7 +463,10 @@ def test_slack_gc_next_deadline_and_tap() -> None:
             k = d * rate // 1_000_000_000
             prev = [j * 1_000_000_000 // rate for j in range(k + 2)]
             assert d == min(x for x in prev if x > now)
-    tap = DriveFrameTap({"left": 0, "right": 1})
+    ids = {s: (oc.arbitration_id(n, oc.CMD_HEARTBEAT),
+               oc.arbitration_id(n, oc.CMD_GET_ENCODER_ESTIMATES))
+           for s, n in (("left", 0), ("right", 1))}
+    tap = DriveFrameTap(ids, {"left": 0, "right": 1})
     hb = can.Message(arbitration_id=oc.arbitration_id(1, oc.CMD_HEARTBEAT), timestamp=0.5,
                      is_extended_id=False, data=bytes(8))
     rtr = can.Message(arbitration_id=oc.arbitration_id(0, oc.CMD_GET_ENCODER_ESTIMATES),

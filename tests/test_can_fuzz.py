@@ -8,7 +8,7 @@ import uuid
 
 import can
 
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.can.protocol import DriveSide
 from firmware_bridge.config import load_vehicle
@@ -57,7 +57,7 @@ def test_fuzz_frame_handler_100k() -> None:
         proto.handle_frame(msg, i)
     c = proto.counters
     assert c.rx_frames == N_FRAMES == c.rx_classified()
-    for name in ("rx_heartbeat", "rx_encoder", "rx_unknown", "rx_bad_length", "rx_bad_value",
+    for name in ("rx_heartbeat", "rx_feedback", "rx_unknown", "rx_bad_length", "rx_bad_value",
                  "rx_error_frames", "rx_remote", "rx_echo"):
         assert getattr(c, name) > 0, name          # every class was exercised
     for side in DriveSide:

@@ -14,7 +14,7 @@ from pathlib import Path
 import can
 import pytest
 
-from firmware_bridge.can.dbc import DBC_PATH
+from firmware_bridge.can.odrive.dbc import DBC_PATH
 from firmware_bridge.can.log import CanLog
 from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.config import load_vehicle

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from firmware_bridge.can.bus import open_bus
-from firmware_bridge.can.odrive_codec import (
+from firmware_bridge.can.odrive.codec import (
     CMD_SET_AXIS_STATE,
     CMD_SET_INPUT_VEL,
     AxisError,
@@ -32,6 +32,7 @@ from firmware_bridge.can.odrive_codec import (
 )
 from firmware_bridge.clock import SimClock
 from firmware_bridge.config import RiderProfile, VehicleConfig, load_vehicle_and_profile
+from firmware_bridge.faults import FaultKind
 from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState as S
 from hil.replay_adc import ReplayAdc, sample_times_ns
@@ -151,7 +152,7 @@ def test_boot_wait_neutral_ready_driving_ready_with_times_and_causes() -> None:
     b = Bench(drive_forward(1.3, 2.0), 3.5).run_to(3.5)
     tr = b.c.transitions
     assert [x.dst for x in tr] == [S.BOOT, S.WAIT_NEUTRAL, S.READY, S.DRIVING, S.READY]
-    assert all(x.cause for x in tr) and [x.t_ns for x in tr] == sorted(x.t_ns for x in tr)
+    assert all(x.reason for x in tr) and all(x.fault is None for x in tr) and [x.t_ns for x in tr] == sorted(x.t_ns for x in tr)
     assert [x.src for x in tr[1:]] == [x.dst for x in tr[:-1]]
     t_wn, t_ready, t_drv, t_back = (x.t_ns / NS for x in tr[1:])
     assert t_wn <= 0.2  # drives up: closed-loop delay + one heartbeat period
@@ -159,7 +160,7 @@ def test_boot_wait_neutral_ready_driving_ready_with_times_and_causes() -> None:
     assert 1.3 <= t_drv <= 1.3 + TI_S + 1e-9
     v_at_release = 1.5 * (2.0 - t_drv)
     assert 2.0 <= t_back <= 2.0 + TI_S + v_at_release / 1.5 + 2 * T_S
-    assert "neutral held" in tr[2].cause and "rider intent" in tr[3].cause
+    assert "neutral held" in tr[2].reason and "rider intent" in tr[3].reason
     # the rig records the same transitions as events
     events = [e.text for e in b.rig.recorder.finish().events if e.kind == "state"]
     assert len(events) == len(tr) - 1 and "WAIT_NEUTRAL -> READY" in events[1]
@@ -191,15 +192,15 @@ def test_leaning_during_the_hold_restarts_it() -> None:
 
 # -- sensor faults ----------------------------------------------------------------------
 SENSOR_CASES = {
-    "nan": ([(2.0, 9.0, FSR3, math.nan)], None, "sensor fsr3 NaN", TI_S),
-    "high": ([(2.0, 9.0, FSR3, 6000.0)], None, "sensor fsr3 out of range", TI_S),
-    "low": ([(2.0, 9.0, FSR3, -10.0)], None, "sensor fsr3 out of range", TI_S),
-    "saturated": ([(2.0, 9.0, FSR3, 4995.0)], None, "sensor fsr3 saturated", TI_S),
+    "nan": ([(2.0, 9.0, FSR3, math.nan)], None, (FaultKind.SENSOR_NAN, "fsr3"), TI_S),
+    "high": ([(2.0, 9.0, FSR3, 6000.0)], None, (FaultKind.SENSOR_OUT_OF_RANGE, "fsr3"), TI_S),
+    "low": ([(2.0, 9.0, FSR3, -10.0)], None, (FaultKind.SENSOR_OUT_OF_RANGE, "fsr3"), TI_S),
+    "saturated": ([(2.0, 9.0, FSR3, 4995.0)], None, (FaultKind.SENSOR_SATURATED, "fsr3"), TI_S),
     "thumb_nan": ([(2.0, 9.0, VEHICLE.channel_index("thumb_right"), math.nan)], None,
-                  "sensor thumb_right NaN", TI_S),
-    "stale": ([], (2.0, 9.0), "ADC sample stale", 0.02 + TI_S),
+                  (FaultKind.SENSOR_NAN, "thumb_right"), TI_S),
+    "stale": ([], (2.0, 9.0), (FaultKind.SENSOR_STALE, "adc"), 0.02 + TI_S),
     "stuck": ([(1.0, 9.0, VEHICLE.channel_index("thumb_left"), 100.0)], None,
-              "sensor thumb_left stuck", 2.0 + TI_S),
+              (FaultKind.SENSOR_STUCK, "thumb_left"), 2.0 + TI_S),
 }
 
 
@@ -211,7 +212,9 @@ def test_sensor_fault_stops_at_emergency_decel_then_idles_and_latches(name: str)
     b.frames()  # from here on the wheels are driven: only the stop sends zero
     b.run_to(4.5)
     assert b.c.state == S.FAULT and b.c.fault_latched
-    assert b.c.fault_cause is not None and b.c.fault_cause.startswith(cause)
+    fc = b.c.fault_cause
+    assert fc is not None and (fc.kind, fc.subject) == cause
+    assert b.c.transitions[-1].fault == fc and b.c.transitions[-1].reason == str(fc)
     t_f = b.first(S.FAULT)
     assert onset <= t_f <= onset + bound + 1e-9, t_f
     t, v = b.col(0), b.col(2)
@@ -254,7 +257,7 @@ def test_reset_refused_while_leaning_or_faulty_accepted_after_neutral_then_inter
     t_reset = b.sched.clock.now_ns()
     assert b.c.request_reset(t_reset)
     assert b.c.state == S.BOOT and not b.c.fault_latched
-    assert b.c.transitions[-1].cause.startswith("fault reset")
+    assert b.c.transitions[-1].reason.startswith("fault reset")
     b.run_to(3.4)
     assert b.c.state == S.WAIT_NEUTRAL  # drives restarted
     b.run_to(6.0)
@@ -290,7 +293,9 @@ def test_estop_disarms_the_drives_at_once_latches_and_restarts_after_reset() -> 
     now = b.sched.clock.now_ns()
     v0 = b.c.cmd.v_mps
     b.c.estop(now)
-    assert b.c.state == S.ESTOP and b.c.fault_cause == "emergency stop requested"
+    assert b.c.state == S.ESTOP and b.c.fault_cause is not None
+    assert b.c.fault_cause.kind is FaultKind.ESTOP_REQUESTED
+    assert b.c.transitions[-1].fault is b.c.fault_cause
     b.run_to(2.0 + 2 * T_S)
     for d in b.sims.drives:  # Estop frames: drives disarm, ESTOP_REQUESTED latched
         assert d.axis_state == IDLE and d.axis_error & int(AxisError.ESTOP_REQUESTED)
@@ -309,7 +314,8 @@ def test_estop_disarms_the_drives_at_once_latches_and_restarts_after_reset() -> 
 def test_estop_from_fault_keeps_the_first_cause() -> None:
     b = Bench([Pose(0.0)], 2.0, patch=[(1.0, 9.0, FSR3, math.nan)]).run_to(1.5)
     b.c.estop(b.sched.clock.now_ns())
-    assert b.c.state == S.ESTOP and b.c.fault_cause == "sensor fsr3 NaN"
+    assert b.c.state == S.ESTOP and b.c.fault_cause is not None
+    assert (b.c.fault_cause.kind, b.c.fault_cause.subject) == (FaultKind.SENSOR_NAN, "fsr3")
     b.close()
 
 
@@ -329,7 +335,7 @@ def test_calibrating_only_at_standstill_never_drives_and_takes_the_new_profile()
     new = PROFILE.model_copy(update={"alpha": [0.5] * 5, "rider": "recal"})
     b.c.end_calibration(b.sched.clock.now_ns(), new)
     assert b.c.state == S.WAIT_NEUTRAL and b.c.profile.rider == "recal"
-    assert b.c.transitions[-1].cause == "calibration ended"
+    assert b.c.transitions[-1].reason == "calibration ended"
     b.run_to(3.6)
     assert b.c.intent.pressure == pytest.approx(0.5 * p_old, rel=0.02)
     b.run_to(5.5)
@@ -341,7 +347,7 @@ def test_calibration_aborted_keeps_the_old_profile() -> None:
     b = Bench([Pose(0.0)], 2.0).run_to(1.5)
     assert b.c.begin_calibration(b.sched.clock.now_ns())
     b.c.end_calibration(b.sched.clock.now_ns(), None)
-    assert b.c.profile is PROFILE and b.c.transitions[-1].cause == "calibration aborted"
+    assert b.c.profile is PROFILE and b.c.transitions[-1].reason == "calibration aborted"
     assert not b.c.begin_calibration(0) or b.c.state == S.CALIBRATING
     b.close()
 
@@ -352,7 +358,9 @@ def test_can_send_failure_faults_within_a_tick_and_the_drives_idle_by_their_watc
     b.rig.link_bus.failing = True
     b.run_to(2.0 + T_S)
     assert b.c.state == S.FAULT and b.first(S.FAULT) == 2.0
-    assert "CAN send of Set_Input_Vel" in (b.c.fault_cause or "")
+    fc = b.c.fault_cause
+    assert fc is not None and (fc.kind, fc.subject) == (FaultKind.CAN_SEND_FAILED, "left")
+    assert fc.detail.startswith("Set_Input_Vel to node 0: ")
     b.run_to(2.0 + 0.1 + 2 * T_S)  # drive-side command watchdog (0.1 s)
     for d in b.sims.drives:
         assert d.axis_state == IDLE and d.axis_error & int(AxisError.WATCHDOG_TIMER_EXPIRED)
@@ -367,19 +375,21 @@ def _slow_feedback_vehicle() -> VehicleConfig:
 
 
 @pytest.mark.parametrize(("kind", "side", "bound_s", "cause", "vehicle"), [
-    ("silent", "left", 0.05 + 2 * T_S, "drive left (node 0) feedback missing", VEHICLE),
-    ("no_feedback", "right", 0.05 + 2 * T_S, "drive right (node 1) feedback missing", VEHICLE),
-    ("error", "right", 0.1 + 2 * T_S, "drive right (node 1) in error: axis_error 0x", VEHICLE),
-    ("silent", "right", 0.25 + 2 * T_S, "drive right (node 1) heartbeat missing",
+    ("silent", "left", 0.05 + 2 * T_S, FaultKind.DRIVE_FEEDBACK_MISSING, VEHICLE),
+    ("no_feedback", "right", 0.05 + 2 * T_S, FaultKind.DRIVE_FEEDBACK_MISSING, VEHICLE),
+    ("error", "right", 0.1 + 2 * T_S, FaultKind.DRIVE_ERROR, VEHICLE),
+    ("silent", "right", 0.25 + 2 * T_S, FaultKind.DRIVE_HEARTBEAT_MISSING,
      _slow_feedback_vehicle()),
 ])
-def test_drive_fault_faults_within_its_bound(kind: str, side: str, bound_s: float, cause: str,
-                                              vehicle: VehicleConfig) -> None:
+def test_drive_fault_faults_within_its_bound(kind: str, side: str, bound_s: float,
+                                              cause: FaultKind, vehicle: VehicleConfig) -> None:
     b = Bench(drive_forward(1.2), 3.0, vehicle=vehicle).run_to(2.0)
     assert b.c.state == S.DRIVING
     b.sims.set_fault(kind, side)
     b.run_to(3.0)
-    assert b.c.state == S.FAULT and (b.c.fault_cause or "").startswith(cause), b.c.fault_cause
+    fc = b.c.fault_cause
+    assert b.c.state == S.FAULT and fc is not None and (fc.kind, fc.subject) == (cause, side), fc
+    assert fc.detail.startswith(f"node {0 if side == 'left' else 1}")
     assert 2.0 <= b.first(S.FAULT) <= 2.0 + bound_s + 1e-9
     other = b.sims.drive("left" if side == "right" else "right")
     assert other.axis_state == IDLE  # the healthy drive got zero velocity and IDLE
@@ -395,7 +405,9 @@ def test_drive_error_that_persists_never_restarts_motion() -> None:
     # but the drive does not come up: start-up fails and the fault latches again
     assert b.c.request_reset(b.sched.clock.now_ns())
     b.run_to(6.0)
-    assert b.c.state == S.FAULT and "start-up failed" in (b.c.fault_cause or "")
+    fc = b.c.fault_cause
+    assert b.c.state == S.FAULT and fc is not None and fc.kind is FaultKind.DRIVE_STARTUP_FAILED
+    assert fc.subject == "left" and "DRV_FAULT" in fc.detail, fc
     assert b.states()[-3:] == [S.FAULT, S.BOOT, S.FAULT]
     assert np.all(b.col(2) == 0.0)
     b.close()
@@ -409,7 +421,9 @@ def test_start_up_failure_faults_and_idles_the_drive_that_came_up() -> None:
     b.run_to(3.0)
     assert b.states() == [S.BOOT, S.FAULT]
     assert 2.0 <= b.first(S.FAULT) <= 2.0 + 2 * T_S
-    assert "drive right (node 1): no heartbeat within 2.0 s" in (b.c.fault_cause or "")
+    fc = b.c.fault_cause
+    assert fc is not None and (fc.kind, fc.subject) == (FaultKind.DRIVE_STARTUP_FAILED, "right")
+    assert fc.detail == "node 1: no heartbeat within 2.0 s" and fc.bound == 2.0
     assert b.sims.left.axis_state == IDLE and b.sims.left.input_vel_turns_s == 0.0
     # zero velocity + IDLE were sent to both drives when start-up failed (before
     # that, zero velocity every tick during BOOT keeps the drives' watchdogs fed)
@@ -420,12 +434,14 @@ def test_start_up_failure_faults_and_idles_the_drive_that_came_up() -> None:
 
 
 def test_bus_state_error_passive_and_bus_off_fault() -> None:
-    for state, cause in ((pytest.importorskip("can").BusState.PASSIVE, "CAN bus error-passive"),
-                         (pytest.importorskip("can").BusState.ERROR, "CAN bus-off")):
+    for state, cause in ((pytest.importorskip("can").BusState.PASSIVE,
+                          FaultKind.CAN_ERROR_PASSIVE),
+                         (pytest.importorskip("can").BusState.ERROR, FaultKind.CAN_BUS_OFF)):
         b = Bench([Pose(0.0)], 2.0).run_to(1.5)
         b.rig.drives._error_state = state  # as a SocketCAN error frame would set it
         b.run_to(1.5 + 2 * T_S)
-        assert b.c.state == S.FAULT and b.c.fault_cause == cause
+        fc = b.c.fault_cause
+        assert b.c.state == S.FAULT and fc is not None and (fc.kind, fc.subject) == (cause, "bus")
         b.run_to(1.8)
         # the bus is still failing: a reset is refused although the rider is neutral
         assert b.c.neutral and not b.c.request_reset(b.sched.clock.now_ns())

@@ -61,7 +61,7 @@ import numpy as np
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from firmware_bridge.can.odrive_codec import AxisState
+from firmware_bridge.can.odrive.codec import AxisState
 from firmware_bridge.clock import SimClock
 from firmware_bridge.config import load_vehicle_and_profile
 from firmware_bridge.controller import Transition
@@ -473,7 +473,7 @@ def check_fault_stop(tr: Trace) -> None:
     for trn in tr.transitions:
         if trn.dst not in (S.FAULT, S.ESTOP) or trn.src in (S.FAULT, S.ESTOP):
             continue
-        assert trn.cause, "a fault without a cause"
+        assert trn.fault is not None and trn.reason == str(trn.fault), "a fault without a cause"
         j = int(np.searchsorted(t, trn.t_ns))
         if j >= t.size:
             continue
@@ -625,7 +625,9 @@ def check_transitions(tr: Trace) -> None:
     prev = tr.transitions[0]
     assert (prev.src, prev.dst, prev.t_ns) == (S.BOOT, S.BOOT, 0)
     for x in tr.transitions[1:]:
-        assert x.src == prev.dst and x.t_ns >= prev.t_ns and x.cause
+        assert x.src == prev.dst and x.t_ns >= prev.t_ns and x.reason
+        # a typed cause exactly on the transitions into FAULT / ESTOP
+        assert (x.fault is not None) == (x.dst in (S.FAULT, S.ESTOP)), x
         prev = x
 
 

@@ -15,7 +15,7 @@ import can
 import numpy as np
 import pytest
 
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.config import load_vehicle
 from firmware_bridge.errors import ConfigError
 from hil.drive_sim import DriveSimPair, FaultKind, SimDriveParams, SimulatedDrive

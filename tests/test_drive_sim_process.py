@@ -18,7 +18,7 @@ import can
 import pytest
 from can_env import udp_multicast_unusable, unique_udp_group
 
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.odrive import codec as oc
 
 NODES = (5, 6)                        # not the vehicle file's ids: no crosstalk
 VEL = {5: 2.0, 6: -3.0}               # motor turns/s

@@ -54,7 +54,7 @@ import pytest
 import yaml
 from can_env import udp_multicast_unusable, unique_udp_group, vcan0_unusable
 
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.can.protocol import DriveSide
@@ -67,6 +67,7 @@ from firmware_bridge.config import (
 )
 from firmware_bridge.controller import Controller
 from firmware_bridge.errors import CanLinkError
+from firmware_bridge.faults import FaultKind
 from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState as S
 from hil.drive_sim import DriveSimPair
@@ -156,7 +157,7 @@ class _LinkContract:
         sched.run(round(self.END_S * NS))
         states = [tr.dst for tr in c.transitions]
         assert states[:5] == [S.BOOT, S.WAIT_NEUTRAL, S.READY, S.DRIVING, S.READY], (
-            [(tr.t_ns / NS, tr.dst.name, tr.cause) for tr in c.transitions])
+            [(tr.t_ns / NS, tr.dst.name, tr.reason) for tr in c.transitions])
         assert not c.fault_latched
         arr = np.array(rows)
         t, v = arr[:, 0], arr[:, 2]
@@ -174,7 +175,8 @@ class _LinkContract:
         now = sched.clock.now_ns()
         drives.stop(now)
         sched.run(now + 300_000_000)
-        assert fb[0].axis_state == IDLE and fb[1].axis_state == IDLE
+        assert not fb[0].running and not fb[1].running
+        assert drives.axis_state(DriveSide.LEFT) == drives.axis_state(DriveSide.RIGHT) == IDLE
         assert fb[0].heartbeat_t_ns is not None and fb[0].heartbeat_t_ns > now
         assert drives.counters.rx_bad_length == drives.counters.rx_unknown == 0
 
@@ -309,10 +311,13 @@ class FaultRun:
         self.rig.shutdown(self.sched.clock.now_ns())
         self.injector.shutdown()
 
-    def assert_safe_stop(self, bound_s: float, cause: str) -> None:
+    def assert_safe_stop(self, bound_s: float, cause: tuple[FaultKind, str, str]) -> None:
+        """A latched fault of ``cause`` (kind, subject, detail prefix) in time, then the stop."""
         c = self.c
         assert c.state == S.FAULT and c.fault_latched
-        assert (c.fault_cause or "").startswith(cause), c.fault_cause
+        fc = c.fault_cause
+        assert fc is not None and (fc.kind, fc.subject) == cause[:2], fc
+        assert fc.detail.startswith(cause[2]), fc
         t_f = next(tr.t_ns for tr in c.transitions if tr.dst == S.FAULT) / NS
         assert self.T0_S <= t_f <= self.T0_S + bound_s + 1e-9, t_f
         arr = np.array(self.rows)
@@ -328,28 +333,33 @@ class FaultRun:
         assert np.all(arr[j:, 4] == IDLE) and np.all(arr[j:, 5] == IDLE), "drives not IDLE"
 
 
-def _make(kind: str) -> tuple[VehicleConfig, Callable[[FaultRun], None], float, str]:
-    d = VEHICLE.drive
+Cause = tuple[FaultKind, str, str]  # kind, subject, detail prefix
+
+
+def _make(kind: str) -> tuple[VehicleConfig, Callable[[FaultRun], None], float, Cause]:
+    d, K = VEHICLE.drive, FaultKind
     if kind == "drive_silent":
         return VEHICLE, lambda r: r.sims.set_fault("silent", "left"), \
-            d.feedback_timeout_s + 2 * T_S, "drive left (node 0) feedback missing"
+            d.feedback_timeout_s + 2 * T_S, (K.DRIVE_FEEDBACK_MISSING, "left", "node 0")
     if kind == "drive_no_feedback":
         return VEHICLE, lambda r: r.sims.set_fault("no_feedback", "right"), \
-            d.feedback_timeout_s + 2 * T_S, "drive right (node 1) feedback missing"
+            d.feedback_timeout_s + 2 * T_S, (K.DRIVE_FEEDBACK_MISSING, "right", "node 1")
     if kind == "drive_error":
         return VEHICLE, lambda r: r.sims.set_fault("error", "left", axis_error=0x20), \
-            d.heartbeat_period_s + 2 * T_S, "drive left (node 0) in error: axis_error 0x00000020"
+            d.heartbeat_period_s + 2 * T_S, (K.DRIVE_ERROR, "left",
+                                              "node 0, error 0x00000020 (DRV_FAULT)")
     if kind == "heartbeat_missing":
         return _slow_feedback(), lambda r: r.sims.set_fault("silent", "right"), \
-            d.heartbeat_timeout_s + 2 * T_S, "drive right (node 1) heartbeat missing"
+            d.heartbeat_timeout_s + 2 * T_S, (K.DRIVE_HEARTBEAT_MISSING, "right", "node 1")
     if kind == "can_send_failure":
         return VEHICLE, lambda r: setattr(r.rig.link_bus, "failing", True), T_S, \
-            "CAN send of Set_Input_Vel"
+            (K.CAN_SEND_FAILED, "left", "Set_Input_Vel to node 0")
     if kind == "error_passive":
         return VEHICLE, lambda r: r.injector.send(_error_frame(0x004, 0x20)), T_S, \
-            "CAN bus error-passive"
+            (K.CAN_ERROR_PASSIVE, "bus", "")
     if kind == "bus_off":
-        return VEHICLE, lambda r: r.injector.send(_error_frame(0x040, 0)), T_S, "CAN bus-off"
+        return VEHICLE, lambda r: r.injector.send(_error_frame(0x040, 0)), T_S, \
+            (K.CAN_BUS_OFF, "bus", "")
     raise AssertionError(kind)
 
 
@@ -473,7 +483,7 @@ def test_send_failure_on_shutdown_is_reported_not_swallowed() -> None:
     r = FaultRun()
     r.run(1.0)
     r.rig.link_bus.failing = True
-    with pytest.raises(CanLinkError, match="CAN send of stop"):
+    with pytest.raises(CanLinkError, match="CAN send of Set_Input_Vel to drive left"):
         r.c.drives.stop(r.sched.clock.now_ns())
     r.rig.link_bus.failing = False
     r.close()

@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from firmware_bridge.can import odrive_codec as oc
-from firmware_bridge.can.dbc import DBC_PATH, dbc_for_nodes, load_dbc, write_dbc_for_nodes
+from firmware_bridge.can.odrive import codec as oc
+from firmware_bridge.can.odrive.dbc import DBC_PATH, dbc_for_nodes, load_dbc, write_dbc_for_nodes
 
 DB: Any = load_dbc()
 NODES = st.sampled_from([0, 1])

@@ -12,12 +12,13 @@ from typing import Any
 import can
 import pytest
 
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.can.protocol import DriveSide
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import CanLinkError, DriveStartupError
+from firmware_bridge.faults import FaultKind
 
 VEHICLE = load_vehicle("qolo")
 # restated independently of the implementation: node ids, signs and gear of qolo.yaml
@@ -124,6 +125,9 @@ def test_startup_timeout_names_silent_drive(channel: str) -> None:
     status, t_ms = run_startup(proto, drives)
     assert status is not None and status.failed
     assert status.message == "drive right (node 1): no heartbeat within 2.0 s"
+    assert status.cause is not None and status.cause.kind is FaultKind.DRIVE_STARTUP_FAILED
+    assert (status.cause.subject, status.cause.detail) == (
+        "right", "node 1: no heartbeat within 2.0 s")
     assert 2000 <= t_ms <= 2010
     # the result is kept; stop() resets the sequence
     assert proto.startup_step(5000 * MS) is status
@@ -139,14 +143,18 @@ def test_startup_timeout_names_drive_in_error(channel: str) -> None:
     assert status is not None and status.failed
     assert status.message.startswith("drive left (node 0): error 0x00000020 (DRV_FAULT)")
     assert "right" not in status.message
+    assert status.cause is not None and status.cause.subject == "left"
+    assert status.cause.detail.startswith("node 0: error 0x00000020 (DRV_FAULT)")
     bus.shutdown()
     drives.bus.shutdown()
 
 
 def test_start_blocking_raises_drive_startup_error(channel: str) -> None:
     proto, bus = make_proto(channel)
-    with pytest.raises(DriveStartupError, match=r"drive left \(node 0\): no heartbeat"):
+    with pytest.raises(DriveStartupError, match=r"drive left \(node 0\): no heartbeat") as info:
         proto.start_blocking(lambda s: None, timeout_s=0.05)
+    assert info.value.cause is not None
+    assert info.value.cause.kind is FaultKind.DRIVE_STARTUP_FAILED
     bus.shutdown()
 
 
@@ -183,13 +191,14 @@ def test_feedback_update_and_rtr(channel: str) -> None:
     for side, wheel in ((DriveSide.LEFT, 1.0), (DriveSide.RIGHT, -1.0)):
         fb = proto.feedback(side)
         assert fb.wheel_radps == pytest.approx(wheel, rel=1e-6)
-        assert fb.encoder_t_ns == 101 * MS   # the poll's time, not the frame's
-        assert fb.axis_state == 8 and fb.axis_error == 0
+        assert fb.feedback_t_ns == 101 * MS   # the poll's time, not the frame's
+        assert fb.running and not fb.faulted and fb.error_code == 0 and fb.error_name == ""
+        assert proto.axis_state(side) == 8
     proto.request_encoder(DriveSide.RIGHT, 102 * MS)
     drives.step(send_heartbeat=False)
     proto.poll(103 * MS)
-    assert proto.feedback(DriveSide.RIGHT).encoder_t_ns == 103 * MS
-    assert proto.feedback(DriveSide.LEFT).encoder_t_ns == 101 * MS
+    assert proto.feedback(DriveSide.RIGHT).feedback_t_ns == 103 * MS
+    assert proto.feedback(DriveSide.LEFT).feedback_t_ns == 101 * MS
     proto.stop(104 * MS)
     drives.step()
     assert all(ax.state == oc.AxisState.IDLE and ax.vel_turns_s == 0.0
@@ -217,6 +226,9 @@ def test_send_failure_raises_can_link_error() -> None:
     with pytest.raises(CanLinkError, match=r"drive left \(node 0\).*buffer full") as info:
         proto.command(1.0, 1.0, 0)
     assert isinstance(info.value.__cause__, can.CanError)
+    cause = info.value.cause
+    assert cause is not None and (cause.kind, cause.subject) == (FaultKind.CAN_SEND_FAILED, "left")
+    assert cause.detail == "Set_Input_Vel to node 0: Transmit buffer full"
     assert proto.counters.tx_errors == 2 and proto.counters.tx_frames == 0
     for call in (proto.stop, proto.estop, proto.clear_errors, proto.startup_step):
         with pytest.raises(CanLinkError):
@@ -262,7 +274,7 @@ def test_echo_filtered_udp_multicast() -> None:
         time.sleep(0.01)
     c = proto.counters
     assert c.rx_echo == 2 and c.rx_heartbeat == 1, c
-    assert proto.feedback(DriveSide.LEFT).axis_state == 8
+    assert proto.feedback(DriveSide.LEFT).running and proto.axis_state(DriveSide.LEFT) == 8
     bus.shutdown()
     peer.shutdown()
 
@@ -282,7 +294,7 @@ def test_bus_state_from_error_frames(channel: str) -> None:
 
 
 def test_command_frames_decode_with_the_dbc(channel: str) -> None:
-    from firmware_bridge.can.dbc import load_dbc
+    from firmware_bridge.can.odrive.dbc import load_dbc
     db: Any = load_dbc()
     proto, bus = make_proto(channel)
     peer = can.Bus(interface="virtual", channel=channel)
@@ -348,8 +360,8 @@ def test_late_drive_is_asked_again(channel: str) -> None:
 def test_startup_send_failure_restarts_cleanly() -> None:
     bus = _FailingBus()
     proto = OdriveCanSimple(bus, VEHICLE.drive, VEHICLE.geometry)
-    with pytest.raises(CanLinkError, match="start sequence"):
+    with pytest.raises(CanLinkError, match="CAN send of Clear_Errors to drive left"):
         proto.startup_step(0)
-    with pytest.raises(CanLinkError, match="start sequence"):
+    with pytest.raises(CanLinkError, match="CAN send of Clear_Errors to drive left"):
         proto.startup_step(1)             # starts over, no KeyError / stale state
     bus.shutdown()

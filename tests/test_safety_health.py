@@ -12,6 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from firmware_bridge.config import load_vehicle
+from firmware_bridge.faults import FaultCause, FaultKind
 from firmware_bridge.safety import SensorHealth
 
 # Restated independently (DESIGN.md §9: ADS1256, mV, 5 V reference; vehicle file safety).
@@ -63,13 +64,15 @@ def test_healthy_stream_never_faults() -> None:
         assert h.check(healthy(k), tick(k), tick(k)) is None
 
 
-@pytest.mark.parametrize("bad,word", [(math.nan, "NaN"), (math.inf, "infinite"),
-                                      (-math.inf, "infinite")])
+@pytest.mark.parametrize("bad,kind", [(math.nan, FaultKind.SENSOR_NAN),
+                                      (math.inf, FaultKind.SENSOR_INFINITE),
+                                      (-math.inf, FaultKind.SENSOR_INFINITE)])
 @pytest.mark.parametrize("ch", range(N))
-def test_non_finite_names_channel(bad: float, word: str, ch: int) -> None:
+def test_non_finite_names_channel(bad: float, kind: FaultKind, ch: int) -> None:
     values = list(healthy(0))
     values[ch] = bad
-    assert make().check(values, 0, 0) == f"sensor {CHANNELS[ch]} {word}"
+    cause = make().check(values, 0, 0)
+    assert cause is not None and (cause.kind, cause.subject) == (kind, CHANNELS[ch])
 
 
 def test_range_and_saturation_dense_sweep() -> None:
@@ -87,9 +90,13 @@ def test_range_and_saturation_dense_sweep() -> None:
         if ADC_MIN_MV <= x < ADC_SATURATION_MV:
             assert cause is None, x
         else:
-            assert cause is not None and cause.startswith(f"sensor {CHANNELS[2]} "), x
-            word = "saturated" if ADC_SATURATION_MV <= x <= ADC_MAX_MV else "out of range"
-            assert word in cause
+            assert cause is not None and cause.subject == CHANNELS[2], x
+            saturated = ADC_SATURATION_MV <= x <= ADC_MAX_MV
+            assert cause.kind is (FaultKind.SENSOR_SATURATED if saturated
+                                  else FaultKind.SENSOR_OUT_OF_RANGE), x
+            assert cause.value == x and cause.unit == "mV"
+            assert cause.bound == (ADC_SATURATION_MV if saturated
+                                   else ADC_MIN_MV if x < ADC_MIN_MV else ADC_MAX_MV), x
 
 
 finite_or_not = st.one_of(
@@ -103,7 +110,8 @@ def test_fault_iff_a_channel_is_bad(values: list[float]) -> None:
     bad = [i for i, x in enumerate(values) if not ADC_MIN_MV <= x < ADC_SATURATION_MV]
     cause = make(stuck=False).check(values, 0, 0)
     if bad:
-        assert cause is not None and cause.startswith(f"sensor {CHANNELS[bad[0]]} ")
+        assert cause is not None and cause.subject == CHANNELS[bad[0]]
+        assert cause.family == "sensor"
     else:
         assert cause is None
 
@@ -122,17 +130,23 @@ def test_stale_sample_at_the_bound() -> None:
         if age <= STALE_NS:
             assert cause is None, age
         else:
-            assert cause is not None and "stale" in cause, age
+            assert cause is not None and cause.kind is FaultKind.SENSOR_STALE, age
+            assert (cause.value, cause.bound) == (age / NS, STALE_NS / NS)
 
 
 def test_missing_future_backwards_and_wrong_length() -> None:
     h = make()
-    assert h.check(None, None, 0) == "no ADC sample"
-    assert h.check_sample(None, 0) == "no ADC sample"
-    assert "future" in (h.check(healthy(0), 10, 9) or "")
+    def kind(c: FaultCause | None) -> FaultKind | None:
+        return None if c is None else c.kind
+
+    assert kind(h.check(None, None, 0)) is FaultKind.SENSOR_NO_SAMPLE
+    assert kind(h.check_sample(None, 0)) is FaultKind.SENSOR_NO_SAMPLE
+    assert kind(h.check(healthy(0), 10, 9)) is FaultKind.SENSOR_TIMING  # from the future
     assert h.check(healthy(1), tick(5), tick(5)) is None
-    assert "backwards" in (h.check(healthy(2), tick(4), tick(5)) or "")
-    assert "values" in (make().check(healthy(0)[:-1], 0, 0) or "")
+    assert kind(h.check(healthy(2), tick(4), tick(5))) is FaultKind.SENSOR_TIMING  # backwards
+    count = make().check(healthy(0)[:-1], 0, 0)
+    assert count is not None and count.kind is FaultKind.SENSOR_CHANNEL_COUNT
+    assert (count.value, count.bound) == (N - 1, N)
 
 
 @pytest.mark.parametrize("ch", [0, N - 1])
@@ -146,7 +160,9 @@ def test_stuck_channel_at_the_bound(ch: int) -> None:
         if tick(k) - tick(0) < round(STUCK_S * NS):
             assert cause is None, k
         else:
-            assert cause is not None and cause.startswith(f"sensor {CHANNELS[ch]} stuck"), k
+            assert cause is not None and cause.kind is FaultKind.SENSOR_STUCK, k
+            assert cause.subject == CHANNELS[ch] and cause.bound == STUCK_S, k
+            assert cause.value is not None and cause.value >= STUCK_S, k
 
 
 def test_stuck_history_restarts_on_change_and_disabled_by_null() -> None:
@@ -167,4 +183,6 @@ def test_check_sample_duck_types_adc_sample() -> None:
             self.t_ns, self.values = t_ns, values
 
     assert make().check_sample(Sample(0, healthy(0)), 0) is None
-    assert make().check_sample(Sample(0, (math.nan,) * N), 0) == f"sensor {CHANNELS[0]} NaN"
+    cause = make().check_sample(Sample(0, (math.nan,) * N), 0)
+    assert cause is not None and (cause.kind, cause.subject) == (FaultKind.SENSOR_NAN, CHANNELS[0])
+    assert str(cause).startswith(f"sensor_nan: {CHANNELS[0]}")

@@ -14,12 +14,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from firmware_bridge.config import load_vehicle
+from firmware_bridge.faults import FaultCause, FaultKind
 from firmware_bridge.safety import FaultLatch, LinkWatchdog
 
 HEARTBEAT_TIMEOUT_S = 0.25
 FEEDBACK_TIMEOUT_S = 0.05
 NODE_LEFT, NODE_RIGHT = 0, 1
-CLOSED_LOOP = 8               # ODrive AxisState.CLOSED_LOOP_CONTROL
 MOTION_HZ = 500
 NS = 1_000_000_000
 TICK_NS = NS // MOTION_HZ
@@ -31,10 +31,14 @@ VEHICLE = load_vehicle("qolo")
 
 @dataclass
 class Status:
+    """Protocol-neutral drive status (what DriveFeedback gives the watchdog)."""
+
     heartbeat_t_ns: int | None = 0
-    encoder_t_ns: int | None = 0
-    axis_error: int = 0
-    axis_state: int = CLOSED_LOOP
+    feedback_t_ns: int | None = 0
+    running: bool = True
+    faulted: bool = False
+    error_code: int = 0
+    error_name: str = ""
 
 
 @pytest.mark.parametrize("name", ["qolo", "qolo_row8", "qolo_matrix"])
@@ -53,7 +57,8 @@ def test_healthy_link() -> None:
 
 @pytest.mark.parametrize("side", ["left", "right"])
 @pytest.mark.parametrize("field,bound_ns,word", [
-    ("heartbeat_t_ns", HB_NS, "heartbeat"), ("encoder_t_ns", FB_NS, "feedback")])
+    ("heartbeat_t_ns", HB_NS, FaultKind.DRIVE_HEARTBEAT_MISSING),
+    ("feedback_t_ns", FB_NS, FaultKind.DRIVE_FEEDBACK_MISSING)])
 def test_timeout_at_bound_plus_minus_one_tick(side, field, bound_ns, word) -> None:
     wd = LinkWatchdog.from_config(VEHICLE)
     node = NODE_LEFT if side == "left" else NODE_RIGHT
@@ -61,30 +66,34 @@ def test_timeout_at_bound_plus_minus_one_tick(side, field, bound_ns, word) -> No
     ages = range(0, 2 * bound_ns + 1, TICK_NS // 4)
     assert max(ages) > bound_ns  # the sweep passes the bound
     for age in [*ages, bound_ns - TICK_NS, bound_ns, bound_ns + 1, bound_ns + TICK_NS]:
-        fresh = Status(heartbeat_t_ns=last + age, encoder_t_ns=last + age)
-        stale = Status(heartbeat_t_ns=last + age, encoder_t_ns=last + age)
+        fresh = Status(heartbeat_t_ns=last + age, feedback_t_ns=last + age)
+        stale = Status(heartbeat_t_ns=last + age, feedback_t_ns=last + age)
         setattr(stale, field, last)
         left, right = (stale, fresh) if side == "left" else (fresh, stale)
         cause = wd.check(last + age, left, right)
         if age <= bound_ns:
             assert cause is None, age
         else:
-            assert cause == f"drive {side} (node {node}) {word} missing for {age / NS:.2f} s"
+            assert cause is not None and cause.kind is word, age
+            assert (cause.subject, cause.unit, cause.detail) == (side, "s", f"node {node}")
+            assert cause.value == age / NS and cause.bound == bound_ns / NS
 
 
-def test_cause_text_example() -> None:
+def test_cause_example() -> None:
     wd = LinkWatchdog.from_config(VEHICLE)
-    cause = wd.check(300_000_000, Status(heartbeat_t_ns=0, encoder_t_ns=300_000_000), Status(
-        heartbeat_t_ns=300_000_000, encoder_t_ns=300_000_000))
-    assert cause == "drive left (node 0) heartbeat missing for 0.30 s"
+    cause = wd.check(300_000_000, Status(heartbeat_t_ns=0, feedback_t_ns=300_000_000), Status(
+        heartbeat_t_ns=300_000_000, feedback_t_ns=300_000_000))
+    assert cause == FaultCause(FaultKind.DRIVE_HEARTBEAT_MISSING, "left", 0.3, HEARTBEAT_TIMEOUT_S,
+                               "s", "node 0")
+    assert str(cause) == "drive_heartbeat_missing: left, value 0.3 s (bound 0.25 s), node 0"
 
 
 def test_never_heard_counts_from_start() -> None:
     wd = LinkWatchdog.from_config(VEHICLE, start_ns=5 * NS)
-    never = Status(heartbeat_t_ns=None, encoder_t_ns=None)
+    never = Status(heartbeat_t_ns=None, feedback_t_ns=None)
     assert wd.check(5 * NS + FB_NS, never, Status(5 * NS, 5 * NS)) is None
-    assert "feedback missing" in (wd.check(5 * NS + FB_NS + 1, never, Status(5 * NS, 5 * NS))
-                                  or "")
+    cause = wd.check(5 * NS + FB_NS + 1, never, Status(5 * NS, 5 * NS))
+    assert cause is not None and cause.kind is FaultKind.DRIVE_FEEDBACK_MISSING
     wd.restart(9 * NS)
     assert wd.check(9 * NS + FB_NS, never, Status(9 * NS, 9 * NS)) is None
 
@@ -92,20 +101,31 @@ def test_never_heard_counts_from_start() -> None:
 def test_drive_error_state_and_bus() -> None:
     wd = LinkWatchdog.from_config(VEHICLE)
     ok = Status()
-    assert wd.check(0, Status(axis_error=0x40), ok) == (
-        "drive left (node 0) in error: axis_error 0x00000040")
-    assert "drive right (node 1) not running: axis_state 1" in (
-        wd.check(0, ok, Status(axis_state=1)) or "")
-    assert wd.check(0, ok, ok, send_failures=1) == "CAN send failed (1 since the last check)"
-    assert wd.check(0, ok, ok, bus_off=True) == "CAN bus-off"
-    assert wd.check(0, ok, ok, error_passive=True) == "CAN bus error-passive"
+    err = wd.check(0, Status(faulted=True, error_code=0x40, error_name="MISSING_INPUT"), ok)
+    assert err is not None and (err.kind, err.subject, err.value) == (
+        FaultKind.DRIVE_ERROR, "left", 0x40)
+    assert err.detail == "node 0, error 0x00000040 (MISSING_INPUT)"
+    idle = wd.check(0, ok, Status(running=False))
+    assert idle is not None and (idle.kind, idle.subject, idle.detail) == (
+        FaultKind.DRIVE_NOT_RUNNING, "right", "node 1")
+    # a fault comes before not running (a drive in error is also idle)
+    both = wd.check(0, Status(running=False, faulted=True, error_code=1), ok)
+    assert both is not None and both.kind is FaultKind.DRIVE_ERROR
+    sent = wd.check(0, ok, ok, send_failures=1)
+    assert sent is not None and (sent.kind, sent.subject, sent.value) == (
+        FaultKind.CAN_SEND_FAILED, "bus", 1.0)
+    off = wd.check(0, ok, ok, bus_off=True, error_passive=True)
+    assert off is not None and off.kind is FaultKind.CAN_BUS_OFF  # the worse first
+    passive = wd.check(0, ok, ok, error_passive=True)
+    assert passive is not None and passive.kind is FaultKind.CAN_ERROR_PASSIVE
     assert wd.check(0, ok, ok, send_failures=0, bus_off=False, error_passive=False) is None
 
 
 # --- FaultLatch -------------------------------------------------------------
 
 op = st.one_of(
-    st.tuples(st.just("trip"), st.sampled_from(["a", "b"])),
+    st.tuples(st.just("trip"), st.sampled_from([FaultCause(FaultKind.SENSOR_NAN, "fsr1"),
+                                                FaultCause(FaultKind.CAN_BUS_OFF, "bus")])),
     st.tuples(st.just("reset"), st.tuples(st.booleans(), st.booleans())),  # neutral, fault
 )
 
@@ -132,7 +152,7 @@ def test_latch_never_clears_without_neutral_and_reset(ops) -> None:
 
 def test_refused_reset_is_not_remembered() -> None:
     latch = FaultLatch()
-    latch.trip("drive left (node 0) heartbeat missing for 0.30 s", 7)
+    latch.trip(FaultCause(FaultKind.DRIVE_HEARTBEAT_MISSING, "left", 0.3, 0.25, "s"), 7)
     assert latch.t_ns == 7
     assert not latch.request_reset(8, neutral=False, fault_active=False)   # leaning
     assert not latch.request_reset(9, neutral=True, fault_active=True)     # fault still there

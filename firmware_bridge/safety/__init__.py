@@ -18,14 +18,12 @@ from firmware_bridge.safety.health import SensorHealth, TimedSample, seconds_to_
 from firmware_bridge.safety.interlock import StartInterlock
 from firmware_bridge.safety.limits import LimitedCommand, MotionLimiter, motion_period_ns
 from firmware_bridge.safety.watchdog import (
-    RUNNING_AXIS_STATE,
     DriveLinkStatus,
     FaultLatch,
     LinkWatchdog,
 )
 
 __all__ = [
-    "RUNNING_AXIS_STATE",
     "BackwardGate",
     "DriveLinkStatus",
     "FaultLatch",

@@ -1,8 +1,9 @@
 """Safety stage 1: sensor health (DESIGN.md section 4).
 
 Each intent tick (150 Hz) the newest ADC sample is checked before anything
-else uses it. A fault is a one-line cause string naming the channel, e.g.
-``"sensor fsr3 NaN"``; ``None`` means healthy. Checks, in order:
+else uses it. A fault is a typed :class:`~firmware_bridge.faults.FaultCause`
+naming the channel (``SENSOR_NAN`` for ``fsr3``), with the value and the bound
+it broke where one applies; ``None`` means healthy. Checks, in order:
 
 1. the sample itself: missing, from the future, time going backwards, wrong
    channel count, or stale (older than ``safety.stale_sample_s`` at ``now_ns``);
@@ -21,8 +22,11 @@ from collections.abc import Sequence
 from typing import Protocol
 
 from firmware_bridge.config import AdcConfig, SafetyConfig, VehicleConfig
+from firmware_bridge.faults import FaultCause, FaultKind
 
 NS_PER_S = 1_000_000_000
+_NO_SAMPLE = FaultCause(FaultKind.SENSOR_NO_SAMPLE, "adc", detail="no ADC sample")
+_BACKWARDS = FaultCause(FaultKind.SENSOR_TIMING, "adc", detail="ADC sample time went backwards")
 
 
 def seconds_to_ns(seconds: float) -> int:
@@ -98,7 +102,7 @@ class SensorHealth:
         self._ref_t_ns = [0] * n
         self._last_t_ns = None
 
-    def check_sample(self, sample: TimedSample | None, now_ns: int) -> str | None:
+    def check_sample(self, sample: TimedSample | None, now_ns: int) -> FaultCause | None:
         """:meth:`check` for an ``AdcSample`` (or None when the source had none)."""
         if sample is None:
             return self.check(None, None, now_ns)
@@ -106,7 +110,7 @@ class SensorHealth:
 
     def check(
         self, values: Sequence[float] | None, sample_t_ns: int | None, now_ns: int
-    ) -> str | None:
+    ) -> FaultCause | None:
         """Check one sample.
 
         Args:
@@ -118,26 +122,30 @@ class SensorHealth:
             None if healthy, else the cause of the first failing check.
         """
         if values is None or sample_t_ns is None:
-            return "no ADC sample"
+            return _NO_SAMPLE
         age_ns = now_ns - sample_t_ns
         if age_ns < 0:
-            return f"ADC sample from the future ({-age_ns} ns ahead of now)"
+            return FaultCause(FaultKind.SENSOR_TIMING, "adc", age_ns / NS_PER_S, 0.0, "s",
+                              f"ADC sample from the future ({-age_ns} ns ahead of now)")
         if self._last_t_ns is not None and sample_t_ns < self._last_t_ns:
-            return "ADC sample time went backwards"
+            return _BACKWARDS
         if age_ns > self._stale_ns:
-            return (f"ADC sample stale: {age_ns / NS_PER_S:.3f} s old "
-                    f"(limit {self._stale_ns / NS_PER_S:.3f} s)")
+            return FaultCause(FaultKind.SENSOR_STALE, "adc", age_ns / NS_PER_S,
+                              self._stale_ns / NS_PER_S, "s", "ADC sample stale")
         if len(values) != len(self._channels):
-            return f"ADC sample has {len(values)} values, expected {len(self._channels)}"
+            return FaultCause(FaultKind.SENSOR_CHANNEL_COUNT, "adc", float(len(values)),
+                              float(len(self._channels)), "count",
+                              f"ADC sample has {len(values)} values, "
+                              f"expected {len(self._channels)}")
         self._last_t_ns = sample_t_ns
         return self._check_values(values, sample_t_ns)
 
-    def _check_values(self, values: Sequence[float], t_ns: int) -> str | None:
+    def _check_values(self, values: Sequence[float], t_ns: int) -> FaultCause | None:
         # One pass over every channel, so the stuck history stays current even
         # when an earlier channel already failed.
         lo, sat, tol, stuck_ns = self._min, self._sat, self._tol, self._stuck_ns
         ref, ref_t = self._ref_value, self._ref_t_ns
-        cause: str | None = None
+        cause: FaultCause | None = None
         for i, x in enumerate(values):
             if not lo <= x < sat:  # NaN and ±inf fail this too (sat <= hi)
                 ref[i] = None
@@ -152,18 +160,22 @@ class SensorHealth:
                 ref_t[i] = t_ns
             elif cause is None and t_ns - ref_t[i] >= stuck_ns:
                 held = (t_ns - ref_t[i]) / NS_PER_S
-                cause = f"sensor {self._channels[i]} stuck at {x:g} {self._units} for {held:.2f} s"
+                cause = FaultCause(FaultKind.SENSOR_STUCK, self._channels[i], held,
+                                   stuck_ns / NS_PER_S, "s", f"stuck at {x:g} {self._units}")
         return cause
 
-    def _range_cause(self, name: str, x: float) -> str:
+    def _range_cause(self, name: str, x: float) -> FaultCause:
         if math.isnan(x):
-            return f"sensor {name} NaN"
+            return FaultCause(FaultKind.SENSOR_NAN, name)  # no value: NaN != NaN
         if math.isinf(x):
-            return f"sensor {name} infinite"
+            return FaultCause(FaultKind.SENSOR_INFINITE, name, x, None, self._units)
         units = self._units
         if not self._min <= x <= self._max:
-            return f"sensor {name} out of range: {x:g} {units} not in [{self._min:g}, {self._max:g}]"
-        return f"sensor {name} saturated: {x:g} {units} >= {self._sat:g}"
+            bound = self._min if x < self._min else self._max
+            return FaultCause(FaultKind.SENSOR_OUT_OF_RANGE, name, x, bound, units,
+                              f"not in [{self._min:g}, {self._max:g}] {units}")
+        return FaultCause(FaultKind.SENSOR_SATURATED, name, x, self._sat, units,
+                          f"at or above the saturation level {self._sat:g} {units}")
 
 
 __all__ = ["SensorHealth", "TimedSample", "seconds_to_ns"]

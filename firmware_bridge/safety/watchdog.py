@@ -21,28 +21,35 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from firmware_bridge.can.odrive_codec import AxisState
 from firmware_bridge.config import DriveConfig, VehicleConfig
+from firmware_bridge.faults import FaultCause, FaultKind
 from firmware_bridge.safety.health import NS_PER_S, seconds_to_ns
 
-#: The axis state a running drive must report, per ``drive.protocol``.
-RUNNING_AXIS_STATE: dict[str, int] = {"odrive_can_simple": int(AxisState.CLOSED_LOOP_CONTROL)}
+_BUS_OFF = FaultCause(FaultKind.CAN_BUS_OFF, "bus", detail="CAN bus-off")
+_ERROR_PASSIVE = FaultCause(FaultKind.CAN_ERROR_PASSIVE, "bus", detail="CAN bus error-passive")
 
 
 class DriveLinkStatus(Protocol):
-    """What the watchdog reads from one drive (``can.protocol.DriveFeedback`` fits)."""
+    """What the watchdog reads from one drive (``can.protocol.DriveFeedback`` fits):
+    protocol-neutral, so the watchdog knows no protocol's states."""
 
     @property
     def heartbeat_t_ns(self) -> int | None: ...
 
     @property
-    def encoder_t_ns(self) -> int | None: ...
+    def feedback_t_ns(self) -> int | None: ...
 
     @property
-    def axis_error(self) -> int: ...
+    def running(self) -> bool: ...
 
     @property
-    def axis_state(self) -> int: ...
+    def faulted(self) -> bool: ...
+
+    @property
+    def error_code(self) -> int: ...
+
+    @property
+    def error_name(self) -> str: ...
 
 
 class LinkWatchdog:
@@ -50,26 +57,21 @@ class LinkWatchdog:
 
     A drive is faulty when its newest heartbeat (or feedback) is older than
     ``heartbeat_timeout_s`` (``feedback_timeout_s``): age strictly greater than
-    the bound. A drive that never sent one counts as last heard at
+    the bound; when it reports a fault; or when it is not running (closed-loop
+    velocity control). A drive that never sent one counts as last heard at
     :meth:`restart` time (construction: ``start_ns``).
     """
 
-    __slots__ = ("_fb_ns", "_hb_ns", "_names", "_running_state", "_start_ns")
+    __slots__ = ("_fb_ns", "_hb_ns", "_nodes", "_start_ns")
 
-    def __init__(self, drive: DriveConfig, start_ns: int = 0,
-                 running_axis_state: int | None = None) -> None:
+    def __init__(self, drive: DriveConfig, start_ns: int = 0) -> None:
         """Args:
         drive: node ids and the timeouts (s) from the vehicle file.
         start_ns: when watching starts (after the drives came up), ns.
-        running_axis_state: the axis state a running drive must report
-            (default: the protocol's closed-loop state).
         """
         self._hb_ns = seconds_to_ns(drive.heartbeat_timeout_s)
         self._fb_ns = seconds_to_ns(drive.feedback_timeout_s)
-        self._names = (f"drive left (node {drive.node_ids.left})",
-                       f"drive right (node {drive.node_ids.right})")
-        self._running_state = (RUNNING_AXIS_STATE[drive.protocol]
-                               if running_axis_state is None else running_axis_state)
+        self._nodes = (drive.node_ids.left, drive.node_ids.right)
         self._start_ns = start_ns
 
     @classmethod
@@ -90,7 +92,7 @@ class LinkWatchdog:
         send_failures: int = 0,
         bus_off: bool = False,
         error_passive: bool = False,
-    ) -> str | None:
+    ) -> FaultCause | None:
         """Check the link at ``now_ns``.
 
         Args:
@@ -101,46 +103,53 @@ class LinkWatchdog:
             error_passive: the controller is error-passive (the bus is failing).
 
         Returns:
-            None if healthy, else the first cause: bus-off, error-passive,
-            send failure, then per drive (left first) heartbeat, feedback,
-            axis error, axis state.
+            None if healthy, else the first cause: ``CAN_BUS_OFF``,
+            ``CAN_ERROR_PASSIVE``, ``CAN_SEND_FAILED`` (value: the count), then
+            per drive (left first) ``DRIVE_HEARTBEAT_MISSING`` and
+            ``DRIVE_FEEDBACK_MISSING`` (value: age, bound: timeout, s),
+            ``DRIVE_ERROR`` (value: the protocol's error code),
+            ``DRIVE_NOT_RUNNING``; the subject is ``bus``, ``left`` or ``right``.
         """
         if bus_off:
-            return "CAN bus-off"
+            return _BUS_OFF
         if error_passive:
-            return "CAN bus error-passive"
+            return _ERROR_PASSIVE
         if send_failures > 0:
-            return f"CAN send failed ({send_failures} since the last check)"
+            return FaultCause(FaultKind.CAN_SEND_FAILED, "bus", float(send_failures), 0.0,
+                              "count", "since the last check")
         # Fast path (every motion tick): both drives healthy, the same tests as
-        # _drive() negated; any failure goes through _drive() for its cause text.
-        start, hb_max, fb_max, running = (self._start_ns, self._hb_ns, self._fb_ns,
-                                          self._running_state)
-        hb, fb = left.heartbeat_t_ns, left.encoder_t_ns
+        # _drive() negated, no allocation; any failure goes through _drive().
+        start, hb_max, fb_max = self._start_ns, self._hb_ns, self._fb_ns
+        hb, fb = left.heartbeat_t_ns, left.feedback_t_ns
         if (now_ns - (start if hb is None else hb) <= hb_max
                 and now_ns - (start if fb is None else fb) <= fb_max
-                and not left.axis_error and left.axis_state == running):
-            hb, fb = right.heartbeat_t_ns, right.encoder_t_ns
+                and not left.faulted and left.running):
+            hb, fb = right.heartbeat_t_ns, right.feedback_t_ns
             if (now_ns - (start if hb is None else hb) <= hb_max
                     and now_ns - (start if fb is None else fb) <= fb_max
-                    and not right.axis_error and right.axis_state == running):
+                    and not right.faulted and right.running):
                 return None
-        return self._drive(now_ns, left, self._names[0]) or self._drive(
-            now_ns, right, self._names[1])
+        return self._drive(now_ns, left, "left", self._nodes[0]) or self._drive(
+            now_ns, right, "right", self._nodes[1])
 
-    def _drive(self, now_ns: int, st: DriveLinkStatus, name: str) -> str | None:
+    def _drive(self, now_ns: int, st: DriveLinkStatus, side: str, node: int
+               ) -> FaultCause | None:
         hb = st.heartbeat_t_ns
         age = now_ns - (self._start_ns if hb is None else hb)
         if age > self._hb_ns:
-            return f"{name} heartbeat missing for {age / NS_PER_S:.2f} s"
-        fb = st.encoder_t_ns
+            return FaultCause(FaultKind.DRIVE_HEARTBEAT_MISSING, side, age / NS_PER_S,
+                              self._hb_ns / NS_PER_S, "s", f"node {node}")
+        fb = st.feedback_t_ns
         age = now_ns - (self._start_ns if fb is None else fb)
         if age > self._fb_ns:
-            return f"{name} feedback missing for {age / NS_PER_S:.2f} s"
-        if st.axis_error:
-            return f"{name} in error: axis_error 0x{st.axis_error:08X}"
-        if st.axis_state != self._running_state:
-            return (f"{name} not running: axis_state {st.axis_state} "
-                    f"(expected {self._running_state})")
+            return FaultCause(FaultKind.DRIVE_FEEDBACK_MISSING, side, age / NS_PER_S,
+                              self._fb_ns / NS_PER_S, "s", f"node {node}")
+        if st.faulted:
+            name = f" ({st.error_name})" if st.error_name else ""
+            return FaultCause(FaultKind.DRIVE_ERROR, side, float(st.error_code), None, "",
+                              f"node {node}, error 0x{st.error_code:08X}{name}")
+        if not st.running:
+            return FaultCause(FaultKind.DRIVE_NOT_RUNNING, side, detail=f"node {node}")
         return None
 
 
@@ -150,7 +159,7 @@ class FaultLatch:
     __slots__ = ("_cause", "_t_ns")
 
     def __init__(self) -> None:
-        self._cause: str | None = None
+        self._cause: FaultCause | None = None
         self._t_ns: int | None = None
 
     @property
@@ -159,7 +168,7 @@ class FaultLatch:
         return self._cause is not None
 
     @property
-    def cause(self) -> str | None:
+    def cause(self) -> FaultCause | None:
         """The cause that latched the fault (the first one), or None."""
         return self._cause
 
@@ -168,7 +177,7 @@ class FaultLatch:
         """When the fault latched, ns, or None."""
         return self._t_ns
 
-    def trip(self, cause: str, t_ns: int) -> None:
+    def trip(self, cause: FaultCause, t_ns: int) -> None:
         """Latch a fault at ``t_ns``; while latched, the first cause is kept."""
         if self._cause is None:
             self._cause = cause
@@ -195,4 +204,4 @@ class FaultLatch:
         return True
 
 
-__all__ = ["RUNNING_AXIS_STATE", "DriveLinkStatus", "FaultLatch", "LinkWatchdog"]
+__all__ = ["DriveLinkStatus", "FaultLatch", "LinkWatchdog"]

@@ -18,13 +18,12 @@ from typing import Any
 import numpy as np
 from can.interfaces.udp_multicast import UdpMulticastBus
 
-from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.clock import Clock, WallClock
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import ConfigError, QoloError
 from hil.cli.common import parse_can_options
-from hil.drive_sim import DriveSimPair, FaultKind, SimulatedDrive
+from hil.drive_sim import DriveSimPair, FaultKind, SimulatedDrive, axis_state_name
 
 #: python-can's own default group; IPv6 and IPv4 both work on loopback here
 DEFAULT_UDP_GROUP = UdpMulticastBus.DEFAULT_GROUP_IPv6
@@ -99,7 +98,7 @@ def _value(text: str) -> Any:
 
 def _status_line(t_ns: int, pair: DriveSimPair) -> str:
     def one(name: str, d: SimulatedDrive) -> str:
-        state = oc.AxisState(d.axis_state).name if d.axis_state in set(oc.AxisState) else "?"
+        state = axis_state_name(d.axis_state)
         faults = ",".join(d.faults) or "-"
         return (f"{name}[{d.node_id}] {state} err=0x{d.axis_error:X} "
                 f"vel={d.vel_turns_s:+.2f}t/s rx={d.counters.rx_frames} "

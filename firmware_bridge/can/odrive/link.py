@@ -1,4 +1,4 @@
-"""The ODrive "CAN Simple" protocol (firmware 0.6) for the two wheel drives.
+"""The ODrive "CAN Simple" protocol for the two wheel drives.
 
 Node ids and wheel signs come from the vehicle file (``drive:``); velocities on
 the wire are motor turns/s::
@@ -10,31 +10,37 @@ the wire are motor turns/s::
 acceleration (vehicle ``limits``), a drive-side ``VEL_RAMP`` would add a second,
 unsynchronised ramp and lag to the emergency stop.
 
+Frames are built by pure builders (``make_*``) and sent by :meth:`send_batch`.
+The hot-path builder :meth:`OdriveCanSimple.make_command` rewrites the 8-byte
+payload of two prebuilt frames in place with a precompiled ``struct`` and
+returns the same list each call (no allocation at 500 Hz): every python-can
+backend serialises (or copies) a frame inside ``send``, so reusing the objects
+is safe; a caller that keeps the frames must copy them. Frames are
+:class:`~firmware_bridge.can.frame.Frame` (a ``can.Message`` that is cheap to
+deep-copy, as python-can's ``virtual`` bus does once per receiver).
+
 Direction filtering: frames with a host-to-drive command id of our nodes
 (Set_Input_Vel, Set_Axis_State, Set_Controller_Mode, Clear_Errors, Estop, and
 the Get_Encoder_Estimates RTR request) are our own echoed frames (udp_multicast
 loops them back; ``receive_own_messages``) and are counted in ``rx_echo``; only
-heartbeats and encoder estimates of our nodes update the feedback.
-
-Hot path (500 Hz): two prebuilt frames whose 8-byte payload is rewritten in
-place with a precompiled ``struct``; every python-can backend serialises (or
-copies) a frame inside ``send``, so reusing the object is safe. Frames are
-:class:`~firmware_bridge.can.frame.Frame` (a ``can.Message`` that is cheap to
-deep-copy, as python-can's ``virtual`` bus does once per receiver).
+heartbeats and encoder estimates of our nodes update the feedback, which is
+protocol-neutral (:class:`~firmware_bridge.can.protocol.DriveFeedback`): the
+axis state is kept here, ``running`` is "axis state CLOSED_LOOP_CONTROL" and
+``faulted`` is "axis error not 0".
 """
 
 from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import can
 
-from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.can.bus import bus_state as _backend_state
 from firmware_bridge.can.frame import Frame
-from firmware_bridge.can.odrive_startup import OdriveStartupMixin
+from firmware_bridge.can.odrive import codec as oc
+from firmware_bridge.can.odrive.startup import OdriveStartupMixin
 from firmware_bridge.can.protocol import (
     DriveFeedback,
     DriveProtocol,
@@ -43,11 +49,13 @@ from firmware_bridge.can.protocol import (
 )
 from firmware_bridge.config import DriveConfig, GeometryConfig
 from firmware_bridge.errors import CanLinkError
+from firmware_bridge.faults import FaultCause, FaultKind
 
 _FF = struct.Struct("<ff")   # Set_Input_Vel / Get_Encoder_Estimates: two float32 LE
 _HB = struct.Struct("<IB")   # Heartbeat: Axis_Error u32, Axis_State u8 (bytes 0..4)
 _F32_MAX = 3.4028234663852886e38
 _TWO_PI = 2.0 * math.pi
+_CLOSED_LOOP = int(oc.AxisState.CLOSED_LOOP_CONTROL)
 #: SocketCAN error-frame classes (linux/can/error.h)
 _ERR_CRTL, _ERR_BUSOFF, _ERR_RESTARTED = 0x004, 0x040, 0x100
 _CRTL_PASSIVE, _CRTL_ACTIVE = 0x10 | 0x20, 0x40
@@ -56,6 +64,17 @@ _STATE_RANK = {can.BusState.ACTIVE: 0, can.BusState.PASSIVE: 1, can.BusState.ERR
 _ACTIVE = can.BusState.ACTIVE
 
 FrameLog = Callable[[can.Message], None]
+
+
+class _Axis:
+    """One drive as the link sees it: its neutral feedback plus the ODrive axis state."""
+
+    __slots__ = ("fb", "side", "state")
+
+    def __init__(self, fb: DriveFeedback, side: DriveSide) -> None:
+        self.fb = fb
+        self.side = side
+        self.state = 0
 
 
 class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
@@ -80,15 +99,18 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
         self.counters = LinkCounters()
         self._nodes = {DriveSide.LEFT: drive_cfg.node_ids.left,
                        DriveSide.RIGHT: drive_cfg.node_ids.right}
+        self._side_of_node = {n: s for s, n in self._nodes.items()}
         signs = {DriveSide.LEFT: drive_cfg.wheel_signs.left,
                  DriveSide.RIGHT: drive_cfg.wheel_signs.right}
         #: motor turns/s per wheel rad/s, sign applied
         self._k = {s: geometry.gear_ratio * signs[s] / _TWO_PI for s in DriveSide}
         self._fb = {s: DriveFeedback(node_id=self._nodes[s]) for s in DriveSide}
+        self._axes = {s: _Axis(self._fb[s], s) for s in DriveSide}
         self._k_left, self._k_right = self._k[DriveSide.LEFT], self._k[DriveSide.RIGHT]
         self._vel_left = self._vel_frame(self._nodes[DriveSide.LEFT])
         self._vel_right = self._vel_frame(self._nodes[DriveSide.RIGHT])
-        self._rx_heartbeat: dict[int, DriveFeedback] = {}
+        self._cmd_batch = [self._vel_left, self._vel_right]
+        self._rx_heartbeat: dict[int, _Axis] = {}
         self._rx_encoder: dict[int, tuple[DriveFeedback, float]] = {}
         self._tx_ids: set[int] = set()
         self._rtr_ids: set[int] = set()
@@ -96,7 +118,7 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
                      oc.CMD_CLEAR_ERRORS, oc.CMD_ESTOP)
         for s in DriveSide:
             nid, fb = self._nodes[s], self._fb[s]
-            self._rx_heartbeat[oc.arbitration_id(nid, oc.CMD_HEARTBEAT)] = fb
+            self._rx_heartbeat[oc.arbitration_id(nid, oc.CMD_HEARTBEAT)] = self._axes[s]
             self._rx_encoder[oc.arbitration_id(nid, oc.CMD_GET_ENCODER_ESTIMATES)] = (
                 fb, 1.0 / self._k[s])
             self._tx_ids.update(oc.arbitration_id(nid, c) for c in host_cmds)
@@ -110,6 +132,16 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
     def feedback(self, side: DriveSide) -> DriveFeedback:
         """The live feedback record of one drive (updated in place by :meth:`poll`)."""
         return self._fb[side]
+
+    def axis_state(self, side: DriveSide) -> int:
+        """The ODrive axis state of the drive's last heartbeat (0 before any)."""
+        return self._axes[side].state
+
+    def cyclic_frame_ids(self, side: DriveSide) -> tuple[int, int]:
+        """(Heartbeat id, Get_Encoder_Estimates id) of one drive."""
+        nid = self._nodes[side]
+        return (oc.arbitration_id(nid, oc.CMD_HEARTBEAT),
+                oc.arbitration_id(nid, oc.CMD_GET_ENCODER_ESTIMATES))
 
     def node_id(self, side: DriveSide) -> int:
         return self._nodes[side]
@@ -129,117 +161,108 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
             return self._error_state
         return backend
 
-    # Transmit -----------------------------------------------------------------
+    # Pure frame builders --------------------------------------------------------
     @staticmethod
-    def _vel_frame(node_id: int) -> can.Message:
+    def _vel_frame(node_id: int) -> Frame:
         return Frame(arbitration_id=oc.arbitration_id(node_id, oc.CMD_SET_INPUT_VEL),
                      is_extended_id=False, is_rx=False, data=bytearray(8))
 
-    def _frame(self, side: DriveSide, body: oc.OdriveMessage) -> can.Message:
+    def _frame(self, side: DriveSide, body: oc.OdriveMessage) -> Frame:
         cmd, payload = oc.encode(body)
         return Frame(arbitration_id=oc.arbitration_id(self._nodes[side], cmd),
                      is_extended_id=False, is_rx=False, data=payload)
 
-    def _send(self, msgs: list[can.Message], now_ns: int, what: str) -> None:
-        """Send a batch; try every frame, then raise for the first failure."""
-        failed: tuple[can.Message, Exception] | None = None
-        t_s = now_ns * 1e-9
-        for msg in msgs:
-            msg.timestamp = t_s
-            try:
-                self._bus.send(msg)
-            except (can.CanError, OSError) as err:
-                self.counters.tx_errors += 1
-                if failed is None:
-                    failed = (msg, err)
-                continue
-            self.counters.tx_frames += 1
-            if self._log is not None:
-                self._log(msg)
-        if failed is not None:
-            bad, cause = failed
-            node = bad.arbitration_id >> oc.NODE_SHIFT
-            raise CanLinkError(f"CAN send of {what} to node {node} (id 0x{bad.arbitration_id:03X})"
-                               f" failed: {' '.join(str(cause).split())}") from cause
+    def make_command(self, left_wheel_radps: float, right_wheel_radps: float) -> list[Frame]:
+        """Both Set_Input_Vel frames (wheel rad/s → motor turns/s, torque FF 0).
 
-    def command(self, left_wheel_radps: float, right_wheel_radps: float, now_ns: int) -> None:
-        """Send both Set_Input_Vel frames (wheel rad/s → motor turns/s) as one batch.
+        Returns the same list and frames each call, payloads rewritten in place.
 
         Raises:
             ValueError: a setpoint is NaN, infinite or beyond float32.
-            CanLinkError: a frame could not be sent (both are attempted).
         """
         tl = left_wheel_radps * self._k_left
         tr = right_wheel_radps * self._k_right
         if not (-_F32_MAX <= tl <= _F32_MAX and -_F32_MAX <= tr <= _F32_MAX):
             raise ValueError(f"wheel setpoints not representable: left {left_wheel_radps!r}, "
                              f"right {right_wheel_radps!r} rad/s")
-        ml, mr = self._vel_left, self._vel_right
-        _FF.pack_into(ml.data, 0, tl, 0.0)
-        _FF.pack_into(mr.data, 0, tr, 0.0)
-        t_s = now_ns * 1e-9
-        ml.timestamp = t_s
-        mr.timestamp = t_s
-        send, c, log = self._bus.send, self.counters, self._log
-        err_l: Exception | None = None
-        err_r: Exception | None = None
-        try:
-            send(ml)
-        except (can.CanError, OSError) as err:
-            err_l = err
-        else:
-            c.tx_frames += 1
-            if log is not None:
-                log(ml)
-        try:
-            send(mr)
-        except (can.CanError, OSError) as err:
-            err_r = err
-        else:
-            c.tx_frames += 1
-            if log is not None:
-                log(mr)
-        if err_l is not None or err_r is not None:
-            self._raise_vel_failure(err_l, err_r)
+        _FF.pack_into(self._vel_left.data, 0, tl, 0.0)
+        _FF.pack_into(self._vel_right.data, 0, tr, 0.0)
+        return self._cmd_batch
 
-    def _raise_vel_failure(self, err_l: Exception | None, err_r: Exception | None) -> None:
-        self.counters.tx_errors += (err_l is not None) + (err_r is not None)
-        side = DriveSide.LEFT if err_l is not None else DriveSide.RIGHT
-        err = err_l if err_l is not None else err_r
-        raise CanLinkError(f"CAN send of Set_Input_Vel to drive {side} (node {self._nodes[side]})"
-                           f" failed: {' '.join(str(err).split())}") from err
-
-    def request_encoder(self, side: DriveSide, now_ns: int) -> None:
-        """Ask one drive for its encoder estimates now (an RTR frame, DLC 8).
-
-        Raises:
-            CanLinkError: the frame could not be sent.
-        """
-        rtr = Frame(arbitration_id=oc.arbitration_id(self._nodes[side],
-                                                     oc.CMD_GET_ENCODER_ESTIMATES),
-                    is_extended_id=False, is_remote_frame=True, is_rx=False,
-                    dlc=oc.DLC[oc.CMD_GET_ENCODER_ESTIMATES])
-        self._send([rtr], now_ns, "Get_Encoder_Estimates RTR")
-
-    def clear_errors(self, now_ns: int) -> None:
-        """Clear_Errors to both drives. Raises CanLinkError."""
-        self._send([self._frame(s, oc.ClearErrors()) for s in DriveSide], now_ns, "Clear_Errors")
-
-    def estop(self, now_ns: int) -> None:
-        """Estop to both drives (they latch ESTOP_REQUESTED). Raises CanLinkError."""
-        self.reset_startup()
-        self._send([self._frame(s, oc.Estop()) for s in DriveSide], now_ns, "Estop")
-
-    def stop(self, now_ns: int) -> None:
-        """Zero velocity, then IDLE, on both drives; a later startup_step starts afresh.
-
-        Raises:
-            CanLinkError: a frame could not be sent (all four are attempted).
-        """
-        self.reset_startup()
+    def make_stop(self) -> list[Frame]:
+        """Set_Input_Vel 0 to both drives, then Set_Axis_State IDLE to both."""
         frames = [self._frame(s, oc.SetInputVel(0.0)) for s in DriveSide]
         frames += [self._frame(s, oc.SetAxisState(oc.AxisState.IDLE)) for s in DriveSide]
-        self._send(frames, now_ns, "stop")
+        return frames
+
+    def make_estop(self) -> list[Frame]:
+        """Estop to both drives (they latch ESTOP_REQUESTED)."""
+        return [self._frame(s, oc.Estop()) for s in DriveSide]
+
+    def make_clear_errors(self) -> list[Frame]:
+        """Clear_Errors to both drives."""
+        return [self._frame(s, oc.ClearErrors()) for s in DriveSide]
+
+    def make_closed_loop_request(self, side: DriveSide) -> list[Frame]:
+        """One drive's start sequence: Clear_Errors, Set_Controller_Mode
+        (VELOCITY_CONTROL, PASSTHROUGH), Set_Input_Vel 0, Set_Axis_State
+        CLOSED_LOOP_CONTROL."""
+        return [self._frame(side, oc.ClearErrors()),
+                self._frame(side, oc.SetControllerMode(oc.ControlMode.VELOCITY_CONTROL,
+                                                       oc.InputMode.PASSTHROUGH)),
+                self._frame(side, oc.SetInputVel(0.0)),
+                self._frame(side, oc.SetAxisState(oc.AxisState.CLOSED_LOOP_CONTROL))]
+
+    def make_encoder_request(self, side: DriveSide) -> list[Frame]:
+        """A Get_Encoder_Estimates RTR frame (DLC 8) to one drive."""
+        return [Frame(arbitration_id=oc.arbitration_id(self._nodes[side],
+                                                       oc.CMD_GET_ENCODER_ESTIMATES),
+                      is_extended_id=False, is_remote_frame=True, is_rx=False,
+                      dlc=oc.DLC[oc.CMD_GET_ENCODER_ESTIMATES])]
+
+    # Transmit -----------------------------------------------------------------
+    def send_batch(self, frames: Sequence[Frame], now_ns: int) -> None:
+        """Send a batch with timestamps ``now_ns``; try every frame, then raise for
+        the first failure.
+
+        Raises:
+            CanLinkError: a frame could not be sent; its ``cause`` is
+                ``CAN_SEND_FAILED`` with the drive as subject.
+        """
+        t_s = now_ns * 1e-9
+        send, c, log = self._bus.send, self.counters, self._log
+        failed: tuple[can.Message, Exception] | None = None
+        for msg in frames:
+            msg.timestamp = t_s
+            try:
+                send(msg)
+            except (can.CanError, OSError) as err:
+                c.tx_errors += 1
+                if failed is None:
+                    failed = (msg, err)
+                continue
+            c.tx_frames += 1
+            if log is not None:
+                log(msg)
+        if failed is not None:
+            self._raise_send_failure(*failed)
+
+    def _raise_send_failure(self, msg: can.Message, err: Exception) -> None:
+        node, cmd = oc.split_id(msg.arbitration_id)
+        what = oc.COMMAND_NAMES.get(cmd, f"command 0x{cmd:03X}")
+        if msg.is_remote_frame:
+            what += " RTR"
+        side = self._side_of_node.get(node)
+        who = f"drive {side} (node {node})" if side is not None else f"node {node}"
+        why = " ".join(str(err).split())
+        cause = FaultCause(FaultKind.CAN_SEND_FAILED, subject=str(side or ""),
+                           detail=f"{what} to node {node}: {why}")
+        raise CanLinkError(f"CAN send of {what} to {who} (id 0x{msg.arbitration_id:03X}) "
+                           f"failed: {why}", cause=cause) from err
+
+    def request_encoder(self, side: DriveSide, now_ns: int) -> None:
+        """Ask one drive for its encoder estimates now. Raises CanLinkError."""
+        self.send_batch(self.make_encoder_request(side), now_ns)
 
     # Receive ------------------------------------------------------------------
     def poll(self, now_ns: int) -> None:
@@ -295,17 +318,24 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
                 return
             fb, wheel_per_turn = enc
             fb.wheel_radps = vel * wheel_per_turn
-            fb.encoder_t_ns = now_ns
-            c.rx_encoder += 1
+            fb.feedback_t_ns = now_ns
+            c.rx_feedback += 1
             return
-        fb_hb = self._rx_heartbeat.get(aid)
-        if fb_hb is not None:
+        axis = self._rx_heartbeat.get(aid)
+        if axis is not None:
             data = msg.data
             if len(data) != 8:
                 c.rx_bad_length += 1
                 return
-            fb_hb.axis_error, fb_hb.axis_state = _HB.unpack_from(data)
-            fb_hb.heartbeat_t_ns = now_ns
+            err, state = _HB.unpack_from(data)
+            fb = axis.fb
+            axis.state = state
+            fb.running = state == _CLOSED_LOOP
+            if err != fb.error_code:
+                fb.error_code = err
+                fb.faulted = err != 0
+                fb.error_name = oc.error_names(err)
+            fb.heartbeat_t_ns = now_ns
             c.rx_heartbeat += 1
             return
         if aid in self._tx_ids:

@@ -1,25 +1,26 @@
 """The ODrive start sequence: a non-blocking state machine (mixed into
-:class:`~firmware_bridge.can.odrive.OdriveCanSimple`).
+:class:`~firmware_bridge.can.odrive.link.OdriveCanSimple`).
 
 Per drive: Clear_Errors -> Set_Controller_Mode (VELOCITY_CONTROL, PASSTHROUGH)
 -> Set_Input_Vel 0 -> Set_Axis_State CLOSED_LOOP_CONTROL, then wait until a
 heartbeat received after the request reports CLOSED_LOOP_CONTROL with no error.
 A drive that is not up after ``drive.heartbeat_timeout_s`` (and not busy
 calibrating) is asked again; after ``drive.startup_timeout_s`` the sequence
-fails with a message naming each drive (side and node id) that did not come up.
+fails with a message naming each drive (side and node id) that did not come up,
+and a typed cause (``DRIVE_STARTUP_FAILED``, subject the first such drive).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Protocol
 
-import can
-
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.frame import Frame
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.protocol import DriveFeedback, DriveSide, StartupPhase, StartupStatus
 from firmware_bridge.errors import DriveStartupError
+from firmware_bridge.faults import FaultCause, FaultKind
 
 #: axis states in which a drive is still working on a request (do not re-send it)
 _TRANSITIONAL = frozenset({2, 3, 4, 6, 7})
@@ -42,11 +43,7 @@ def state_name(state: int) -> str:
 
 def error_text(err: int) -> str:
     """``error 0x00000020 (DRV_FAULT)``: an ODrive error bit field with bit names."""
-    names = [f.name for f in oc.AxisError if f.value and err & f.value and f.name]
-    rest = err & ~sum(f.value for f in oc.AxisError)
-    if rest:
-        names.append(f"0x{rest:X}")
-    return f"error 0x{err:08X} ({'|'.join(names)})"
+    return f"error 0x{err:08X} ({oc.error_names(err)})"
 
 
 class OdriveStartupMixin:
@@ -65,9 +62,11 @@ class OdriveStartupMixin:
     if TYPE_CHECKING:  # provided by the protocol class this is mixed into
         def poll(self, now_ns: int) -> None: ...
 
-        def _frame(self, side: DriveSide, body: oc.OdriveMessage) -> can.Message: ...
+        def axis_state(self, side: DriveSide) -> int: ...
 
-        def _send(self, msgs: list[can.Message], now_ns: int, what: str) -> None: ...
+        def make_closed_loop_request(self, side: DriveSide) -> list[Frame]: ...
+
+        def send_batch(self, frames: Sequence[Frame], now_ns: int) -> None: ...
 
     def _init_startup(self, timeout_s: float, retry_s: float, poll_period_s: float) -> None:
         self._timeout_s = self._default_timeout_s = float(timeout_s)
@@ -89,30 +88,43 @@ class OdriveStartupMixin:
         self._requested_ns.clear()
         self._timeout_s = self._default_timeout_s if timeout_s is None else float(timeout_s)
 
+    def rebase_time(self, offset_ns: int) -> None:
+        """Feedback times and the start sequence's own times become ``t - offset_ns``."""
+        super().rebase_time(offset_ns)  # type: ignore[misc]  # DriveProtocol's
+        if self._t0_ns is not None:
+            self._t0_ns -= offset_ns
+        for side in self._requested_ns:
+            self._requested_ns[side] -= offset_ns
+
     def _request_closed_loop(self, side: DriveSide, now_ns: int) -> None:
-        frames = [self._frame(side, oc.ClearErrors()),
-                  self._frame(side, oc.SetControllerMode(oc.ControlMode.VELOCITY_CONTROL,
-                                                         oc.InputMode.PASSTHROUGH)),
-                  self._frame(side, oc.SetInputVel(0.0)),
-                  self._frame(side, oc.SetAxisState(oc.AxisState.CLOSED_LOOP_CONTROL))]
         self._requested_ns[side] = now_ns
-        self._send(frames, now_ns, "start sequence")
+        self.send_batch(self.make_closed_loop_request(side), now_ns)
 
     def _is_up(self, side: DriveSide) -> bool:
         fb = self._fb[side]
         return (fb.heartbeat_t_ns is not None and fb.heartbeat_t_ns > self._requested_ns[side]
-                and fb.axis_state == oc.AxisState.CLOSED_LOOP_CONTROL and fb.axis_error == 0)
+                and fb.running and not fb.faulted)
 
     def _why_not_up(self, side: DriveSide, t0_ns: int) -> str:
+        """Why one drive is not up (without its name)."""
         fb = self._fb[side]
-        who = f"drive {side} (node {self._nodes[side]})"
         within = f"within {self._timeout_s} s"
         if fb.heartbeat_t_ns is None or fb.heartbeat_t_ns <= t0_ns:
-            return f"{who}: no heartbeat {within}"
-        if fb.axis_error:
-            return (f"{who}: {error_text(fb.axis_error)} in {state_name(fb.axis_state)}, "
-                    f"not CLOSED_LOOP_CONTROL {within}")
-        return f"{who}: {state_name(fb.axis_state)}, not CLOSED_LOOP_CONTROL {within}"
+            return f"no heartbeat {within}"
+        state = state_name(self.axis_state(side))
+        if fb.error_code:
+            return f"{error_text(fb.error_code)} in {state}, not CLOSED_LOOP_CONTROL {within}"
+        return f"{state}, not CLOSED_LOOP_CONTROL {within}"
+
+    def _failed(self, pending: list[DriveSide], t0_ns: int) -> StartupStatus:
+        whys = [(s, self._why_not_up(s, t0_ns)) for s in pending]
+        text = "; ".join(f"drive {s} (node {self._nodes[s]}): {why}" for s, why in whys)
+        first, why = whys[0]
+        others = "".join(f"; also drive {s} (node {self._nodes[s]}): {w}" for s, w in whys[1:])
+        cause = FaultCause(FaultKind.DRIVE_STARTUP_FAILED, subject=str(first),
+                           bound=self._timeout_s, unit="s",
+                           detail=f"node {self._nodes[first]}: {why}{others}")
+        return StartupStatus(StartupPhase.FAILED, text, cause)
 
     def startup_step(self, now_ns: int) -> StartupStatus:
         """One non-blocking step of the start sequence; call every tick until done.
@@ -147,12 +159,11 @@ class OdriveStartupMixin:
         if not pending:
             self._startup_result = _READY
         elif now_ns - self._t0_ns >= int(self._timeout_s * 1e9):
-            text = "; ".join(self._why_not_up(s, self._t0_ns) for s in pending)
-            self._startup_result = StartupStatus(StartupPhase.FAILED, text)
+            self._startup_result = self._failed(pending, self._t0_ns)
         else:
             for side in pending:
                 if (now_ns - self._requested_ns[side] >= self._retry_ns
-                        and self._fb[side].axis_state not in _TRANSITIONAL):
+                        and self.axis_state(side) not in _TRANSITIONAL):
                     self._request_closed_loop(side, now_ns)
             return _IN_PROGRESS
         return self._startup_result
@@ -189,7 +200,7 @@ class OdriveStartupMixin:
             if status.ready:
                 return
             if status.failed:
-                raise DriveStartupError(status.message)
+                raise DriveStartupError(status.message, cause=status.cause)
             sleep_until(t + period_ns)
             t = now()
 

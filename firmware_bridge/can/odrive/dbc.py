@@ -7,7 +7,7 @@ messages programmatically from the file's ``Axis0_*`` definitions (one source of
 truth), and :func:`write_dbc_for_nodes` writes them as a DBC file.
 
 cantools is used here only (tests, benchmark, log tooling); the hot path uses the
-``struct`` codecs of :mod:`firmware_bridge.can.odrive_codec`.
+``struct`` codecs of :mod:`firmware_bridge.can.odrive.codec`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 import cantools
 from cantools.database.can import Database, Node
 
-from firmware_bridge.can.odrive_codec import CMD_MASK, MAX_NODE_ID, NODE_SHIFT
+from firmware_bridge.can.odrive.codec import CMD_MASK, MAX_NODE_ID, NODE_SHIFT
 
 DBC_PATH = Path(__file__).with_name("odrive_can_simple.dbc")
 #: node ids described by the shipped file

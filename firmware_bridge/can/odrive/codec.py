@@ -24,6 +24,17 @@ CMD_SET_CONTROLLER_MODE = 0x00B
 CMD_SET_INPUT_VEL = 0x00D
 CMD_CLEAR_ERRORS = 0x018
 
+#: the DBC / documentation name of each known command
+COMMAND_NAMES = {
+    CMD_HEARTBEAT: "Heartbeat",
+    CMD_ESTOP: "Estop",
+    CMD_SET_AXIS_STATE: "Set_Axis_State",
+    CMD_GET_ENCODER_ESTIMATES: "Get_Encoder_Estimates",
+    CMD_SET_CONTROLLER_MODE: "Set_Controller_Mode",
+    CMD_SET_INPUT_VEL: "Set_Input_Vel",
+    CMD_CLEAR_ERRORS: "Clear_Errors",
+}
+
 #: payload length (DLC) of each known command
 DLC = {
     CMD_HEARTBEAT: 8,
@@ -75,6 +86,18 @@ class AxisError(IntFlag):
     DC_BUS_UNDER_VOLTAGE = 0x200
     WATCHDOG_TIMER_EXPIRED = 0x1000000
     ESTOP_REQUESTED = 0x2000000
+
+
+def error_names(err: int) -> str:
+    """The names of the bits set in an axis error, ``|``-joined; unnamed bits as
+    hex (``DRV_FAULT|0x800``); "" for 0."""
+    if not err:
+        return ""
+    names = [f.name for f in AxisError if f.value and err & f.value and f.name]
+    rest = err & ~sum(f.value for f in AxisError)
+    if rest:
+        names.append(f"0x{rest:X}")
+    return "|".join(names)
 
 
 @dataclass(frozen=True, slots=True)
