@@ -46,7 +46,7 @@ def _decoded(msg: Any, data: bytes, signal: str) -> Any:
 
 def codec_speed(n: int = 20_000, seed: int = 1) -> dict[str, Any]:
     """µs per frame (encode + decode) of the cyclic frames, ours vs cantools."""
-    db = load_dbc()
+    db = load_dbc("0.6")  # the codec helpers below are the 0.6 layout
     rng = random.Random(seed)
     vels = [struct.unpack("<f", struct.pack("<f", rng.uniform(-30, 30)))[0] for _ in range(64)]
     m_vel = db.get_message_by_name("Axis1_Set_Input_Vel")

@@ -178,6 +178,8 @@ class DriveConfig(_Strict):
     """The motor drives and their watchdog bounds."""
 
     protocol: Literal["odrive_can_simple"]
+    #: ODrive firmware generation: its frame layouts and error-bit names differ
+    firmware: Literal["0.5", "0.6"]
     node_ids: WheelPair
     wheel_signs: WheelPair
     heartbeat_timeout_s: PosFloat
@@ -186,6 +188,12 @@ class DriveConfig(_Strict):
     command_watchdog_s: PosFloat
     heartbeat_period_s: PosFloat
     encoder_period_s: PosFloat
+
+    @field_validator("firmware", mode="before")
+    @classmethod
+    def _generation(cls, v: Any) -> Any:
+        # YAML reads an unquoted 0.6 as a float: take it as the generation it names
+        return f"{v:g}" if isinstance(v, float) else v
 
     @model_validator(mode="after")
     def _ids(self) -> DriveConfig:

@@ -34,8 +34,6 @@ from firmware_bridge.errors import ConfigError
 _IDLE = int(oc.AxisState.IDLE)
 _CLOSED_LOOP = int(oc.AxisState.CLOSED_LOOP_CONTROL)
 _VEL_MODE = int(oc.ControlMode.VELOCITY_CONTROL)
-_WATCHDOG = int(oc.AxisError.WATCHDOG_TIMER_EXPIRED)
-_ESTOP = int(oc.AxisError.ESTOP_REQUESTED)
 _CONTROL_MODES = frozenset(int(m) for m in oc.ControlMode)
 _INPUT_MODES = frozenset(int(m) for m in oc.InputMode)
 _UBUF = 1024  # uniforms drawn from the rng at a time (drop/corrupt decisions)
@@ -43,20 +41,27 @@ _UBUF = 1024  # uniforms drawn from the rng at a time (drop/corrupt decisions)
 _NODE_SHIFT, _CMD_MASK = oc.NODE_SHIFT, oc.CMD_MASK
 _CMD_HEARTBEAT, _CMD_ENCODER = oc.CMD_HEARTBEAT, oc.CMD_GET_ENCODER_ESTIMATES
 _CMD_SET_INPUT_VEL = oc.CMD_SET_INPUT_VEL
-_DLC_GET = oc.DLC.get
 #: Set_Input_Vel / Get_Encoder_Estimates payload, two float32 LE (as oc.unpack_ff,
 #: oc.pack_encoder_estimates), used in place on the frame's bytearray
 _FF = struct.Struct("<ff")
 _isfinite = math.isfinite
 
 
-#: axis error names a scenario's ``drive_error`` fault may use
-AXIS_ERROR_NAMES: tuple[str, ...] = tuple(e.name for e in oc.AxisError if e.value and e.name)
+def _names(gen: oc.Generation) -> tuple[str, ...]:
+    return tuple(str(e.name) for e in gen.axis_error if e.value)  # type: ignore[attr-defined]
 
 
-def axis_error_bits(name: str) -> int:
-    """The axis error bit of a name in :data:`AXIS_ERROR_NAMES` (KeyError if none)."""
-    return int(oc.AxisError[name])
+#: Axis_Error bit names per firmware generation (``drive.firmware``)
+AXIS_ERROR_NAMES_BY_FIRMWARE: dict[str, tuple[str, ...]] = {
+    name: _names(gen) for name, gen in oc.GENERATIONS.items()}
+#: every name a scenario's ``drive_error`` fault may use (of some generation)
+AXIS_ERROR_NAMES: tuple[str, ...] = tuple(dict.fromkeys(
+    n for names in AXIS_ERROR_NAMES_BY_FIRMWARE.values() for n in names))
+
+
+def axis_error_bits(name: str, firmware: str) -> int:
+    """The Axis_Error bit of a name in a firmware generation (KeyError if none)."""
+    return int(oc.GENERATIONS[firmware].axis_error[name])  # type: ignore[misc]
 
 
 def axis_state_name(state: int) -> str:
@@ -171,6 +176,10 @@ class SimulatedDrive:
             raise ConfigError("drive_sim", "node_id", f"0..{oc.MAX_NODE_ID}, got {node_id}")
         p = params or SimDriveParams()
         d = vehicle.drive
+        #: the firmware generation this drive speaks (vehicle ``drive.firmware``)
+        self.generation = gen = oc.GENERATIONS[d.firmware]
+        self._dlc_get = gen.dlc.get
+        self._watchdog_bit, self._estop_bit = gen.watchdog_bit, gen.estop_bit
         self.node_id = node_id
         self.params = p
         self.counters = SimDriveCounters()
@@ -282,7 +291,7 @@ class SimulatedDrive:
             if self.axis_error:
                 self.axis_state = _IDLE
             elif now_ns - self._fed_ns >= self._wd_ns:
-                self.axis_error |= _WATCHDOG
+                self.axis_error |= self._watchdog_bit
                 self.axis_state = _IDLE
         if dt_ns > 0:
             self._integrate(dt_ns)
@@ -346,7 +355,7 @@ class SimulatedDrive:
             c.rx_echo += 1
             return
         data = msg.data
-        if len(data) != _DLC_GET(cmd, -1):
+        if len(data) != self._dlc_get(cmd, -1):
             c.rx_bad += 1
             return
         c.rx_frames += 1
@@ -361,7 +370,7 @@ class SimulatedDrive:
                     lim = self._vel_limit
                     self.input_vel_turns_s = lim if vel > lim else max(vel, -lim)
             return
-        self._handle_command(oc.decode(cmd, bytes(data)), now_ns)
+        self._handle_command(self.generation.decode(cmd, bytes(data)), now_ns)
 
     def _handle_command(self, m: oc.OdriveMessage, now_ns: int) -> None:
         if isinstance(m, oc.SetAxisState):
@@ -380,7 +389,7 @@ class SimulatedDrive:
         elif isinstance(m, oc.ClearErrors):
             self.axis_error = self._fault_error
         elif isinstance(m, oc.Estop):
-            self.axis_error |= _ESTOP
+            self.axis_error |= self._estop_bit
             self.axis_state, self._cl_at_ns = _IDLE, None
 
     # -- send -----------------------------------------------------------------
@@ -388,7 +397,7 @@ class SimulatedDrive:
         key = (self.axis_error, self.axis_state)
         if key != self._hb_key:
             self._hb_key = key
-            self._hb_msg.data[:] = oc.pack_heartbeat(key[0] & 0xFFFFFFFF, key[1])
+            self._hb_msg.data[:] = self.generation.pack_heartbeat(key[0] & 0xFFFFFFFF, key[1])
         self._send(self._hb_msg, now_ns)
 
     def _send_encoder(self, now_ns: int) -> None:

@@ -109,7 +109,7 @@ def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
             continue
         if sims is None:
             continue
-        kind, params = _sim_fault(f)
+        kind, params = _sim_fault(f, rig.vehicle.drive.firmware)
         side = f.side
 
         def on_f(k: str = kind, p: dict[str, Any] = params, sd: str = side) -> None:
@@ -123,9 +123,9 @@ def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
     return acts
 
 
-def _sim_fault(f: Any) -> tuple[str, dict[str, Any]]:
+def _sim_fault(f: Any, firmware: str) -> tuple[str, dict[str, Any]]:
     """Scenario fault → (drive simulator fault kind, parameters)."""
-    kind, _side, params = sc.drive_sim_fault(f)
+    kind, _side, params = sc.drive_sim_fault(f, firmware)
     return kind, params
 
 

@@ -32,7 +32,12 @@ from firmware_bridge.config import load_profile as _load_profile
 from firmware_bridge.errors import ConfigError
 from firmware_bridge.recording import Recording, read_recording_csv
 from firmware_bridge.yamlio import read_yaml, validation_error
-from hil.drive_sim import AXIS_ERROR_NAMES, SimDriveParams, axis_error_bits
+from hil.drive_sim import (
+    AXIS_ERROR_NAMES,
+    AXIS_ERROR_NAMES_BY_FIRMWARE,
+    SimDriveParams,
+    axis_error_bits,
+)
 from hil.expectations import Expectation, expectation_signals
 from hil.rider import RiderSpec, load_rider
 from hil.signals import column_names
@@ -133,7 +138,9 @@ class DriveSilent(_DriveFault):
 
 
 class DriveErrorFault(_DriveFault):
-    """The drive goes to its error state (axis IDLE) with ``code`` (an AxisError name)."""
+    """The drive goes to its error state (axis IDLE) with ``code``, an Axis_Error bit
+    name of the vehicle's firmware generation (0.6: ODriveError, e.g. DRV_FAULT;
+    0.5: AxisError, e.g. MOTOR_FAILED)."""
 
     kind: Literal["drive_error"]
     code: str = Field("DRV_FAULT", json_schema_extra={"enum": list(AXIS_ERROR_NAMES)})
@@ -184,10 +191,11 @@ FAULT_KINDS: tuple[str, ...] = (
 )
 
 
-def drive_sim_fault(f: DriveFault) -> tuple[str, str, dict[str, Any]]:
-    """``(kind, side, params)`` for ``hil.drive_sim.DriveSimPair.set_fault``."""
+def drive_sim_fault(f: DriveFault, firmware: str) -> tuple[str, str, dict[str, Any]]:
+    """``(kind, side, params)`` for ``hil.drive_sim.DriveSimPair.set_fault``, for a
+    vehicle with ODrive firmware generation ``firmware`` (checked at load)."""
     if isinstance(f, DriveErrorFault):
-        return "error", f.side, {"axis_error": axis_error_bits(f.code)}
+        return "error", f.side, {"axis_error": axis_error_bits(f.code, firmware)}
     if isinstance(f, FrameLoss | FrameCorrupt):
         return ("drop" if isinstance(f, FrameLoss) else "corrupt"), f.side, {"p": f.fraction}
     return ("silent" if isinstance(f, DriveSilent) else "no_feedback"), f.side, {}
@@ -438,12 +446,23 @@ def load_scenario(path: str | Path) -> Scenario:
     return scn
 
 
+def _check_error_codes(scn: Scenario, vehicle: VehicleConfig) -> None:
+    """A ``drive_error`` code must name a bit of the vehicle's firmware generation."""
+    names = AXIS_ERROR_NAMES_BY_FIRMWARE[vehicle.drive.firmware]
+    for i, f in enumerate(scn.faults):
+        if isinstance(f, DriveErrorFault) and f.code not in names:
+            raise _Bad(("faults", i, "code"), f"not an Axis_Error name of ODrive firmware "
+                       f"{vehicle.drive.firmware} (the vehicle's drive.firmware): expected one "
+                       f"of {', '.join(names)}", f.code)
+
+
 def _resolve(p: Path, node: Any, scn: Scenario) -> Resolved:
     """Everything beyond the structure; raises _Bad (or ConfigError of a referenced file)."""
     _check_times(scn)
     rider = _rider(scn, str(p))
     vpath = _resolve_vehicle(p, scn.vehicle)
     vehicle = load_vehicle(vpath)
+    _check_error_codes(scn, vehicle)
     ppath: Path | None = None
     if scn.profile is not None and scn.calibrate is not None:
         raise _Bad(("calibrate",), "give either profile or calibrate, not both")

@@ -14,7 +14,7 @@ from pathlib import Path
 import can
 import pytest
 
-from firmware_bridge.can.odrive.dbc import DBC_PATH
+from firmware_bridge.can.odrive.dbc import dbc_path
 from firmware_bridge.can.log import CanLog
 from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.config import load_vehicle
@@ -80,7 +80,7 @@ def test_cantools_decode_gives_commanded_velocities(tmp_path: Path) -> None:
     text = tmp_path / "run.log"   # candump -L text, what `cantools decode` reads
     subprocess.run([sys.executable, "-m", "can.logconvert", str(blf), str(text)], check=True,
                    capture_output=True)
-    out = subprocess.run([sys.executable, "-m", "cantools", "decode", str(DBC_PATH)],
+    out = subprocess.run([sys.executable, "-m", "cantools", "decode", str(dbc_path("0.6"))],
                          input=text.read_text(), capture_output=True, text=True, check=True).stdout
     decoded = re.findall(r"(Axis[01])_Set_Input_Vel\(\s*Input_Vel: (\S+) rev/s", out)
     assert len(decoded) == 2 * len(COMMANDS)

@@ -62,6 +62,10 @@ VEHICLE_CASES = {
     "reverse_limit_above_max": Case(r"v_back_max_mps: [0-9.]+", "v_back_max_mps: 2.0",
                                     "limits", "v_back_max_mps must be below v_max_mps",
                                     r"^limits:"),
+    "unknown_firmware_generation": Case(r'firmware: "0\.6"', 'firmware: "0.7"', "drive.firmware",
+                                        "'0.5' or '0.6'", r'firmware: "0\.7"'),
+    "firmware_missing": Case(r'\n  firmware: "0\.6"[^\n]*', "", "drive.firmware",
+                             "missing required key", None),
     "channels_not_a_list": Case(r"channels: \[fsr1, fsr2, fsr3, fsr4, fsr5, thumb_left, "
                                 r"thumb_right\]", "channels: fsr1", "channels",
                                 "valid list", r"^channels: fsr1"),
@@ -195,3 +199,15 @@ def test_shipped_layouts() -> None:
     assert {"qolo", "qolo_row8", "qolo_matrix"} <= set(shipped_vehicles())
     assert len(load_vehicle("qolo").sensors.columns) == 5
     assert len(load_vehicle("qolo_row8").channels) == 10
+
+
+def test_unquoted_firmware_generation_is_the_generation_it_names(tmp_path: Path) -> None:
+    # YAML reads firmware: 0.5 as a float; it names generation "0.5"
+    path = tmp_path / "qolo.yaml"
+    path.write_text(QOLO_TEXT.replace('firmware: "0.6"', "firmware: 0.5"), encoding="utf-8")
+    assert load_vehicle(path).drive.firmware == "0.5"
+    path.write_text(QOLO_TEXT.replace('firmware: "0.6"', "firmware: 0.50"), encoding="utf-8")
+    assert load_vehicle(path).drive.firmware == "0.5"
+    path.write_text(QOLO_TEXT.replace('firmware: "0.6"', "firmware: 0.4"), encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"drive\.firmware: .*'0\.5' or '0\.6'"):
+        load_vehicle(path)

@@ -446,3 +446,23 @@ def test_bus_state_error_passive_and_bus_off_fault() -> None:
         # the bus is still failing: a reset is refused although the rider is neutral
         assert b.c.neutral and not b.c.request_reset(b.sched.clock.now_ns())
         b.close()
+
+
+# -- ODrive firmware generations ----------------------------------------------------------
+FIRMWARE_0_5 = VEHICLE.model_copy(update={"drive": VEHICLE.drive.model_copy(
+    update={"firmware": "0.5"})})
+
+
+def test_firmware_0_5_drives_come_up_drive_and_fault_with_0_5_names() -> None:
+    # the whole loop on 0.5 frames (8-byte Set_Axis_State, empty Clear_Errors, 0.5
+    # heartbeat flags); MOTOR_FAILED (0x40) is the 0.5 name of the bit 0.6 calls MISSING_INPUT
+    b = Bench(drive_forward(1.2), 3.0, vehicle=FIRMWARE_0_5).run_to(2.0)
+    assert b.c.state == S.DRIVING and b.c.cmd.v_mps > 0.3
+    assert b.sims.left.generation.name == "0.5"
+    b.sims.set_fault("error", "left", axis_error=0x40)
+    b.run_to(3.0)
+    fc = b.c.fault_cause
+    assert fc is not None and (fc.kind, fc.subject, fc.value) == (
+        FaultKind.DRIVE_ERROR, "left", 0x40), fc
+    assert fc.detail == "node 0, error 0x00000040 (MOTOR_FAILED)"
+    b.close()

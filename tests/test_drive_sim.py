@@ -1,6 +1,6 @@
 """The ODrive drive simulator in simulated time on a ``virtual`` bus.
 
-The test is the bus peer: it builds frames with ``odrive_codec`` on a second
+The test is the bus peer: it builds frames with ``firmware_bridge.can.odrive.codec`` on a second
 virtual bus and reads what the simulator sends. Protocol rates and bounds are
 restated here (a second specification), and checked against the vehicle file.
 """

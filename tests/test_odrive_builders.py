@@ -1,9 +1,12 @@
-"""Byte-exact frames of every ODrive frame builder, with no bus.
+"""Byte-exact frames of every ODrive frame builder, per firmware generation, with
+no bus.
 
 The expected bytes are written out by hand from ODrive's CAN Simple layout
 (``node_id << 5 | cmd_id``, little-endian; qolo.yaml: nodes 0 and 1, right wheel
-sign -1, gear 12.64), independently of the codec. The builders get a "bus"
-whose every use fails the test: building does no I/O.
+sign -1, gear 12.64), independently of the codec: Set_Axis_State is 8 bytes in
+both generations (0.5.6 DBC and firmware; the 0.6 DBC), Clear_Errors is empty on
+0.5 and one byte (Identify) on 0.6. The builders get a "bus" whose every use
+fails the test: building does no I/O.
 """
 
 from __future__ import annotations
@@ -29,8 +32,19 @@ class _NoBus:
         raise AssertionError(f"a builder used the bus ({name})")
 
 
-def _proto() -> OdriveCanSimple:
-    return OdriveCanSimple(_NoBus(), VEHICLE.drive, VEHICLE.geometry)  # type: ignore[arg-type]
+#: Clear_Errors payload per generation (hex)
+CLEAR = {"0.5": "", "0.6": "00"}
+IDLE8, CLOSED_LOOP8 = "0100000000000000", "0800000000000000"  # Set_Axis_State, 8 bytes
+
+
+@pytest.fixture(params=["0.5", "0.6"])
+def firmware(request: pytest.FixtureRequest) -> str:
+    return str(request.param)
+
+
+def _proto(firmware: str = "0.6") -> OdriveCanSimple:
+    drive = VEHICLE.drive.model_copy(update={"firmware": firmware})
+    return OdriveCanSimple(_NoBus(), drive, VEHICLE.geometry)  # type: ignore[arg-type]
 
 
 def _wire(frames: list[Frame]) -> list[tuple[int, bool, int, str]]:
@@ -39,8 +53,8 @@ def _wire(frames: list[Frame]) -> list[tuple[int, bool, int, str]]:
     return [(f.arbitration_id, f.is_remote_frame, f.dlc, bytes(f.data).hex()) for f in frames]
 
 
-def test_make_command_bytes_and_reuse() -> None:
-    p = _proto()
+def test_make_command_bytes_and_reuse(firmware: str) -> None:
+    p = _proto(firmware)
     left, right = 2.0, 3.0
     want_l = struct.pack("<ff", left * GEAR / (2 * math.pi), 0.0).hex()
     want_r = struct.pack("<ff", right * GEAR * SIGN_RIGHT / (2 * math.pi), 0.0).hex()
@@ -63,35 +77,49 @@ def test_make_command_refuses_what_float32_cannot_carry(bad: float) -> None:
         p.make_command(0.0, bad)
 
 
-def test_make_stop_zero_velocity_then_idle() -> None:
-    assert _wire(_proto().make_stop()) == [
+def test_make_stop_zero_velocity_then_idle(firmware: str) -> None:
+    assert _wire(_proto(firmware).make_stop()) == [
         (0x00D, False, 8, "00" * 8), (0x02D, False, 8, "00" * 8),   # Set_Input_Vel 0
-        (0x007, False, 4, "01000000"), (0x027, False, 4, "01000000"),  # Set_Axis_State IDLE
+        (0x007, False, 8, IDLE8), (0x027, False, 8, IDLE8),          # Set_Axis_State IDLE
     ]
 
 
-def test_make_estop() -> None:
-    assert _wire(_proto().make_estop()) == [(0x002, False, 0, ""), (0x022, False, 0, "")]
+def test_make_estop(firmware: str) -> None:
+    assert _wire(_proto(firmware).make_estop()) == [(0x002, False, 0, ""),
+                                                    (0x022, False, 0, "")]
 
 
-def test_make_clear_errors() -> None:
-    assert _wire(_proto().make_clear_errors()) == [(0x018, False, 1, "00"),
-                                                   (0x038, False, 1, "00")]
+def test_make_clear_errors(firmware: str) -> None:
+    n = len(CLEAR[firmware]) // 2
+    assert _wire(_proto(firmware).make_clear_errors()) == [
+        (0x018, False, n, CLEAR[firmware]), (0x038, False, n, CLEAR[firmware])]
 
 
 @pytest.mark.parametrize(("side", "node"), [(DriveSide.LEFT, 0), (DriveSide.RIGHT, 1)])
-def test_make_closed_loop_request(side: DriveSide, node: int) -> None:
+def test_make_closed_loop_request(side: DriveSide, node: int, firmware: str) -> None:
     base = node << 5
-    assert _wire(_proto().make_closed_loop_request(side)) == [
-        (base | 0x018, False, 1, "00"),                  # Clear_Errors
+    assert _wire(_proto(firmware).make_closed_loop_request(side)) == [
+        (base | 0x018, False, len(CLEAR[firmware]) // 2, CLEAR[firmware]),  # Clear_Errors
         (base | 0x00B, False, 8, "0200000001000000"),    # VELOCITY_CONTROL, PASSTHROUGH
         (base | 0x00D, False, 8, "00" * 8),              # Set_Input_Vel 0
-        (base | 0x007, False, 4, "08000000"),            # CLOSED_LOOP_CONTROL
+        (base | 0x007, False, 8, CLOSED_LOOP8),          # CLOSED_LOOP_CONTROL
     ]
 
 
-def test_make_encoder_request_is_an_rtr() -> None:
-    assert _wire(_proto().make_encoder_request(DriveSide.RIGHT)) == [(0x029, True, 8, "")]
+def test_make_encoder_request_is_an_rtr(firmware: str) -> None:
+    assert _wire(_proto(firmware).make_encoder_request(DriveSide.RIGHT)) == [
+        (0x029, True, 8, "")]
+
+
+def test_error_names_per_generation() -> None:
+    # the issue's example: bit 0x40 is MISSING_INPUT on 0.6 and MOTOR_FAILED on 0.5;
+    # the 0.5 watchdog bit (0x800) is named
+    p5, p6 = _proto("0.5"), _proto("0.6")
+    assert p6.generation.error_names(0x40) == "MISSING_INPUT"
+    assert p5.generation.error_names(0x40) == "MOTOR_FAILED"
+    assert p5.generation.error_names(0x800) == "WATCHDOG_TIMER_EXPIRED"
+    assert p6.generation.error_names(0x800) == "DC_BUS_OVER_REGEN_CURRENT"
+    assert p6.generation.error_names(0x80000000) == "0x80000000"  # unnamed bit as hex
 
 
 def test_cyclic_frame_ids() -> None:

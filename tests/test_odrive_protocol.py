@@ -58,7 +58,7 @@ class FakeDrives:
             elif cmd == oc.CMD_CLEAR_ERRORS:
                 ax.error = 0
             elif cmd == oc.CMD_SET_AXIS_STATE:
-                want = struct.unpack("<I", msg.data)[0]
+                want = struct.unpack("<I4x", msg.data)[0]  # 8 bytes (both generations)
                 if want == oc.AxisState.CLOSED_LOOP_CONTROL and ax.refuse_closed_loop:
                     ax.error, ax.state = oc.AxisError.DRV_FAULT, oc.AxisState.IDLE
                 elif ax.error == 0:
@@ -295,7 +295,7 @@ def test_bus_state_from_error_frames(channel: str) -> None:
 
 def test_command_frames_decode_with_the_dbc(channel: str) -> None:
     from firmware_bridge.can.odrive.dbc import load_dbc
-    db: Any = load_dbc()
+    db: Any = load_dbc("0.6")
     proto, bus = make_proto(channel)
     peer = can.Bus(interface="virtual", channel=channel)
     proto.command(-4.0, 4.0, 0)

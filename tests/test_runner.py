@@ -20,7 +20,7 @@ from hil.runner import RunOptions, run_scenario_file
 from hil.suite import discover, load_suite, run_suite
 
 REPO = Path(__file__).resolve().parents[1]
-DBC = REPO / "firmware_bridge" / "can" / "odrive" / "odrive_can_simple.dbc"
+DBC = REPO / "firmware_bridge" / "can" / "odrive" / "odrive_cansimple_0.6.dbc"
 
 DRIVE = """\
 description: {name}, a short forward drive with a turn

@@ -106,6 +106,9 @@ BAD: list[tuple[str, str, str, str, int | None]] = [
      "kind: sensor_stale}\n", "faults[0].until_s", "duration_s", 5),
     ("fault_bad_error_code", HEAD + "faults:\n  - {t_s: 1, kind: drive_error, side: left, "
      "code: ON_FIRE}\n", "faults[0].code", "DRV_FAULT", 5),
+    ("fault_error_code_of_other_generation", HEAD + "faults:\n  - {t_s: 1, kind: drive_error, "
+     "side: left, code: MOTOR_FAILED}\n", "faults[0].code",
+     "not an Axis_Error name of ODrive firmware 0.6", 5),
     ("fault_bad_side", HEAD + "faults:\n  - {t_s: 1, kind: drive_silent, side: middle}\n",
      "faults[0].side", "'left'", 5),
     ("fault_fraction_zero", HEAD + "faults:\n  - {t_s: 1, kind: frame_loss, fraction: 0}\n",
@@ -186,8 +189,8 @@ def test_good_scenario_loads(tmp_path: Path) -> None:
     assert res.vehicle.name == "qolo" and res.rider.name == "nominal"
     assert res.profile is not None and res.profile.method == "nominal"
     assert res.profile_path is not None and res.profile_path.name == "qolo_nominal.yaml"
-    assert drive_sim_fault(scn.faults[1]) == ("error", "left", {"axis_error": 0x20})  # type: ignore[arg-type]
-    assert drive_sim_fault(scn.faults[2]) == ("drop", "both", {"p": 0.5})  # type: ignore[arg-type]
+    assert drive_sim_fault(scn.faults[1], "0.6") == ("error", "left", {"axis_error": 0x20})  # type: ignore[arg-type]
+    assert drive_sim_fault(scn.faults[2], "0.6") == ("drop", "both", {"p": 0.5})  # type: ignore[arg-type]
 
 
 def test_paths_are_relative_to_the_scenario(tmp_path: Path) -> None:

@@ -13,7 +13,7 @@ the run time in seconds (``now_ns / 1e9``), so a simulated run's log is the same
 on every run. The ASC ``date`` header is derived from that run time too
 (1970-01-01 plus the first frame's time) instead of the wall clock. Read a log
 back with :class:`can.LogReader`, replay it with ``python -m can.player``,
-decode it with ``cantools decode`` and ``odrive_can_simple.dbc``.
+decode it with ``cantools decode`` and the generation's ``odrive/odrive_cansimple_<gen>.dbc``.
 """
 
 from __future__ import annotations

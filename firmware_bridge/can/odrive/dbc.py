@@ -1,8 +1,9 @@
-"""The repo's DBC of the ODrive CAN Simple frames, and a variant for any node ids.
+"""The repo's DBCs of the ODrive CAN Simple frames (one per firmware generation),
+and a variant for any node ids.
 
-``odrive_can_simple.dbc`` (beside this module) describes node ids 0 and 1, the
-vehicle defaults, as messages ``Axis0_*`` and ``Axis1_*``; cantools, SavvyCAN and
-Vector tools open it. For other node ids, :func:`dbc_for_nodes` builds the same
+``odrive_cansimple_0.5.dbc`` and ``odrive_cansimple_0.6.dbc`` (beside this
+module) describe node ids 0 and 1, the vehicle defaults, as messages ``Axis0_*``
+and ``Axis1_*``; cantools, SavvyCAN and Vector tools open them. For other node ids, :func:`dbc_for_nodes` builds the same
 messages programmatically from the file's ``Axis0_*`` definitions (one source of
 truth), and :func:`write_dbc_for_nodes` writes them as a DBC file.
 
@@ -19,17 +20,26 @@ from pathlib import Path
 import cantools
 from cantools.database.can import Database, Node
 
-from firmware_bridge.can.odrive.codec import CMD_MASK, MAX_NODE_ID, NODE_SHIFT
+from firmware_bridge.can.odrive.codec import CMD_MASK, GENERATIONS, MAX_NODE_ID, NODE_SHIFT
 
-DBC_PATH = Path(__file__).with_name("odrive_can_simple.dbc")
+
+def dbc_path(generation: str) -> Path:
+    """The shipped DBC of a firmware generation (``"0.5"`` or ``"0.6"``).
+
+    Raises:
+        KeyError: an unknown generation.
+    """
+    return Path(__file__).with_name(GENERATIONS[generation].dbc_file)
+
+
 #: node ids described by the shipped file
 DBC_NODE_IDS = (0, 1)
 HOST_NODE = "Host"
 
 
-def load_dbc() -> Database:
-    """The shipped DBC (node ids 0 and 1) as a cantools database."""
-    db = cantools.database.load_file(str(DBC_PATH), strict=True)
+def load_dbc(generation: str) -> Database:
+    """A generation's shipped DBC (node ids 0 and 1) as a cantools database."""
+    db = cantools.database.load_file(str(dbc_path(generation)), strict=True)
     assert isinstance(db, Database)
     return db
 
@@ -39,7 +49,7 @@ def message_name(node_id: int, command: str) -> str:
     return f"Axis{node_id}_{command}"
 
 
-def dbc_for_nodes(node_ids: Iterable[int]) -> Database:
+def dbc_for_nodes(node_ids: Iterable[int], generation: str) -> Database:
     """The same messages as the shipped DBC, for the given node ids.
 
     Built from the shipped file's ``Axis0_*`` messages: each is copied with
@@ -55,7 +65,7 @@ def dbc_for_nodes(node_ids: Iterable[int]) -> Database:
     for nid in ids:
         if not 0 <= nid <= MAX_NODE_ID:
             raise ValueError(f"node id {nid} outside 0..{MAX_NODE_ID}")
-    base = load_dbc()
+    base = load_dbc(generation)
     templates = [m for m in base.messages if (m.frame_id >> NODE_SHIFT) == 0]
     messages = []
     for nid in ids:
@@ -75,12 +85,12 @@ def dbc_for_nodes(node_ids: Iterable[int]) -> Database:
     return db
 
 
-def write_dbc_for_nodes(node_ids: Iterable[int], path: str | Path) -> Path:
+def write_dbc_for_nodes(node_ids: Iterable[int], generation: str, path: str | Path) -> Path:
     """Write :func:`dbc_for_nodes` as a DBC file (for SavvyCAN, Vector, cantools CLI)."""
     out = Path(path)
-    out.write_text(dbc_for_nodes(node_ids).as_dbc_string(), encoding="ascii")
+    out.write_text(dbc_for_nodes(node_ids, generation).as_dbc_string(), encoding="ascii")
     return out
 
 
-__all__ = ["DBC_NODE_IDS", "DBC_PATH", "dbc_for_nodes", "load_dbc", "message_name",
+__all__ = ["DBC_NODE_IDS", "dbc_for_nodes", "dbc_path", "load_dbc", "message_name",
            "write_dbc_for_nodes"]

@@ -1,4 +1,5 @@
-"""The ODrive "CAN Simple" protocol for the two wheel drives.
+"""The ODrive "CAN Simple" protocol for the two wheel drives (firmware 0.5 or 0.6,
+vehicle ``drive.firmware``: :data:`~firmware_bridge.can.odrive.codec.GENERATIONS`).
 
 Node ids and wheel signs come from the vehicle file (``drive:``); velocities on
 the wire are motor turns/s::
@@ -95,6 +96,8 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
                  log: FrameLog | None = None, max_frames_per_poll: int = 4096) -> None:
         self._bus = bus
         self._log = log
+        #: the firmware generation's frame layouts and tables (vehicle ``drive.firmware``)
+        self.generation = oc.GENERATIONS[drive_cfg.firmware]
         self._max_frames = max_frames_per_poll
         self.counters = LinkCounters()
         self._nodes = {DriveSide.LEFT: drive_cfg.node_ids.left,
@@ -168,7 +171,7 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
                      is_extended_id=False, is_rx=False, data=bytearray(8))
 
     def _frame(self, side: DriveSide, body: oc.OdriveMessage) -> Frame:
-        cmd, payload = oc.encode(body)
+        cmd, payload = self.generation.encode(body)
         return Frame(arbitration_id=oc.arbitration_id(self._nodes[side], cmd),
                      is_extended_id=False, is_rx=False, data=payload)
 
@@ -218,7 +221,7 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
         return [Frame(arbitration_id=oc.arbitration_id(self._nodes[side],
                                                        oc.CMD_GET_ENCODER_ESTIMATES),
                       is_extended_id=False, is_remote_frame=True, is_rx=False,
-                      dlc=oc.DLC[oc.CMD_GET_ENCODER_ESTIMATES])]
+                      dlc=self.generation.dlc[oc.CMD_GET_ENCODER_ESTIMATES])]
 
     # Transmit -----------------------------------------------------------------
     def send_batch(self, frames: Sequence[Frame], now_ns: int) -> None:
@@ -334,7 +337,7 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
             if err != fb.error_code:
                 fb.error_code = err
                 fb.faulted = err != 0
-                fb.error_name = oc.error_names(err)
+                fb.error_name = self.generation.error_names(err)
             fb.heartbeat_t_ns = now_ns
             c.rx_heartbeat += 1
             return

@@ -33,17 +33,15 @@ class ClockLike(Protocol):
     def sleep_until(self, deadline_ns: int) -> None: ...
 
 
-def state_name(state: int) -> str:
-    """The AxisState name of a value, or ``state N``."""
-    try:
-        return oc.AxisState(state).name
-    except ValueError:
-        return f"state {state}"
+def state_name(state: int, gen: oc.Generation = oc.GEN_0_6) -> str:
+    """The AxisState name of a value in a generation, or ``state N``."""
+    return gen.state_name(state)
 
 
-def error_text(err: int) -> str:
-    """``error 0x00000020 (DRV_FAULT)``: an ODrive error bit field with bit names."""
-    return f"error 0x{err:08X} ({oc.error_names(err)})"
+def error_text(err: int, gen: oc.Generation = oc.GEN_0_6) -> str:
+    """``error 0x00000020 (DRV_FAULT)``: an ODrive error bit field with the bit
+    names of a generation."""
+    return f"error 0x{err:08X} ({gen.error_names(err)})"
 
 
 class OdriveStartupMixin:
@@ -51,6 +49,7 @@ class OdriveStartupMixin:
 
     _fb: dict[DriveSide, DriveFeedback]
     _nodes: dict[DriveSide, int]
+    generation: oc.Generation
     _timeout_s: float
     _default_timeout_s: float
     _retry_ns: int
@@ -111,9 +110,10 @@ class OdriveStartupMixin:
         within = f"within {self._timeout_s} s"
         if fb.heartbeat_t_ns is None or fb.heartbeat_t_ns <= t0_ns:
             return f"no heartbeat {within}"
-        state = state_name(self.axis_state(side))
+        state = state_name(self.axis_state(side), self.generation)
         if fb.error_code:
-            return f"{error_text(fb.error_code)} in {state}, not CLOSED_LOOP_CONTROL {within}"
+            return (f"{error_text(fb.error_code, self.generation)} in {state}, "
+                    f"not CLOSED_LOOP_CONTROL {within}")
         return f"{state}, not CLOSED_LOOP_CONTROL {within}"
 
     def _failed(self, pending: list[DriveSide], t0_ns: int) -> StartupStatus:
