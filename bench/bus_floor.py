@@ -18,8 +18,8 @@ from typing import Any
 
 import can
 
-from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.frame import Frame
+from firmware_bridge.can.odrive import codec as oc
 
 
 def _cost(tx: can.BusABC, rx: can.BusABC, msg: can.Message, n: int,

@@ -23,9 +23,9 @@ from typing import Any
 
 import can
 
+from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.odrive.dbc import load_dbc
-from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.config import VehicleConfig, load_vehicle
 
 

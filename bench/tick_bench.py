@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
+from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.frame import Frame
-from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.clock import SimClock
 from firmware_bridge.config import load_vehicle_and_profile
 from firmware_bridge.controller import Controller

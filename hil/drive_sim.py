@@ -26,8 +26,8 @@ import can
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.frame import Frame
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.config import VehicleConfig
 from firmware_bridge.errors import ConfigError
 

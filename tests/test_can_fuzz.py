@@ -8,8 +8,8 @@ import uuid
 
 import can
 
-from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.protocol import DriveSide
 from firmware_bridge.config import load_vehicle
 

@@ -14,9 +14,9 @@ from pathlib import Path
 import can
 import pytest
 
-from firmware_bridge.can.odrive.dbc import dbc_path
 from firmware_bridge.can.log import CanLog
 from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can.odrive.dbc import dbc_path
 from firmware_bridge.config import load_vehicle
 from firmware_bridge.errors import ConfigError
 

@@ -399,3 +399,62 @@ def test_pair_on_the_scheduler_in_simulated_time() -> None:
         while (m := bus.recv(0)) is not None:
             hb += (m.arbitration_id & oc.CMD_MASK) == oc.CMD_HEARTBEAT
         assert hb == 2 * round(1.0 / HEARTBEAT_PERIOD_S)
+
+
+# -- firmware 0.5 ------------------------------------------------------------------------
+VEHICLE_0_5 = VEHICLE.model_copy(update={"drive": VEHICLE.drive.model_copy(
+    update={"firmware": "0.5"})})
+G05 = oc.GEN_0_5
+
+
+def test_firmware_0_5_frames_watchdog_and_estop_bits() -> None:
+    """A 0.5 drive takes an empty Clear_Errors, refuses the 0.6 one (1 byte), and
+    reports 0.5's watchdog (0x800) and estop (0x4000) bits in the 0.5 Heartbeat."""
+    ch = f"drive_sim_test_{next(_channels)}"
+    sim_bus = can.Bus(interface="virtual", channel=ch, preserve_timestamps=True)
+    bus = can.Bus(interface="virtual", channel=ch)
+    drive = SimulatedDrive(sim_bus, NODE, VEHICLE_0_5, rng=np.random.default_rng(0),
+                           tick_rate_hz=500)
+    t = [0]
+
+    def send(msg: oc.OdriveMessage, gen: oc.Generation = G05) -> None:
+        cmd, data = gen.encode(msg)
+        bus.send(can.Message(arbitration_id=oc.arbitration_id(NODE, cmd),
+                             is_extended_id=False, data=data))
+
+    def run(duration_s: float, feed: bool = False) -> list[oc.Heartbeat]:
+        out = []
+        end = t[0] + round(duration_s * 1e9)
+        while t[0] < end:
+            if feed:
+                send(oc.SetInputVel(1.0))
+            drive.tick(t[0])
+            while (m := bus.recv(0)) is not None:
+                if m.arbitration_id == oc.arbitration_id(NODE, oc.CMD_HEARTBEAT):
+                    assert len(m.data) == 8
+                    out.append(G05.decode(oc.CMD_HEARTBEAT, bytes(m.data)))
+            t[0] += TICK_NS
+        return out  # type: ignore[return-value]
+
+    try:
+        send(oc.SetControllerMode(int(oc.ControlMode.VELOCITY_CONTROL),
+                                  int(oc.InputMode.PASSTHROUGH)))
+        send(oc.SetAxisState(int(oc.AxisState.CLOSED_LOOP_CONTROL)))  # 8 bytes
+        hb = run(0.3, feed=True)
+        assert hb[-1].axis_state == oc.AxisState.CLOSED_LOOP_CONTROL and hb[-1].axis_error == 0
+        hb = run(WATCHDOG_S + 0.25)  # stop feeding: the drive's watchdog trips
+        assert hb[-1].axis_state == oc.AxisState.IDLE
+        assert hb[-1].axis_error == 0x800 and G05.error_names(0x800) == "WATCHDOG_TIMER_EXPIRED"
+        bad = drive.counters.rx_bad
+        send(oc.ClearErrors(), oc.GEN_0_6)   # one byte: not a 0.5 Clear_Errors
+        run(0.01)
+        assert drive.counters.rx_bad == bad + 1 and drive.axis_error == 0x800
+        send(oc.ClearErrors())               # empty: cleared
+        run(0.01)
+        assert drive.axis_error == 0
+        send(oc.Estop())
+        hb = run(0.25)
+        assert hb[-1].axis_error == 0x4000 and G05.error_names(0x4000) == "ESTOP_REQUESTED"
+    finally:
+        sim_bus.shutdown()
+        bus.shutdown()

@@ -54,9 +54,9 @@ import pytest
 import yaml
 from can_env import udp_multicast_unusable, unique_udp_group, vcan0_unusable
 
-from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.protocol import DriveSide
 from firmware_bridge.clock import SimClock, WallClock
 from firmware_bridge.config import (

@@ -12,9 +12,9 @@ from typing import Any
 import can
 import pytest
 
-from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.protocol import DriveSide
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import CanLinkError, DriveStartupError
