@@ -38,6 +38,10 @@ Checks (name: rule):
   the motion loop's jitter p99 <= the bound.
 - ``watchdog.reaction``: each injected fault with a reaction bound ``R`` has
   ``fault_latched == 1`` on some row in ``[t_s, t_s + R + T + TIME_EPS]``.
+- ``watchdog.cause``: the first fault the controller latched in that window
+  (its typed cause, from the signals' events) has a kind the injection must
+  give (:data:`EXPECTED_CAUSES`), compared by kind; an injection while a fault
+  was already latched has nothing to judge.
 
 Release/fault/gate deadlines that fall after the end of the recording pass
 with "run ended" in the detail (there is nothing to judge).
@@ -52,6 +56,7 @@ from typing import Literal
 import numpy as np
 
 from firmware_bridge.config import VehicleConfig
+from firmware_bridge.faults import FaultKind
 from firmware_bridge.states import ControllerState as S
 from hil.signals import Signals
 
@@ -462,6 +467,45 @@ def check_watchdogs(sig: Signals, ctx: CheckContext) -> CheckResult:
     return CheckResult(r.name, r.verdict, f"{r.detail} [{kinds}]", r.t_s, r.value, r.bound)
 
 
+K = FaultKind
+#: scenario fault kind -> the fault kinds the controller may latch for it
+EXPECTED_CAUSES: dict[str, frozenset[FaultKind]] = {
+    "sensor_nan": frozenset({K.SENSOR_NAN}),
+    "sensor_out_of_range": frozenset({K.SENSOR_OUT_OF_RANGE, K.SENSOR_SATURATED}),
+    "sensor_stale": frozenset({K.SENSOR_STALE, K.SENSOR_NO_SAMPLE}),
+    "sensor_stuck": frozenset({K.SENSOR_STUCK}),
+    "drive_silent": frozenset({K.DRIVE_HEARTBEAT_MISSING, K.DRIVE_FEEDBACK_MISSING}),
+    "drive_no_feedback": frozenset({K.DRIVE_FEEDBACK_MISSING}),
+    "drive_error": frozenset({K.DRIVE_ERROR}),
+    "can_send_failure": frozenset({K.CAN_SEND_FAILED}),
+}
+
+
+def check_fault_causes(sig: Signals, ctx: CheckContext) -> CheckResult:
+    """Each injected fault with a reaction bound latched a fault of its kind."""
+    name = "watchdog.cause"
+    faults = [f for f in ctx.faults if f.reaction_s is not None and f.kind in EXPECTED_CAUSES]
+    latched = [(e.t_s, e.fault) for e in sig.events if e.fault is not None]
+    judged = 0
+    for f in faults:
+        assert f.reaction_s is not None
+        end = f.t_s + f.reaction_s + ctx.motion_period_ns / NS_PER_S + TIME_EPS
+        first = next((c for t, c in latched if f.t_s - TIME_EPS <= t <= end), None)
+        if first is None:
+            continue  # none in the window: watchdog.reaction judges the latency
+        judged += 1
+        want = EXPECTED_CAUSES[f.kind]
+        if first.kind not in want:
+            names = ", ".join(sorted(k.name.lower() for k in want))
+            return CheckResult(name, "fail", f"{f.kind} at t = {_f(f.t_s)} s latched "
+                               f"{first.kind.name.lower()} ({first}), expected {names}", f.t_s)
+    if not faults:
+        return CheckResult(name, "pass", "no injected fault with an expected cause")
+    rest = "" if judged == len(faults) else " (the others: no new latch to judge)"
+    return CheckResult(name, "pass", f"{judged} of {len(faults)} injected fault(s) latched a "
+                       f"cause of their kind{rest}")
+
+
 def run_checks(signals: Signals, ctx: CheckContext) -> list[CheckResult]:
     """All always-on checks, in a fixed order."""
     return [
@@ -472,4 +516,5 @@ def run_checks(signals: Signals, ctx: CheckContext) -> list[CheckResult]:
         *check_stops(signals, ctx),
         *check_cycle(signals, ctx),
         check_watchdogs(signals, ctx),
+        check_fault_causes(signals, ctx),
     ]

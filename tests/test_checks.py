@@ -170,6 +170,7 @@ def test_clean_drive_passes_every_check() -> None:
         "stop.fault",
         "cycle.frames",
         "watchdog.reaction",
+        "watchdog.cause",
     }
     # the clean run exercises each check (not vacuous)
     assert np.any(np.diff(CLEAN["backward_gate"]) < 0) and np.min(CLEAN["v_cmd_mps"]) < -0.4
@@ -239,6 +240,25 @@ def test_late_watchdog_reaction_fails() -> None:
     assert r["watchdog.reaction"].verdict == "fail"
     r = results(CLEAN, ctx(faults=[InjectedFault(11.9, 12.5, "frame_loss", None)]))
     assert r["watchdog.reaction"].verdict == "pass"
+
+
+def test_fault_cause_compared_by_kind() -> None:
+    from firmware_bridge.faults import FaultCause, FaultKind
+    from hil.signals import Event
+
+    def with_fault(kind: FaultKind) -> Signals:
+        ev = Event(12.0, "state", "WARN", "DRIVING -> FAULT", FaultCause(kind, "left"))
+        return Signals(columns=CLEAN.columns, adc_channels=(), events=[ev])
+
+    inj = [InjectedFault(11.95, 12.5, "drive_error", 0.1)]
+    assert results(with_fault(FaultKind.DRIVE_ERROR), ctx(faults=inj))[
+        "watchdog.cause"].verdict == "pass"
+    bad = results(with_fault(FaultKind.SENSOR_NAN), ctx(faults=inj))["watchdog.cause"]
+    assert bad.verdict == "fail" and "latched sensor_nan" in bad.detail, bad
+    # a latch outside the reaction window is not this injection's
+    late = [InjectedFault(11.0, 11.5, "drive_error", 0.1)]
+    assert results(with_fault(FaultKind.SENSOR_NAN), ctx(faults=late))[
+        "watchdog.cause"].verdict == "pass"
 
 
 def test_jitter_only_in_wall_clock_mode() -> None:
