@@ -19,6 +19,7 @@ from rerun.chunk import RrdReader
 
 from firmware_bridge.config import load_vehicle_and_profile
 from firmware_bridge.errors import ConfigError
+from firmware_bridge.faults import FaultCause, FaultKind
 from firmware_bridge.states import ControllerState as S
 from hil.cli import view
 from hil.signals import Event, SignalRecorder, Signals, column_names
@@ -33,7 +34,8 @@ STEPS = {"state/controller": "state", "state/backward_gate": "backward_gate",
          "state/fault_latched": "fault_latched", "state/intent_active": "intent_active"}
 OTHER = ("pressure/cop/beta", "pressure/drive/p_neutral", "input/thumbs/threshold",
          "path/world", "path/world/trail", "path/world/heading", "path/world/course",
-         "events/state", "events/fault_injection", "events/violation", "can/bus_load",
+         "events/state", "events/fault_injection", "events/violation", "events/fault_cause",
+         "can/bus_load",
          "can/frames/0x00D", "can/frames/0x02D", "summary/run", "summary/can")
 CAN_BITRATE = 500_000  # qolo.yaml
 
@@ -74,6 +76,9 @@ def make_signals(seconds: float = 6.0, vehicle: str = "qolo") -> Signals:
     events = [Event(1.0, "state", "INFO", "WAIT_NEUTRAL -> READY"),
               Event(1.5, "state", "INFO", "READY -> DRIVING"),
               Event(seconds - 1.2, "fault_injection", "WARN", "left drive: silence"),
+              Event(seconds - 1.1, "state", "WARN", "DRIVING -> FAULT: heartbeat",
+                    FaultCause(FaultKind.DRIVE_HEARTBEAT_MISSING, "left", 0.3, 0.25, "s",
+                               "node 0")),
               Event(seconds - 1.0, "violation", "ERROR", "stop latency 120 ms > 100 ms")]
     return Signals(columns=c, adc_channels=tuple(veh.channels), events=events)
 
@@ -234,8 +239,18 @@ def test_reference_lines_and_events(run: tuple[Path, Signals, Path]) -> None:
     np.testing.assert_array_equal(beta, [[-0.6, -0.2, 0.2, 0.6]] * 2)  # qolo_nominal.yaml
     levels = {e: column(ents[f"events/{e}"], "TextLog:level")[:, 0].tolist()
               for e in ("state", "fault_injection", "violation")}
-    assert levels == {"state": ["INFO", "INFO"], "fault_injection": ["WARN"],
+    assert levels == {"state": ["INFO", "INFO", "WARN"], "fault_injection": ["WARN"],
                       "violation": ["ERROR"]}
+    # the typed cause of the fault, beside its text
+    fc = ents["events/fault_cause"]
+    assert column(fc, "kind")[:, 0].tolist() == ["drive_heartbeat_missing"]
+    assert column(fc, "code")[:, 0].tolist() == [int(FaultKind.DRIVE_HEARTBEAT_MISSING)]
+    assert column(fc, "subject")[:, 0].tolist() == ["left"]
+    assert column(fc, "value")[:, 0].tolist() == [0.3]
+    assert column(fc, "bound")[:, 0].tolist() == [0.25]
+    assert column(fc, "unit")[:, 0].tolist() == ["s"]
+    t_fc = column(fc, "sim_time").astype("timedelta64[ns]").astype(np.int64)
+    assert t_fc.tolist() == [4_900_000_000]
     texts = column(ents["events/violation"], "TextLog:text")[:, 0].tolist()
     assert texts == ["[violation] stop latency 120 ms > 100 ms"]
     t = column(ents["events/violation"], "sim_time").astype("timedelta64[ns]").astype(np.int64)
