@@ -3,31 +3,24 @@
 All scenario files are loaded and validated before anything runs, so a bad
 file stops the suite with one line (exit 2) and nothing is run. Scenarios then
 run in order (or in ``jobs`` worker processes, with the same results) and the
-report is written even when the run is interrupted.
+report is written even when the run is interrupted. Where they run is an
+:class:`~hil.executors.Executor`'s job (this process, worker processes, Ray).
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import queue
-import signal
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
-from typing import Any
 
 from firmware_bridge.errors import ConfigError
+from hil.executors import Executor, Task, local_executor
 from hil.report import ScenarioResult
-from hil.runner import RunOptions, run_scenario_file
+from hil.runner import RunOptions
 from hil.scenario import Scenario, load_scenario
 
 SCENARIO_SUFFIXES = (".yaml", ".yml")
-#: how often the parent looks for dead workers, and how long it waits for one to stop, s
-_POLL_S = 0.5
-_JOIN_S = 30.0
 #: folders of support files that scenarios refer to (vehicle files, rider
 #: profiles), skipped when a folder is searched for scenarios
 SUPPORT_DIRS = ("vehicles", "profiles")
@@ -124,93 +117,14 @@ def run_suite(
     opts: RunOptions,
     jobs: int = 1,
     progress: Callable[[int, int, ScenarioResult], None] | None = None,
+    executor: Executor | None = None,
 ) -> SuiteOutcome:
-    """Run every entry; results come back in suite order whatever ``jobs`` is."""
-    outcome = SuiteOutcome()
-    total = len(entries)
-    done = 0
-    if jobs <= 1:
-        try:
-            for e in entries:
-                res = run_scenario_file(e.path, out_dir / e.out_name, opts)
-                outcome.results.append(res)
-                done += 1
-                if progress:
-                    progress(done, total, res)
-        except KeyboardInterrupt:
-            outcome.interrupted = True
-        return outcome
-    return _run_parallel(entries, out_dir, opts, jobs, progress)
-
-
-def _interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
-
-
-def _worker(tasks: Any, results: Any, out_dir: Path, opts: RunOptions) -> None:
-    """A worker process: run scenarios from ``tasks`` until the sentinel None.
-
-    Ctrl-C is the parent's to handle (SIGINT ignored here); the parent stops a
-    worker with SIGTERM, which interrupts the running scenario like Ctrl-C
-    would, so it writes what it recorded.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        while (item := tasks.get()) is not None:
-            index, path, out_name = item
-            results.put((index, run_scenario_file(path, out_dir / out_name, opts)))
-    except KeyboardInterrupt:
-        return
-
-
-def _run_parallel(entries: Sequence[SuiteEntry], out_dir: Path, opts: RunOptions, jobs: int,
-                  progress: Callable[[int, int, ScenarioResult], None] | None) -> SuiteOutcome:
-    """``jobs`` worker processes fed from one task queue; results in suite order."""
-    ctx: Any = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    tasks, results = ctx.Queue(), ctx.Queue()
-    for i, e in enumerate(entries):
-        tasks.put((i, e.path, e.out_name))
-    for _ in range(jobs):
-        tasks.put(None)
-    procs = [ctx.Process(target=_worker, args=(tasks, results, out_dir, opts), daemon=True)
-             for _ in range(min(jobs, len(entries)))]
-    for p in procs:
-        p.start()
-    outcome = SuiteOutcome()
-    by_index: dict[int, ScenarioResult] = {}
-    try:
-        while len(by_index) < len(entries):
-            try:
-                index, res = results.get(timeout=_POLL_S)
-            except queue.Empty:
-                if not any(p.is_alive() for p in procs):
-                    break  # every worker is gone (killed from outside): report what came back
-                continue
-            by_index[index] = res
-            if progress:
-                progress(len(by_index), len(entries), res)
-    except KeyboardInterrupt:
-        outcome.interrupted = True
-        for p in procs:
-            if p.is_alive():
-                p.terminate()  # SIGTERM: the running scenario writes what it recorded
-    finally:
-        for p in procs:
-            p.join(timeout=_JOIN_S)
-            if p.is_alive():
-                p.kill()
-                p.join()
-        while True:  # results that arrived while stopping
-            try:
-                index, res = results.get_nowait()
-            except queue.Empty:
-                break
-            by_index[index] = res
-    if not outcome.interrupted and len(by_index) < len(entries):
-        outcome.interrupted = True  # workers died before finishing
-    outcome.results = [by_index[i] for i in sorted(by_index)]
-    return outcome
+    """Run every entry on ``executor`` (default: :func:`hil.executors.local_executor`
+    with ``jobs``); results come back in suite order whatever the executor."""
+    tasks = [Task(i, e.path, out_dir / e.out_name) for i, e in enumerate(entries)]
+    ex = executor if executor is not None else local_executor(jobs)
+    done = ex.run(tasks, opts, progress)
+    return SuiteOutcome(results=done.results, interrupted=done.interrupted)
 
 
 def timestamp_dir(base: Path) -> Path:

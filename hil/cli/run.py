@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.cli.common import make_output_dir
+from hil.executors import add_executor_args, make_executor
 from hil.report import ScenarioResult, format_summary_table, write_junit_xml, write_report_json
 from hil.runner import RunOptions, suite_meets_expectations
 from hil.suite import load_suite, run_suite, timestamp_dir
@@ -33,8 +34,7 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=None, help="override every scenario's seed")
     p.add_argument("-k", dest="patterns", action="append", default=[], metavar="PATTERN",
                    help="only scenarios whose name or path contains PATTERN (repeatable)")
-    p.add_argument("-j", dest="jobs", type=int, default=1, metavar="N",
-                   help="run in N worker processes (same results)")
+    add_executor_args(p)
     p.add_argument("--update-golden", action="store_true",
                    help="store each scenario's command stream as its golden reference")
     p.add_argument("--no-trace", action="store_true", help="do not write trace.rrd")
@@ -67,14 +67,18 @@ def _do_run(args: argparse.Namespace) -> int:
     if not entries:
         print("hil run: error: -k: no scenario matches", file=sys.stderr)
         return 2
+    executor = make_executor(args.executor, args.jobs, args.address)  # before any output
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
     make_output_dir(out)
     opts = RunOptions(realtime=args.realtime, seed=args.seed, trace=not args.no_trace,
                       can_log_suffix=None if args.can_log == "none" else "." + args.can_log,
                       update_golden=args.update_golden)
     t0 = time.monotonic()
-    outcome = run_suite(entries, out, opts, jobs=args.jobs, progress=_progress(args.quiet))
+    with executor:
+        outcome = run_suite(entries, out, opts, progress=_progress(args.quiet),
+                            executor=executor)
     meta = {"paths": [str(p) for p in args.paths], "out": str(out), "jobs": args.jobs,
+            **executor.describe(),
             "realtime": args.realtime, "seed": args.seed, "interrupted": outcome.interrupted,
             "wall_s": round(time.monotonic() - t0, 3)}
     write_report_json(out / "report.json", outcome.results, meta)

@@ -1,0 +1,260 @@
+"""Executors: where the scenarios of a suite, a campaign or a sweep run.
+
+One seam (:class:`Executor`), three backends:
+
+- :class:`InlineExecutor`: in this process, one after the other (``-j 1``);
+- :class:`ProcessExecutor`: ``jobs`` worker processes of our own on this host
+  (``-j N``), fed from one task queue;
+- ``RayExecutor`` (:mod:`hil.executors_ray`, the optional ``qolo-hil[cluster]``
+  extra): Ray tasks on an embedded local instance or on a cluster.
+
+Every backend runs :class:`Task` s with the same :class:`~hil.runner.RunOptions`
+through :func:`~hil.runner.run_scenario_file` and hands back the results in
+task order whatever order they finished in, so reports do not depend on the
+executor. Ctrl-C stops the outstanding work, the running scenarios write what
+they recorded, and :class:`ExecOutcome` holds what finished with
+``interrupted`` set.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import queue
+import signal
+import sys
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType, TracebackType
+from typing import Any
+
+from firmware_bridge.errors import ConfigError
+from hil.report import ScenarioResult
+from hil.runner import RunOptions, run_scenario_file
+
+#: how often the parent looks for dead workers, and how long it waits for one to stop, s
+_POLL_S = 0.5
+_JOIN_S = 30.0
+#: executor names the command line accepts
+EXECUTOR_NAMES = ("local", "ray")
+#: what to tell a user who asks for Ray without it
+RAY_INSTALL_HINT = "Ray is not installed: pip install 'qolo-hil[cluster]'"
+
+Progress = Callable[[int, int, ScenarioResult], None]
+
+
+@dataclass(frozen=True)
+class Task:
+    """One scenario run: its file and the folder its outputs go to."""
+
+    index: int
+    path: Path
+    out_dir: Path
+
+
+@dataclass
+class ExecOutcome:
+    """What came back: results in task order (those that finished), and whether
+    the run was interrupted (Ctrl-C, or workers lost) before every task finished."""
+
+    results: list[ScenarioResult] = field(default_factory=list)
+    interrupted: bool = False
+
+
+class Executor(ABC):
+    """Runs tasks; a context manager (``close`` releases workers or a cluster connection)."""
+
+    name: str = "executor"
+
+    @abstractmethod
+    def run(self, tasks: Sequence[Task], opts: RunOptions,
+            progress: Progress | None = None) -> ExecOutcome:
+        """Run every task; ``progress(done, total, result)`` after each one that finishes.
+
+        Returns the results in task order. Never raises KeyboardInterrupt: an
+        interrupt ends the run with ``interrupted`` set and what finished.
+        """
+
+    def describe(self) -> dict[str, Any]:
+        """What the report's ``meta`` records about this executor."""
+        return {"executor": self.name}
+
+    def close(self) -> None:
+        """Release what the executor holds (safe to call twice)."""
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def run_task(task: Task, opts: RunOptions) -> ScenarioResult:
+    """Run one task in this process (what every backend calls in the end)."""
+    return run_scenario_file(task.path, task.out_dir, opts)
+
+
+class InlineExecutor(Executor):
+    """In this process, in task order."""
+
+    name = "local"
+
+    def run(self, tasks: Sequence[Task], opts: RunOptions,
+            progress: Progress | None = None) -> ExecOutcome:
+        outcome = ExecOutcome()
+        try:
+            for t in tasks:
+                res = run_task(t, opts)
+                outcome.results.append(res)
+                if progress:
+                    progress(len(outcome.results), len(tasks), res)
+        except KeyboardInterrupt:
+            outcome.interrupted = True
+        return outcome
+
+    def describe(self) -> dict[str, Any]:
+        return {"executor": self.name, "jobs": 1}
+
+
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
+def _worker(tasks: Any, results: Any, opts: RunOptions) -> None:
+    """A worker process: run tasks from ``tasks`` until the sentinel None.
+
+    Ctrl-C is the parent's to handle (SIGINT ignored here); the parent stops a
+    worker with SIGTERM, which interrupts the running scenario like Ctrl-C
+    would, so it writes what it recorded.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        while (task := tasks.get()) is not None:
+            results.put((task.index, run_task(task, opts)))
+    except KeyboardInterrupt:
+        return
+
+
+class ProcessExecutor(Executor):
+    """``jobs`` worker processes of our own on this host, fed from one task queue."""
+
+    name = "local"
+
+    def __init__(self, jobs: int) -> None:
+        if jobs < 1:
+            raise ConfigError("-j", str(jobs), "expected a whole number >= 1")
+        self.jobs = jobs
+
+    def describe(self) -> dict[str, Any]:
+        return {"executor": self.name, "jobs": self.jobs}
+
+    def run(self, tasks: Sequence[Task], opts: RunOptions,
+            progress: Progress | None = None) -> ExecOutcome:
+        ctx: Any = multiprocessing.get_context(
+            "fork" if sys.platform.startswith("linux") else "spawn")
+        tq, rq = ctx.Queue(), ctx.Queue()
+        order = {t.index: k for k, t in enumerate(tasks)}
+        for t in tasks:
+            tq.put(t)
+        for _ in range(self.jobs):
+            tq.put(None)
+        procs = [ctx.Process(target=_worker, args=(tq, rq, opts), daemon=True)
+                 for _ in range(min(self.jobs, len(tasks)))]
+        for p in procs:
+            p.start()
+        outcome = ExecOutcome()
+        by_index: dict[int, ScenarioResult] = {}
+        try:
+            while len(by_index) < len(tasks):
+                try:
+                    index, res = rq.get(timeout=_POLL_S)
+                except queue.Empty:
+                    if not any(p.is_alive() for p in procs):
+                        break  # every worker is gone (killed from outside): report what came back
+                    continue
+                by_index[index] = res
+                if progress:
+                    progress(len(by_index), len(tasks), res)
+        except KeyboardInterrupt:
+            outcome.interrupted = True
+            for p in procs:
+                if p.is_alive():
+                    p.terminate()  # SIGTERM: the running scenario writes what it recorded
+        finally:
+            for p in procs:
+                p.join(timeout=_JOIN_S)
+                if p.is_alive():
+                    p.kill()
+                    p.join()
+            while True:  # results that arrived while stopping
+                try:
+                    index, res = rq.get_nowait()
+                except queue.Empty:
+                    break
+                by_index[index] = res
+        if not outcome.interrupted and len(by_index) < len(tasks):
+            outcome.interrupted = True  # workers died before finishing
+        outcome.results = [by_index[i] for i in sorted(by_index, key=order.__getitem__)]
+        return outcome
+
+
+def local_executor(jobs: int = 1) -> Executor:
+    """``-j 1``: this process; ``-j N``: N worker processes.
+
+    Raises:
+        ConfigError: ``jobs`` < 1.
+    """
+    if jobs < 1:
+        raise ConfigError("-j", str(jobs), "expected a whole number >= 1")
+    return InlineExecutor() if jobs == 1 else ProcessExecutor(jobs)
+
+
+def make_executor(kind: str, jobs: int = 1, address: str | None = None) -> Executor:
+    """The executor a command line asks for (``--executor``, ``-j``, ``--address``).
+
+    ``ray`` with no address starts an embedded local instance with ``jobs``
+    CPUs (workers); with one (``auto``, ``ray://HOST:PORT`` or ``HOST:PORT``)
+    it connects to that cluster, checking first that it answers.
+
+    Raises:
+        ConfigError: an unknown kind, ``jobs`` < 1, ``--address`` without Ray,
+            Ray not installed (with how to install it), or an address that does
+            not answer.
+    """
+    if kind not in EXECUTOR_NAMES:
+        raise ConfigError("--executor", kind, f"expected one of: {', '.join(EXECUTOR_NAMES)}")
+    if jobs < 1:
+        raise ConfigError("-j", str(jobs), "expected a whole number >= 1")
+    if kind == "local":
+        if address is not None:
+            raise ConfigError("--address", address, "only with --executor ray")
+        return local_executor(jobs)
+    try:
+        from hil.executors_ray import RayExecutor
+    except ImportError as err:
+        if (err.name or "").split(".")[0] != "ray":
+            raise
+        raise ConfigError("--executor", "ray", RAY_INSTALL_HINT) from None
+    return RayExecutor(address=address, num_cpus=jobs)
+
+
+def add_executor_args(p: Any, *, default_jobs: int = 1) -> None:
+    """``-j N``, ``--executor local|ray`` and ``--address`` on an argparse parser."""
+    p.add_argument("-j", dest="jobs", type=int, default=default_jobs, metavar="N",
+                   help="N worker processes (local) or Ray workers of an embedded "
+                   f"instance (default {default_jobs}; same results)")
+    p.add_argument("--executor", choices=EXECUTOR_NAMES, default="local",
+                   help="local processes (default) or Ray (needs qolo-hil[cluster])")
+    p.add_argument("--address", default=None, metavar="auto|ray://HOST:PORT",
+                   help="with --executor ray: the cluster to use (default: an embedded "
+                   "local instance)")
+
+
+__all__ = [
+    "EXECUTOR_NAMES", "RAY_INSTALL_HINT", "ExecOutcome", "Executor", "InlineExecutor",
+    "ProcessExecutor", "Progress", "Task", "add_executor_args", "local_executor",
+    "make_executor", "run_task",
+]
