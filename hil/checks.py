@@ -21,6 +21,11 @@ Checks (name: rule):
   ``v_cmd >= v_cmd[previous row] - CMD_EPS``; and after each closing of the
   gate, ``v_cmd >= -CMD_EPS`` (or the gate open again) by
   ``|v|/a_max + T + TIME_EPS`` (``v`` the command on the row before closing).
+- ``gate.standstill``: at each opening of the gate (``backward_gate`` 0→1
+  on row ``i``), some row in ``[t_i - T_i - T - TIME_EPS, t_i)`` has
+  ``|v_cmd| < standstill_v + CMD_EPS`` and ``|omega_cmd| < standstill_omega +
+  CMD_EPS`` (the gate opens only at standstill; it sees the command of a tick
+  up to one intent period and one motion tick before the row that shows it).
 - ``interlock.start``: an epoch starts at t = 0 and at each fault reset
   (``fault_latched`` 1→0); it is armed at the first row where ``pressure <
   p_neutral`` has held, since the later of the epoch start and the start of
@@ -314,6 +319,28 @@ def check_gate(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
     return [ref, stop]
 
 
+def check_gate_standstill(sig: Signals, ctx: CheckContext) -> CheckResult:
+    """The backward gate opens only at standstill (m/s, rad/s)."""
+    name, t = "gate.standstill", _col(sig, "t_s")
+    opens = _rises(_col(sig, "backward_gate"))
+    if opens.size == 0:
+        return CheckResult(name, "pass", "the gate never opened")
+    s = ctx.vehicle.safety
+    v, w = np.abs(_col(sig, "v_cmd_mps")), np.abs(_col(sig, "omega_cmd_radps"))
+    still = (v < s.standstill_v_mps + CMD_EPS) & (w < s.standstill_omega_radps + CMD_EPS)
+    look_s = (ctx.intent_period_ns + ctx.motion_period_ns) / NS_PER_S + TIME_EPS
+    firsts = np.searchsorted(t, t[opens] - look_s)
+    for i, lo in zip(opens, firsts, strict=True):
+        if not still[lo:i].any():
+            k = lo + int(np.argmin(v[lo:i])) if i > lo else i
+            msg = (f"gate opened at t = {_f(t[i])} s with v_cmd = {_f(v[k])} m/s, omega_cmd = "
+                   f"{_f(w[k])} rad/s (standstill: below {_f(s.standstill_v_mps)} m/s, "
+                   f"{_f(s.standstill_omega_radps)} rad/s)")
+            return CheckResult(name, "fail", msg, float(t[i]), float(v[k]), s.standstill_v_mps)
+    return CheckResult(name, "pass", f"the gate opened {opens.size} time(s), each at standstill",
+                       float(t[opens[0]]), None, s.standstill_v_mps)
+
+
 def _region(n: int, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """Boolean mask of the union of ``[starts[k], ends[k])`` row ranges."""
     d = np.zeros(n + 1, dtype=np.int64)
@@ -468,6 +495,7 @@ def run_checks(signals: Signals, ctx: CheckContext) -> list[CheckResult]:
         *check_speed(signals, ctx),
         *check_accel(signals, ctx),
         *check_gate(signals, ctx),
+        check_gate_standstill(signals, ctx),
         check_interlock(signals, ctx),
         *check_stops(signals, ctx),
         *check_cycle(signals, ctx),

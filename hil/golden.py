@@ -17,6 +17,7 @@ a new scenario is not a regression, and the report shows it.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import zipfile
@@ -98,6 +99,17 @@ def write_golden(
             info = zipfile.ZipInfo(name + ".npy", date_time=_ZIP_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
             zf.writestr(info, buf.getvalue())
+
+
+def stream_digest(signals: Signals, rate_hz: int = GOLDEN_RATE_HZ) -> str:
+    """SHA-256 (hex) of the golden columns as :func:`write_golden` stores them:
+    two runs with equal digests have equal golden references (bit for bit)."""
+    arrays = decimate(signals, _step(signals["t_s"], rate_hz))
+    h = hashlib.sha256()
+    for name in ("t_s", *GOLDEN_COLUMNS):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(arrays[name]).tobytes())
+    return h.hexdigest()
 
 
 def read_golden(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

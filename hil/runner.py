@@ -28,7 +28,7 @@ from firmware_bridge.scheduler import Scheduler
 from hil import scenario as sc
 from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
 from hil.expectations import evaluate
-from hil.golden import compare_golden, golden_path, write_golden
+from hil.golden import compare_golden, golden_path, stream_digest, write_golden
 from hil.metrics import metrics_from_columns
 from hil.replay_adc import ReplayAdc
 from hil.report import ScenarioResult
@@ -231,6 +231,7 @@ def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: S
     metrics: dict[str, Any] = dict(
         metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict())
     metrics["real_time_factor"] = round(duration_s / wall_s, 2) if wall_s > 0 else None
+    metrics["command_sha256"] = stream_digest(signals)  # the golden stream's digest
     outputs = {"signals": str(out_dir / "signals.csv")}
     if can_log is not None:
         outputs["can_log"] = str(can_log)
@@ -260,6 +261,7 @@ def close_trace(trace: TraceWriter, rig: Rig, signals: Signals) -> None:
 
 def scenario_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals, sched: Scheduler,
                 opts: RunOptions) -> list[CheckResult]:
+    vehicle = scn.resolved.judge  # checks_vehicle when the scenario names one
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, vehicle))
               for f in scn.faults]
     jitter_p99 = jitter_bound = None

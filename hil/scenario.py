@@ -217,6 +217,10 @@ class Scenario(_Strict):
     name: Name | None = Field(None, description="default: the file stem")
     description: Name = Field(description="what this scenario proves")
     vehicle: Name = Field(description="a shipped vehicle name or a path to a vehicle file")
+    checks_vehicle: Name | None = Field(
+        None, description="the vehicle (shipped name or path) whose limits and timing bounds "
+        "the always-on checks judge against; default: vehicle (e.g. a tuned or doctored "
+        "vehicle file judged against the shipped one)")
     profile: Name | None = Field(None, description="rider profile file; default: nominal")
     calibrate: Calibrate | None = None
     duration_s: PosFloat
@@ -263,6 +267,13 @@ class Resolved:
     rider: RiderSpec
     replay_path: Path | None
     recording: Recording | None
+    checks_vehicle: VehicleConfig | None = None
+    checks_vehicle_path: Path | None = None
+
+    @property
+    def judge(self) -> VehicleConfig:
+        """The vehicle the always-on checks judge against (``checks_vehicle`` or ``vehicle``)."""
+        return self.checks_vehicle if self.checks_vehicle is not None else self.vehicle
 
 
 def _error(path: Path, node: Any, loc: tuple[int | str, ...], msg: str,
@@ -299,16 +310,16 @@ def _relative(path: Path, value: str) -> Path:
     return p if p.is_absolute() else path.parent / p
 
 
-def _resolve_vehicle(path: Path, value: str) -> Path:
+def _resolve_vehicle(path: Path, value: str, key: str = "vehicle") -> Path:
     if value.endswith((".yaml", ".yml")) or "/" in value:
         p = _relative(path, value)
         if not p.exists():
-            raise _Bad(("vehicle",), f"vehicle file not found: {p}", value)
+            raise _Bad((key,), f"vehicle file not found: {p}", value)
         return p
     try:
         return resolve_vehicle_path(value)
     except ConfigError as err:
-        raise _Bad(("vehicle",), err.expected, value) from None
+        raise _Bad((key,), err.expected, value) from None
 
 
 class _Bad(Exception):
@@ -464,7 +475,15 @@ def _resolve(p: Path, node: Any, scn: Scenario) -> Resolved:
             raise _Bad(("replay",), f"recording file not found: {rpath}", scn.replay)
         rec = read_recording_csv(rpath, vehicle)
     _check_names(scn, vehicle, rider)
-    return Resolved(p, vpath, vehicle, ppath, profile, rider, rpath, rec)
+    judge = jpath = None
+    if scn.checks_vehicle is not None:
+        jpath = _resolve_vehicle(p, scn.checks_vehicle, "checks_vehicle")
+        judge = load_vehicle(jpath)
+        if (judge.channels, judge.motion.rate_hz, judge.intent.rate_hz) != (
+                vehicle.channels, vehicle.motion.rate_hz, vehicle.intent.rate_hz):
+            raise _Bad(("checks_vehicle",), "expected a vehicle with the same channels and "
+                       "task rates as vehicle", scn.checks_vehicle)
+    return Resolved(p, vpath, vehicle, ppath, profile, rider, rpath, rec, judge, jpath)
 
 
 def scenario_json_schema() -> dict[str, Any]:

@@ -24,6 +24,7 @@ A_MAX, ALPHA_MAX, A_EM, ALPHA_EM = 1.5, 4.5, 3.0, 9.0
 WHEEL_MAX = 1200.0 / 12.64 * 2.0 * math.pi / 60.0
 R_WHEEL, HALF_TRACK = 0.152, 0.274
 HOLD_S, P_NEUTRAL = 1.0, 700.0
+STANDSTILL_V, STANDSTILL_W = 0.05, 0.1  # the backward gate opens only below these
 T = 0.002  # motion tick, s
 FAULT_AT, RESET_AT = 12.0, 14.0
 
@@ -38,6 +39,8 @@ def test_restated_limits_match_the_vehicle_file() -> None:
     assert VEHICLE.geometry.wheel_max_radps == pytest.approx(WHEEL_MAX)
     assert VEHICLE.safety.neutral_hold_s == HOLD_S and VEHICLE.intent.p_neutral == P_NEUTRAL
     assert VEHICLE.motion.rate_hz * T == pytest.approx(1.0)
+    s = VEHICLE.safety
+    assert (s.standstill_v_mps, s.standstill_omega_radps) == (STANDSTILL_V, STANDSTILL_W)
 
 
 def _pressure(t: float, cruise_until: float) -> float:
@@ -165,6 +168,7 @@ def test_clean_drive_passes_every_check() -> None:
         "accel.omega",
         "gate.v_ref",
         "gate.reverse_stop",
+        "gate.standstill",
         "interlock.start",
         "stop.release",
         "stop.fault",
@@ -299,3 +303,22 @@ def test_fault_latched_to_the_end_of_the_run() -> None:
     assert r["stop.fault"].passed and r["interlock.start"].passed, r
     r = results(doctored(fault_latched=(12.0, 16.1, 1.0), v_cmd_mps=(15.0, None, 0.01)))
     assert r["stop.fault"].verdict == "fail" and r["stop.fault"].t_s == pytest.approx(15.0)
+
+
+# -- gate.standstill: the gate opens only at standstill --------------------------------
+@given(v=st.floats(-1.5, 1.5), w=st.floats(-1.0, 1.0))
+def test_gate_opening_is_judged_against_standstill(v: float, w: float) -> None:
+    # the command holds (v, w) for the intent period and tick before the gate opens at 6 s
+    sig = doctored(v_cmd_mps=(5.9, 6.0, v), omega_cmd_radps=(5.9, 6.0, w))
+    r = results(sig)["gate.standstill"]
+    at_standstill = abs(v) < STANDSTILL_V and abs(w) < STANDSTILL_W
+    assert r.passed == at_standstill, r
+    if not r.passed:
+        assert r.t_s == pytest.approx(6.0) and r.bound == STANDSTILL_V
+
+
+def test_gate_opening_at_cruise_speed_fails() -> None:
+    sig = doctored(backward_gate=(3.0, 3.5, 1.0))  # opens at 3 s, cruising at 1.2 m/s
+    r = results(sig)["gate.standstill"]
+    assert not r.passed and r.t_s == pytest.approx(3.0) and r.value == pytest.approx(1.2)
+    assert results(CLEAN)["gate.standstill"].passed
