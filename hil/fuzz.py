@@ -167,11 +167,11 @@ class TorsoInput(InputKind):
         # after a neutral start, the next segment comes once the start interlock can arm
         t0 = min(HOLD_MARGIN * ctx.vehicle.safety.neutral_hold_s, dur / 2) if neutral_first else 0
         k = draw.integer(0, MAX_SEGMENTS - 1)
-        starts = [0.0, *(t0 + t for t in _times(draw, k, dur - t0))]
+        starts = [0.0, *(round(t0 + t, 6) for t in _times(draw, k, dur - t0))]
         segs: list[dict[str, Any]] = []
         for i, t in enumerate(starts):
             end = starts[i + 1] if i + 1 < len(starts) else dur
-            seg: dict[str, Any] = {"t_s": round(t, 6)}
+            seg: dict[str, Any] = {"t_s": t}
             if i == 0 and neutral_first:
                 seg["posture"] = "neutral"
             elif draw.chance(P_POSTURE):
@@ -180,7 +180,7 @@ class TorsoInput(InputKind):
                 seg["cop"] = draw.uniform(-1.0, 1.0, FRACTION_STEP)
                 seg["pressure"] = draw.uniform(0.0, 1.0, FRACTION_STEP)
             if i > 0 and draw.chance(P_RAMP):
-                ramp = draw.uniform(0.0, min(MAX_RAMP_S, end - t), TIME_STEP_S)
+                ramp = draw.uniform(0.0, min(MAX_RAMP_S, round(end - t, 6)), TIME_STEP_S)
                 if ramp > 0 and t + ramp <= end:
                     seg["ramp_s"] = ramp
             segs.append(seg)
@@ -295,10 +295,11 @@ def generate(spec: FuzzSpec, vehicle: VehicleConfig, index: int) -> dict[str, An
 
 
 def parse_duration_range(text: str) -> tuple[float, float]:
-    """``A..B`` (s) → (A, B), inside :data:`DURATION_BOUNDS_S` and not empty.
+    """``A..B`` (s) → (A, B), inside :data:`DURATION_BOUNDS_S`, not empty, in steps of
+    :data:`TIME_STEP_S` (so every generated time is on that grid).
 
     Raises:
-        ConfigError: not ``A..B``, empty (A > B), or beyond the bounds.
+        ConfigError: not ``A..B``, empty (A > B), beyond the bounds, or finer than the step.
     """
     lo_s, sep, hi_s = text.partition("..")
     try:
@@ -306,6 +307,8 @@ def parse_duration_range(text: str) -> tuple[float, float]:
     except ValueError:
         raise ConfigError("--duration-s", text, "expected A..B in seconds, e.g. 4..12") from None
     b_lo, b_hi = DURATION_BOUNDS_S
+    if any(abs(round(x / TIME_STEP_S) * TIME_STEP_S - x) > 1e-9 for x in (lo, hi)):
+        raise ConfigError("--duration-s", text, f"expected seconds in steps of {TIME_STEP_S:g}")
     if not lo <= hi:
         raise ConfigError("--duration-s", text, "empty range: A must not exceed B")
     if not (b_lo <= lo and hi <= b_hi):
