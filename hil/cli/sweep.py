@@ -1,0 +1,71 @@
+"""``hil sweep SWEEP.yaml``: a grid of runs, a table of verdicts and metrics per cell.
+
+Exit 0 when every cell is OK (each run met its expected verdict), 1 when any
+is not, 2 on bad input (nothing run), 130 when interrupted (what finished is
+written, marked not OK).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from hil.campaign import write_reports
+from hil.cli.common import make_output_dir
+from hil.executors import Task, add_executor_args, make_executor
+from hil.report import ScenarioResult
+from hil.runner import RunOptions
+from hil.suite import timestamp_dir
+from hil.sweep import cell_table, format_cell_table, load_sweep, write_runs
+
+
+def add_subparser(sub: Any) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="run a grid over riders, profiles, scenarios and vehicle parameters",
+        description="Run every scenario of a sweep file in every cell of its grid (riders, "
+        "profiles, vehicle parameters as dotted keys); print and write (report.json) a "
+        "table of verdicts and metrics per cell.",
+    )
+    p.add_argument("sweep", type=Path, metavar="SWEEP.yaml", help="the sweep file")
+    add_executor_args(p)
+    p.add_argument("--trace", action="store_true", help="write trace.rrd and the CAN log per run")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default runs/<timestamp>/)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_do_sweep)
+
+
+def _do_sweep(args: argparse.Namespace) -> int:
+    sw, scenarios, cells = load_sweep(args.sweep)
+    executor = make_executor(args.executor, args.jobs, args.address)  # before any output
+    out = args.out if args.out is not None else timestamp_dir(Path("runs"))
+    make_output_dir(out)
+    with executor:
+        runs = write_runs(args.sweep, sw, scenarios, cells, out)
+        tasks = [Task(i, r.path, out / r.out_name) for i, r in enumerate(runs)]
+        opts = RunOptions(trace=args.trace, can_log_suffix=".blf" if args.trace else None)
+        start = time.monotonic()
+
+        def show(done: int, total: int, res: ScenarioResult) -> None:
+            if not args.quiet:
+                print(f"{done:>5}/{total} {res.name:<48.48} {res.outcome:<6} "
+                      f"{time.monotonic() - start:7.1f} s", file=sys.stderr, flush=True)
+
+        done = executor.run(tasks, opts, show)
+        meta = {"command": "sweep", "sweep": str(args.sweep), "cells": len(cells),
+                "runs": len(runs), "judge": sw.judge, "out": str(out), **executor.describe(),
+                "wall_s": round(time.monotonic() - start, 3)}
+    table = cell_table(runs, done.results)
+    write_reports(out, done.results, meta, interrupted=done.interrupted, total=len(runs),
+                  extra={"cells": table})
+    print(format_cell_table(table))
+    print(f"outputs: {out}/ (report.json with a 'cells' table, junit.xml, cells/)")
+    if done.interrupted:
+        print(f"hil sweep: interrupted after {len(done.results)} of {len(runs)} runs",
+              file=sys.stderr)
+        return 130
+    return 0 if all(r["ok"] for r in table) else 1
