@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType, TracebackType
-from typing import Any
+from typing import Any, Self
 
 from firmware_bridge.errors import ConfigError
 from hil.report import ScenarioResult
@@ -83,7 +83,7 @@ class Executor(ABC):
     def close(self) -> None:
         """Release what the executor holds (safe to call twice)."""
 
-    def __enter__(self) -> Executor:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,

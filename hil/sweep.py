@@ -271,7 +271,7 @@ def write_runs(sweep_path: str | Path, sw: SweepFile, scenarios: Sequence[Path],
     return runs
 
 
-def _agg(values: list[float], how: str) -> float | None:
+def _agg(values: Sequence[Any], how: str) -> float | None:
     xs = [v for v in values if isinstance(v, int | float) and math.isfinite(v)]
     if not xs:
         return None

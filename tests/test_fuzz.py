@@ -20,7 +20,7 @@ from hil.executors import InlineExecutor
 from hil.fuzz import FuzzSpec, generate, make_spec
 from hil.runner import RunOptions, run_scenario_file
 from hil.scenario import FAULT_KINDS, load_scenario
-from hil.shrink import size, write_yaml
+from hil.shrink import write_yaml
 
 REPO = Path(__file__).resolve().parents[1]
 DOCTORED = REPO / "scenarios" / "negative" / "vehicles" / "qolo_standstill_2mps.yaml"
@@ -168,3 +168,18 @@ def test_cli_campaign_reports_every_scenario(tmp_path: Path,
     assert rep["meta"]["seed"] == 2 and rep["summary"]["planned"] == 3
     assert all(len(s["metrics"]["command_sha256"]) == 64 for s in rep["scenarios"])
     assert (out / "junit.xml").is_file() and len(list((out / "scenarios").glob("*.yaml"))) == 3
+
+
+def test_checks_vehicle_must_share_channels_and_rates(tmp_path: Path) -> None:
+    from firmware_bridge.errors import ConfigError
+
+    base = {"description": "judge", "vehicle": str(DOCTORED), "duration_s": 2.0,
+            "input": [{"t_s": 0.0, "posture": "neutral"}]}
+    scn = load_scenario(write_yaml({**base, "checks_vehicle": "qolo"}, tmp_path / "a.yaml"))
+    assert scn.resolved.judge.safety.standstill_v_mps < scn.resolved.vehicle.safety.standstill_v_mps
+    assert load_scenario(write_yaml(base, tmp_path / "b.yaml")).resolved.judge.safety \
+        .standstill_v_mps == scn.resolved.vehicle.safety.standstill_v_mps
+    with pytest.raises(ConfigError, match=r"checks_vehicle: .*same channels"):
+        load_scenario(write_yaml({**base, "checks_vehicle": "qolo_row8"}, tmp_path / "c.yaml"))
+    with pytest.raises(ConfigError, match="checks_vehicle"):
+        load_scenario(write_yaml({**base, "checks_vehicle": "nope"}, tmp_path / "d.yaml"))

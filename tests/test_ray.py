@@ -19,11 +19,11 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from hil.campaign import write_campaign  # noqa: E402
-from hil.executors import InlineExecutor, Task  # noqa: E402
-from hil.executors_ray import RayExecutor, scenario_files  # noqa: E402
-from hil.fuzz import make_spec  # noqa: E402
-from hil.runner import RunOptions  # noqa: E402
+from hil.campaign import write_campaign
+from hil.executors import InlineExecutor, Task
+from hil.executors_ray import RayExecutor, scenario_files
+from hil.fuzz import make_spec
+from hil.runner import RunOptions
 
 pytestmark = pytest.mark.ray
 

@@ -1,0 +1,123 @@
+"""Campaign throughput per executor, and the per-task overhead of Ray against a local process.
+
+``python -m bench.campaign_bench [--n N] [--tiny M] [--json out.json]``
+
+In one run, on this machine: the same generated campaign (``hil fuzz``'s
+generator, seed 1, qolo, every fault kind, 4..8 s scenarios) on the inline
+executor (``-j 1``), two worker processes (``-j 2``) and an embedded Ray
+instance with 2 CPUs; then ``M`` tiny scenarios (0.1 s of simulated time, so the
+run itself is a few ms) on the same three, to isolate what each executor adds
+per task. Ray's start and shutdown are timed apart and left out of the
+throughput. A benchmark, not a test: nothing here asserts a bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from bench.machine import machine_info
+from hil.campaign import write_campaign
+from hil.executors import Executor, InlineExecutor, ProcessExecutor, Task
+from hil.fuzz import make_spec
+from hil.runner import RunOptions
+from hil.shrink import write_yaml
+
+OPTS = RunOptions(trace=False, can_log_suffix=None)
+WORKERS = 2
+TINY_DURATION_S = 0.1
+
+
+def _tiny(folder: Path, m: int) -> list[Path]:
+    return [write_yaml({"name": f"tiny_{i:04d}", "description": "executor overhead probe",
+                        "vehicle": "qolo", "duration_s": TINY_DURATION_S, "seed": i,
+                        "input": [{"t_s": 0.0, "posture": "neutral"}]},
+                       folder / f"tiny_{i:04d}.yaml") for i in range(m)]
+
+
+def _timed(ex: Executor, paths: list[Path], out: Path) -> dict[str, Any]:
+    tasks = [Task(i, p, out / p.stem) for i, p in enumerate(paths)]
+    t0 = time.perf_counter()
+    done = ex.run(tasks, OPTS)
+    wall = time.perf_counter() - t0
+    sim = sum(r.duration_s for r in done.results)
+    return {"tasks": len(tasks), "finished": len(done.results), "wall_s": round(wall, 3),
+            "scenarios_per_s": round(len(done.results) / wall, 2),
+            "sim_s_per_wall_s": round(sim / wall, 1),
+            "verdicts": sorted(r.verdict for r in done.results)}
+
+
+def run(n: int = 40, tiny: int = 40) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        spec, veh = make_spec("qolo", n, 1, "4..8", "all", "nominal")
+        paths = write_campaign(spec, veh, root / "camp")
+        tiny_paths = _tiny(root / "tiny", tiny)
+        res: dict[str, Any] = {"machine": machine_info(), "n": n, "tiny": tiny,
+                               "workers": WORKERS, "executors": {},
+                               "loadavg_1min_before": round(os.getloadavg()[0], 2)}
+        execs: list[tuple[str, Any]] = [("j1", InlineExecutor), ("j2", lambda: ProcessExecutor(2))]
+        try:
+            from hil.executors_ray import RayExecutor
+
+            def make_ray() -> Executor:
+                t0 = time.perf_counter()
+                ex = RayExecutor(num_cpus=WORKERS)
+                res["ray_start_s"] = round(time.perf_counter() - t0, 2)
+                return ex
+            execs.append(("ray2", make_ray))
+        except ImportError:
+            res["ray"] = "not installed (pip install 'qolo-hil[cluster]')"
+        for name, make in execs:
+            ex = make()
+            try:
+                _timed(ex, tiny_paths[:4], root / f"warm_{name}")  # workers up, imports done
+                camp = _timed(ex, paths, root / f"out_{name}")
+                probe = _timed(ex, tiny_paths, root / f"tiny_{name}")
+            finally:
+                t0 = time.perf_counter()
+                ex.close()
+                if name == "ray2":
+                    res["ray_shutdown_s"] = round(time.perf_counter() - t0, 2)
+            workers = 1 if name == "j1" else WORKERS
+            # worker-seconds per tiny task: what the executor costs on top of the run
+            probe["worker_ms_per_task"] = round(1000 * probe["wall_s"] * workers / tiny, 2)
+            res["executors"][name] = {"campaign": camp, "tiny": probe}
+        ex_ = res["executors"]
+        base = ex_["j1"]["tiny"]["worker_ms_per_task"]
+        for name, r in ex_.items():
+            r["tiny"]["overhead_ms_per_task"] = round(r["tiny"]["worker_ms_per_task"] - base, 2)
+        res["loadavg_1min_after"] = round(os.getloadavg()[0], 2)
+        same = {k: v["campaign"]["verdicts"] for k, v in ex_.items()}
+        res["same_verdicts"] = len({tuple(v) for v in same.values()}) == 1
+        return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(prog="python -m bench.campaign_bench")
+    ap.add_argument("--n", type=int, default=40)
+    ap.add_argument("--tiny", type=int, default=40)
+    ap.add_argument("--json", type=Path, default=None)
+    a = ap.parse_args()
+    res = run(a.n, a.tiny)
+    for name, r in res["executors"].items():
+        c, t = r["campaign"], r["tiny"]
+        print(f"{name:5} campaign {c['scenarios_per_s']:6.2f} scenarios/s "
+              f"({c['sim_s_per_wall_s']:6.1f} sim s/s, {c['wall_s']:.1f} s for {c['tasks']}); "
+              f"tiny {t['worker_ms_per_task']:7.2f} worker-ms/task "
+              f"(+{t['overhead_ms_per_task']:.2f} over -j 1)")
+    for k in ("ray_start_s", "ray_shutdown_s", "same_verdicts", "loadavg_1min_before",
+              "loadavg_1min_after"):
+        if k in res:
+            print(f"{k}: {res[k]}")
+    if a.json:
+        a.json.write_text(json.dumps(res, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
