@@ -201,13 +201,13 @@ class RayExecutor(Executor):
             outcome.interrupted = True
             for ref in pending:
                 ray.cancel(ref)
-            for ref, t in pending.items():  # those that finished while we stopped
+            for ref, t in pending.items():  # those that finished (not cancelled) meanwhile
                 try:
                     done, _ = ray.wait([ref], timeout=0)
                     if done:
-                        by_index[t.index] = self._take(ref, t)
+                        by_index[t.index] = self._take(ref, t, failed_as_error=False)
                 except (ray.exceptions.RayError, KeyboardInterrupt):
-                    continue
+                    continue  # cancelled, or interrupted on its worker: did not finish
         order = {t.index: k for k, t in enumerate(tasks)}
         outcome.results = [by_index[i] for i in sorted(by_index, key=order.__getitem__)]
         if not outcome.interrupted and len(outcome.results) < len(tasks):
@@ -215,13 +215,17 @@ class RayExecutor(Executor):
         return outcome
 
     @staticmethod
-    def _take(ref: Any, task: Task) -> ScenarioResult:
-        """A finished task's result, its outputs written into the run folder."""
+    def _take(ref: Any, task: Task, failed_as_error: bool = True) -> ScenarioResult:
+        """A finished task's result, its outputs written into the run folder; a failed
+        task (its worker died) is an ``error`` result, or raises with
+        ``failed_as_error=False``."""
         try:
             res, outputs, tmp_out = ray.get(ref)
         except ray.exceptions.TaskCancelledError:
             raise
-        except ray.exceptions.RayError as err:  # a worker died: an error result
+        except ray.exceptions.RayError as err:
+            if not failed_as_error:
+                raise
             return ScenarioResult(name=task.path.stem, file=str(task.path), verdict="error",
                                   error=f"Ray task failed: {err}")
         if outputs is not None:
