@@ -31,8 +31,7 @@ from hil.fuzz import FuzzSpec, generate, vehicle_ref
 from hil.report import ScenarioResult, report_dict, write_junit_xml
 from hil.runner import RunOptions, run_scenario_file
 from hil.scenario import load_scenario
-from hil.shrink import (DEFAULT_MAX_RUNS, Shrunk, failing_check, fails_same, shrink, size,
-                        write_yaml)
+from hil.shrink import DEFAULT_MAX_RUNS, Shrunk, failing_check, fails_same, shrink, size, write_yaml
 
 SCENARIO_DIR = "scenarios"
 SHRUNK_DIR = "shrunk"
