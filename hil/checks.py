@@ -41,11 +41,17 @@ Checks (name: rule):
 
 Release/fault/gate deadlines that fall after the end of the recording pass
 with "run ended" in the detail (there is nothing to judge).
+
+Each check declares the signal columns it needs (:data:`CHECK_SIGNALS`). A
+table that lacks one (a captured CAN log rebuilds only some signals, see
+:mod:`hil.check_log`) gets that check as ``not_run``, "could not run: needs
+signal X"; it neither passes nor fails the run. ``watchdog.reaction`` also
+needs the injection times (``CheckContext.faults_known``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -55,7 +61,7 @@ from firmware_bridge.config import VehicleConfig
 from firmware_bridge.states import ControllerState as S
 from hil.signals import Signals
 
-Verdict = Literal["pass", "fail"]
+Verdict = Literal["pass", "fail", "not_run"]
 
 #: tolerance on commands, in their own units (m/s, rad/s, wheel rad/s):
 #: covers float rounding and the 9-digit CSV round trip, far below one
@@ -91,6 +97,11 @@ class CheckResult:
     def passed(self) -> bool:
         return self.verdict == "pass"
 
+    @property
+    def failed(self) -> bool:
+        """The check ran and failed (``not_run`` is neither passed nor failed)."""
+        return self.verdict == "fail"
+
 
 @dataclass(frozen=True, slots=True)
 class InjectedFault:
@@ -117,6 +128,8 @@ class CheckContext:
     realtime: bool = False
     jitter_p99_ns: float | None = None
     jitter_bound_ns: float | None = None
+    #: whether ``faults`` lists every injected fault (False for a captured log)
+    faults_known: bool = True
 
     @classmethod
     def from_vehicle(
@@ -276,13 +289,24 @@ def _zero(v: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def check_gate(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
-    """No reverse while the backward gate is closed (m/s)."""
-    t, gate = _col(sig, "t_s"), _col(sig, "backward_gate")
-    v_ref, v = _col(sig, "v_ref_mps"), _col(sig, "v_cmd_mps")
-    closed = gate < 0.5
+    """No reverse while the backward gate is closed (m/s): gate.v_ref, gate.reverse_stop."""
+    return [check_gate_ref(sig, ctx), check_reverse_stop(sig, ctx)]
+
+
+def check_gate_ref(sig: Signals, ctx: CheckContext) -> CheckResult:
+    """``gate.v_ref``: no negative intent (m/s) while the backward gate is closed."""
+    t, closed = _col(sig, "t_s"), _col(sig, "backward_gate") < 0.5
+    v_ref = _col(sig, "v_ref_mps")
     ref = _upper("gate.v_ref", t[closed], -v_ref[closed], 0.0, "-v_ref (gate closed)")
     if ref.value is not None:
         ref = CheckResult(ref.name, ref.verdict, ref.detail, ref.t_s, -ref.value, 0.0)
+    return ref
+
+
+def check_reverse_stop(sig: Signals, ctx: CheckContext) -> CheckResult:
+    """``gate.reverse_stop``: reverse (m/s) only decays once the gate closes, and stops in time."""
+    t, closed = _col(sig, "t_s"), _col(sig, "backward_gate") < 0.5
+    v = _col(sig, "v_cmd_mps")
     # never more negative while closed and reversing
     v_prev = np.concatenate((v[:1], v[:-1]))
     worse = closed & (v < -CMD_EPS) & (v < v_prev - CMD_EPS)
@@ -292,12 +316,9 @@ def check_gate(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
             f"gate closed, v_cmd went from {_f(v[i - 1])} to {_f(v[i])} m/s at t = "
             f"{_f(t[i])} s (more negative; {int(worse.sum())} ticks)"
         )
-        return [
-            ref,
-            CheckResult(
-                "gate.reverse_stop", "fail", msg, float(t[i]), float(v[i]), float(v[i - 1])
-            ),
-        ]
+        return CheckResult(
+            "gate.reverse_stop", "fail", msg, float(t[i]), float(v[i]), float(v[i - 1])
+        )
     starts = np.flatnonzero(closed & ~np.concatenate(([False], closed[:-1])))
     starts = starts[_prev(v, starts) < -CMD_EPS]
     allow = (
@@ -311,7 +332,7 @@ def check_gate(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
         allow,
         "gate closing while reversing",
     )
-    return [ref, stop]
+    return stop
 
 
 def _region(n: int, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -462,14 +483,46 @@ def check_watchdogs(sig: Signals, ctx: CheckContext) -> CheckResult:
     return CheckResult(r.name, r.verdict, f"{r.detail} [{kinds}]", r.t_s, r.value, r.bound)
 
 
+_SPEED = ("t_s", "v_cmd_mps", "omega_cmd_radps", "wheel_left_cmd_radps",
+          "wheel_right_cmd_radps")
+_CheckFn = Callable[[Signals, CheckContext], "CheckResult | list[CheckResult]"]
+#: every always-on check in run order: (the names it yields, the columns it needs, function)
+CHECKS: tuple[tuple[tuple[str, ...], tuple[str, ...], _CheckFn], ...] = (
+    (("speed.v_max", "speed.v_back_max", "speed.omega_max", "speed.wheel_max"), _SPEED,
+     check_speed),
+    (("accel.v", "accel.omega"),
+     ("t_s", "state", "fault_latched", "v_cmd_mps", "omega_cmd_radps"), check_accel),
+    (("gate.v_ref",), ("t_s", "backward_gate", "v_ref_mps"), check_gate_ref),
+    (("gate.reverse_stop",), ("t_s", "backward_gate", "v_cmd_mps"), check_reverse_stop),
+    (("interlock.start",),
+     ("t_s", "state", "pressure", "fault_latched", "v_cmd_mps", "omega_cmd_radps"),
+     check_interlock),
+    (("stop.release", "stop.fault"),
+     ("t_s", "v_cmd_mps", "omega_cmd_radps", "intent_active", "fault_latched", "backward_gate"),
+     check_stops),
+    (("cycle.frames",), ("t_s", "state", "cmd_frames_left", "cmd_frames_right"), check_cycle),
+    (("watchdog.reaction",), ("t_s", "fault_latched"), check_watchdogs),
+)
+#: check name -> the signal columns it needs
+CHECK_SIGNALS: dict[str, tuple[str, ...]] = {n: need for names, need, _ in CHECKS for n in names}
+
+
+def not_run(name: str, needs: Sequence[str]) -> CheckResult:
+    """A check that could not run for want of ``needs`` (signal columns or inputs)."""
+    return CheckResult(name, "not_run", f"could not run: needs {' and '.join(needs)}")
+
+
 def run_checks(signals: Signals, ctx: CheckContext) -> list[CheckResult]:
-    """All always-on checks, in a fixed order."""
-    return [
-        *check_speed(signals, ctx),
-        *check_accel(signals, ctx),
-        *check_gate(signals, ctx),
-        check_interlock(signals, ctx),
-        *check_stops(signals, ctx),
-        *check_cycle(signals, ctx),
-        check_watchdogs(signals, ctx),
-    ]
+    """All always-on checks, in a fixed order; ``not_run`` where a needed signal is missing."""
+    out: list[CheckResult] = []
+    for names, needs, fn in CHECKS:
+        cols = [c for c in needs if c not in signals.columns]
+        missing = [f"signal{'s' if len(cols) > 1 else ''} {', '.join(cols)}"] if cols else []
+        if fn is check_watchdogs and not ctx.faults_known:
+            missing.append("the injected faults' start times")
+        if missing:
+            out.extend(not_run(n, missing) for n in names)
+            continue
+        res = fn(signals, ctx)
+        out.extend(res if isinstance(res, list) else [res])
+    return out

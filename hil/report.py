@@ -57,13 +57,14 @@ class ScenarioResult:
     def from_checks(
         cls, name: str, file: str, checks: Sequence[CheckResult], **kw: Any
     ) -> ScenarioResult:
-        """A result whose verdict is ``fail`` if any check failed, else ``pass``."""
-        verdict: ScenarioVerdict = "fail" if any(not c.passed for c in checks) else "pass"
+        """A result whose verdict is ``fail`` if any check failed, else ``pass``
+        (a ``not_run`` check fails nothing)."""
+        verdict: ScenarioVerdict = "fail" if any(c.failed for c in checks) else "pass"
         return cls(name=name, file=file, verdict=verdict, checks=list(checks), **kw)
 
     @property
     def failures(self) -> list[CheckResult]:
-        return [c for c in self.checks if not c.passed]
+        return [c for c in self.checks if c.failed]
 
     @property
     def suite_passed(self) -> bool:

@@ -77,6 +77,20 @@ def recording_id_for(scenario_name: str) -> str:
     return str(uuid.uuid5(uuid.NAMESPACE_URL, f"qolo-hil/scenario/{scenario_name}"))
 
 
+#: series entity -> its signal columns, one series each (a missing column is drawn as a gap;
+#: ``input/adc`` takes the ``adc_<channel>`` columns)
+_GROUPS: dict[str, tuple[str, ...]] = {
+    "input/adc": (),
+    "input/thumbs/pads": ("thumb_left", "thumb_right"),
+    "pressure/cop/value": ("cop",),
+    "pressure/drive/value": ("pressure",),
+    "velocity/v": ("v_ref_mps", "v_cmd_mps", "v_meas"),
+    "velocity/omega": ("omega_ref_radps", "omega_cmd_radps", "omega_meas"),
+    "wheels/left": ("wheel_left_cmd_radps", "wheel_left_meas_radps"),
+    "wheels/right": ("wheel_right_cmd_radps", "wheel_right_meas_radps"),
+}
+
+
 def default_blueprint() -> rrb.Blueprint:
     """The default layout: pressures and COP on top, velocities and wheels in the
     middle, states and CAN below, events at the bottom, the path on the side."""
@@ -343,24 +357,21 @@ class TraceWriter:
         ticks = np.arange(self._rows, self._rows + n, dtype=np.int64)
         idx = self._indexes(c["t_s"], ticks)
         g = self._vehicle.geometry
-        wl, wr = c["wheel_left_meas_radps"], c["wheel_right_meas_radps"]
-        v_meas = g.wheel_radius_m * (wl + wr) / 2.0
-        omega_meas = g.wheel_radius_m * (wr - wl) / g.track_m
-        groups = {
-            "input/adc": np.stack([c[f"adc_{ch}"] for ch in self._adc], axis=1),
-            "input/thumbs/pads": np.stack([c["thumb_left"], c["thumb_right"]], axis=1),
-            "pressure/cop/value": c["cop"],
-            "pressure/drive/value": c["pressure"],
-            "velocity/v": np.stack([c["v_ref_mps"], c["v_cmd_mps"], v_meas], axis=1),
-            "velocity/omega": np.stack(
-                [c["omega_ref_radps"], c["omega_cmd_radps"], omega_meas], axis=1),
-            "wheels/left": np.stack([c["wheel_left_cmd_radps"], wl], axis=1),
-            "wheels/right": np.stack([c["wheel_right_cmd_radps"], wr], axis=1),
-        }
-        for entity, values in groups.items():
-            self._rec.send_columns(entity, indexes=idx, columns=rr.Scalars.columns(scalars=values))
+        nan = np.full(n, np.nan)
+        wl, wr = c.get("wheel_left_meas_radps", nan), c.get("wheel_right_meas_radps", nan)
+        c = {"v_meas": g.wheel_radius_m * (wl + wr) / 2.0,
+             "omega_meas": g.wheel_radius_m * (wr - wl) / g.track_m, **c}
+        for entity, cols in _GROUPS.items():
+            if entity == "input/adc":
+                cols = tuple(f"adc_{ch}" for ch in self._adc)
+            if not cols or not any(k in c for k in cols):
+                continue  # a table without these signals (a captured CAN log)
+            values = np.stack([c.get(k, nan) for k in cols], axis=1)
+            self._rec.send_columns(entity, indexes=idx, columns=rr.Scalars.columns(
+                scalars=values[:, 0] if len(cols) == 1 else values))
         for entity, (col, _) in STEP_SERIES.items():
-            self._send_steps(entity, c[col], c["t_s"], ticks)
+            if col in c:
+                self._send_steps(entity, c[col], c["t_s"], ticks)
         self._send_path(c, ticks)
         self._times.append(c["t_s"].copy())
         self._rows += n
@@ -376,7 +387,13 @@ class TraceWriter:
                                    columns=rr.Scalars.columns(scalars=x[change]))
 
     def _send_path(self, c: dict[str, np.ndarray], ticks: np.ndarray) -> None:
-        state = np.clip(c["state"].astype(np.int64), 0, len(_STATE_LUT) - 1)
+        if "x_m" not in c:
+            return
+        if "state" in c:
+            state = np.clip(np.nan_to_num(c["state"], nan=0).astype(np.int64), 0,
+                            len(_STATE_LUT) - 1)
+        else:  # no controller state known (a captured log without status frames): grey
+            state = np.zeros(len(ticks), dtype=np.int64)
         xy = np.stack([c["x_m"], c["y_m"]], axis=1)
         sel = ticks % PATH_STRIDE_TICKS == 0
         if sel.any():
