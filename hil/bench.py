@@ -43,6 +43,7 @@ from firmware_bridge.scheduler import Scheduler
 from hil import bench_checks as bc
 from hil import scenario as sc
 from hil.checks import CheckResult
+from hil.live import LiveTrace
 from hil.report import ScenarioResult
 from hil.rig import Rig
 from hil.runner import (
@@ -92,6 +93,8 @@ class BenchOptions:
     trace: bool = True
     can_log_suffix: str = ".blf"
     realtime: dict[str, str] = field(default_factory=dict)
+    #: also stream the trace to the Rerun viewer at this gRPC URL (``--live``, hil.live)
+    live_url: str | None = None
 
 
 class StopRequest:
@@ -311,7 +314,8 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
     nodes = {"left": vehicle.drive.node_ids.left, "right": vehicle.drive.node_ids.right}
     tap = bc.DriveFrameTap(nodes)
     can_log = out_dir / f"can{opts.can_log_suffix}"
-    trace = open_trace(scn, out_dir, name, vehicle, profile) if opts.trace else None
+    trace = open_trace(scn, out_dir, name, vehicle, profile,
+                       live_url=opts.live_url) if opts.trace else None
     try:
         rig = Rig(vehicle, profile, adc, sched, can_log_path=can_log, simulate_drives=False,
                   can_cfg=opts.can_cfg, frame_tap=tap, frame_stats=trace is not None,
@@ -336,6 +340,8 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
             status, startup_s, lead = start_drives(rig, stop)
             if status.ready:
                 rig.add_tasks()
+                if isinstance(trace, LiveTrace):
+                    trace.attach(sched, rig.recorder)
                 sched.add_task("gc", max(1, round(1.0 / params.gc_period_s)), slack.task,
                                order=99)
                 sched.run(until_ns=end_ns)

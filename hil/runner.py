@@ -29,6 +29,7 @@ from hil import scenario as sc
 from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
 from hil.expectations import evaluate
 from hil.golden import compare_golden, golden_path, write_golden
+from hil.live import LiveTrace
 from hil.metrics import metrics_from_columns
 from hil.replay_adc import ReplayAdc
 from hil.report import ScenarioResult
@@ -50,6 +51,8 @@ class RunOptions:
     trace: bool = True
     can_log_suffix: str | None = ".blf"
     update_golden: bool = False
+    #: also stream the trace to the Rerun viewer at this gRPC URL (``--live``, hil.live)
+    live_url: str | None = None
 
 
 def scenario_meets_expectation(res: ScenarioResult) -> bool:
@@ -168,13 +171,16 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
     profile, adc, rng_sim = prepare_inputs(scn, vehicle, out_dir, seed)
     clock = WallClock(spin_ns=vehicle.motion.wall_spin_ns) if opts.realtime else SimClock()
     sched = Scheduler(clock)
-    trace = open_trace(scn, out_dir, name, vehicle, profile) if opts.trace else None
+    trace = open_trace(scn, out_dir, name, vehicle, profile,
+                       live_url=opts.live_url) if opts.trace else None
     can_log = None if opts.can_log_suffix is None else out_dir / f"can{opts.can_log_suffix}"
     rig = Rig(vehicle, profile, adc, sched, can_log_path=can_log, simulate_drives=True,
               sim_params=scn.drives, rng=rng_sim, frame_stats=trace is not None,
               on_chunk=trace.write_chunk if trace is not None else None)
     rig.add_actions(drive_actions(rig, scn))
     rig.add_tasks()
+    if isinstance(trace, LiveTrace):
+        trace.attach(sched, rig.recorder)
     end_ns = _ns(scn.duration_s)
     wall0 = time.perf_counter()
     completed = False
@@ -211,8 +217,13 @@ def prepare_inputs(scn: sc.Scenario, vehicle: VehicleConfig, out_dir: Path,
 
 
 def open_trace(scn: sc.Scenario, out_dir: Path, name: str, vehicle: VehicleConfig,
-               profile: RiderProfile) -> TraceWriter:
-    """The streaming Rerun trace of a run, ``out_dir/trace.rrd``."""
+               profile: RiderProfile, *, live_url: str | None = None) -> TraceWriter:
+    """The streaming Rerun trace of a run, ``out_dir/trace.rrd``; with ``live_url`` a
+    :class:`~hil.live.LiveTrace` (same methods) that also streams to that viewer."""
+    if live_url is not None:
+        return LiveTrace(out_dir / "trace.rrd", live_url, scenario_name=name,  # type: ignore[return-value]
+                         vehicle=vehicle, profile=profile, adc_channels=vehicle.channels,
+                         course_markers=[CourseMarker(m.x_m, m.y_m, m.name) for m in scn.course])
     return TraceWriter(out_dir / "trace.rrd", scenario_name=name, vehicle=vehicle,
                        profile=profile, adc_channels=vehicle.channels,
                        course_markers=[CourseMarker(m.x_m, m.y_m, m.name) for m in scn.course])

@@ -154,8 +154,13 @@ class TraceWriter:
         adc_channels: Sequence[str],
         course_markers: Iterable[CourseMarker] | None = None,
         recording_id: str | None = None,
+        live_url: str | None = None,
+        flush_rows: int = FLUSH_ROWS,
     ) -> None:
-        """``recording_id`` defaults to :func:`recording_id_for` ``(scenario_name)``."""
+        """``recording_id`` defaults to :func:`recording_id_for` ``(scenario_name)``.
+        ``live_url``: also stream to the Rerun viewer or server at this gRPC URL (the
+        recording gets two sinks, the file and the URL; see :mod:`hil.live`).
+        ``flush_rows``: rows buffered before they are sent."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._vehicle = vehicle
@@ -169,7 +174,12 @@ class TraceWriter:
         self._closed = False
         rid = recording_id or recording_id_for(scenario_name)
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
-        self._rec.save(self.path, default_blueprint=default_blueprint())
+        self._flush_rows = max(1, flush_rows)
+        if live_url is None:
+            self._rec.save(self.path, default_blueprint=default_blueprint())
+        else:
+            self._rec.set_sinks(rr.FileSink(self.path), rr.GrpcSink(live_url),
+                                default_blueprint=default_blueprint())
         self._rec.send_recording_name(scenario_name)
         self._log_static(scenario_name, list(course_markers or ()))
 
@@ -177,7 +187,7 @@ class TraceWriter:
     def write_chunk(self, columns: dict[str, np.ndarray]) -> None:
         """Add rows of the signal table (``{column: array (T,)}``, ``column_names`` keys).
 
-        Rows are buffered (copied) and sent once :data:`FLUSH_ROWS` are pending.
+        Rows are buffered (copied) and sent once ``flush_rows`` are pending.
 
         Raises:
             RuntimeError: the writer is closed.
@@ -190,7 +200,7 @@ class TraceWriter:
             return
         self._pending.append({k: np.array(v, dtype=np.float64) for k, v in columns.items()})
         self._pending_rows += n
-        if self._pending_rows >= FLUSH_ROWS:
+        if self._pending_rows >= self._flush_rows:
             self._send_pending()
 
     def write_events(self, events: Iterable[Event]) -> None:

@@ -37,7 +37,9 @@ from hil.bench import (
 )
 from hil.bench_checks import load_bench_params
 from hil.cli.common import make_output_dir, parse_can_options
-from hil.report import format_summary_table, report_dict, write_junit_xml
+from hil.console import print_summary
+from hil.live import add_live_arguments, resolve_live
+from hil.report import report_dict, write_junit_xml
 from hil.runner import suite_meets_expectations
 from hil.suite import SuiteEntry, load_suite, timestamp_dir
 
@@ -74,6 +76,7 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default runs/bench-<timestamp>/)")
     p.add_argument("--no-trace", action="store_true", help="do not write trace.rrd")
+    add_live_arguments(p)
     p.add_argument("--can-log", choices=["blf", "asc"], default="blf",
                    help="CAN log format (default blf)")
     p.set_defaults(func=_do_bench)
@@ -163,6 +166,9 @@ def _do_bench(args: argparse.Namespace) -> int:
             raise ConfigError(str(e.path), "vehicle", f"scenario is for vehicle "
                               f"{e.scenario.resolved.vehicle.name!r}, not {vehicle.name!r}")
     refuse_simulator_faults(entries)
+    if args.live is not None and args.no_trace:
+        return _fail("--live: needs the trace (drop --no-trace)")
+    live_url = resolve_live(args.live, optional=args.live_optional)  # before anything is sent
     can_cfg = CanConfig(interface=args.interface, channel=args.channel,
                         bitrate=args.bitrate or vehicle.can.bitrate,
                         options=parse_can_options(args.can_option))
@@ -172,7 +178,8 @@ def _do_bench(args: argparse.Namespace) -> int:
     realtime = apply_realtime(args.rt_priority, args.cpu)
     opts = BenchOptions(vehicle=scaled_vehicle(vehicle, scale), can_cfg=can_cfg,
                         limits_scale=scale, params=params, trace=not args.no_trace,
-                        can_log_suffix="." + args.can_log, realtime=realtime)
+                        can_log_suffix="." + args.can_log, realtime=realtime,
+                        live_url=live_url)
     out = args.out if args.out is not None else timestamp_dir(Path("runs") / "bench")
     make_output_dir(out)
     print(f"hil bench: {len(entries)} scenario(s) on {can_cfg.interface}:{can_cfg.channel}, "
@@ -190,7 +197,7 @@ def _do_bench(args: argparse.Namespace) -> int:
     (out / "report.json").write_text(text + "\n", encoding="utf-8")
     write_junit_xml(out / "junit.xml", outcome.results, suite_name="qolo-hil-bench")
     if outcome.results:
-        print(format_summary_table(outcome.results))
+        print_summary(outcome.results)
     for res, bench in zip(outcome.results, outcome.benches, strict=True):
         print(_loop_line(res.name, bench))
     print(f"outputs: {out}/ (report.json, junit.xml, one folder per scenario)")

@@ -13,7 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from hil.cli.common import make_output_dir
-from hil.report import ScenarioResult, format_summary_table, write_junit_xml, write_report_json
+from hil.console import SuiteProgress, print_summary
+from hil.live import add_live_arguments, resolve_live
+from hil.report import write_junit_xml, write_report_json
 from hil.runner import RunOptions, suite_meets_expectations
 from hil.suite import load_suite, run_suite, timestamp_dir
 
@@ -41,22 +43,8 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--can-log", choices=["blf", "asc", "none"], default="blf",
                    help="CAN log format (default blf); none writes no CAN log")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    add_live_arguments(p)
     p.set_defaults(func=_do_run)
-
-
-def _progress(quiet: bool):
-    start = time.monotonic()
-
-    def show(done: int, total: int, res: ScenarioResult) -> None:
-        if quiet:
-            return
-        width = 24
-        filled = int(width * done / max(total, 1))
-        bar = "#" * filled + "-" * (width - filled)
-        print(f"[{bar}] {done:>3}/{total} {res.name:<40.40} {res.verdict:<5} "
-              f"{time.monotonic() - start:6.1f} s", file=sys.stderr, flush=True)
-
-    return show
 
 
 def _do_run(args: argparse.Namespace) -> int:
@@ -67,19 +55,24 @@ def _do_run(args: argparse.Namespace) -> int:
     if not entries:
         print("hil run: error: -k: no scenario matches", file=sys.stderr)
         return 2
+    if args.live is not None and args.no_trace:
+        print("hil run: error: --live: needs the trace (drop --no-trace)", file=sys.stderr)
+        return 2
+    live_url = resolve_live(args.live, optional=args.live_optional)
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
     make_output_dir(out)
     opts = RunOptions(realtime=args.realtime, seed=args.seed, trace=not args.no_trace,
                       can_log_suffix=None if args.can_log == "none" else "." + args.can_log,
-                      update_golden=args.update_golden)
+                      update_golden=args.update_golden, live_url=live_url)
     t0 = time.monotonic()
-    outcome = run_suite(entries, out, opts, jobs=args.jobs, progress=_progress(args.quiet))
+    with SuiteProgress(len(entries), quiet=args.quiet) as progress:
+        outcome = run_suite(entries, out, opts, jobs=args.jobs, progress=progress)
     meta = {"paths": [str(p) for p in args.paths], "out": str(out), "jobs": args.jobs,
             "realtime": args.realtime, "seed": args.seed, "interrupted": outcome.interrupted,
             "wall_s": round(time.monotonic() - t0, 3)}
     write_report_json(out / "report.json", outcome.results, meta)
     write_junit_xml(out / "junit.xml", outcome.results)
-    print(format_summary_table(outcome.results))
+    print_summary(outcome.results)
     print(f"outputs: {out}/ (report.json, junit.xml, one folder per scenario)")
     if outcome.interrupted:
         print(f"hil run: interrupted after {len(outcome.results)} of {len(entries)} scenarios",

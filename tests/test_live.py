@@ -1,0 +1,110 @@
+"""The live view (``--live``): a run streamed to a Rerun gRPC server started by the test,
+which receives the run's entities while trace.rrd is still written; a URL that does not
+answer is refused before the run (exit 2, nothing written) unless ``--live-optional``."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hil.cli.main import main
+
+RERUN = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+SCENARIO = """\
+description: the live view test (a short drive, then a sensor fault)
+vehicle: qolo
+duration_s: 3
+input:
+  - {t_s: 0, posture: neutral}
+  - {t_s: 0.8, posture: turn_left, ramp_s: 0.3}
+faults:
+  - {t_s: 2.5, kind: sensor_nan, channel: fsr2}
+course:
+  - {name: start, x_m: 0.0, y_m: 0.0}
+"""
+#: entities the live view must receive (README, "What is where")
+ENTITIES = ("/velocity/v", "/velocity/omega", "/wheels/left", "/state/controller",
+            "/path/world/trail", "/events/state", "/can/bus_load", "/summary/run",
+            "/pressure/cop/value")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _entities(rrd: Path) -> set[str]:
+    """Entity paths in an .rrd, from ``rerun rrd stats`` ("/path: N" lines)."""
+    out = subprocess.run([RERUN, "rrd", "stats", str(rrd)], capture_output=True, text=True,
+                         timeout=120, check=True).stdout
+    return set(re.findall(r"^(/[^:\s]*): \d+$", out, flags=re.M))
+
+
+@pytest.fixture
+def grpc_server(tmp_path: Path):
+    """``rerun --port P --save received.rrd``: a gRPC server that stores what it receives."""
+    if not Path(RERUN).exists():
+        pytest.skip("no rerun binary")
+    port, received = _free_port(), tmp_path / "received.rrd"
+    proc = subprocess.Popen([RERUN, "--port", str(port), "--save", str(received)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        for _ in range(400):
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+                break
+            except OSError:
+                time.sleep(0.05)
+        else:
+            pytest.fail("the rerun gRPC server did not start")
+        yield f"rerun+http://127.0.0.1:{port}/proxy", received, proc
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+@pytest.mark.parametrize("realtime", [False, True], ids=["sim", "realtime"])
+def test_live_server_receives_the_runs_entities(tmp_path: Path, grpc_server,
+                                                realtime: bool) -> None:
+    url, received, proc = grpc_server
+    scn = tmp_path / "live.yaml"
+    scn.write_text(SCENARIO)
+    out = tmp_path / "out"
+    argv = ["run", str(scn), "--out", str(out), "-q", "--live", url]
+    rc = main(argv + (["--realtime"] if realtime else []))
+    assert rc in (0, 1)  # a loaded machine may fail wall-clock timing checks; not the point
+    local = out / "live" / "trace.rrd"
+    assert local.is_file()
+    proc.terminate()  # the server writes what it received and exits
+    proc.wait(timeout=30)
+    got, saved = _entities(received), _entities(local)
+    assert set(ENTITIES) <= got, sorted(got)
+    assert set(ENTITIES) <= saved
+    assert got == saved  # the same entities in the viewer and in the file
+
+
+def test_live_url_that_does_not_answer_is_refused(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    scn = tmp_path / "live.yaml"
+    scn.write_text(SCENARIO)
+    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"
+    out = tmp_path / "out"
+    assert main(["run", str(scn), "--out", str(out), "-q", "--live", url]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--live" in err and "--live-optional" in err
+    assert not out.exists()  # refused before the run: nothing written
+    assert main(["run", str(scn), "--out", str(out), "-q", "--live", "http://x"]) == 2
+    capsys.readouterr()
+    # --live-optional: goes on with trace.rrd only, and says so
+    assert main(["run", str(scn), "--out", str(out), "-q", "--live", url,
+                 "--live-optional"]) == 0
+    assert "going on with trace.rrd only" in capsys.readouterr().err
+    assert (out / "live" / "trace.rrd").is_file()
