@@ -117,3 +117,38 @@ def test_socketcan_vcan0_round_trip() -> None:  # pragma: no cover - needs AF_CA
         a.send(can.Message(arbitration_id=0x0D, is_extended_id=False, data=bytes(8)))
         got = b.recv(timeout=1.0)
         assert got is not None and got.arbitration_id == 0x0D
+
+
+def test_options_are_python_cans_api_not_docstrings() -> None:
+    """Accepted options: the backend's signature, can_filters, and python-can's typed
+    bit-timing fields where the backend takes ``timing``; nothing read from prose."""
+    import inspect
+
+    from can.typechecking import BitTimingDict, BitTimingFdDict
+
+    virtual = bus_class("virtual")
+    sig = {p.name for p in inspect.signature(virtual.__init__).parameters.values()
+           if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+    assert accepted_options(virtual) == (sig | {"can_filters"}) - {"self", "channel"}
+    pcan = accepted_options(bus_class("pcan"))  # takes timing=: bit-timing fields accepted
+    assert set(BitTimingDict.__annotations__) | set(BitTimingFdDict.__annotations__) <= pcan
+    assert "f_clock" not in accepted_options(virtual)
+    # kvaser documents `no_samp` only in its docstring (read from **kwargs): not accepted
+    assert "no_samp" not in accepted_options(bus_class("kvaser"))
+
+
+def test_bit_timing_fields_become_a_python_can_timing() -> None:
+    from firmware_bridge.can.bus import _timing
+
+    got = _timing("pcan", {"f_clock": 8_000_000, "brp": 1, "tseg1": 12, "tseg2": 3, "sjw": 1,
+                           "bitrate": 500_000})
+    assert isinstance(got["timing"], can.BitTiming) and got["timing"].bitrate == 500_000
+    assert "brp" not in got and got["bitrate"] == 500_000
+    fd = _timing("pcan", {"f_clock": 80_000_000, "nom_brp": 1, "nom_tseg1": 119,
+                          "nom_tseg2": 40, "nom_sjw": 40, "data_brp": 1, "data_tseg1": 29,
+                          "data_tseg2": 10, "data_sjw": 10})
+    assert isinstance(fd["timing"], can.BitTimingFd)
+    with pytest.raises(ConfigError, match="bit timing"):
+        _timing("pcan", {"f_clock": 8_000_000, "brp": 0, "tseg1": 12, "tseg2": 3, "sjw": 1})
+    with pytest.raises(ConfigError, match="neither"):
+        _timing("pcan", {"f_clock": 8_000_000, "brp": 1, "nom_brp": 1})

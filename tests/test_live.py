@@ -45,7 +45,7 @@ def _entities(rrd: Path) -> set[str]:
     """Entity paths in an .rrd, from ``rerun rrd stats`` ("/path: N" lines)."""
     out = subprocess.run([RERUN, "rrd", "stats", str(rrd)], capture_output=True, text=True,
                          timeout=120, check=True).stdout
-    return set(re.findall(r"^(/[^:\s]*): \d+$", out, flags=re.M))
+    return set(re.findall(r"^(/[^:\s]*): \d+$", out, flags=re.MULTILINE))
 
 
 @pytest.fixture

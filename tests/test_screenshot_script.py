@@ -20,7 +20,8 @@ def test_screenshot_script_renders_the_showcase_run(tmp_path: Path) -> None:
 
     out = tmp_path / "trace.png"
     env = {**os.environ, "VENV": str(Path(sys.executable).parent.parent)}
-    proc = subprocess.run([str(REPO / "scripts/screenshot"), str(out)], cwd=REPO, env=env,
+    proc = subprocess.run([str(REPO / "scripts/screenshot"), str(out)], check=False, cwd=REPO,
+                          env=env,
                           capture_output=True, text=True, timeout=600)
     if proc.returncode != 0 and proc.stderr.startswith("hil view: error"):
         pytest.skip(f"headless viewer cannot render here: {proc.stderr.strip()}")

@@ -17,11 +17,15 @@ Configuration conventions:
   the vehicle file's ``channel``/``bitrate``/``options`` fill only what those
   sources leave unset.
 
-Options (``can.options`` and keyword overrides) are validated against the chosen
-backend's documented constructor parameters (its ``__init__`` signature and the
-``:param name:`` entries of its docstrings, plus :class:`can.BusABC`'s
-``can_filters``): an unknown key is a :class:`ConfigError` naming the key and the
-accepted ones, never silently ignored. Backends are imported lazily, only when
+Options (``can.options`` and keyword overrides) are validated against python-can's
+own API for the chosen backend: the named parameters of its ``__init__`` signature,
+:class:`can.BusABC`'s ``can_filters``, and, for a backend that takes a ``timing``
+parameter, the bit-timing fields of python-can's typed configuration
+(:class:`can.typechecking.BitTimingDict` / ``BitTimingFdDict``), which are built
+into a :class:`can.BitTiming` / :class:`can.BitTimingFd` (python-can validates the
+values). An unknown key is a :class:`ConfigError` naming the key and the accepted
+ones, never silently ignored. (An option a backend reads only from ``**kwargs``
+and documents in prose alone is refused: pass bit timings as fields or ``timing``.) Backends are imported lazily, only when
 chosen (``can.interfaces.BACKENDS``). ``bitrate`` is passed only to backends
 that take one (``virtual`` and ``udp_multicast`` have no bit rate).
 
@@ -34,19 +38,18 @@ from __future__ import annotations
 
 import importlib
 import inspect
-import re
 from functools import cache
 from typing import Any
 
 import can
 from can.interfaces import BACKENDS
+from can.typechecking import BitTimingDict, BitTimingFdDict
 
 from firmware_bridge.config import CanConfig
 from firmware_bridge.errors import CanLinkError, ConfigError
 
 AUTO = "auto"
 _CONFIG_FILE = "can config"
-_PARAM_RE = re.compile(r":param\s+(?:[\w\[\], .|]+\s+)?(\w+)\s*:")
 #: keys that python-can handles itself and never reach a backend as options
 _RESERVED = frozenset({"interface", "channel", "bustype", "context", "self", "kwargs", "args"})
 #: backends that echo own frames by design and refuse receive_own_messages=True
@@ -78,11 +81,18 @@ def bus_class(interface: str) -> type[can.BusABC]:
     return cls
 
 
+#: python-can's typed bit-timing configuration: fields → the class it builds
+_TIMING_FIELDS: tuple[tuple[frozenset[str], type[can.BitTiming | can.BitTimingFd]], ...] = (
+    (frozenset(BitTimingDict.__annotations__), can.BitTiming),
+    (frozenset(BitTimingFdDict.__annotations__), can.BitTimingFd),
+)
+
+
 @cache
 def accepted_options(cls: type[can.BusABC]) -> frozenset[str]:
-    """Option names a bus class documents: its ``__init__`` parameters, the
-    ``:param x:`` entries of its class and ``__init__`` docstrings, and
-    ``can_filters`` (handled by :class:`can.BusABC` for every backend)."""
+    """Option names python-can's API gives for a bus class: its ``__init__``
+    parameters (signature), ``can_filters`` (handled by :class:`can.BusABC` for
+    every backend) and, where it takes ``timing``, the bit-timing fields."""
     names: set[str] = {"can_filters"}
     try:
         sig = inspect.signature(cls.__init__)
@@ -92,10 +102,35 @@ def accepted_options(cls: type[can.BusABC]) -> frozenset[str]:
         for p in sig.parameters.values():
             if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY):
                 names.add(p.name)
-    for doc in (cls.__doc__, getattr(cls.__init__, "__doc__", None)):
-        if doc:
-            names.update(_PARAM_RE.findall(doc))
+    if "timing" in names:
+        for fields, _ in _TIMING_FIELDS:
+            names |= fields
     return frozenset(names - _RESERVED)
+
+
+def _timing(interface: str, options: dict[str, Any]) -> dict[str, Any]:
+    """Bit-timing fields given as options → one ``timing`` object (python-can's classes).
+
+    Raises:
+        ConfigError: fields of neither class, mixed with ``timing``, or invalid values.
+    """
+    given = {k for k in options if any(k in f for f, _ in _TIMING_FIELDS)}
+    if not given:
+        return options
+    if "timing" in options:
+        raise ConfigError(_CONFIG_FILE, f"can.options.{min(given)}",
+                          "give bit timing either as `timing` or as its fields, not both")
+    for fields, klass in _TIMING_FIELDS:
+        if given <= fields:
+            try:
+                timing = klass(**{k: options[k] for k in given})
+            except (TypeError, ValueError) as err:
+                raise ConfigError(_CONFIG_FILE, "can.options", f"bit timing for {interface!r}: "
+                                  f"{' '.join(str(err).split())}") from err
+            rest = {k: v for k, v in options.items() if k not in given}
+            return {**rest, "timing": timing}
+    raise ConfigError(_CONFIG_FILE, "can.options", f"bit-timing fields {sorted(given)} are "
+                      "neither a can.BitTiming nor a can.BitTimingFd")
 
 
 def _validate(interface: str, cls: type[can.BusABC], options: dict[str, Any]) -> None:
@@ -157,7 +192,7 @@ def open_bus(can_cfg: CanConfig, *, receive_own_messages: bool = False,
         interface, channel, bitrate = can_cfg.interface, can_cfg.channel, can_cfg.bitrate
     cls = bus_class(interface)
     _validate(interface, cls, options)
-    kwargs = dict(options)
+    kwargs = _timing(interface, dict(options))
     accepted = accepted_options(cls)
     if bitrate is not None and "bitrate" in accepted:
         kwargs.setdefault("bitrate", bitrate)
