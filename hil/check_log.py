@@ -174,12 +174,14 @@ def _grid(starts: np.ndarray, t_end: float, period_s: float) -> tuple[np.ndarray
     row_of = np.empty(len(starts), dtype=np.int64)
     for k, ts in enumerate(starts):
         if rows:
-            gap = round((ts - rows[-1]) / period_s) - 1
-            rows.extend(rows[-1] + period_s * (j + 1) for j in range(max(gap, 0)))
+            last = rows[-1]
+            gap = round((ts - last) / period_s) - 1
+            rows.extend([last + period_s * (j + 1) for j in range(max(gap, 0))])
         row_of[k] = len(rows)
         rows.append(float(ts))
-    extra = math.floor((t_end - rows[-1]) / period_s + 1e-9)
-    rows.extend(rows[-1] + period_s * (j + 1) for j in range(extra))
+    last = rows[-1]
+    extra = math.floor((t_end - last) / period_s + 1e-9)
+    rows.extend([last + period_s * (j + 1) for j in range(extra)])
     return np.asarray(rows), row_of
 
 

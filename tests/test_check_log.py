@@ -13,6 +13,8 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from firmware_bridge.can.dbc import dbc_for_nodes
 from firmware_bridge.config import load_vehicle
@@ -255,3 +257,24 @@ def test_status_dbc_detected_by_file() -> None:
     """The status-frame part switches on with the program's DBC file, and only then."""
     dec = default_decoder()
     assert (dec is not None) == STATUS_DBC_PATH.is_file()
+
+
+@given(st.lists(st.integers(min_value=1, max_value=400), min_size=1, max_size=60),
+       st.floats(min_value=0.0, max_value=0.3e-3), st.integers(min_value=0, max_value=50))
+def test_tick_grid_property(gaps: list[int], jitter_s: float, tail: int) -> None:
+    """Rows are strictly increasing, one motion period apart across gaps of missing ticks,
+    and every tick lands on a row at its own time; the grid runs on to the last frame."""
+    from hil.check_log import _grid, _ticks
+
+    period = 1.0 / VEHICLE.motion.rate_hz
+    tick_idx = np.cumsum([0, *gaps])
+    t_frames = np.repeat(tick_idx * period, 2) + np.tile([0.0, jitter_s], len(tick_idx))
+    starts, tick_of = _ticks(t_frames, period)
+    assert len(starts) == len(tick_idx) and np.array_equal(tick_of, np.repeat(
+        np.arange(len(tick_idx)), 2))
+    t_end = float(t_frames[-1] + tail * period)
+    rows, row_of = _grid(starts, t_end, period)
+    assert np.all(np.diff(rows) > period / 2) and np.all(np.diff(rows) < 1.5 * period)
+    np.testing.assert_array_equal(row_of, tick_idx)
+    np.testing.assert_allclose(rows[row_of], starts)
+    assert rows[-1] <= t_end + 1e-9 and t_end - rows[-1] < period
