@@ -466,3 +466,68 @@ def test_slack_gc_next_deadline_and_tap() -> None:
     tap(hb)
     tap(rtr)
     assert tap.heartbeats == {"left": [], "right": [0.5]} and tap.encoders["left"] == []
+
+
+# -- the live view on the bench -------------------------------------------------------------
+def _rerun_server(tmp: Path) -> tuple[subprocess.Popen[bytes], str, Path]:
+    """``rerun --port P --save received.rrd``, a gRPC server that stores what it receives."""
+    import shutil
+    import socket
+
+    rerun = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    received = tmp / "received.rrd"
+    proc = subprocess.Popen([rerun, "--port", str(port), "--save", str(received)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for _ in range(400):
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+            break
+        except OSError:
+            time.sleep(0.05)
+    return proc, f"rerun+http://127.0.0.1:{port}/proxy", received
+
+
+def test_bench_live_view_streams_to_a_grpc_server(group: str, tmp_path: Path,
+                                                  procs: list[subprocess.Popen[str]]) -> None:
+    import re
+    import shutil
+
+    server, url, received = _rerun_server(tmp_path)
+    try:
+        procs.append(_sim(group))
+        out = tmp_path / "out"
+        b = _bench([str(_scenario(tmp_path, 3.0)),
+                    *_udp_args(group, out, "--wheels-lifted", "--live", url)], procs)
+        _stdout, stderr = b.communicate(timeout=60)
+        assert b.returncode in (0, 1), stderr
+        assert (out / "bench_fwd" / "trace.rrd").is_file()
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+    rerun = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    stats = subprocess.run([rerun, "rrd", "stats", str(received)], capture_output=True,
+                           text=True, timeout=120, check=True).stdout
+    got = set(re.findall(r"^(/[^:\s]*): \d+$", stats, flags=re.MULTILINE))
+    assert {"/velocity/v", "/wheels/left", "/state/controller", "/path/world/trail",
+            "/events/state"} <= got, sorted(got)
+
+
+def test_bench_live_url_not_answering_refused_before_any_frame(
+        group: str, listener: Listener, tmp_path: Path,
+        procs: list[subprocess.Popen[str]]) -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = tmp_path / "out"
+    b = _bench([str(_scenario(tmp_path, 3.0)), *_udp_args(
+        group, out, "--wheels-lifted", "--live", f"rerun+http://127.0.0.1:{port}/proxy")], procs)
+    _, stderr = b.communicate(timeout=30)
+    time.sleep(0.3)
+    assert b.returncode == 2
+    assert stderr.strip().count("\n") == 0 and "--live" in stderr
+    assert listener.frames == [] and not out.exists()
