@@ -513,6 +513,14 @@ def test_bench_live_view_streams_to_a_grpc_server(group: str, tmp_path: Path,
     got = set(re.findall(r"^(/[^:\s]*): \d+$", stats, flags=re.MULTILINE))
     assert {"/velocity/v", "/wheels/left", "/state/controller", "/path/world/trail",
             "/events/state"} <= got, sorted(got)
+    # the CAN log this bench session wrote goes through hil check-log
+    from hil.cli.main import main as hil_main
+
+    assert hil_main(["check-log", str(out / "bench_fwd" / "can.blf"), "--vehicle", "qolo",
+                     "--out", str(tmp_path / "checked"), "--no-trace"]) == 0
+    checked = _checks(_report(tmp_path / "checked")["scenarios"][0])
+    assert all(checked[n]["verdict"] == "pass" for n in
+               ("speed.v_max", "speed.v_back_max", "speed.omega_max", "speed.wheel_max"))
 
 
 def test_bench_live_url_not_answering_refused_before_any_frame(
