@@ -18,10 +18,13 @@ goes on with the file only. ``--live`` without a URL spawns a viewer
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import os
+import signal
 import socket
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlparse
@@ -43,6 +46,8 @@ LIVE_TASK_ORDER = 90
 PROBE_TIMEOUT_S = 2.0
 #: how long (s) closing waits for the child to flush both sinks
 CLOSE_TIMEOUT_S = 60.0
+#: niceness added to the live process: on a loaded machine the loop gets the CPU first
+LIVE_NICE = 10
 #: the Rerun viewer's default gRPC URL (``rerun`` / ``rr.spawn`` listen there)
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 
@@ -90,6 +95,20 @@ def spawn_viewer() -> str:
     return check_live_url(DEFAULT_URL) or DEFAULT_URL
 
 
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored for the duration (main thread only; elsewhere a no-op)."""
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def add_live_arguments(p: Any) -> None:
     """``--live [URL]`` and ``--live-optional`` on a subcommand's parser."""
     p.add_argument("--live", nargs="?", const="", default=None, metavar="URL",
@@ -116,7 +135,13 @@ def resolve_live(value: str | None, *, optional: bool = False) -> str | None:
 
 
 def _child(queue: Any, path: str, url: str, kwargs: dict[str, Any]) -> None:
-    """The live process: one TraceWriter on both sinks, fed from ``queue`` until close."""
+    """The live process: one TraceWriter on both sinks, fed from ``queue`` until close.
+
+    It yields the CPU to the loop (:data:`LIVE_NICE`) and ignores Ctrl-C: the run
+    decides when it ends, and sends what it recorded before the close."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with contextlib.suppress(OSError):
+        os.nice(LIVE_NICE)
     tw = TraceWriter(path, live_url=url, flush_rows=1, **kwargs)
     try:
         while True:
@@ -151,7 +176,8 @@ class LiveTrace:
                   "course_markers": list(course_markers or ())}
         self._proc = ctx.Process(target=_child, args=(self._queue, str(self.path), url, kwargs),
                                  name="hil-live", daemon=True)
-        self._proc.start()
+        with _sigint_ignored():  # inherited through exec: a Ctrl-C never hits its start-up
+            self._proc.start()
         self._sent = 0  # rows of the recorder's current chunk already sent
         self._recorder: SignalRecorder | None = None
         self._closed = False
@@ -193,24 +219,26 @@ class LiveTrace:
 
     def close(self) -> None:
         """Wait until the child has flushed both sinks and written the file's footer.
-        Safe twice.
-
-        Raises:
-            RuntimeError: the live process failed (trace.rrd may be incomplete).
-        """
+        Safe twice. If the live process failed or hung, says so in one line on stderr
+        (trace.rrd may then be incomplete; the run's other outputs are not affected)."""
         if self._closed:
             return
         self._closed = True
-        self._queue.put(("close",))
-        self._proc.join(CLOSE_TIMEOUT_S)
+        if self._proc.is_alive():
+            self._queue.put(("close",))
+            self._proc.join(CLOSE_TIMEOUT_S)
+        problem = None
         if self._proc.is_alive():
             self._proc.kill()
             self._proc.join()
-            raise RuntimeError(f"live view process did not finish {self.path} in "
-                               f"{CLOSE_TIMEOUT_S:g} s")
-        if self._proc.exitcode != 0:
-            raise RuntimeError(f"live view process failed (exit {self._proc.exitcode}) "
-                               f"writing {self.path}")
+            problem = f"did not finish in {CLOSE_TIMEOUT_S:g} s"
+        elif self._proc.exitcode != 0:
+            problem = f"failed (exit {self._proc.exitcode})"
+        if problem is not None:
+            self._queue.cancel_join_thread()  # nobody reads it any more: do not block at exit
+            print(f"hil: warning: the live view process {problem}; {self.path} may be "
+                  "incomplete", file=sys.stderr)
+        self._queue.close()
 
 
 __all__ = ["DEFAULT_URL", "LIVE_RATE_HZ", "LiveTrace", "add_live_arguments", "check_live_url",

@@ -108,3 +108,40 @@ def test_live_url_that_does_not_answer_is_refused(tmp_path: Path,
                  "--live-optional"]) == 0
     assert "going on with trace.rrd only" in capsys.readouterr().err
     assert (out / "live" / "trace.rrd").is_file()
+
+
+def test_ctrl_c_during_a_live_run_keeps_a_complete_trace(tmp_path: Path, grpc_server) -> None:
+    """Ctrl-C at a terminal signals the whole process group, the live process too: it
+    ignores it, and the run closes the trace with what was recorded (a valid .rrd)."""
+    import json
+    import os
+    import signal
+
+    url, _received, _proc = grpc_server
+    scn = tmp_path / "live.yaml"
+    scn.write_text(SCENARIO.replace("duration_s: 3", "duration_s: 30"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli.main", "run", str(scn), "--out",
+                             str(out), "--realtime", "--live", url],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        for _ in range(1200):  # until the run has begun (its folder is made at the start)
+            if (out / "live").is_dir() or proc.poll() is not None:
+                break
+            time.sleep(0.1)
+        time.sleep(4.0)  # a few seconds into the 30 s wall-clock run
+        assert proc.poll() is None, "the run ended before Ctrl-C"
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr + stdout
+    trace = out / "live" / "trace.rrd"
+    verify = subprocess.run([RERUN, "rrd", "verify", str(trace)], capture_output=True,
+                            text=True, timeout=120, check=False)
+    assert verify.returncode == 0, verify.stderr[-2000:]
+    assert {"/velocity/v", "/state/controller"} <= _entities(trace)
+    assert json.loads((out / "report.json").read_text())["meta"]["interrupted"] is True
