@@ -134,14 +134,28 @@ def resolve_live(value: str | None, *, optional: bool = False) -> str | None:
     return check_live_url(value, optional=optional)
 
 
+def _leave_the_loop_alone() -> None:
+    """In the live process: drop what it inherited from a real-time bench (SCHED_FIFO,
+    the loop's pinned CPU) and run at :data:`LIVE_NICE`, so it never competes with the
+    loop first."""
+    with contextlib.suppress(OSError, AttributeError):
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    with contextlib.suppress(OSError, AttributeError):
+        mine, every = os.sched_getaffinity(0), set(range(os.cpu_count() or 1))
+        if every - mine:  # pinned with the loop: use the other CPUs
+            os.sched_setaffinity(0, every - mine)
+    with contextlib.suppress(OSError):
+        os.nice(LIVE_NICE)
+
+
 def _child(queue: Any, path: str, url: str, kwargs: dict[str, Any]) -> None:
     """The live process: one TraceWriter on both sinks, fed from ``queue`` until close.
 
     It yields the CPU to the loop (:data:`LIVE_NICE`) and ignores Ctrl-C: the run
     decides when it ends, and sends what it recorded before the close."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    with contextlib.suppress(OSError):
-        os.nice(LIVE_NICE)
+    _leave_the_loop_alone()
     tw = TraceWriter(path, live_url=url, flush_rows=1, **kwargs)
     try:
         while True:
