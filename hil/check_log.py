@@ -2,7 +2,8 @@
 
 A capture (BLF, ASC, candump ``-L`` ``.log``, or any format ``can.LogReader``
 reads) is decoded with the repository's DBC for the vehicle's drive node ids
-(:func:`firmware_bridge.can.dbc.dbc_for_nodes`, cantools). From the drives'
+(:func:`firmware_bridge.can.odrive.dbc.dbc_for_nodes` for the vehicle's firmware
+generation, cantools). From the drives'
 frames it rebuilds, one row per motion tick:
 
 - ``t_s``: seconds since the capture's first frame;
@@ -45,7 +46,7 @@ import can
 import numpy as np
 from cantools.database.can import Database
 
-from firmware_bridge.can.dbc import dbc_for_nodes, message_name
+from firmware_bridge.can.odrive.dbc import dbc_for_nodes, message_name
 from firmware_bridge.config import VehicleConfig
 from firmware_bridge.errors import ConfigError
 from hil.plant import Plant
@@ -219,7 +220,7 @@ def decode_capture(path: str | Path, vehicle: VehicleConfig, *,
                           f"Simple protocol only (got {vehicle.drive.protocol})")
     frames = read_capture(p)
     nodes = {"left": vehicle.drive.node_ids.left, "right": vehicle.drive.node_ids.right}
-    db = dbc_for_nodes([nodes["left"], nodes["right"]])
+    db = dbc_for_nodes([nodes["left"], nodes["right"]], vehicle.drive.firmware)
     drive_ids = {m.frame_id for m in db.messages}
     in_db = np.isin(frames.ids, list(drive_ids))
     if not in_db.any():

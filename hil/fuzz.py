@@ -34,7 +34,7 @@ import numpy as np
 from firmware_bridge.config import VehicleConfig, load_vehicle
 from firmware_bridge.errors import ConfigError
 from hil.rider import rider_names
-from hil.scenario import AXIS_ERROR_NAMES, DEFAULT_RIDER, FAULT_KINDS, POSTURE_PRESSURE
+from hil.scenario import AXIS_ERROR_NAMES_BY_FIRMWARE, DEFAULT_RIDER, FAULT_KINDS, POSTURE_PRESSURE
 
 #: duration range (s) a campaign may ask for: long enough for the start
 #: interlock and one manoeuvre, short of the longest shipped scenario (600 s)
@@ -254,7 +254,8 @@ class FaultInput(InputKind):
             if kind in _DRIVE_FAULTS:
                 f["side"] = draw.choice(("left", "right", "both"))
             if kind == "drive_error":
-                f["code"] = draw.choice(AXIS_ERROR_NAMES)
+                # an error name of the vehicle's drive firmware generation
+                f["code"] = draw.choice(AXIS_ERROR_NAMES_BY_FIRMWARE[ctx.vehicle.drive.firmware])
             if kind in ("frame_loss", "frame_corrupt"):
                 f["fraction"] = draw.uniform(*FRAME_FRACTION, FRACTION_STEP)
             faults.append(f)

@@ -25,7 +25,7 @@ import cantools
 import numpy as np
 from cantools.database.can import Database
 
-from firmware_bridge.can.dbc import DBC_PATH
+import firmware_bridge.can
 from firmware_bridge.errors import ConfigError
 from firmware_bridge.faults import FaultKind
 from firmware_bridge.states import ControllerState
@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from hil.check_log import Frames
 
 #: where the vehicle program's status DBC lives (added by the program work)
-STATUS_DBC_PATH = DBC_PATH.with_name("qolo_controller.dbc")
+STATUS_DBC_PATH = Path(firmware_bridge.can.__file__).with_name("qolo_controller.dbc")
 
 #: table column ← accepted DBC signal names (normalised: lower case, no ``_``)
 STATUS_COLUMNS: dict[str, tuple[str, ...]] = {

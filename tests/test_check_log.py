@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from firmware_bridge.can.dbc import dbc_for_nodes
+from firmware_bridge.can.odrive.dbc import dbc_for_nodes
 from firmware_bridge.config import load_vehicle
 from hil.check_log import decode_capture
 from hil.checks import CHECK_SIGNALS
@@ -27,7 +27,8 @@ from hil.status_frames import STATUS_DBC_PATH, default_decoder
 
 REPO = Path(__file__).resolve().parents[1]
 VEHICLE = load_vehicle("qolo")
-DB = dbc_for_nodes([VEHICLE.drive.node_ids.left, VEHICLE.drive.node_ids.right])
+DB = dbc_for_nodes([VEHICLE.drive.node_ids.left, VEHICLE.drive.node_ids.right],
+                   VEHICLE.drive.firmware)
 #: the checks a capture of the drives' frames alone can run (no status frames)
 DRIVE_ONLY = ("speed.v_max", "speed.v_back_max", "speed.omega_max", "speed.wheel_max")
 #: float32 motor turns/s on the wire, converted to wheel rad/s (and m/s)

@@ -14,7 +14,7 @@ import can
 import numpy as np
 import pytest
 
-from firmware_bridge.can.dbc import dbc_for_nodes
+from firmware_bridge.can.odrive.dbc import dbc_for_nodes
 from firmware_bridge.config import load_vehicle_and_profile
 from firmware_bridge.faults import FaultKind
 from firmware_bridge.states import ControllerState as S
@@ -26,7 +26,8 @@ from hil.status_frames import StatusDecoder
 REPO = Path(__file__).resolve().parents[1]
 FIXTURE = Path(__file__).with_name("data") / "qolo_controller_fixture.dbc"
 VEHICLE, PROFILE = load_vehicle_and_profile("qolo")
-DRIVES = dbc_for_nodes([VEHICLE.drive.node_ids.left, VEHICLE.drive.node_ids.right])
+DRIVES = dbc_for_nodes([VEHICLE.drive.node_ids.left, VEHICLE.drive.node_ids.right],
+                       VEHICLE.drive.firmware)
 #: the checks the status signals add to the drive-only ones
 STATUS_CHECKS = ("accel.v", "accel.omega", "gate.reverse_stop", "interlock.start",
                  "stop.release", "stop.fault", "cycle.frames")

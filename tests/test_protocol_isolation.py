@@ -19,6 +19,7 @@ PROTOCOL_PACKAGES = ("firmware_bridge.can.odrive", "firmware_bridge.can.cia402")
 ALLOWED = {
     "hil/drive_sim.py": "the ODrive drive simulator: speaks the protocol as the drive",
     "hil/cia402_sim.py": "the CiA 402 drive simulator: speaks the protocol as the drive",
+    "hil/check_log.py": "decodes a captured ODrive log with the vendor's DBC (a capture's peer)",
     "bench/codec_bench.py": "benchmarks the ODrive codec against cantools",
     "bench/bus_floor.py": "bus cost of one ODrive Set_Input_Vel frame",
     "bench/loop_fallback.py": "loop timing with one ODrive Set_Input_Vel frame",
