@@ -24,8 +24,10 @@ from typing import Any
 import can
 
 from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.busload import bits_per_s, drive_traffic, frame_bits, load_fraction
 from firmware_bridge.can.dbc import load_dbc
 from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can.status import status_traffic
 from firmware_bridge.config import VehicleConfig, load_vehicle
 
 
@@ -157,33 +159,23 @@ def protocol_tick_cost(vehicle: VehicleConfig, ticks: int = 50_000) -> dict[str,
             "max_real_time_factor_link_only": round(tick_budget_us / best, 1)}
 
 
-def frame_bits(dlc: int, worst_case_stuffing: bool = True) -> int:
-    """Bits on the wire of a standard 11-bit data frame (incl. IFS)."""
-    bits = 47 + 8 * dlc
-    if worst_case_stuffing:
-        bits += (34 + 8 * dlc - 1) // 4
-    return bits
-
-
 def bus_load(vehicle: VehicleConfig, bitrates: tuple[int, ...] = (500_000, 1_000_000)
              ) -> dict[str, Any]:
-    """Cyclic traffic of two drives and its bus load (fraction) per bit rate."""
-    drives = 2
-    traffic = {   # name: (frames/s per drive, DLC)
-        "Set_Input_Vel": (vehicle.motion.rate_hz, oc.DLC[oc.CMD_SET_INPUT_VEL]),
-        "Get_Encoder_Estimates": (1.0 / vehicle.drive.encoder_period_s,
-                                  oc.DLC[oc.CMD_GET_ENCODER_ESTIMATES]),
-        "Heartbeat": (1.0 / vehicle.drive.heartbeat_period_s, oc.DLC[oc.CMD_HEARTBEAT]),
-    }
-    frames_s = sum(r for r, _ in traffic.values()) * drives
-    bits_stuffed = sum(r * drives * frame_bits(d) for r, d in traffic.values())
-    bits_plain = sum(r * drives * frame_bits(d, False) for r, d in traffic.values())
+    """Cyclic traffic of two drives plus the controller's status frame, and its bus
+    load (fraction) per bit rate (firmware_bridge.can.busload, the same function the
+    vehicle-file check uses)."""
+    traffic = [*drive_traffic(vehicle), *status_traffic(vehicle)]
+    frames_s = sum(f.frames_per_s for f in traffic)
+    bits_stuffed = bits_per_s(traffic)
+    bits_plain = bits_per_s(traffic, stuffing=False)
     out: dict[str, Any] = {"frames_per_s": round(frames_s, 1),
                            "bits_per_s_worst_case": round(bits_stuffed),
                            "bits_per_s_no_stuffing": round(bits_plain),
-                           "frame_bits_dlc8_worst_case": frame_bits(8)}
+                           "frame_bits_dlc8_worst_case": frame_bits(8),
+                           "status_frame_period_ms": vehicle.status.period_ns / 1e6,
+                           "budget_500k": vehicle.status.bus_load_max}
     for br in bitrates:
-        out[f"load_{br // 1000}k_worst_case"] = round(bits_stuffed / br, 4)
+        out[f"load_{br // 1000}k_worst_case"] = round(load_fraction(traffic, br), 4)
         out[f"load_{br // 1000}k_no_stuffing"] = round(bits_plain / br, 4)
     return out
 

@@ -213,6 +213,98 @@ class CanConfig(_Strict):
     options: dict[str, Any] = Field(default_factory=dict)
 
 
+class StatusConfig(_Strict):
+    """The controller's status frame on the bus (``firmware_bridge/can/status.py``)."""
+
+    period_ns: PosInt = 20_000_000
+    #: the bus-load budget (fraction of can.bitrate, worst-case stuffing) that the
+    #: drives' cyclic traffic plus the status frames must stay within
+    bus_load_max: Annotated[float, Field(gt=0, le=1)] = 0.35
+
+
+class InjectConfig(_Strict):
+    """The HIL injection port (``qolo-controller --adc inject``, docs/inject.md)."""
+
+    address: str = "127.0.0.1:47110"   # HOST:PORT of the UDP socket the controller binds
+
+    @field_validator("address")
+    @classmethod
+    def _address(cls, text: str) -> str:
+        split_host_port(text)
+        return text
+
+
+def split_host_port(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` (``[::1]:PORT`` for IPv6) as (host, port).
+
+    Raises:
+        ValueError: not HOST:PORT with a port in 1..65535.
+    """
+    host, sep, port = text.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"expected HOST:PORT with a port in 1..65535, got {text!r}")
+    return host, int(port)
+
+
+#: ADS1256 DRATE register codes by data rate (datasheet Table 19, f_CLKIN = 7.68 MHz)
+ADS1256_DRATE = {30000: 0xF0, 15000: 0xE0, 7500: 0xD0, 3750: 0xC0, 2000: 0xB0, 1000: 0xA1,
+                 500: 0x92, 100: 0x82, 60: 0x72, 50: 0x63, 30: 0x53, 25: 0x43, 15: 0x33,
+                 10: 0x23, 5: 0x13}
+ADS1256_PGA = (1, 2, 4, 8, 16, 32, 64)
+
+
+class Ads1256Config(_Strict):
+    """The TI ADS1256 on the Waveshare High-Precision AD/DA board (spidev + gpiod).
+
+    Inputs are single-ended (AINx against AINCOM); ``channels`` maps every vehicle
+    channel to its AIN input. Register values follow from ``data_rate_sps``
+    (DRATE), ``pga_gain`` (ADCON), ``input_buffer`` and ``auto_calibration`` (STATUS).
+    """
+
+    spi_bus: Annotated[int, Field(ge=0)]
+    spi_device: Annotated[int, Field(ge=0)]
+    spi_max_speed_hz: Annotated[int, Field(gt=0, le=1_920_000)]  # SCLK <= f_CLKIN / 4
+    gpio_chip: str = Field(min_length=1)                          # e.g. /dev/gpiochip0
+    drdy_line: Annotated[int, Field(ge=0)]
+    cs_line: Annotated[int, Field(ge=0)]
+    reset_line: Annotated[int, Field(ge=0)] | None = None
+    clkin_hz: PosInt = 7_680_000
+    vref_mv: PosFloat
+    pga_gain: int
+    data_rate_sps: int
+    input_buffer: bool
+    auto_calibration: bool
+    drdy_timeout_s: PosFloat
+    channels: dict[Name, Annotated[int, Field(ge=0, le=7)]]
+
+    @model_validator(mode="after")
+    def _registers(self) -> Ads1256Config:
+        if self.pga_gain not in ADS1256_PGA:
+            raise ValueError(f"pga_gain: must be one of {list(ADS1256_PGA)}")
+        if self.data_rate_sps not in ADS1256_DRATE:
+            raise ValueError(f"data_rate_sps: must be one of {sorted(ADS1256_DRATE)}")
+        ains = list(self.channels.values())
+        if len(set(ains)) != len(ains):
+            raise ValueError("channels: an AIN input is used by two channels")
+        lines = [x for x in (self.drdy_line, self.cs_line, self.reset_line) if x is not None]
+        if len(set(lines)) != len(lines):
+            raise ValueError("drdy_line: drdy_line, cs_line and reset_line must differ")
+        return self
+
+    @property
+    def full_scale_mv(self) -> float:
+        """Positive full scale 2·VREF/PGA, mV (datasheet Table 16)."""
+        return 2.0 * self.vref_mv / self.pga_gain
+
+
+class AdcDriversConfig(_Strict):
+    """The program's ADC sources (``qolo-controller --adc``)."""
+
+    inject: InjectConfig = Field(default_factory=InjectConfig)
+    ads1256: Ads1256Config | None = None
+
+
 class VehicleConfig(_Strict):
     """A whole vehicle file. See ``firmware_bridge/vehicles/qolo.yaml``."""
 
@@ -230,6 +322,8 @@ class VehicleConfig(_Strict):
     drive: DriveConfig
     can: CanConfig
     nominal_profile: str = Field(min_length=1)
+    status: StatusConfig = Field(default_factory=StatusConfig)
+    adc_driver: AdcDriversConfig = Field(default_factory=AdcDriversConfig)
 
     @model_validator(mode="after")
     def _channels(self) -> VehicleConfig:
@@ -261,7 +355,26 @@ class VehicleConfig(_Strict):
             raise ValueError("sensors.thumbs: left and right must be different channels")
         if self.motion.rate_hz < self.intent.rate_hz:
             raise ValueError("motion.rate_hz: must be at least intent.rate_hz")
+        self._check_program_io()
         return self
+
+    def _check_program_io(self) -> None:
+        """The status frame (ids, period, bus load) and the ADS1256 channel map."""
+        from firmware_bridge.can.status import check_status_config  # noqa: PLC0415 (cycle)
+
+        check_status_config(self)
+        ads = self.adc_driver.ads1256
+        if ads is None:
+            return
+        missing = [c for c in self.channels if c not in ads.channels]
+        extra = [c for c in ads.channels if c not in self.channels]
+        if missing or extra:
+            raise ValueError(f"adc_driver.ads1256.channels: must map exactly the vehicle's "
+                             f"channels (missing {missing}, unknown {extra})")
+        if ads.full_scale_mv < self.adc.saturation_value:
+            raise ValueError(f"adc_driver.ads1256.vref_mv: full scale 2*vref/pga = "
+                             f"{ads.full_scale_mv:g} mV is below adc.saturation_value "
+                             f"{self.adc.saturation_value:g}: a clipped input would pass")
 
     # Derived views ------------------------------------------------------------
     @property
@@ -389,7 +502,8 @@ def load_vehicle_and_profile(
 
 
 __all__ = [
-    "AdcConfig", "CalibrationConfig", "CanConfig", "ColumnConfig", "DriveConfig",
+    "ADS1256_DRATE", "ADS1256_PGA", "AdcConfig", "AdcDriversConfig", "Ads1256Config",
+    "CalibrationConfig", "InjectConfig", "StatusConfig", "split_host_port", "CanConfig", "ColumnConfig", "DriveConfig",
     "GeometryConfig", "IntentConfig", "LimitsConfig", "MotionConfig", "RiderProfile",
     "SafetyConfig", "SensorsConfig", "VehicleConfig", "load_profile", "load_vehicle",
     "load_vehicle_and_profile", "nominal_profile_path", "resolve_vehicle_path",

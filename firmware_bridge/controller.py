@@ -21,8 +21,10 @@ then started again and the start interlock must be satisfied anew.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import can
 
@@ -63,6 +65,21 @@ class Transition:
     cause: str
 
 
+#: transitions kept in :attr:`Controller.transitions` (older ones are dropped; every
+#: transition also goes to ``on_transition``, which the bench's recorder uses)
+TRANSITION_HISTORY = 1024
+
+
+class TransitionHistory(deque[Transition]):
+    """A bounded ring of transitions (memory stays bounded for any run length);
+    indexes like a list, slices included."""
+
+    def __getitem__(self, i: Any) -> Any:
+        if isinstance(i, slice):
+            return list(self)[i]
+        return super().__getitem__(i)
+
+
 class _AliveView:
     """A drive's link status with axis state and error masked: used to ask whether
     the link itself (heartbeat, feedback) is alive while the drive is idle."""
@@ -93,6 +110,8 @@ class Controller:
         drives: the drive protocol on the CAN bus.
         start_ns: power-up time, ns.
         on_transition: called with every :class:`Transition` as it happens.
+        status: sends the controller's status frame after each motion tick
+            (:class:`~firmware_bridge.can.status.StatusPublisher`), or None.
     """
 
     def __init__(
@@ -104,6 +123,7 @@ class Controller:
         *,
         start_ns: int = 0,
         on_transition: Callable[[Transition], None] | None = None,
+        status: Any = None,
     ) -> None:
         self.vehicle = vehicle
         self.params = IntentParams.from_config(vehicle, profile)
@@ -125,7 +145,9 @@ class Controller:
                        _AliveView(self._fb_right, self._running_state))
 
         self.state: ControllerState = S.BOOT
-        self.transitions: list[Transition] = [Transition(start_ns, S.BOOT, S.BOOT, "power-up")]
+        self.status = status
+        self.transitions = TransitionHistory(
+            [Transition(start_ns, S.BOOT, S.BOOT, "power-up")], maxlen=TRANSITION_HISTORY)
         # Outputs of the latest ticks, read by recorders and traces.
         self.sample: AdcSample | None = None
         self.intent: Intent = _ZERO_INTENT
@@ -265,7 +287,13 @@ class Controller:
 
     # The 500 Hz task -------------------------------------------------------------
     def motion_task(self, t_ns: int) -> None:
-        """One motion tick at ``t_ns``: feedback → watchdog → limits → CAN batch."""
+        """One motion tick at ``t_ns``: feedback → watchdog → limits → CAN batch,
+        then the status frame when one is due."""
+        self._motion(t_ns)
+        if self.status is not None:
+            self.status.tick(self, t_ns)
+
+    def _motion(self, t_ns: int) -> None:
         drives = self.drives
         state = self.state
         self.cmd_frames = (0, 0)

@@ -48,6 +48,7 @@ class FaultKind(IntEnum):
     DRIVE_STARTUP_FAILED = 35  # a drive did not come up (or its configuration failed)
     # Requested
     ESTOP_REQUESTED = 40
+    STOP_REQUESTED = 41        # a controlled stop asked for (SIGTERM/SIGINT to qolo-controller)
 
     @property
     def family(self) -> str:

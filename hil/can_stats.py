@@ -3,7 +3,8 @@
 A :class:`FrameStats` is a frame tap (called with each frame the controller's
 drive protocol sends or receives, after its timestamp is set to run time), so
 the trace can draw bus load and frames per id without reading the CAN log
-back. Bits per frame use worst-case bit stuffing (:func:`frame_bits`).
+back. Bits per frame use worst-case bit stuffing
+(:func:`firmware_bridge.can.busload.frame_bits`, re-exported here).
 """
 
 from __future__ import annotations
@@ -13,18 +14,7 @@ from array import array
 import can
 import numpy as np
 
-
-def frame_bits(dlc: int, *, extended: bool = False, remote: bool = False) -> int:
-    """Bits on the wire of one classic CAN frame with worst-case bit stuffing.
-
-    Standard frames: ``47 + 8·n + floor((34 + 8·n − 1) / 4)``; extended frames:
-    ``67 + 8·n + floor((54 + 8·n − 1) / 4)``, n data bytes (0 for remote frames).
-    """
-    n = 0 if remote else min(dlc, 8)
-    if extended:
-        return 67 + 8 * n + (54 + 8 * n - 1) // 4
-    return 47 + 8 * n + (34 + 8 * n - 1) // 4
-
+from firmware_bridge.can.busload import frame_bits
 
 _DLC_SHIFT, _EXT_BIT, _RTR_BIT, _ERR_BIT = 32, 1 << 40, 1 << 41, 1 << 42
 _ID_MASK = (1 << 32) - 1
@@ -67,3 +57,6 @@ class FrameStats:
         n = np.where((key & _RTR_BIT) != 0, 0, np.minimum((key >> _DLC_SHIFT) & 0xFF, 8))
         bits = np.where(ext, 67 + 8 * n + (54 + 8 * n - 1) // 4, 47 + 8 * n + (34 + 8 * n - 1) // 4)
         return t, ids, bits.astype(np.int64)
+
+
+__all__ = ["FrameStats", "frame_bits"]

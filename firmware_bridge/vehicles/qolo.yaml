@@ -77,3 +77,25 @@ can:
   channel: qolo
   bitrate: 500000
   options: {}
+status:
+  period_ns: 20000000         # the controller's status frame (qolo_controller.dbc) every 20 ms
+  bus_load_max: 0.35          # drives' cyclic traffic + status, worst-case stuffing
+adc_driver:
+  inject:
+    address: "127.0.0.1:47110"  # qolo-controller --adc inject: UDP port on loopback (docs/inject.md)
+  ads1256:                    # Waveshare High-Precision AD/DA board on a Raspberry Pi
+    spi_bus: 0
+    spi_device: 0
+    spi_max_speed_hz: 1920000 # SCLK <= f_CLKIN / 4
+    gpio_chip: /dev/gpiochip0
+    drdy_line: 17             # BCM numbering (board: DRDY 17, RST 18, CS 22)
+    cs_line: 22
+    reset_line: 18
+    clkin_hz: 7680000
+    vref_mv: 2500.0           # full scale 2 * vref / pga = 5000 mV
+    pga_gain: 1
+    data_rate_sps: 30000      # 7 channels cycled in about 1.6 ms (datasheet Table 14)
+    input_buffer: false       # the buffer limits inputs to AVDD - 2 V; the FSRs reach 5 V
+    auto_calibration: true
+    drdy_timeout_s: 0.005     # no DRDY within this: the sample is not published (goes stale)
+    channels: {fsr1: 0, fsr2: 1, fsr3: 2, fsr4: 3, fsr5: 4, thumb_left: 5, thumb_right: 6}

@@ -1,0 +1,305 @@
+"""The controller's own status frame on the bus (``qolo_controller.dbc``).
+
+One classic frame, ``Qolo_Status`` (id 0x7E0, DLC 8, little-endian signals),
+sent by the controller's motion task every ``status.period_ns`` (vehicle file,
+default 20 ms): state, the latched fault cause (:class:`FaultKind` codes, the
+DBC's value table), backward gate, intent active, a 2-bit alive counter, the
+limited command (v, ω), COP δ and drive pressure P. Any CAN tool with the DBC
+(``cantools decode``, SavvyCAN, ``python -m can.viewer``) can watch the
+controller; the bench's process mode observes the controller through it.
+
+Bit layout (start bit | length, Intel order; scale):
+
+======================  ====================  =================
+State 0|4               BackwardGate 4|1      IntentActive 5|1
+AliveCounter 6|2        FaultCause 8|8
+VCmd 16|12 signed 0.001 m/s                    OmegaCmd 28|12 signed 0.001 rad/s
+Cop 40|10 signed 0.002                         Pressure 50|14 unsigned 0.5
+======================  ====================  =================
+
+Only one frame: at 500 kbit/s the drives' cyclic traffic is already about a
+third of the bus, and the budget (``status.bus_load_max``) leaves room for one
+8-byte frame every 20 ms, not two (:func:`check_status_config`).
+
+The encoder here is plain ``struct`` (no cantools on the hot path); a test
+proves it byte-identical to cantools over the whole signal ranges. Physical
+values outside a signal's range are clamped to it (the vehicle file is refused
+at load if ``v_max``/``ω_max`` do not fit).
+"""
+
+from __future__ import annotations
+
+import logging
+import struct
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+
+from firmware_bridge.can.busload import CyclicFrame, drive_traffic, load_fraction
+from firmware_bridge.can.frame import Frame
+from firmware_bridge.config import VehicleConfig
+from firmware_bridge.faults import FaultCause, FaultKind
+
+log = logging.getLogger(__name__)
+
+STATUS_DBC_PATH = Path(__file__).with_name("qolo_controller.dbc")
+STATUS_FRAME_ID = 0x7E0
+STATUS_DLC = 8
+STATUS_MESSAGE = "Qolo_Status"
+#: every arbitration id the controller sends (standard 11-bit ids)
+CONTROLLER_FRAME_IDS = frozenset({STATUS_FRAME_ID})
+
+_U64 = struct.Struct("<Q")
+V_SCALE = 0.001        # m/s per count (VCmd), rad/s per count (OmegaCmd)
+COP_SCALE = 0.002
+P_SCALE = 0.5
+_V_MIN, _V_MAX = -2048, 2047          # 12-bit signed
+_COP_MIN, _COP_MAX = -512, 511        # 10-bit signed
+_P_MAX = (1 << 14) - 1                # 14-bit unsigned
+V_RANGE = (_V_MIN * V_SCALE, _V_MAX * V_SCALE)
+ODRIVE_NODE_SHIFT, ODRIVE_CMD_COUNT = 5, 32
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerStatus:
+    """The physical content of one status frame (units in the names)."""
+
+    state: int
+    fault_cause: int
+    backward_gate: bool
+    intent_active: bool
+    alive_counter: int
+    v_cmd_mps: float
+    omega_cmd_radps: float
+    cop: float
+    pressure: float
+
+
+def _raw(x: float, scale: float, lo: int, hi: int) -> int:
+    if x != x:  # NaN: never on the wire
+        return 0
+    r = round(x / scale)
+    return lo if r < lo else hi if r > hi else r
+
+
+def encode_status(st: ControllerStatus) -> bytes:
+    """The 8 payload bytes of a status frame (clamped to the signal ranges)."""
+    v = _raw(st.v_cmd_mps, V_SCALE, _V_MIN, _V_MAX) & 0xFFF
+    w = _raw(st.omega_cmd_radps, V_SCALE, _V_MIN, _V_MAX) & 0xFFF
+    cop = _raw(st.cop, COP_SCALE, _COP_MIN, _COP_MAX) & 0x3FF
+    p = _raw(st.pressure, P_SCALE, 0, _P_MAX)
+    word = ((st.state & 0xF) | (st.backward_gate & 1) << 4 | (st.intent_active & 1) << 5
+            | (st.alive_counter & 0x3) << 6 | (st.fault_cause & 0xFF) << 8
+            | v << 16 | w << 28 | cop << 40 | p << 50)
+    return _U64.pack(word)
+
+
+def _signed(x: int, bits: int) -> int:
+    return x - (1 << bits) if x & (1 << (bits - 1)) else x
+
+
+def decode_status(data: bytes | bytearray) -> ControllerStatus:
+    """Decode 8 payload bytes (the inverse of :func:`encode_status`).
+
+    Raises:
+        ValueError: not exactly 8 bytes.
+    """
+    if len(data) != STATUS_DLC:
+        raise ValueError(f"status frame needs {STATUS_DLC} bytes, got {len(data)}")
+    (word,) = _U64.unpack(bytes(data))
+    return ControllerStatus(
+        state=word & 0xF, backward_gate=bool(word >> 4 & 1), intent_active=bool(word >> 5 & 1),
+        alive_counter=word >> 6 & 0x3, fault_cause=word >> 8 & 0xFF,
+        v_cmd_mps=_signed(word >> 16 & 0xFFF, 12) * V_SCALE,
+        omega_cmd_radps=_signed(word >> 28 & 0xFFF, 12) * V_SCALE,
+        cop=_signed(word >> 40 & 0x3FF, 10) * COP_SCALE, pressure=(word >> 50) * P_SCALE)
+
+
+def build_status_frame(st: ControllerStatus, t_ns: int) -> Frame:
+    """The status frame (timestamp = run time ``t_ns / 1e9`` s); no I/O."""
+    return Frame(arbitration_id=STATUS_FRAME_ID, is_extended_id=False, data=encode_status(st),
+                 timestamp=t_ns / 1e9)
+
+
+# -- fault causes as codes -------------------------------------------------------------
+_TEXT_KINDS: tuple[tuple[str, FaultKind], ...] = (
+    ("no ADC sample", FaultKind.SENSOR_NO_SAMPLE),
+    ("ADC sample stale", FaultKind.SENSOR_STALE),
+    ("ADC sample from the future", FaultKind.SENSOR_TIMING),
+    ("ADC sample time went backwards", FaultKind.SENSOR_TIMING),
+    ("ADC sample has", FaultKind.SENSOR_CHANNEL_COUNT),
+    ("CAN bus-off", FaultKind.CAN_BUS_OFF),
+    ("CAN bus error-passive", FaultKind.CAN_ERROR_PASSIVE),
+    ("CAN send", FaultKind.CAN_SEND_FAILED),
+    ("drive start-up", FaultKind.DRIVE_STARTUP_FAILED),
+    ("emergency stop", FaultKind.ESTOP_REQUESTED),
+    ("stop requested", FaultKind.STOP_REQUESTED),
+    ("bench interrupted", FaultKind.STOP_REQUESTED),
+)
+_SENSOR_WORDS = (("NaN", FaultKind.SENSOR_NAN), ("infinite", FaultKind.SENSOR_INFINITE),
+                 ("out of range", FaultKind.SENSOR_OUT_OF_RANGE),
+                 ("saturated", FaultKind.SENSOR_SATURATED), ("stuck", FaultKind.SENSOR_STUCK))
+_DRIVE_WORDS = (("heartbeat missing", FaultKind.DRIVE_HEARTBEAT_MISSING),
+                ("feedback missing", FaultKind.DRIVE_FEEDBACK_MISSING),
+                ("in error", FaultKind.DRIVE_ERROR),
+                ("not running", FaultKind.DRIVE_NOT_RUNNING))
+
+
+def fault_kind_of(cause: FaultCause | str | None) -> FaultKind:
+    """The :class:`FaultKind` of a latched cause.
+
+    A :class:`FaultCause` gives its kind; a text cause (the safety chain's
+    current one-line causes) is classified by its wording; None is NONE. A text
+    that matches no kind gives NONE and is logged once per text as a warning.
+    """
+    if cause is None:
+        return FaultKind.NONE
+    if isinstance(cause, FaultCause):
+        return cause.kind
+    for prefix, kind in _TEXT_KINDS:
+        if cause.startswith(prefix):
+            return kind
+    if cause.startswith("sensor "):
+        for word, kind in _SENSOR_WORDS:
+            if word in cause:
+                return kind
+    if cause.startswith("drive "):
+        for word, kind in _DRIVE_WORDS:
+            if word in cause:
+                return kind
+    if cause not in _UNMAPPED:
+        _UNMAPPED.add(cause)
+        log.warning("fault cause without a FaultKind code: %s", cause)
+    return FaultKind.NONE
+
+
+_UNMAPPED: set[str] = set()
+
+
+# -- the publisher -------------------------------------------------------------------------
+class StatusPublisher:
+    """Sends the controller's status frame every ``period_ticks`` motion ticks.
+
+    Called by :meth:`Controller.motion_task` after each tick with the controller
+    itself (read-only). A failed send is counted (``tx_errors``) and never
+    raises: the status frame is not on the safety path (the drive commands on
+    the same bus trip the link watchdog if the bus fails).
+
+    Args:
+        bus: the python-can bus the drives are on.
+        period_ticks: motion ticks per status frame (``status_period_ticks``).
+        log: called with each frame sent (e.g. the CAN log), as the drive protocol does.
+    """
+
+    __slots__ = ("_bus", "_counter", "_log", "_n", "period_ticks", "tx_errors", "tx_frames")
+
+    def __init__(self, bus: can.BusABC, period_ticks: int, *,
+                 log: Callable[[can.Message], None] | None = None) -> None:
+        if period_ticks < 1:
+            raise ValueError(f"period_ticks must be >= 1 (got {period_ticks})")
+        self._bus = bus
+        self._log = log
+        self.period_ticks = period_ticks
+        self._n = 0
+        self._counter = 0
+        self.tx_frames = 0
+        self.tx_errors = 0
+
+    def tick(self, controller: Any, t_ns: int) -> None:
+        """Count one motion tick; on every ``period_ticks``-th, send the status."""
+        n = self._n
+        self._n = n + 1
+        if n % self.period_ticks:
+            return
+        frame = build_status_frame(status_of(controller, self._counter), t_ns)
+        self._counter = (self._counter + 1) & 0x3
+        try:
+            self._bus.send(frame)
+        except (can.CanError, OSError):
+            self.tx_errors += 1
+            return
+        self.tx_frames += 1
+        if self._log is not None:
+            self._log(frame)
+
+
+def status_of(controller: Any, counter: int) -> ControllerStatus:
+    """The status of a :class:`~firmware_bridge.controller.Controller` now."""
+    intent = controller.intent
+    cmd = controller.cmd
+    return ControllerStatus(
+        state=int(controller.state), fault_cause=int(fault_kind_of(controller.fault_cause)),
+        backward_gate=bool(controller.gate_open), intent_active=bool(intent.active),
+        alive_counter=counter, v_cmd_mps=cmd.v_mps, omega_cmd_radps=cmd.omega_radps,
+        cop=intent.cop, pressure=intent.pressure)
+
+
+# -- configuration checks (run at vehicle load) ----------------------------------------------
+def drive_frame_ids(vehicle: VehicleConfig) -> dict[int, str]:
+    """Every arbitration id the configured drives may use, with what uses it.
+
+    ODrive CAN Simple: ``node_id << 5 | cmd`` for cmd 0..31, per drive.
+    """
+    out: dict[int, str] = {}
+    for side in ("left", "right"):
+        nid = getattr(vehicle.drive.node_ids, side)
+        for cmd in range(ODRIVE_CMD_COUNT):
+            out[nid << ODRIVE_NODE_SHIFT | cmd] = f"drive.node_ids.{side} (ODrive node {nid})"
+    return out
+
+
+def status_traffic(vehicle: VehicleConfig) -> list[CyclicFrame]:
+    """The controller's own cyclic frames."""
+    return [CyclicFrame(STATUS_MESSAGE, 1e9 / vehicle.status.period_ns, STATUS_DLC)]
+
+
+def status_period_ticks(vehicle: VehicleConfig) -> int:
+    """Motion ticks per status frame (``status.period_ns`` × motion rate / 1e9)."""
+    return vehicle.status.period_ns * vehicle.motion.rate_hz // 1_000_000_000
+
+
+def check_status_config(vehicle: VehicleConfig) -> None:
+    """Refuse a vehicle whose status frames would clash, not fit, or overload the bus.
+
+    Raises:
+        ValueError: ``key.path: reason`` (the config loader turns it into a
+            one-line ConfigError naming the file and line).
+    """
+    st = vehicle.status
+    ticks_x_1e9 = st.period_ns * vehicle.motion.rate_hz
+    if ticks_x_1e9 % 1_000_000_000 or ticks_x_1e9 < 1_000_000_000:
+        raise ValueError(f"status.period_ns: must be a whole number of motion periods "
+                         f"(motion.rate_hz {vehicle.motion.rate_hz}), got {st.period_ns}")
+    used = drive_frame_ids(vehicle)
+    for fid in sorted(CONTROLLER_FRAME_IDS):
+        if fid in used:
+            raise ValueError(f"{used[fid].split(' ')[0]}: the controller's status frame "
+                             f"0x{fid:03X} ({STATUS_DBC_PATH.name}) lies in this drive's ids "
+                             "(choose another node id)")
+    lim = vehicle.limits
+    for key, val in (("v_max_mps", lim.v_max_mps), ("omega_max_radps", lim.omega_max_radps)):
+        if val > V_RANGE[1]:
+            raise ValueError(f"limits.{key}: {val:g} does not fit the status frame "
+                             f"(at most {V_RANGE[1]:g})")
+    load = load_fraction([*drive_traffic(vehicle), *status_traffic(vehicle)],
+                         vehicle.can.bitrate)
+    if load > st.bus_load_max:
+        raise ValueError(f"status.period_ns: the bus load with the status frame would be "
+                         f"{load:.1%} at {vehicle.can.bitrate} bit/s (worst-case stuffing), "
+                         f"over status.bus_load_max {st.bus_load_max:.0%}")
+
+
+def load_status_dbc() -> Any:
+    """The controller's DBC as a cantools database (tools and tests only)."""
+    import cantools  # noqa: PLC0415 - tools only, never on the vehicle's hot path
+
+    return cantools.database.load_file(str(STATUS_DBC_PATH), strict=True)
+
+
+__all__ = ["CONTROLLER_FRAME_IDS", "STATUS_DBC_PATH", "STATUS_DLC", "STATUS_FRAME_ID",
+           "ControllerStatus", "StatusPublisher", "build_status_frame", "check_status_config",
+           "decode_status", "drive_frame_ids", "encode_status", "fault_kind_of",
+           "load_status_dbc", "status_of", "status_period_ticks", "status_traffic"]
