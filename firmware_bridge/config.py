@@ -234,15 +234,17 @@ class InjectConfig(_Strict):
         return text
 
 
-def split_host_port(text: str) -> tuple[str, int]:
-    """``HOST:PORT`` (``[::1]:PORT`` for IPv6) as (host, port).
+def split_host_port(text: str, *, ephemeral: bool = False) -> tuple[str, int]:
+    """``HOST:PORT`` (``[::1]:PORT`` for IPv6) as (host, port); port 0 (any free
+    port) only with ``ephemeral``.
 
     Raises:
         ValueError: not HOST:PORT with a port in 1..65535.
     """
     host, sep, port = text.rpartition(":")
     host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
-    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+    if not sep or not host or not port.isdigit() or not (
+            ephemeral or int(port) > 0) or int(port) > 65535:
         raise ValueError(f"expected HOST:PORT with a port in 1..65535, got {text!r}")
     return host, int(port)
 

@@ -47,3 +47,10 @@ class DriveStartupError(CanLinkError):
 
 class SafetyFault(QoloError):
     """Raised only by code that must refuse to continue in an unsafe state."""
+
+
+class AdcError(QoloError):
+    """An ADC source cannot start: no such device (spidev, GPIO chip), a missing
+    optional package, the injection port already in use, a chip that does not answer.
+
+    The message is one line naming the device or address and the reason."""

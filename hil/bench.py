@@ -23,15 +23,10 @@ scenario starts), so the CAN log is monotonic; its first frame is at
 
 from __future__ import annotations
 
-import contextlib
-import gc
-import signal
 import time
 import traceback
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 from firmware_bridge.can import odrive_codec as oc
@@ -39,6 +34,7 @@ from firmware_bridge.can.protocol import DriveSide, StartupPhase, StartupStatus
 from firmware_bridge.clock import WallClock
 from firmware_bridge.config import CanConfig, VehicleConfig
 from firmware_bridge.errors import CanLinkError, ConfigError
+from firmware_bridge.rt import SlackGc, StopRequest, gc_paused
 from firmware_bridge.scheduler import Scheduler
 from hil import bench_checks as bc
 from hil import scenario as sc
@@ -92,83 +88,6 @@ class BenchOptions:
     trace: bool = True
     can_log_suffix: str = ".blf"
     realtime: dict[str, str] = field(default_factory=dict)
-
-
-class StopRequest:
-    """SIGINT/SIGTERM as a request: the first sets :attr:`name`; a second raises
-    :class:`KeyboardInterrupt` (stop at once). Use :meth:`installed` as a context."""
-
-    def __init__(self) -> None:
-        self.name: str | None = None
-
-    @property
-    def requested(self) -> bool:
-        return self.name is not None
-
-    def _handle(self, signum: int, frame: FrameType | None) -> None:
-        if self.name is not None:
-            raise KeyboardInterrupt
-        self.name = signal.Signals(signum).name
-
-    @contextlib.contextmanager
-    def installed(self) -> Iterator[StopRequest]:
-        old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            yield self
-        finally:
-            for s, h in old.items():
-                signal.signal(s, h)
-
-
-class SlackGc:
-    """Generation-0 collections only in slack time (the loop runs with gc disabled).
-
-    As a scheduler task: collect when the next deadline of any of ``rates_hz`` is
-    at least ``min_slack_ns`` away, else skip. Durations in ns.
-    """
-
-    def __init__(self, clock: WallClock, rates_hz: tuple[int, ...], min_slack_ns: int) -> None:
-        self.clock, self.rates, self.min_slack_ns = clock, rates_hz, min_slack_ns
-        self.collections = self.skipped = self.max_ns = self.total_ns = 0
-
-    @staticmethod
-    def next_deadline(now_ns: int, rate_hz: int) -> int:
-        """The first deadline ``k * 1e9 // rate_hz`` strictly after ``now_ns``."""
-        k = now_ns * rate_hz // NS_PER_S
-        while k * NS_PER_S // rate_hz <= now_ns:
-            k += 1
-        return k * NS_PER_S // rate_hz
-
-    def task(self, t_ns: int) -> None:
-        now = self.clock.now_ns()
-        if min(self.next_deadline(now, r) for r in self.rates) - now < self.min_slack_ns:
-            self.skipped += 1
-            return
-        t0 = time.perf_counter_ns()
-        gc.collect(generation=0)
-        d = time.perf_counter_ns() - t0
-        self.collections += 1
-        self.total_ns += d
-        self.max_ns = max(self.max_ns, d)
-
-    def figures(self) -> dict[str, Any]:
-        return {"mode": "gc.freeze() after start-up, gc.disable() in the loop, generation-0 "
-                "collections in slack time", "collections": self.collections,
-                "skipped": self.skipped, "max_collect_ns": self.max_ns,
-                "total_collect_ns": self.total_ns}
-
-
-@contextlib.contextmanager
-def gc_paused() -> Iterator[None]:
-    """Collect everything, freeze it (never scanned again) and disable gc; undo after."""
-    gc.collect()
-    gc.freeze()
-    gc.disable()
-    try:
-        yield
-    finally:
-        gc.enable()
-        gc.unfreeze()
 
 
 class Monitor:

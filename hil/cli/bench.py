@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ from typing import Any, TextIO
 
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import ConfigError
+from firmware_bridge.rt import apply_realtime
 from hil import scenario as sc
 from hil.bench import (
     DEFAULT_LIMITS_SCALE,
@@ -77,25 +77,6 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--can-log", choices=["blf", "asc"], default="blf",
                    help="CAN log format (default blf)")
     p.set_defaults(func=_do_bench)
-
-
-def apply_realtime(rt_priority: int | None, cpu: int | None) -> dict[str, str]:
-    """Ask for SCHED_FIFO ``rt_priority`` and pin to ``cpu``, where permitted; says what
-    happened per request (e.g. ``"refused: [Errno 1] Operation not permitted"``)."""
-    out = {"sched_fifo": "not requested", "affinity": "not requested"}
-    if rt_priority is not None:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt_priority))
-            out["sched_fifo"] = f"priority {rt_priority}"
-        except (OSError, AttributeError, ValueError) as err:
-            out["sched_fifo"] = f"SCHED_FIFO refused: {err}"
-    if cpu is not None:
-        try:
-            os.sched_setaffinity(0, {cpu})
-            out["affinity"] = f"cpu {cpu}"
-        except (OSError, AttributeError, ValueError) as err:
-            out["affinity"] = f"affinity refused: {err}"
-    return out
 
 
 def refuse_simulator_faults(entries: list[SuiteEntry]) -> None:

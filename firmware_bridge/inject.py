@@ -1,0 +1,187 @@
+"""``inject``: the HIL injection port, an :class:`AdcSource` fed over UDP.
+
+The bench (or any tool) sends timestamped ADC samples as datagrams to a UDP
+socket the controller binds (loopback by default; ``adc_driver.inject.address``
+in the vehicle file or ``qolo-controller --adc-address``). The wire format is
+versioned and documented in ``docs/inject.md``::
+
+    offset size  field
+    0      2     magic  b"QI"
+    2      1     version (1)
+    3      1     channel count n (must equal the vehicle's channel count)
+    4      4     sequence number, uint32, +1 per sample (wraps)
+    8      8     sample time, int64 ns, CLOCK_MONOTONIC of the sending host
+    16     4·n   values, float32, in vehicle.channels order (ADC units, mV)
+
+all little-endian. A datagram of the wrong size, magic, version or channel
+count, or with a non-finite value, is counted and dropped; so is one whose
+sequence number is not newer than the last accepted (a reordered, late one).
+Nothing here raises for received bytes. Lost samples (a sequence gap) are
+counted; the controller sees loss and lateness as it must, through sensor
+health: :meth:`InjectAdc.read` returns the newest accepted sample with its own
+sample time, which goes stale when the stream stops.
+
+Sample times are CLOCK_MONOTONIC (``time.monotonic_ns``; sender and controller
+are on the same host); ``mono_origin_ns`` maps them onto the controller's run
+clock (``t_run = t_mono − mono_origin_ns``).
+"""
+
+from __future__ import annotations
+
+import errno
+import logging
+import math
+import socket
+import struct
+from dataclasses import dataclass, fields
+
+from firmware_bridge.adc import AdcSample, AdcSource
+from firmware_bridge.config import split_host_port
+from firmware_bridge.errors import AdcError
+
+log = logging.getLogger(__name__)
+
+MAGIC = b"QI"
+VERSION = 1
+HEADER = struct.Struct("<2sBBIq")
+MAX_DATAGRAM = 65_535
+#: datagrams drained per read() at most (a flood cannot stall the intent tick)
+MAX_PER_READ = 256
+
+
+@dataclass(slots=True)
+class InjectCounters:
+    """Datagram counters (monotonic). Every datagram received is counted once in
+    ``received`` and once in exactly one of the other classes."""
+
+    received: int = 0
+    accepted: int = 0
+    bad_size: int = 0
+    bad_magic: int = 0
+    bad_version: int = 0
+    bad_channel_count: int = 0
+    non_finite: int = 0
+    out_of_order: int = 0
+    lost: int = 0            # samples missing in sequence gaps (not a datagram class)
+
+    def classified(self) -> int:
+        return (self.accepted + self.bad_size + self.bad_magic + self.bad_version
+                + self.bad_channel_count + self.non_finite + self.out_of_order)
+
+    def as_dict(self) -> dict[str, int]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def encode_datagram(seq: int, t_mono_ns: int, values: tuple[float, ...] | list[float]) -> bytes:
+    """One sample as a datagram (the sender's side; used by the bench).
+
+    Raises:
+        ValueError: more than 255 channels, or a time outside int64.
+    """
+    n = len(values)
+    if n > 255:
+        raise ValueError(f"at most 255 channels, got {n}")
+    return HEADER.pack(MAGIC, VERSION, n, seq & 0xFFFFFFFF, t_mono_ns) + struct.pack(
+        f"<{n}f", *values)
+
+
+class InjectAdc(AdcSource):
+    """The controller's end of the injection port.
+
+    Args:
+        channels: the vehicle's channel names (their count is the datagrams' n).
+        address: ``HOST:PORT`` to bind (UDP; port 0: any free port, see
+            :attr:`bound_address`).
+        mono_origin_ns: CLOCK_MONOTONIC ns of the controller's run time 0.
+
+    Raises:
+        AdcError: the address cannot be bound (in use, not local, malformed).
+    """
+
+    def __init__(self, channels: tuple[str, ...] | list[str], address: str,
+                 mono_origin_ns: int) -> None:
+        self.channels = tuple(channels)
+        self._n = len(self.channels)
+        self._size = HEADER.size + 4 * self._n
+        self._values = struct.Struct(f"<{self._n}f")
+        self.mono_origin_ns = mono_origin_ns
+        self.counters = InjectCounters()
+        self._last_seq: int | None = None
+        self._latest: AdcSample | None = None
+        self.address = address
+        try:
+            host, port = split_host_port(address, ephemeral=True)
+            infos = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+            family, _, _, _, sockaddr = infos[0]
+            sock = socket.socket(family, socket.SOCK_DGRAM)
+        except (ValueError, OSError) as err:
+            raise AdcError(f"inject: cannot use address {address!r}: {err}") from err
+        try:
+            sock.bind(sockaddr)
+        except OSError as err:
+            sock.close()
+            why = "already in use" if err.errno == errno.EADDRINUSE else str(err)
+            raise AdcError(f"inject: cannot bind UDP {address}: {why}") from err
+        sock.setblocking(False)
+        self._sock = sock
+        name = sock.getsockname()
+        self.bound_address: tuple[str, int] = (name[0], name[1])
+
+    def read(self, now_ns: int) -> AdcSample | None:
+        """Drain the socket (at most :data:`MAX_PER_READ` datagrams) and return the
+        newest accepted sample taken at or before ``now_ns`` (None if none yet)."""
+        recv = self._sock.recv
+        for _ in range(MAX_PER_READ):
+            try:
+                data = recv(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                break
+            self._accept(data)
+        return self._latest
+
+    def _accept(self, data: bytes) -> None:
+        c = self.counters
+        c.received += 1
+        if len(data) < HEADER.size:
+            c.bad_size += 1
+            return
+        magic, version, n, seq, t_mono = HEADER.unpack_from(data)
+        if magic != MAGIC:
+            c.bad_magic += 1
+            return
+        if version != VERSION:
+            c.bad_version += 1
+            return
+        if n != self._n:
+            c.bad_channel_count += 1
+            return
+        if len(data) != self._size:
+            c.bad_size += 1
+            return
+        values = self._values.unpack_from(data, HEADER.size)
+        if not all(math.isfinite(v) for v in values):
+            c.non_finite += 1
+            return
+        last = self._last_seq
+        if last is not None:
+            ahead = (seq - last) & 0xFFFFFFFF
+            if ahead == 0 or ahead >= 0x80000000:
+                c.out_of_order += 1
+                return
+            c.lost += ahead - 1
+        self._last_seq = seq
+        c.accepted += 1
+        self._latest = AdcSample(t_mono - self.mono_origin_ns, values)
+
+    def close(self) -> None:
+        """Close the socket (safe to call twice)."""
+        self._sock.close()
+
+    def figures(self) -> dict[str, object]:
+        """Counters and the bound address, for the log."""
+        return {"address": self.address, **self.counters.as_dict()}
+
+
+__all__ = ["HEADER", "MAGIC", "VERSION", "InjectAdc", "InjectCounters", "encode_datagram"]
