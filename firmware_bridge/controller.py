@@ -391,3 +391,8 @@ class Controller:
     def fault_cause(self) -> str | None:
         return self.latch.cause
 
+    @property
+    def drives_idle(self) -> bool:
+        """True once a stop has sent zero velocity and IDLE (or Estop) to the drives."""
+        return self._drives_idle
+

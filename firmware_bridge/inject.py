@@ -23,7 +23,9 @@ sample time, which goes stale when the stream stops.
 
 Sample times are CLOCK_MONOTONIC (``time.monotonic_ns``; sender and controller
 are on the same host); ``mono_origin_ns`` maps them onto the controller's run
-clock (``t_run = t_mono − mono_origin_ns``).
+clock (``t_run = t_mono − mono_origin_ns``). A sample stamped after the time a
+read asks for (sent while that tick ran) is held back until a read at or after
+its time (the :class:`AdcSource` contract), at most :data:`MAX_PER_READ` of them.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import logging
 import math
 import socket
 import struct
+from collections import deque
 from dataclasses import dataclass, fields
 
 from firmware_bridge.adc import AdcSample, AdcSource
@@ -108,6 +111,8 @@ class InjectAdc(AdcSource):
         self.counters = InjectCounters()
         self._last_seq: int | None = None
         self._latest: AdcSample | None = None
+        #: accepted samples stamped after the reading tick's time (sent while it ran)
+        self._ahead: deque[AdcSample] = deque(maxlen=MAX_PER_READ)
         self.address = address
         try:
             host, port = split_host_port(address, ephemeral=True)
@@ -139,6 +144,9 @@ class InjectAdc(AdcSource):
             except OSError:
                 break
             self._accept(data)
+        ahead = self._ahead
+        while ahead and ahead[0].t_ns <= now_ns:  # taken by now: the newest one counts
+            self._latest = ahead.popleft()
         return self._latest
 
     def _accept(self, data: bytes) -> None:
@@ -173,7 +181,7 @@ class InjectAdc(AdcSource):
             c.lost += ahead - 1
         self._last_seq = seq
         c.accepted += 1
-        self._latest = AdcSample(t_mono - self.mono_origin_ns, values)
+        self._ahead.append(AdcSample(t_mono - self.mono_origin_ns, values))
 
     def close(self) -> None:
         """Close the socket (safe to call twice)."""

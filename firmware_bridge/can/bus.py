@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import json
 import re
 from functools import cache
 from typing import Any
@@ -171,6 +172,28 @@ def open_bus(can_cfg: CanConfig, *, receive_own_messages: bool = False,
                            f"{type(err).__name__}: {' '.join(str(err).split())}") from err
 
 
+def parse_can_options(items: list[str]) -> dict[str, Any]:
+    """``--can-option KEY=VALUE`` items → python-can interface options.
+
+    Values are read as JSON where they parse (``port=51000`` → int,
+    ``fd=true`` → bool), else kept as strings. The options are validated
+    against the interface by :func:`firmware_bridge.can.bus.open_bus`.
+
+    Raises:
+        ConfigError: an item is not ``KEY=VALUE``.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise ConfigError("--can-option", item, "expected KEY=VALUE")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
 def bus_state(bus: can.BusABC) -> can.BusState:
     """The backend-reported bus state; :attr:`can.BusState.ACTIVE` where the
     backend cannot tell (python-can's own default)."""
@@ -180,4 +203,5 @@ def bus_state(bus: can.BusABC) -> can.BusState:
         return can.BusState.ACTIVE
 
 
-__all__ = ["AUTO", "accepted_options", "bus_class", "bus_state", "open_bus"]
+__all__ = ["AUTO", "accepted_options", "bus_class", "bus_state", "open_bus",
+           "parse_can_options"]

@@ -214,6 +214,10 @@ class StatusPublisher:
         self._n = n + 1
         if n % self.period_ticks:
             return
+        self.send_now(controller, t_ns)
+
+    def send_now(self, controller: Any, t_ns: int) -> None:
+        """Send the status at once (e.g. the last one before the program exits)."""
         frame = build_status_frame(status_of(controller, self._counter), t_ns)
         self._counter = (self._counter + 1) & 0x3
         try:

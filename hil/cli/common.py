@@ -2,33 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-from typing import Any
 
+from firmware_bridge.can.bus import parse_can_options
 from firmware_bridge.errors import ConfigError
 
-
-def parse_can_options(items: list[str]) -> dict[str, Any]:
-    """``--can-option KEY=VALUE`` items → python-can interface options.
-
-    Values are read as JSON where they parse (``port=51000`` → int,
-    ``fd=true`` → bool), else kept as strings. The options are validated
-    against the interface by :func:`firmware_bridge.can.bus.open_bus`.
-
-    Raises:
-        ConfigError: an item is not ``KEY=VALUE``.
-    """
-    out: dict[str, Any] = {}
-    for item in items:
-        key, eq, value = item.partition("=")
-        if not eq or not key:
-            raise ConfigError("--can-option", item, "expected KEY=VALUE")
-        try:
-            out[key] = json.loads(value)
-        except ValueError:
-            out[key] = value
-    return out
+__all__ = ["make_output_dir", "parse_can_options"]
 
 
 def make_output_dir(out: Path) -> Path:

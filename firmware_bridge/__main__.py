@@ -1,0 +1,7 @@
+"""``python -m firmware_bridge``: the same as the ``qolo-controller`` command."""
+
+import sys
+
+from firmware_bridge.cli import main
+
+sys.exit(main())

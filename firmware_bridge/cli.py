@@ -1,0 +1,192 @@
+"""``qolo-controller``: the controller as the vehicle's program.
+
+Example (vehicle computer, ODrives on can0)::
+
+    qolo-controller --vehicle qolo --profile alice.yaml --adc ads1256 \\
+        --interface socketcan --channel can0 --rt-priority 80 --cpu 1
+
+Exit codes: 0 stopped on SIGINT/SIGTERM (controlled stop, zero velocity then
+IDLE to both drives), 1 a drive did not come up (named in the log) or the bus /
+the ADC device could not be opened, 2 bad input (a file, key or option; one line
+on stderr, nothing sent on the bus).
+
+Logging: the standard ``logging`` module, one line per state transition, fault
+(with its FaultKind), start-up step and interlock refusal; ``--log-format json``
+writes one JSON object per line (journald, log shippers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any, NoReturn
+
+from firmware_bridge.adc import AdcSource
+from firmware_bridge.can.bus import parse_can_options
+from firmware_bridge.clock import WallClock
+from firmware_bridge.config import CanConfig, load_profile, resolve_vehicle_path
+from firmware_bridge.errors import AdcError, CanLinkError, ConfigError, QoloError
+from firmware_bridge.program import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    Program,
+    ProgramOptions,
+    monotonic_origin_ns,
+)
+from firmware_bridge.yamlio import load_model
+
+PROG = "qolo-controller"
+log = logging.getLogger("qolo.controller")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and exit code 2 (no usage dump)."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{PROG}: error: {message}\n")
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description=__doc__,
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--vehicle", required=True, help="vehicle name or YAML path")
+    p.add_argument("--profile", required=True, help="the rider's calibration profile (YAML)")
+    p.add_argument("--adc", required=True, choices=["ads1256", "inject"],
+                   help="ADC source: the board's ADS1256, or the HIL injection port")
+    p.add_argument("--adc-address", default=None, metavar="HOST:PORT",
+                   help="injection port address (default: adc_driver.inject.address)")
+    p.add_argument("--interface", default=None,
+                   help="python-can interface (default: the vehicle file's can.interface)")
+    p.add_argument("--channel", default=None, help="CAN channel (default: can.channel)")
+    p.add_argument("--bitrate", type=int, default=None, help="bit/s (default: can.bitrate)")
+    p.add_argument("--can-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="python-can interface option (validated), repeatable")
+    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                   help="SCHED_FIFO priority N (1..99), where permitted")
+    p.add_argument("--cpu", type=int, default=None, metavar="N", help="pin to CPU N")
+    p.add_argument("--log-level", default="INFO",
+                   choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="default INFO")
+    p.add_argument("--log-format", default="text", choices=["text", "json"],
+                   help="text (default) or one JSON object per line")
+    return p
+
+
+class JsonFormatter(logging.Formatter):
+    """One JSON object per record: time, level, logger, message and the record's
+    ``fields`` (passed as ``extra={"fields": {...}}``)."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        out: dict[str, Any] = {
+            "time": time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(record.created))
+            + f".{int(record.msecs):03d}Z",
+            "level": record.levelname, "logger": record.name, "message": record.getMessage()}
+        fields = getattr(record, "fields", None)
+        if isinstance(fields, dict):
+            out.update(fields)
+        return json.dumps(out, default=str, allow_nan=False) if _finite(out) else json.dumps(
+            out, default=str)
+
+
+def _finite(d: dict[str, Any]) -> bool:
+    return all(not (isinstance(v, float) and v != v) for v in d.values())
+
+
+def setup_logging(level: str, fmt: str) -> None:
+    """Log to stderr (journald picks it up) in text or JSON."""
+    handler = logging.StreamHandler(sys.stderr)
+    if fmt == "json":
+        handler.setFormatter(JsonFormatter())
+    else:
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(level)
+
+
+def _open_adc(args: argparse.Namespace, opts: ProgramOptions, clock: WallClock) -> AdcSource:
+    v = opts.vehicle
+    if args.adc == "inject":
+        from firmware_bridge.inject import InjectAdc  # noqa: PLC0415 - chosen by flag
+
+        address = args.adc_address or v.adc_driver.inject.address
+        adc: AdcSource = InjectAdc(v.channels, address, monotonic_origin_ns(clock))
+        log.info("start-up: ADC inject on UDP %s", address,
+                 extra={"fields": {"event": "startup", "step": "adc", "adc": "inject",
+                                   "address": address}})
+        return adc
+    from firmware_bridge.ads1256 import Ads1256Adc  # noqa: PLC0415 - optional extras
+
+    if v.adc_driver.ads1256 is None:
+        raise ConfigError(str(args.vehicle), "adc_driver.ads1256",
+                          "missing: the vehicle file has no ADS1256 section (--adc ads1256)")
+    ads = Ads1256Adc.open_device(v.adc_driver.ads1256, v.channels, clock)
+    log.info("start-up: ADC ads1256 on spidev%d.%d, DRDY %s line %d",
+             v.adc_driver.ads1256.spi_bus, v.adc_driver.ads1256.spi_device,
+             v.adc_driver.ads1256.gpio_chip, v.adc_driver.ads1256.drdy_line,
+             extra={"fields": {"event": "startup", "step": "adc", "adc": "ads1256"}})
+    return ads
+
+
+def _options(args: argparse.Namespace) -> ProgramOptions:
+    from firmware_bridge.config import VehicleConfig  # noqa: PLC0415
+
+    vpath = resolve_vehicle_path(args.vehicle)
+    vehicle = load_model(vpath, VehicleConfig)
+    profile = load_profile(args.profile, vehicle)
+    can = vehicle.can
+    if args.adc_address is not None:
+        from firmware_bridge.config import split_host_port  # noqa: PLC0415
+
+        try:
+            split_host_port(args.adc_address)
+        except ValueError as err:
+            raise ConfigError("--adc-address", "", str(err)) from None
+    can_cfg = CanConfig(interface=args.interface or can.interface,
+                        channel=args.channel if args.channel is not None else can.channel,
+                        bitrate=args.bitrate or can.bitrate,
+                        options={**can.options, **parse_can_options(args.can_option)})
+    log.info("start-up: vehicle %s (%s), profile %s", vehicle.name, vpath, args.profile,
+             extra={"fields": {"event": "startup", "step": "config", "vehicle": str(vpath)}})
+    return ProgramOptions(vehicle=vehicle, profile=profile, profile_path=str(args.profile),
+                          can_cfg=can_cfg, rt_priority=args.rt_priority, cpu=args.cpu)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse, load, open, run; returns the exit code (see the module docstring)."""
+    args = build_parser().parse_args(argv)
+    setup_logging(args.log_level, args.log_format)
+    try:
+        opts = _options(args)
+    except QoloError as err:
+        return _fail(err, EXIT_BAD_INPUT)
+    clock = WallClock(opts.vehicle.motion.wall_spin_ns)
+    try:
+        adc = _open_adc(args, opts, clock)
+    except ConfigError as err:
+        return _fail(err, EXIT_BAD_INPUT)
+    except AdcError as err:
+        return _fail(err, EXIT_BAD_INPUT if args.adc == "inject" else EXIT_FAILED)
+    try:
+        return Program(opts, adc, clock).run()
+    except ConfigError as err:
+        return _fail(err, EXIT_BAD_INPUT)
+    except CanLinkError as err:
+        return _fail(err, EXIT_FAILED)
+    finally:
+        close = getattr(adc, "close", None)
+        if close is not None:
+            close()
+
+
+def _fail(err: Exception, code: int) -> int:
+    log.error("%s", err, extra={"fields": {"event": "exit", "code": code}})
+    sys.stderr.flush()
+    return code
+
+
+__all__ = ["JsonFormatter", "build_parser", "main", "setup_logging"]

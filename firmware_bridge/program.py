@@ -1,0 +1,216 @@
+"""The vehicle program's run loop: the controller on the wall clock.
+
+:class:`Program` wires the parts the way the vehicle runs them: the ADC source
+(``ads1256`` or ``inject``), the python-can bus, the drive protocol, the status
+frame publisher and the :class:`~firmware_bridge.controller.Controller`, on one
+:class:`~firmware_bridge.scheduler.Scheduler` with a
+:class:`~firmware_bridge.clock.WallClock`. The controller's own start sequence
+and safety chain run unchanged (drives start-up in BOOT, WAIT_NEUTRAL and the
+start interlock, the latched faults and the controlled stop).
+
+A supervisor task after each motion tick:
+
+* SIGINT/SIGTERM (:class:`~firmware_bridge.rt.StopRequest`): trips the controller
+  with ``stop requested (SIGTERM)`` (kind STOP_REQUESTED): the command ramps to
+  zero at the emergency decelerations, then zero velocity and IDLE go to both
+  drives; then the loop ends, exit 0;
+* a drive start-up failure: once the controlled stop has sent zero + IDLE, the
+  loop ends, exit 1 (the log names the drive);
+* logs one line per start-up step (heartbeat of each drive first seen) and per
+  start interlock refusal (rider not neutral while WAIT_NEUTRAL, once per episode).
+
+Memory: nothing grows per tick (scheduler statistics are fixed rings, the
+controller's transition history a bounded ring, the log goes to the handler).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from firmware_bridge.adc import AdcSource
+from firmware_bridge.can.bus import open_bus
+from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can.protocol import DriveSide
+from firmware_bridge.can.status import StatusPublisher, fault_kind_of, status_period_ticks
+from firmware_bridge.clock import NS_PER_S, WallClock
+from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
+from firmware_bridge.controller import Controller, Transition
+from firmware_bridge.faults import FaultKind
+from firmware_bridge.rt import SlackGc, StopRequest, apply_realtime, gc_paused, lock_memory
+from firmware_bridge.scheduler import Scheduler
+from firmware_bridge.states import ControllerState as S
+
+log = logging.getLogger("qolo.controller")
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+#: generation-0 collections are tried this often, and only with this much slack
+GC_PERIOD_HZ = 10
+GC_MIN_SLACK_NS = 500_000
+
+
+@dataclass
+class ProgramOptions:
+    """One start of the program (the validated command line and files)."""
+
+    vehicle: VehicleConfig
+    profile: RiderProfile
+    profile_path: str
+    can_cfg: CanConfig
+    rt_priority: int | None = None
+    cpu: int | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _fields(**kw: Any) -> dict[str, Any]:
+    return {"fields": kw}
+
+
+class Program:
+    """The controller as the vehicle's program.
+
+    Args:
+        opts: vehicle, profile, bus and real-time requests.
+        adc: the opened ADC source; its sample times are on this program's run
+            clock (:attr:`clock`; ``inject`` maps CLOCK_MONOTONIC onto it).
+        clock: the wall clock (already started: run time 0 is its origin).
+    """
+
+    def __init__(self, opts: ProgramOptions, adc: AdcSource, clock: WallClock) -> None:
+        self.opts = opts
+        self.adc = adc
+        self.clock = clock
+        self.stop = StopRequest()
+        self.exit_code = EXIT_OK
+        self.end_reason = ""
+        self._stopping = False
+        self._refusing = False
+        self._hb_seen = {s: False for s in DriveSide}
+        self.controller: Controller | None = None
+
+    # -- logging of the controller's life -----------------------------------------------
+    def _on_transition(self, tr: Transition) -> None:
+        log.info("state %s -> %s: %s", tr.src.name, tr.dst.name, tr.cause,
+                 extra=_fields(event="transition", t_s=tr.t_ns / NS_PER_S, src=tr.src.name,
+                               dst=tr.dst.name, cause=tr.cause))
+        if tr.dst in (S.FAULT, S.ESTOP):
+            kind = fault_kind_of(tr.cause)
+            log.error("fault %s (code %d): %s", kind.name, int(kind), tr.cause,
+                      extra=_fields(event="fault", t_s=tr.t_ns / NS_PER_S, kind=kind.name,
+                                    code=int(kind), cause=tr.cause))
+
+    def _supervise(self, t_ns: int) -> None:
+        c = self.controller
+        assert c is not None
+        if c.state == S.BOOT:
+            for side in DriveSide:
+                fb = c.drives.feedback(side)
+                if not self._hb_seen[side] and fb.heartbeat_t_ns is not None:
+                    self._hb_seen[side] = True
+                    log.info("start-up: drive %s (node %d) heartbeat seen", side.value,
+                             fb.node_id, extra=_fields(event="startup", drive=side.value,
+                                                       node=fb.node_id, step="heartbeat"))
+        elif c.state == S.WAIT_NEUTRAL and c.sample is not None:
+            if not c.neutral and not self._refusing:
+                self._refusing = True
+                p = c.intent.pressure
+                log.warning("start interlock: rider not neutral (P %.0f >= p_neutral %.0f): "
+                            "not starting", p, self.opts.vehicle.intent.p_neutral,
+                            extra=_fields(event="interlock_refusal", pressure=p))
+            elif c.neutral:
+                self._refusing = False
+        if self.stop.name is not None and not self._stopping:
+            self._stopping = True
+            self.end_reason = f"stop requested ({self.stop.name})"
+            log.info("%s: controlled stop, then zero velocity and IDLE", self.end_reason,
+                     extra=_fields(event="stop_requested", signal=self.stop.name))
+            c.trip(f"stop requested ({self.stop.name})", t_ns)
+        if c.fault_latched and not self._stopping and (
+                fault_kind_of(c.fault_cause) is FaultKind.DRIVE_STARTUP_FAILED):
+            self._stopping = True
+            self.exit_code = EXIT_FAILED
+            self.end_reason = str(c.fault_cause)
+        if self._stopping and c.drives_idle:
+            self.scheduler.stop()
+
+    # -- the run ------------------------------------------------------------------------------
+    def run(self) -> int:
+        """Run until stopped (signal) or a drive does not come up.
+
+        Returns:
+            the exit code: 0 stopped on request, 1 a drive did not come up.
+
+        Raises:
+            CanLinkError: the bus cannot be opened.
+            ConfigError: a bus option the interface does not take.
+        """
+        v, opts = self.opts.vehicle, self.opts
+        rt = apply_realtime(opts.rt_priority, opts.cpu)
+        rt["mlockall"] = lock_memory()
+        log.info("real time: %s; %s; %s", rt["sched_fifo"], rt["affinity"], rt["mlockall"],
+                 extra=_fields(event="startup", step="realtime", **rt))
+        bus = open_bus(opts.can_cfg)
+        log.info("start-up: CAN bus %s:%s open", opts.can_cfg.interface, opts.can_cfg.channel,
+                 extra=_fields(event="startup", step="bus", interface=opts.can_cfg.interface,
+                               channel=str(opts.can_cfg.channel)))
+        self.scheduler = sched = Scheduler(self.clock)
+        try:
+            drives = OdriveCanSimple(bus, v.drive, v.geometry)
+            status = StatusPublisher(bus, status_period_ticks(v))
+            now = self.clock.now_ns()
+            c = self.controller = Controller(v, opts.profile, self.adc, drives, start_ns=now,
+                                             on_transition=self._on_transition, status=status)
+            motion = c.motion_task
+            supervise = self._supervise
+
+            def motion_then_supervise(t_ns: int) -> None:
+                motion(t_ns)
+                supervise(t_ns)
+
+            sched.add_task("intent", v.intent.rate_hz, c.intent_task, order=20,
+                           phase_ns=now)
+            sched.add_task("motion", v.motion.rate_hz, motion_then_supervise, order=30,
+                           phase_ns=now)
+            slack = SlackGc(self.clock, (v.motion.rate_hz, v.intent.rate_hz), GC_MIN_SLACK_NS)
+            sched.add_task("gc", GC_PERIOD_HZ, slack.task, order=99, phase_ns=now)
+            log.info("start-up: drives starting (%s, nodes %d/%d), profile %s (rider %s)",
+                     v.drive.protocol, v.drive.node_ids.left, v.drive.node_ids.right,
+                     opts.profile_path, opts.profile.rider,
+                     extra=_fields(event="startup", step="drives", profile=opts.profile_path))
+            with self.stop.installed(), gc_paused():
+                sched.run()
+            status.send_now(c, self.clock.now_ns())  # the final state, for any listener
+            self._report(status, drives, slack)
+        finally:
+            bus.shutdown()
+        if self.exit_code == EXIT_FAILED:
+            log.error("drive start-up failed: %s", self.end_reason,
+                      extra=_fields(event="exit", code=EXIT_FAILED, reason=self.end_reason))
+        else:
+            log.info("stopped: %s; drives sent zero velocity and IDLE", self.end_reason,
+                     extra=_fields(event="exit", code=self.exit_code, reason=self.end_reason))
+        return self.exit_code
+
+    def _report(self, status: StatusPublisher, drives: OdriveCanSimple, slack: SlackGc) -> None:
+        st = self.scheduler.stats()
+        m = st["motion"]
+        log.info("loop: motion %d ticks, jitter p99 %.0f us, %d overruns; status frames %d "
+                 "(%d failed); link %s", m.calls, m.jitter_p99_ns / 1e3, m.overruns,
+                 status.tx_frames, status.tx_errors, drives.counters.as_dict(),
+                 extra=_fields(event="summary", motion_calls=m.calls,
+                               motion_jitter_p99_ns=m.jitter_p99_ns, overruns=m.overruns,
+                               status_frames=status.tx_frames, gc=slack.figures(),
+                               link=drives.counters.as_dict(),
+                               adc=getattr(self.adc, "figures", dict)()))
+
+
+def monotonic_origin_ns(clock: WallClock) -> int:
+    """CLOCK_MONOTONIC ns at the clock's run time 0 (starts the clock)."""
+    run = clock.now_ns()
+    return time.monotonic_ns() - run
+
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_OK", "Program", "ProgramOptions",
+           "monotonic_origin_ns"]

@@ -1,0 +1,205 @@
+"""``qolo-controller`` as its own process on udp_multicast, with simulated drives in a
+``hil drive-sim`` process and neutral samples sent to its injection port: READY after
+neutral, a clean stop on SIGTERM with zero + IDLE as the last drive commands, status
+frames decoded with cantools, and the exit codes for bad input and a missing drive."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import can
+import pytest
+
+from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.status import STATUS_FRAME_ID, load_status_dbc
+from firmware_bridge.inject import encode_datagram
+from tests.can_env import udp_multicast_unusable, unique_udp_group
+
+VEHICLE = "scenarios/process/vehicles/qolo_process.yaml"
+PROFILE = "scenarios/process/vehicles/qolo_nominal.yaml"
+N_CHANNELS = 7
+IDLE = int(oc.AxisState.IDLE)
+DB = load_status_dbc()
+#: generous sanity bounds for a loaded CI machine (not timing checks)
+READY_WITHIN_S = 30.0
+EXIT_WITHIN_S = 20.0
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def controller_cmd(group: str, port: int, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "firmware_bridge", "--vehicle", VEHICLE, "--profile", PROFILE,
+            "--adc", "inject", "--adc-address", f"127.0.0.1:{port}",
+            "--interface", "udp_multicast", "--channel", group, *extra]
+
+
+class Sender(threading.Thread):
+    """Neutral samples (slightly varying: never stuck) at 500 Hz to the injection port."""
+
+    def __init__(self, port: int) -> None:
+        super().__init__(daemon=True)
+        self.port, self.stop = port, threading.Event()
+
+    def run(self) -> None:
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        seq = 0
+        while not self.stop.is_set():
+            vals = [5.0 + seq % 7 * 0.1] * N_CHANNELS
+            tx.sendto(encode_datagram(seq, time.monotonic_ns(), vals), ("127.0.0.1", self.port))
+            seq += 1
+            time.sleep(0.002)
+        tx.close()
+
+
+@pytest.fixture
+def group() -> str:
+    g = unique_udp_group(0x12)
+    why = udp_multicast_unusable(g)
+    if why is not None:
+        pytest.skip(f"udp_multicast unusable: {why}")
+    return g
+
+
+def _drive_sim(group: str) -> subprocess.Popen[bytes]:
+    return subprocess.Popen([sys.executable, "-m", "hil.cli.main", "drive-sim", "--interface",
+                             "udp_multicast", "--channel", group, "--vehicle", VEHICLE,
+                             "--duration", "60"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+@pytest.mark.slow
+def test_ready_after_neutral_then_sigterm_stops_with_zero_and_idle(group: str) -> None:
+    port = free_udp_port()
+    sim = _drive_sim(group)
+    sender = Sender(port)
+    sender.start()
+    frames: list[can.Message] = []
+    with can.Bus(interface="udp_multicast", channel=group) as spy:
+        t_end = time.monotonic() + READY_WITHIN_S   # the simulated drives are up first
+        while time.monotonic() < t_end:
+            msg = spy.recv(0.5)
+            if msg is not None and msg.arbitration_id & 0x1F == oc.CMD_HEARTBEAT:
+                break
+        proc = subprocess.Popen(controller_cmd(group, port, "--log-format", "json"),
+                                stderr=subprocess.PIPE, stdout=subprocess.DEVNULL)
+        try:
+            states: list[str] = []
+            t_end = time.monotonic() + READY_WITHIN_S
+            while time.monotonic() < t_end and "READY" not in states:
+                msg = spy.recv(0.5)
+                if msg is not None and msg.arbitration_id == STATUS_FRAME_ID:
+                    states.append(str(DB.decode_message(msg.arbitration_id, msg.data)["State"]))
+            if "READY" not in states:
+                proc.kill()
+                raise AssertionError(f"{sorted(set(states))}: {proc.stderr.read().decode()[-3000:]}"
+                                     if proc.stderr else states)
+            assert states[0] in ("BOOT", "WAIT_NEUTRAL") and "DRIVING" not in states
+            proc.send_signal(signal.SIGTERM)
+            t_end = time.monotonic() + EXIT_WITHIN_S
+            while proc.poll() is None and time.monotonic() < t_end:
+                msg = spy.recv(0.1)
+                if msg is not None:
+                    frames.append(msg)
+            code = proc.wait(timeout=EXIT_WITHIN_S)
+            err = proc.stderr.read().decode() if proc.stderr else ""
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            sender.stop.set()
+            sim.terminate()
+            sim.wait(10)
+    assert code == 0, err
+    lines = [json.loads(x) for x in err.splitlines() if x.startswith("{")]
+    assert len(lines) == len(err.splitlines())           # every line is JSON
+    events = [x.get("event") for x in lines]
+    assert "transition" in events and events[-1] == "exit"
+    ready = [x for x in lines if x.get("event") == "transition" and x["dst"] == "READY"]
+    assert ready and ready[0]["src"] == "WAIT_NEUTRAL"
+    assert any(x.get("event") == "fault" and x["kind"] == "STOP_REQUESTED" for x in lines)
+    # the host's last command frames to each drive: Set_Input_Vel 0, then IDLE
+    for node in (0, 1):
+        host = [m for m in frames if m.arbitration_id >> 5 == node
+                and m.arbitration_id & 0x1F in (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE)]
+        assert len(host) >= 2, node
+        last, before = host[-1], host[-2]
+        assert last.arbitration_id & 0x1F == oc.CMD_SET_AXIS_STATE and last.data[0] == IDLE
+        assert before.arbitration_id & 0x1F == oc.CMD_SET_INPUT_VEL
+        assert bytes(before.data[:4]) == bytes(4)
+    status = [DB.decode_message(m.arbitration_id, m.data) for m in frames
+              if m.arbitration_id == STATUS_FRAME_ID]
+    assert status and str(status[-1]["State"]) == "FAULT"
+    assert str(status[-1]["FaultCause"]) == "STOP_REQUESTED"
+
+
+def test_a_drive_that_never_comes_up_exits_1_naming_it(group: str) -> None:
+    port = free_udp_port()
+    sender = Sender(port)
+    sender.start()
+    try:
+        cp = subprocess.run(controller_cmd(group, port), capture_output=True, timeout=60)
+    finally:
+        sender.stop.set()
+    err = cp.stderr.decode()
+    assert cp.returncode == 1, err
+    last = err.strip().splitlines()[-1]
+    assert "drive start-up failed" in last and "drive left (node 0)" in last
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["--profile", "no/such/profile.yaml"], "profile.yaml"),
+    (["--vehicle", "no_such_vehicle"], "unknown vehicle"),
+    (["--can-option", "bogus_option=1"], "can.options.bogus_option"),
+    (["--adc-address", "nonsense"], "--adc-address"),
+    (["--log-format", "xml"], "--log-format"),
+])
+def test_bad_input_is_one_line_and_exit_2(group: str, args: list[str], needle: str) -> None:
+    base = controller_cmd(group, free_udp_port())
+    for flag, value in zip(args[::2], args[1::2], strict=True):
+        if flag in base:
+            base[base.index(flag) + 1] = value
+        else:
+            base += [flag, value]
+    cp = subprocess.run(base, capture_output=True, timeout=60)
+    err = cp.stderr.decode().strip()
+    assert cp.returncode == 2, err
+    assert _one_error_line(err) and needle in err.splitlines()[-1], err
+
+
+def _one_error_line(err: str) -> bool:
+    """The failure is one line (the last), after at most the start-up log lines."""
+    lines = err.strip().splitlines()
+    bad = [x for x in lines if " ERROR " in x or x.startswith("qolo-controller: error")]
+    return "Traceback" not in err and len(bad) == 1 and bad[0] == lines[-1]
+
+
+def test_an_injection_port_in_use_is_refused_before_anything_is_sent(group: str) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy, \
+            can.Bus(interface="udp_multicast", channel=group) as spy:
+        busy.bind(("127.0.0.1", 0))
+        port = busy.getsockname()[1]
+        cp = subprocess.run(controller_cmd(group, port), capture_output=True, timeout=60)
+        err = cp.stderr.decode().strip()
+        assert cp.returncode == 2 and "already in use" in err and _one_error_line(err)
+        assert spy.recv(0.2) is None
+
+
+def test_no_ads1256_device_fails_at_start_with_one_line(group: str, tmp_path: Path) -> None:
+    cmd = controller_cmd(group, free_udp_port())
+    cmd[cmd.index("inject")] = "ads1256"
+    cp = subprocess.run(cmd, capture_output=True, timeout=60,
+                        env={**os.environ, "PYTHONPATH": str(Path.cwd())})
+    err = cp.stderr.decode().strip()
+    assert cp.returncode == 1, err
+    assert _one_error_line(err) and "ads1256: " in err.splitlines()[-1]
