@@ -39,10 +39,16 @@ def free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
+#: SCHED_FIFO for the controller and the simulators, where permitted: on a shared CI box
+#: a process starved for 200 ms is a (correctly) detected feedback loss
+RT_PRIORITY = 20
+
+
 def controller_cmd(group: str, port: int, *extra: str) -> list[str]:
     return [sys.executable, "-m", "firmware_bridge", "--vehicle", VEHICLE, "--profile", PROFILE,
             "--adc", "inject", "--adc-address", f"127.0.0.1:{port}",
-            "--interface", "udp_multicast", "--channel", group, *extra]
+            "--interface", "udp_multicast", "--channel", group,
+            "--rt-priority", str(RT_PRIORITY), *extra]
 
 
 class Sender(threading.Thread):
@@ -73,10 +79,15 @@ def group() -> str:
 
 
 def _drive_sim(group: str) -> subprocess.Popen[bytes]:
-    return subprocess.Popen([sys.executable, "-m", "hil.cli.main", "drive-sim", "--interface",
+    p = subprocess.Popen([sys.executable, "-m", "hil.cli.main", "drive-sim", "--interface",
                              "udp_multicast", "--channel", group, "--vehicle", VEHICLE,
                              "--duration", "60"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
+    try:
+        os.sched_setscheduler(p.pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+    except (OSError, AttributeError):
+        pass
+    return p
 
 
 @pytest.mark.slow
@@ -203,3 +214,62 @@ def test_no_ads1256_device_fails_at_start_with_one_line(group: str, tmp_path: Pa
     err = cp.stderr.decode().strip()
     assert cp.returncode == 1, err
     assert _one_error_line(err) and "ads1256: " in err.splitlines()[-1]
+
+
+@pytest.mark.slow
+def test_sigkill_the_controller_and_the_drives_stop_by_their_own_watchdog(group: str) -> None:
+    """Kill -9 mid-run (READY, drives in closed loop): no stop frames are ever sent, so
+    each simulated drive must go IDLE by its own command watchdog; its heartbeat says so
+    within command_watchdog_s + heartbeat_period_s (plus a generous sanity margin)."""
+    from firmware_bridge.config import load_vehicle
+
+    d = load_vehicle(VEHICLE).drive
+    port = free_udp_port()
+    sim = _drive_sim(group)
+    sender = Sender(port)
+    sender.start()
+    with can.Bus(interface="udp_multicast", channel=group) as spy:
+        t_end = time.monotonic() + READY_WITHIN_S
+        while time.monotonic() < t_end:
+            msg = spy.recv(0.5)
+            if msg is not None and msg.arbitration_id & 0x1F == oc.CMD_HEARTBEAT:
+                break
+        proc = subprocess.Popen(controller_cmd(group, port), stderr=subprocess.PIPE,
+                                stdout=subprocess.DEVNULL)
+        try:
+            ready = False
+            t_end = time.monotonic() + READY_WITHIN_S
+            while time.monotonic() < t_end and not ready:
+                msg = spy.recv(0.5)
+                ready = msg is not None and msg.arbitration_id == STATUS_FRAME_ID and str(
+                    DB.decode_message(msg.arbitration_id, msg.data)["State"]) == "READY"
+            if not ready:
+                proc.kill()
+                raise AssertionError(proc.stderr.read().decode()[-2000:] if proc.stderr else "")
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(10)
+            t_kill = time.monotonic()
+            last_cmd = t_kill
+            idle_at: dict[int, float] = {}
+            while time.monotonic() < t_kill + 5.0 and len(idle_at) < 2:
+                msg = spy.recv(0.1)
+                if msg is None:
+                    continue
+                node, cmd = msg.arbitration_id >> 5, msg.arbitration_id & 0x1F
+                if cmd == oc.CMD_SET_INPUT_VEL:
+                    last_cmd = time.monotonic()   # frames in flight at the kill
+                if cmd == oc.CMD_SET_AXIS_STATE:
+                    raise AssertionError("a dead controller sent Set_Axis_State")
+                if cmd == oc.CMD_HEARTBEAT and msg.data[4] == IDLE and node not in idle_at:
+                    idle_at[node] = time.monotonic()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            sender.stop.set()
+            sim.terminate()
+            sim.wait(10)
+    assert proc.returncode == -signal.SIGKILL
+    assert set(idle_at) == {0, 1}
+    sanity_s = 1.0   # scheduling on a loaded machine; the bound itself is reported below
+    for t in idle_at.values():
+        assert t - last_cmd <= d.command_watchdog_s + d.heartbeat_period_s + sanity_s

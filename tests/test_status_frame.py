@@ -212,3 +212,58 @@ def test_a_failed_status_send_is_counted_never_raised() -> None:
     pub = sf.StatusPublisher(Dead(), 1)  # type: ignore[arg-type]
     pub.tick(_Ctl(), 0)
     assert (pub.tx_frames, pub.tx_errors) == (0, 1)
+
+
+def test_status_frames_over_a_scenario_match_the_controller_state() -> None:
+    """A scenario in the in-process rig with the controller's status publisher on its
+    bus: every status frame, decoded with cantools from the repository's DBC, equals
+    the controller's state, gate, intent and command at the tick it was sent."""
+    from firmware_bridge.can.bus import open_bus
+    from firmware_bridge.clock import SimClock
+    from firmware_bridge.scheduler import Scheduler
+    from hil.rig import Rig
+    from hil.runner import drive_actions, prepare_inputs
+    from hil.scenario import load_scenario
+
+    scn = load_scenario(Path("scenarios/backward/one_thumb.yaml"))
+    vehicle = scn.resolved.vehicle
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        profile, adc, rng = prepare_inputs(scn, vehicle, Path(tmp), scn.seed)
+    sched = Scheduler(SimClock())
+    rig = Rig(vehicle, profile, adc, sched, sim_params=scn.drives, rng=rng, frame_stats=False)
+    spy = open_bus(rig.can_cfg)
+    expected: list[tuple[int, int, bool, bool, float, float]] = []
+    c = rig.controller
+
+    def log(frame: can.Message) -> None:   # what the controller was when it sent it
+        expected.append((int(c.state), int(sf.fault_kind_of(c.fault_cause)), c.gate_open,
+                         c.intent.active, c.cmd.v_mps, c.cmd.omega_radps))
+
+    c.status = sf.StatusPublisher(rig.bus, sf.status_period_ticks(vehicle), log=log)
+    rig.add_actions(drive_actions(rig, scn))
+    rig.add_tasks()
+    got = []
+    try:
+        end = round(scn.duration_s * 1e9)
+        step = 100_000_000
+        for t in range(step, end + step, step):
+            sched.run(min(t, end))
+            msg = spy.recv(0.0)
+            while msg is not None:
+                if msg.arbitration_id == sf.STATUS_FRAME_ID:
+                    got.append(DB.decode_message(msg.arbitration_id, msg.data,
+                                                 decode_choices=False))
+                msg = spy.recv(0.0)
+    finally:
+        rig.shutdown(sched.clock.now_ns())
+        spy.shutdown()
+    assert len(got) == len(expected) == scn.duration_s * 1e9 // vehicle.status.period_ns
+    seen = {d["State"] for d in got}
+    assert {int(ControllerState.READY), int(ControllerState.DRIVING)} <= seen
+    assert any(d["BackwardGate"] for d in got)         # the scenario opens the gate
+    for d, (state, cause, gate, active, v, w) in zip(got, expected, strict=True):
+        assert (d["State"], d["FaultCause"], bool(d["BackwardGate"]),
+                bool(d["IntentActive"])) == (state, cause, gate, active)
+        assert d["VCmd"] == pytest.approx(v, abs=0.0005)
+        assert d["OmegaCmd"] == pytest.approx(w, abs=0.0005)
