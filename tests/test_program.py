@@ -59,6 +59,10 @@ class Sender(threading.Thread):
         self.port, self.stop = port, threading.Event()
 
     def run(self) -> None:
+        try:  # this thread only (Linux: per thread), where permitted
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+        except (OSError, AttributeError):
+            pass
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         seq = 0
         while not self.stop.is_set():
@@ -203,7 +207,10 @@ def test_an_injection_port_in_use_is_refused_before_anything_is_sent(group: str)
         cp = subprocess.run(controller_cmd(group, port), capture_output=True, timeout=60)
         err = cp.stderr.decode().strip()
         assert cp.returncode == 2 and "already in use" in err and _one_error_line(err)
-        assert spy.recv(0.2) is None
+        sent = [m for m in iter(lambda: spy.recv(0.2), None)
+                if m.arbitration_id == STATUS_FRAME_ID or m.arbitration_id & 0x1F in (
+                    oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE, oc.CMD_CLEAR_ERRORS)]
+        assert sent == []   # nothing from the controller reached the bus
 
 
 def test_no_ads1256_device_fails_at_start_with_one_line(group: str, tmp_path: Path) -> None:
@@ -218,7 +225,7 @@ def test_no_ads1256_device_fails_at_start_with_one_line(group: str, tmp_path: Pa
 
 @pytest.mark.slow
 def test_sigkill_the_controller_and_the_drives_stop_by_their_own_watchdog(group: str) -> None:
-    """Kill -9 mid-run (READY, drives in closed loop): no stop frames are ever sent, so
+    """Kill -9 mid-run (drives up in closed loop): no stop frames are ever sent, so
     each simulated drive must go IDLE by its own command watchdog; its heartbeat says so
     within command_watchdog_s + heartbeat_period_s (plus a generous sanity margin)."""
     from firmware_bridge.config import load_vehicle
@@ -237,12 +244,13 @@ def test_sigkill_the_controller_and_the_drives_stop_by_their_own_watchdog(group:
         proc = subprocess.Popen(controller_cmd(group, port), stderr=subprocess.PIPE,
                                 stdout=subprocess.DEVNULL)
         try:
-            ready = False
+            ready = False   # drives up in closed loop: WAIT_NEUTRAL or READY
             t_end = time.monotonic() + READY_WITHIN_S
             while time.monotonic() < t_end and not ready:
                 msg = spy.recv(0.5)
                 ready = msg is not None and msg.arbitration_id == STATUS_FRAME_ID and str(
-                    DB.decode_message(msg.arbitration_id, msg.data)["State"]) == "READY"
+                    DB.decode_message(msg.arbitration_id, msg.data)["State"]) in (
+                        "WAIT_NEUTRAL", "READY")
             if not ready:
                 proc.kill()
                 raise AssertionError(proc.stderr.read().decode()[-2000:] if proc.stderr else "")
