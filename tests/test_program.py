@@ -54,9 +54,9 @@ def controller_cmd(group: str, port: int, *extra: str) -> list[str]:
 class Sender(threading.Thread):
     """Neutral samples (slightly varying: never stuck) at 500 Hz to the injection port."""
 
-    def __init__(self, port: int) -> None:
+    def __init__(self, port: int, mv: float = 5.0) -> None:
         super().__init__(daemon=True)
-        self.port, self.stop = port, threading.Event()
+        self.port, self.stop, self.mv = port, threading.Event(), mv
 
     def run(self) -> None:
         try:  # this thread only (Linux: per thread), where permitted
@@ -66,7 +66,7 @@ class Sender(threading.Thread):
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         seq = 0
         while not self.stop.is_set():
-            vals = [5.0 + seq % 7 * 0.1] * N_CHANNELS
+            vals = [self.mv + seq % 7 * 0.1] * N_CHANNELS
             tx.sendto(encode_datagram(seq, time.monotonic_ns(), vals), ("127.0.0.1", self.port))
             seq += 1
             time.sleep(0.002)
@@ -281,3 +281,49 @@ def test_sigkill_the_controller_and_the_drives_stop_by_their_own_watchdog(group:
     sanity_s = 1.0   # scheduling on a loaded machine; the bound itself is reported below
     for t in idle_at.values():
         assert t - last_cmd <= d.command_watchdog_s + d.heartbeat_period_s + sanity_s
+
+
+@pytest.mark.slow
+def test_a_rider_leaning_at_power_up_is_refused_and_logged(group: str) -> None:
+    """The start interlock in the program: leaning (P above p_neutral) from power-up
+    keeps it in WAIT_NEUTRAL, with one refusal line in the log, and nothing moves."""
+    port = free_udp_port()
+    sim = _drive_sim(group)
+    sender = Sender(port, mv=1500.0)   # every channel: P = 1500 > p_neutral 700
+    sender.start()
+    moving = []
+    with can.Bus(interface="udp_multicast", channel=group) as spy:
+        t_end = time.monotonic() + READY_WITHIN_S
+        while time.monotonic() < t_end:
+            msg = spy.recv(0.5)
+            if msg is not None and msg.arbitration_id & 0x1F == oc.CMD_HEARTBEAT:
+                break
+        proc = subprocess.Popen(controller_cmd(group, port, "--log-format", "json"),
+                                stderr=subprocess.PIPE, stdout=subprocess.DEVNULL)
+        try:
+            states: list[str] = []
+            t_end = time.monotonic() + READY_WITHIN_S
+            while time.monotonic() < t_end and states.count("WAIT_NEUTRAL") < 50:
+                msg = spy.recv(0.5)
+                if msg is None:
+                    continue
+                if msg.arbitration_id == STATUS_FRAME_ID:
+                    states.append(str(DB.decode_message(msg.arbitration_id, msg.data)["State"]))
+                elif (msg.arbitration_id & 0x1F == oc.CMD_SET_INPUT_VEL
+                      and oc.unpack_ff(bytes(msg.data))[0] != 0.0):   # -0.0 is zero too
+                    moving.append(msg)
+            proc.send_signal(signal.SIGTERM)
+            code = proc.wait(timeout=EXIT_WITHIN_S)
+            err = proc.stderr.read().decode() if proc.stderr else ""
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            sender.stop.set()
+            sim.terminate()
+            sim.wait(10)
+    assert code == 0, err
+    assert states.count("WAIT_NEUTRAL") >= 50 and "READY" not in states
+    assert moving == []
+    lines = [json.loads(x) for x in err.splitlines()]
+    refusals = [x for x in lines if x.get("event") == "interlock_refusal"]
+    assert len(refusals) == 1 and refusals[0]["pressure"] >= 700.0
