@@ -135,7 +135,7 @@ class Ads1256Adc(AdcSource):
         self._t11_ns = int(T11_CLKIN * clk_ns) + 1
         self._timeout_ns = round(cfg.drdy_timeout_s * 1e9)
         self.counters = Ads1256Counters()
-        self._latest: AdcSample | None = None
+        self._last_two: tuple[AdcSample | None, AdcSample | None] = (None, None)
         self._thread: threading.Thread | None = None
         self._running = False
         self._mux_at_first = True
@@ -236,12 +236,16 @@ class Ads1256Adc(AdcSource):
             values[i] = code_to_mv(decode_code(*data), cfg.vref_mv, cfg.pga_gain)
         c.samples += 1
         sample = AdcSample(self._now_ns(), tuple(values))
-        self._latest = sample
+        self._last_two = (self._last_two[1], sample)  # one assignment: safe across threads
         return sample
 
     def read(self, now_ns: int) -> AdcSample | None:
-        """The newest complete scan (its time is when it completed)."""
-        return self._latest
+        """The newest complete scan taken at or before ``now_ns`` (its time is when it
+        completed; one finished while the reading tick ran is left for the next read)."""
+        prev, latest = self._last_two
+        if latest is not None and latest.t_ns > now_ns:
+            return prev
+        return latest
 
     # -- the device ------------------------------------------------------------------------
     def start(self) -> None:

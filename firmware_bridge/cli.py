@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -88,12 +89,10 @@ class JsonFormatter(logging.Formatter):
         fields = getattr(record, "fields", None)
         if isinstance(fields, dict):
             out.update(fields)
-        return json.dumps(out, default=str, allow_nan=False) if _finite(out) else json.dumps(
-            out, default=str)
-
-
-def _finite(d: dict[str, Any]) -> bool:
-    return all(not (isinstance(v, float) and v != v) for v in d.values())
+        for k, v in out.items():  # strict JSON: no NaN/Infinity tokens
+            if isinstance(v, float) and not math.isfinite(v):
+                out[k] = None
+        return json.dumps(out, default=str)
 
 
 def setup_logging(level: str, fmt: str) -> None:

@@ -184,3 +184,25 @@ def test_the_channel_map_must_match_the_vehicle(tmp_path) -> None:  # noqa: ANN0
     p.write_text(yaml.safe_dump(data))
     with pytest.raises(ConfigError, match=r"adc_driver.ads1256.channels: .*thumb_right"):
         load_vehicle(p)
+
+
+def test_read_never_returns_a_sample_from_after_now() -> None:
+    adc, chip = make()
+    chip.inputs_mv[:7] = [500.0 + 10 * i for i in range(7)]
+    adc.setup()
+    first = adc.scan()
+    second = adc.scan()
+    assert first is not None and second is not None
+    assert adc.read(second.t_ns) is second and adc.read(second.t_ns - 1) is first
+
+
+def test_json_log_lines_are_strict_json() -> None:
+    import json
+    import logging
+
+    from firmware_bridge.cli import JsonFormatter
+
+    rec = logging.LogRecord("qolo", logging.INFO, __file__, 1, "x %s", ("y",), None)
+    rec.fields = {"event": "summary", "jitter": float("nan"), "n": 3}
+    d = json.loads(JsonFormatter().format(rec))
+    assert d["message"] == "x y" and d["jitter"] is None and d["n"] == 3
