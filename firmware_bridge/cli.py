@@ -21,6 +21,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -138,6 +139,11 @@ def _options(args: argparse.Namespace) -> ProgramOptions:
     vehicle = load_model(vpath, VehicleConfig)
     profile = load_profile(args.profile, vehicle)
     can = vehicle.can
+    if args.rt_priority is not None and not 1 <= args.rt_priority <= 99:
+        raise ConfigError("--rt-priority", "", f"expected 1..99, got {args.rt_priority}")
+    if args.cpu is not None and not 0 <= args.cpu < (os.cpu_count() or 1):
+        raise ConfigError("--cpu", "", f"expected 0..{(os.cpu_count() or 1) - 1}, "
+                          f"got {args.cpu}")
     if args.adc_address is not None:
         from firmware_bridge.config import split_host_port  # noqa: PLC0415
 

@@ -178,6 +178,8 @@ def test_a_drive_that_never_comes_up_exits_1_naming_it(group: str) -> None:
     (["--can-option", "bogus_option=1"], "can.options.bogus_option"),
     (["--adc-address", "nonsense"], "--adc-address"),
     (["--log-format", "xml"], "--log-format"),
+    (["--rt-priority", "150"], "--rt-priority"),
+    (["--cpu", "4096"], "--cpu"),
 ])
 def test_bad_input_is_one_line_and_exit_2(group: str, args: list[str], needle: str) -> None:
     base = controller_cmd(group, free_udp_port())
