@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -54,9 +55,9 @@ READY_TIMEOUT_S = 60.0
 class Listener(threading.Thread):
     """Every frame on the group, stamped with monotonic ns on receipt."""
 
-    def __init__(self, group: str) -> None:
+    def __init__(self, group: str, port: int) -> None:
         super().__init__(daemon=True)
-        self.bus = can.Bus(interface="udp_multicast", channel=group)
+        self.bus = can.Bus(interface="udp_multicast", channel=group, port=port)
         self.stop = threading.Event()
         self.state: int | None = None
         self.first_moving: list[int] = []   # rx times of non-zero Set_Input_Vel
@@ -111,17 +112,22 @@ def measure(duration_s: float, rt_priority: int | None) -> dict[str, Any]:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
+    # a udp_multicast port of our own: python-can's default port is shared by every
+    # group on the host, so other runs' frames would reach us
+    can_port = random.randint(20_000, 60_000)
     sim = subprocess.Popen([sys.executable, "-m", "hil.cli.main", "drive-sim", "--interface",
                             "udp_multicast", "--channel", group, "--vehicle", str(VEHICLE),
+                            "--can-option", f"port={can_port}",
                             "--duration", str(duration_s + READY_TIMEOUT_S + 30)],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
     _realtime(sim.pid, rt_priority)
-    listener = Listener(group)
+    listener = Listener(group, can_port)
     listener.start()
     time.sleep(2.0)  # the simulators' import and first heartbeats
     cmd = [sys.executable, "-m", "firmware_bridge", "--vehicle", str(VEHICLE), "--profile",
            str(PROFILE), "--adc", "inject", "--adc-address", f"127.0.0.1:{port}",
-           "--interface", "udp_multicast", "--channel", group]
+           "--interface", "udp_multicast", "--channel", group,
+           "--can-option", f"port={can_port}"]
     if rt_priority is not None:
         cmd += ["--rt-priority", str(rt_priority)]
     log = tempfile.TemporaryFile()

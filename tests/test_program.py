@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -44,11 +45,20 @@ def free_udp_port() -> int:
 RT_PRIORITY = 20
 
 
+#: the udp_multicast port of the current test (python-can's default port is shared by
+#: every group on the host: another run's frames would reach us); set by ``group``
+CAN_PORT = [0]
+
+
+def spy_bus(group: str) -> can.BusABC:
+    return can.Bus(interface="udp_multicast", channel=group, port=CAN_PORT[0])
+
+
 def controller_cmd(group: str, port: int, *extra: str) -> list[str]:
     return [sys.executable, "-m", "firmware_bridge", "--vehicle", VEHICLE, "--profile", PROFILE,
             "--adc", "inject", "--adc-address", f"127.0.0.1:{port}",
             "--interface", "udp_multicast", "--channel", group,
-            "--rt-priority", str(RT_PRIORITY), *extra]
+            "--can-option", f"port={CAN_PORT[0]}", "--rt-priority", str(RT_PRIORITY), *extra]
 
 
 class Sender(threading.Thread):
@@ -76,6 +86,7 @@ class Sender(threading.Thread):
 @pytest.fixture
 def group() -> str:
     g = unique_udp_group(0x12)
+    CAN_PORT[0] = random.randint(20_000, 60_000)
     why = udp_multicast_unusable(g)
     if why is not None:
         pytest.skip(f"udp_multicast unusable: {why}")
@@ -85,7 +96,7 @@ def group() -> str:
 def _drive_sim(group: str) -> subprocess.Popen[bytes]:
     p = subprocess.Popen([sys.executable, "-m", "hil.cli.main", "drive-sim", "--interface",
                              "udp_multicast", "--channel", group, "--vehicle", VEHICLE,
-                             "--duration", "60"], stdout=subprocess.DEVNULL,
+                             "--can-option", f"port={CAN_PORT[0]}", "--duration", "60"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
         os.sched_setscheduler(p.pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
@@ -101,7 +112,7 @@ def test_ready_after_neutral_then_sigterm_stops_with_zero_and_idle(group: str) -
     sender = Sender(port)
     sender.start()
     frames: list[can.Message] = []
-    with can.Bus(interface="udp_multicast", channel=group) as spy:
+    with spy_bus(group) as spy:
         t_end = time.monotonic() + READY_WITHIN_S   # the simulated drives are up first
         while time.monotonic() < t_end:
             msg = spy.recv(0.5)
@@ -203,7 +214,7 @@ def _one_error_line(err: str) -> bool:
 
 def test_an_injection_port_in_use_is_refused_before_anything_is_sent(group: str) -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy, \
-            can.Bus(interface="udp_multicast", channel=group) as spy:
+            spy_bus(group) as spy:
         busy.bind(("127.0.0.1", 0))
         port = busy.getsockname()[1]
         cp = subprocess.run(controller_cmd(group, port), capture_output=True, timeout=60)
@@ -237,7 +248,7 @@ def test_sigkill_the_controller_and_the_drives_stop_by_their_own_watchdog(group:
     sim = _drive_sim(group)
     sender = Sender(port)
     sender.start()
-    with can.Bus(interface="udp_multicast", channel=group) as spy:
+    with spy_bus(group) as spy:
         t_end = time.monotonic() + READY_WITHIN_S
         while time.monotonic() < t_end:
             msg = spy.recv(0.5)
@@ -294,7 +305,7 @@ def test_a_rider_leaning_at_power_up_is_refused_and_logged(group: str) -> None:
     sender = Sender(port, mv=1500.0)   # every channel: P = 1500 > p_neutral 700
     sender.start()
     moving = []
-    with can.Bus(interface="udp_multicast", channel=group) as spy:
+    with spy_bus(group) as spy:
         t_end = time.monotonic() + READY_WITHIN_S
         while time.monotonic() < t_end:
             msg = spy.recv(0.5)
