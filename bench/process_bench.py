@@ -55,8 +55,9 @@ READY_TIMEOUT_S = 60.0
 class Listener(threading.Thread):
     """Every frame on the group, stamped with monotonic ns on receipt."""
 
-    def __init__(self, group: str, port: int) -> None:
+    def __init__(self, group: str, port: int, rt_priority: int | None) -> None:
         super().__init__(daemon=True)
+        self.rt_priority = rt_priority
         self.bus = can.Bus(interface="udp_multicast", channel=group, port=port)
         self.stop = threading.Event()
         self.state: int | None = None
@@ -69,6 +70,9 @@ class Listener(threading.Thread):
             self._armed = True
 
     def run(self) -> None:
+        # the same priority as the sender: a starved thread holding the GIL would
+        # hold up the sender (priority inversion through the GIL)
+        _realtime(0, self.rt_priority)
         while not self.stop.is_set():
             msg = self.bus.recv(0.05)
             if msg is None:
@@ -121,7 +125,7 @@ def measure(duration_s: float, rt_priority: int | None) -> dict[str, Any]:
                             "--duration", str(duration_s + READY_TIMEOUT_S + 30)],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
     _realtime(sim.pid, rt_priority)
-    listener = Listener(group, can_port)
+    listener = Listener(group, can_port, rt_priority)
     listener.start()
     time.sleep(2.0)  # the simulators' import and first heartbeats
     cmd = [sys.executable, "-m", "firmware_bridge", "--vehicle", str(VEHICLE), "--profile",

@@ -12,7 +12,6 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -61,26 +60,24 @@ def controller_cmd(group: str, port: int, *extra: str) -> list[str]:
             "--can-option", f"port={CAN_PORT[0]}", "--rt-priority", str(RT_PRIORITY), *extra]
 
 
-class Sender(threading.Thread):
-    """Neutral samples (slightly varying: never stuck) at 500 Hz to the injection port."""
+class Sender:
+    """Samples to the injection port from a process of its own (tests/inject_sender.py),
+    SCHED_FIFO where permitted; ``stop`` mirrors a thread's event."""
 
     def __init__(self, port: int, mv: float = 5.0) -> None:
-        super().__init__(daemon=True)
-        self.port, self.stop, self.mv = port, threading.Event(), mv
+        self.port, self.mv = port, mv
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.stop = self
 
-    def run(self) -> None:
-        try:  # this thread only (Linux: per thread), where permitted
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
-        except (OSError, AttributeError):
-            pass
-        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        seq = 0
-        while not self.stop.is_set():
-            vals = [self.mv + seq % 7 * 0.1] * N_CHANNELS
-            tx.sendto(encode_datagram(seq, time.monotonic_ns(), vals), ("127.0.0.1", self.port))
-            seq += 1
-            time.sleep(0.002)
-        tx.close()
+    def start(self) -> None:
+        self.proc = subprocess.Popen([sys.executable, "-m", "tests.inject_sender",
+                                      str(self.port), str(self.mv), str(RT_PRIORITY)],
+                                     cwd=Path(__file__).resolve().parent.parent)
+
+    def set(self) -> None:
+        if self.proc is not None:
+            self.proc.kill()
+            self.proc.wait(10)
 
 
 @pytest.fixture
