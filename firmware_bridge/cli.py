@@ -8,7 +8,8 @@ Example (vehicle computer, ODrives on can0)::
 Exit codes: 0 stopped on SIGINT/SIGTERM (controlled stop, zero velocity then
 IDLE to both drives), 1 a drive did not come up (named in the log) or the bus /
 the ADC device could not be opened, 2 bad input (a file, key or option; one line
-on stderr, nothing sent on the bus).
+on stderr, nothing sent on the bus), 130 a second signal during the controlled
+stop (zero velocity and IDLE sent at once).
 
 Logging: the standard ``logging`` module, one line per state transition, fault
 (with its FaultKind), start-up step and interlock refusal; ``--log-format json``
@@ -35,6 +36,7 @@ from firmware_bridge.errors import AdcError, CanLinkError, ConfigError, QoloErro
 from firmware_bridge.program import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
+    EXIT_INTERRUPTED,
     Program,
     ProgramOptions,
     monotonic_origin_ns,
@@ -178,6 +180,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(err, EXIT_BAD_INPUT if args.adc == "inject" else EXIT_FAILED)
     try:
         return Program(opts, adc, clock).run()
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
     except ConfigError as err:
         return _fail(err, EXIT_BAD_INPUT)
     except CanLinkError as err:

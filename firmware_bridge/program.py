@@ -38,6 +38,7 @@ from firmware_bridge.can.status import StatusPublisher, fault_kind_of, status_pe
 from firmware_bridge.clock import NS_PER_S, WallClock
 from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
+from firmware_bridge.errors import CanLinkError
 from firmware_bridge.faults import FaultKind
 from firmware_bridge.rt import SlackGc, StopRequest, apply_realtime, gc_paused, lock_memory
 from firmware_bridge.scheduler import Scheduler
@@ -45,7 +46,7 @@ from firmware_bridge.states import ControllerState as S
 
 log = logging.getLogger("qolo.controller")
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: generation-0 collections are tried this often, and only with this much slack
 GC_PERIOD_HZ = 10
 GC_MIN_SLACK_NS = 500_000
@@ -179,8 +180,17 @@ class Program:
                      v.drive.protocol, v.drive.node_ids.left, v.drive.node_ids.right,
                      opts.profile_path, opts.profile.rider,
                      extra=_fields(event="startup", step="drives", profile=opts.profile_path))
-            with self.stop.installed(), gc_paused():
-                sched.run()
+            try:
+                with self.stop.installed(), gc_paused():
+                    sched.run()
+            except KeyboardInterrupt:  # a second signal: stop at once, zero + IDLE first
+                try:
+                    drives.stop(self.clock.now_ns())
+                except CanLinkError:
+                    pass
+                log.warning("second stop signal: stopped at once (zero velocity and IDLE sent)",
+                            extra=_fields(event="exit", code=EXIT_INTERRUPTED))
+                raise
             status.send_now(c, self.clock.now_ns())  # the final state, for any listener
             self._report(status, drives, slack)
         finally:
@@ -212,5 +222,5 @@ def monotonic_origin_ns(clock: WallClock) -> int:
     return time.monotonic_ns() - run
 
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_OK", "Program", "ProgramOptions",
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "Program", "ProgramOptions",
            "monotonic_origin_ns"]
