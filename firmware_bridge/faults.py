@@ -48,7 +48,8 @@ class FaultKind(IntEnum):
     DRIVE_STARTUP_FAILED = 35  # a drive did not come up (or its configuration failed)
     # Requested
     ESTOP_REQUESTED = 40
-    STOP_REQUESTED = 41        # a controlled stop asked for from outside (bench interrupted)
+    STOP_REQUESTED = 41        # a controlled stop asked for from outside (SIGTERM/SIGINT to
+                               # qolo-controller, an interrupted bench)
 
     @property
     def family(self) -> str:
