@@ -16,16 +16,36 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from firmware_bridge.bounds import (
+    MAX_ACCEL,
+    MAX_CHANNELS,
+    MAX_MAGNITUDE,
+    MAX_SPEED_MPS,
+    MAX_TEXT,
+    MAX_TIMEOUT_S,
+    MAX_YAW_RATE_RADPS,
+    Bitrate,
+    RateHz,
+    Timeout,
+)
 from firmware_bridge.errors import ConfigError
 from firmware_bridge.yamlio import key_line, load_model, read_yaml
 
 VEHICLE_DIR = Path(__file__).parent / "vehicles"
 
-PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-PosInt = Annotated[int, Field(gt=0)]
-Name = Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")]
+# every number has an upper bound (firmware_bridge.bounds): see docs/strict_input.md
+PosFloat = Annotated[float, Field(gt=0, le=MAX_MAGNITUDE, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, le=MAX_MAGNITUDE, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE, allow_inf_nan=False)]
+PosInt = Annotated[int, Field(gt=0, le=2**31 - 1)]
+Name = Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")]
+Text = Annotated[str, Field(max_length=MAX_TEXT)]
+NonNegTimeout = Annotated[float, Field(ge=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)]
+Speed = Annotated[float, Field(gt=0, le=MAX_SPEED_MPS, allow_inf_nan=False)]
+YawRate = Annotated[float, Field(gt=0, le=MAX_YAW_RATE_RADPS, allow_inf_nan=False)]
+Accel = Annotated[float, Field(gt=0, le=MAX_ACCEL, allow_inf_nan=False)]
+#: a position on the bar, m
+Position = Annotated[float, Field(ge=-10.0, le=10.0, allow_inf_nan=False)]
 
 
 class _Strict(BaseModel):
@@ -35,11 +55,11 @@ class _Strict(BaseModel):
 class AdcConfig(_Strict):
     """ADC range and units (raw values are in ``units``)."""
 
-    units: str = Field(min_length=1)
+    units: str = Field(min_length=1, max_length=32)
     min_value: FiniteFloat
     max_value: FiniteFloat
     saturation_value: FiniteFloat
-    resolution_bits: PosInt
+    resolution_bits: Annotated[int, Field(gt=0, le=32)]
 
     @model_validator(mode="after")
     def _range(self) -> AdcConfig:
@@ -58,8 +78,8 @@ class AdcConfig(_Strict):
 class ColumnConfig(_Strict):
     """One sensor column: its x position (m, +x to the robot's left) and channels."""
 
-    x_m: FiniteFloat
-    channels: list[Name] = Field(min_length=1)
+    x_m: Position
+    channels: list[Name] = Field(min_length=1, max_length=MAX_CHANNELS)
 
 
 class ThumbsConfig(_Strict):
@@ -68,7 +88,7 @@ class ThumbsConfig(_Strict):
 
 
 class SensorsConfig(_Strict):
-    columns: list[ColumnConfig] = Field(min_length=2)
+    columns: list[ColumnConfig] = Field(min_length=2, max_length=MAX_CHANNELS)
     thumbs: ThumbsConfig
 
     @field_validator("columns")
@@ -83,7 +103,7 @@ class SensorsConfig(_Strict):
 class IntentConfig(_Strict):
     """Body-to-velocity mapping (DESIGN.md section 2); pressures in calibrated units."""
 
-    rate_hz: PosInt
+    rate_hz: RateHz
     p_neutral: PosFloat
     k1_mps_per_unit: PosFloat
     k2_radps_per_unit: PosFloat
@@ -92,21 +112,23 @@ class IntentConfig(_Strict):
 class MotionConfig(_Strict):
     """The 500 Hz motion loop: its rate and, in wall-clock time, its timing bounds."""
 
-    rate_hz: PosInt
-    wall_spin_ns: Annotated[int, Field(ge=0)]  # WallClock busy-wait margin before a deadline
-    jitter_bound_ns: PosInt  # wall clock: p99 start jitter of the motion task must stay below
+    rate_hz: RateHz
+    # WallClock busy-wait margin before a deadline (at most 1 s)
+    wall_spin_ns: Annotated[int, Field(ge=0, le=1_000_000_000)]
+    # wall clock: p99 start jitter of the motion task must stay below (at most 1 s)
+    jitter_bound_ns: Annotated[int, Field(gt=0, le=1_000_000_000)]
 
 
 class LimitsConfig(_Strict):
     """Hard limits of the command (DESIGN.md section 4 stage 5)."""
 
-    v_max_mps: PosFloat
-    v_back_max_mps: PosFloat
-    omega_max_radps: PosFloat
-    a_max_mps2: PosFloat
-    alpha_max_radps2: PosFloat
-    a_emergency_mps2: PosFloat
-    alpha_emergency_radps2: PosFloat
+    v_max_mps: Speed
+    v_back_max_mps: Speed
+    omega_max_radps: YawRate
+    a_max_mps2: Accel
+    alpha_max_radps2: Accel
+    a_emergency_mps2: Accel
+    alpha_emergency_radps2: Accel
 
     @model_validator(mode="after")
     def _order(self) -> LimitsConfig:
@@ -120,10 +142,10 @@ class LimitsConfig(_Strict):
 
 
 class GeometryConfig(_Strict):
-    wheel_radius_m: PosFloat
-    track_m: PosFloat
-    gear_ratio: PosFloat
-    motor_rpm_max: PosFloat
+    wheel_radius_m: Annotated[float, Field(gt=0, le=5.0, allow_inf_nan=False)]
+    track_m: Annotated[float, Field(gt=0, le=10.0, allow_inf_nan=False)]
+    gear_ratio: Annotated[float, Field(gt=0, le=10_000.0, allow_inf_nan=False)]
+    motor_rpm_max: Annotated[float, Field(gt=0, le=1_000_000.0, allow_inf_nan=False)]
 
     @property
     def wheel_max_radps(self) -> float:
@@ -134,15 +156,15 @@ class GeometryConfig(_Strict):
 class SafetyConfig(_Strict):
     """Safety chain parameters (DESIGN.md section 4)."""
 
-    neutral_hold_s: PosFloat
-    stale_sample_s: PosFloat
-    stuck_s: PosFloat | None
+    neutral_hold_s: Timeout
+    stale_sample_s: Timeout
+    stuck_s: Timeout | None
     stuck_tolerance: NonNegFloat
     thumb_press_threshold: PosFloat
     thumb_full_press: PosFloat
-    thumb_debounce_s: NonNegFloat
-    standstill_v_mps: PosFloat
-    standstill_omega_radps: PosFloat
+    thumb_debounce_s: NonNegTimeout
+    standstill_v_mps: Speed
+    standstill_omega_radps: YawRate
 
     @model_validator(mode="after")
     def _thumbs(self) -> SafetyConfig:
@@ -157,8 +179,8 @@ class CalibrationConfig(_Strict):
     p_max: PosFloat
     top_fraction: Annotated[float, Field(gt=0, le=1)]
     segments: Literal[10] = 10
-    min_segment_s: PosFloat
-    min_neutral_s: PosFloat
+    min_segment_s: Timeout
+    min_neutral_s: Timeout
     min_beta_spacing: PosFloat
     min_posture_separation: PosFloat
     min_press_adc: PosFloat
@@ -180,12 +202,12 @@ class DriveConfig(_Strict):
     protocol: Literal["odrive_can_simple"]
     node_ids: WheelPair
     wheel_signs: WheelPair
-    heartbeat_timeout_s: PosFloat
-    feedback_timeout_s: PosFloat
-    startup_timeout_s: PosFloat
-    command_watchdog_s: PosFloat
-    heartbeat_period_s: PosFloat
-    encoder_period_s: PosFloat
+    heartbeat_timeout_s: Timeout
+    feedback_timeout_s: Timeout
+    startup_timeout_s: Timeout
+    command_watchdog_s: Timeout
+    heartbeat_period_s: Timeout
+    encoder_period_s: Timeout
 
     @model_validator(mode="after")
     def _ids(self) -> DriveConfig:
@@ -208,17 +230,17 @@ class CanConfig(_Strict):
     """The python-can bus: interface by name, channel, bitrate, interface options."""
 
     interface: Name
-    channel: str | int
-    bitrate: PosInt
-    options: dict[str, Any] = Field(default_factory=dict)
+    channel: Annotated[str, Field(max_length=200)] | Annotated[int, Field(ge=0, le=2**31 - 1)]
+    bitrate: Bitrate
+    options: dict[str, Any] = Field(default_factory=dict, max_length=64)
 
 
 class VehicleConfig(_Strict):
     """A whole vehicle file. See ``firmware_bridge/vehicles/qolo.yaml``."""
 
     name: Name
-    description: str = ""
-    channels: list[Name] = Field(min_length=3)
+    description: Text = ""
+    channels: list[Name] = Field(min_length=3, max_length=MAX_CHANNELS)
     adc: AdcConfig
     sensors: SensorsConfig
     intent: IntentConfig
@@ -229,7 +251,7 @@ class VehicleConfig(_Strict):
     calibration: CalibrationConfig
     drive: DriveConfig
     can: CanConfig
-    nominal_profile: str = Field(min_length=1)
+    nominal_profile: str = Field(min_length=1, max_length=1000)
 
     @model_validator(mode="after")
     def _channels(self) -> VehicleConfig:
@@ -277,15 +299,15 @@ class RiderProfile(_Strict):
     """A rider's calibration (DESIGN.md section 3): z, α, β, P_max and provenance."""
 
     vehicle: Name
-    rider: str = Field(min_length=1)
-    created: str = Field(min_length=1)
+    rider: str = Field(min_length=1, max_length=200)
+    created: str = Field(min_length=1, max_length=200)
     method: Literal["nominal", "algorithm1"]
-    source: dict[str, str] = Field(default_factory=dict)
-    zero_offset: dict[Name, FiniteFloat]
-    alpha: list[PosFloat]
+    source: dict[str, Text] = Field(default_factory=dict, max_length=64)
+    zero_offset: dict[Name, FiniteFloat] = Field(max_length=MAX_CHANNELS)
+    alpha: list[PosFloat] = Field(max_length=MAX_CHANNELS)
     beta: list[FiniteFloat] = Field(min_length=4, max_length=4)
     p_max: PosFloat
-    posture_cop: list[FiniteFloat] | None = None
+    posture_cop: list[FiniteFloat] | None = Field(None, max_length=16)
 
     @field_validator("beta")
     @classmethod

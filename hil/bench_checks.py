@@ -51,6 +51,7 @@ from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.config import VehicleConfig
 from firmware_bridge.scheduler import LatencyStats, Scheduler, TaskStats
 from firmware_bridge.states import ControllerState as S
+from firmware_bridge.bounds import MAX_MAGNITUDE, MAX_TIMEOUT_S
 from firmware_bridge.yamlio import load_model
 from hil.checks import CheckResult
 from hil.signals import Signals
@@ -68,33 +69,35 @@ class BenchParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    tracking_settle_s: float = Field(default=0.3, gt=0, allow_inf_nan=False)
+    tracking_settle_s: float = Field(default=0.3, gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)
     """a row is steady when the command held still this long (10 drive time constants)"""
-    tracking_tol_radps: float = Field(default=0.3, gt=0, allow_inf_nan=False)
+    tracking_tol_radps: float = Field(default=0.3, gt=0, le=MAX_MAGNITUDE, allow_inf_nan=False)
     """absolute tracking tolerance (also the band a steady command stays in)"""
     tracking_tol_frac: float = Field(default=0.1, ge=0, le=1, allow_inf_nan=False)
     """relative tracking tolerance, fraction of |command|"""
     tracking_max_out_fraction: float = Field(default=0.02, ge=0, le=1, allow_inf_nan=False)
     """steady rows allowed outside the tolerance (stale feedback after a lost frame)"""
-    step_min_radps: float = Field(default=0.5, gt=0, allow_inf_nan=False)
+    step_min_radps: float = Field(default=0.5, gt=0, le=MAX_MAGNITUDE, allow_inf_nan=False)
     """a change between plateaus smaller than this is no step (no latency measured)"""
-    latency_max_s: float = Field(default=0.15, gt=0, allow_inf_nan=False)
+    latency_max_s: float = Field(default=0.15, gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)
     """the measured speed reaches 63 % of a step at most this long after the command"""
     rate_tolerance_frac: float = Field(default=0.25, gt=0, lt=1, allow_inf_nan=False)
     """heartbeat and encoder rates within this fraction of the vehicle's periods"""
     max_overrun_fraction: float = Field(default=0.01, ge=0, le=1, allow_inf_nan=False)
     """motion ticks allowed to start after their next deadline"""
-    sample_to_frame_p99_s: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+    sample_to_frame_p99_s: float | None = Field(
+        default=None, gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False
+    )
     """p99 bound of ADC sample to frames sent; None: vehicle safety.stale_sample_s"""
-    fault_tail_s: float = Field(default=0.2, ge=0, allow_inf_nan=False)
+    fault_tail_s: float = Field(default=0.2, ge=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)
     """after a fault's controlled stop is done, keep recording this long, then end"""
-    stop_timeout_s: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    stop_timeout_s: float = Field(default=1.0, gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)
     """a controlled stop not done after this long ends the run anyway"""
-    stop_confirm_timeout_s: float = Field(default=0.5, gt=0, allow_inf_nan=False)
+    stop_confirm_timeout_s: float = Field(default=0.5, gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)
     """after the final stop, wait this long for both drives to report IDLE"""
-    gc_period_s: float = Field(default=0.1, gt=0, allow_inf_nan=False)
+    gc_period_s: float = Field(default=0.1, gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)
     """how often a slack-time generation-0 collection is tried"""
-    gc_min_slack_s: float = Field(default=0.001, gt=0, allow_inf_nan=False)
+    gc_min_slack_s: float = Field(default=0.001, gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)
     """collect only when the next deadline is at least this far away"""
 
 

@@ -26,6 +26,7 @@ import can
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from firmware_bridge.bounds import MAX_MAGNITUDE, MAX_TIMEOUT_S
 from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.can.frame import Frame
 from firmware_bridge.config import VehicleConfig
@@ -62,11 +63,12 @@ class SimDriveParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    time_constant_s: float = Field(default=0.03, gt=0, allow_inf_nan=False)
-    accel_limit_turns_s2: float = Field(default=100.0, gt=0, allow_inf_nan=False)
-    coast_time_constant_s: float = Field(default=0.5, gt=0, allow_inf_nan=False)
-    closed_loop_delay_s: float = Field(default=0.02, ge=0, allow_inf_nan=False)
-    vel_limit_turns_s: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+    time_constant_s: float = Field(default=0.03, gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)
+    accel_limit_turns_s2: float = Field(default=100.0, gt=0, le=MAX_MAGNITUDE, allow_inf_nan=False)
+    coast_time_constant_s: float = Field(default=0.5, gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)
+    closed_loop_delay_s: float = Field(default=0.02, ge=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)
+    vel_limit_turns_s: float | None = Field(default=None, gt=0, le=MAX_MAGNITUDE,
+                                            allow_inf_nan=False)
     """None: the vehicle's ``geometry.motor_rpm_max`` / 60."""
     initial_control_mode: int = int(oc.ControlMode.POSITION_CONTROL)
 

@@ -32,6 +32,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from firmware_bridge.bounds import MAX_MAGNITUDE, MAX_RUN_S
 from firmware_bridge.states import ControllerState
 from hil.checks import CheckResult, Verdict
 from hil.signals import Signals
@@ -51,16 +52,17 @@ OPS: dict[str, Callable[[np.ndarray, float], np.ndarray]] = {
 #: rows this close (s) outside a window's ends count as inside (float rounding of t_s)
 WINDOW_EPS_S = 1e-9
 
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-SignalName = Annotated[str, Field(min_length=1)]
+NonNegFloat = Annotated[float, Field(ge=0, le=MAX_RUN_S, allow_inf_nan=False)]
+PosFloat = Annotated[float, Field(gt=0, le=MAX_RUN_S, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE, allow_inf_nan=False)]
+SignalName = Annotated[str, Field(min_length=1, max_length=200)]
 
 
 class _Base(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    name: str = Field(min_length=1, description="name of the check in the report")
+    name: str = Field(min_length=1, max_length=200,
+                      description="name of the check in the report")
 
 
 class _Windowed(_Base):

@@ -27,6 +27,16 @@ import pydantic
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, StrictInt, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
+from firmware_bridge.bounds import (
+    MAX_CHECKS,
+    MAX_ENTRIES,
+    MAX_MAGNITUDE,
+    MAX_RUN_S,
+    MAX_SEED,
+    MAX_TEXT,
+    MAX_TIMEOUT_S,
+    Duration,
+)
 from firmware_bridge.can.odrive_codec import AxisError
 from firmware_bridge.config import RiderProfile, VehicleConfig, load_vehicle, resolve_vehicle_path
 from firmware_bridge.config import load_profile as _load_profile
@@ -38,12 +48,14 @@ from hil.expectations import Expectation, expectation_signals
 from hil.rider import RiderSpec, load_rider
 from hil.signals import column_names
 
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+#: a time of run time, s (checked against duration_s at load)
+NonNegFloat = Annotated[float, Field(ge=0, le=MAX_RUN_S, allow_inf_nan=False)]
+#: a length of a calibration recording, s
+PosFloat = Annotated[float, Field(gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE, allow_inf_nan=False)]
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 PosFraction = Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)]
-Name = Annotated[str, Field(min_length=1)]
+Name = Annotated[str, Field(min_length=1, max_length=MAX_TEXT)]
 Posture = Literal["neutral", "forward", "turn_left", "turn_right", "spin_left", "spin_right"]
 Side = Literal["left", "right", "both"]
 
@@ -69,7 +81,7 @@ class Segment(_Strict):
     posture: Posture | None = None
     cop: Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)] | None = None
     pressure: Fraction | None = Field(None, description="fraction of the profile's p_max")
-    channels: dict[Name, FiniteFloat] | None = Field(None, min_length=1)
+    channels: dict[Name, FiniteFloat] | None = Field(None, min_length=1, max_length=MAX_ENTRIES)
     ramp_s: NonNegFloat = Field(0.0, description="blend cop/pressure from the previous segment")
 
     @model_validator(mode="after")
@@ -219,16 +231,16 @@ class Scenario(_Strict):
     vehicle: Name = Field(description="a shipped vehicle name or a path to a vehicle file")
     profile: Name | None = Field(None, description="rider profile file; default: nominal")
     calibrate: Calibrate | None = None
-    duration_s: PosFloat
-    seed: Annotated[StrictInt, Field(ge=0)] = 0
+    duration_s: Duration
+    seed: Annotated[StrictInt, Field(ge=0, le=MAX_SEED)] = 0
     rider: Name | dict[str, Any] = Field(DEFAULT_RIDER, description="named rider or parameters")
-    input: list[Segment] | None = None
-    thumbs: list[ThumbPress] = Field(default_factory=list)
+    input: list[Segment] | None = Field(None, max_length=MAX_ENTRIES)
+    thumbs: list[ThumbPress] = Field(default_factory=list, max_length=MAX_ENTRIES)
     replay: Name | None = Field(None, description="a recording CSV of raw channels")
-    faults: list[Fault] = Field(default_factory=list)
-    expect: list[Expectation] = Field(default_factory=list)
+    faults: list[Fault] = Field(default_factory=list, max_length=MAX_CHECKS)
+    expect: list[Expectation] = Field(default_factory=list, max_length=MAX_CHECKS)
     expected_verdict: Literal["pass", "fail"] = "pass"
-    course: list[Marker] = Field(default_factory=list)
+    course: list[Marker] = Field(default_factory=list, max_length=MAX_ENTRIES)
     drives: SimDriveParams | None = Field(None, description="drive simulator overrides")
 
     _resolved: Resolved | None = PrivateAttr(None)
@@ -276,22 +288,16 @@ def _error(path: Path, node: Any, loc: tuple[int | str, ...], msg: str,
 
 
 def _first_error(path: Path, node: Any, err: pydantic.ValidationError) -> ConfigError:
-    """The most useful error (an unknown key first: likely a typo), its location
-    without pydantic's union tag (``faults[0].channel``, not ``faults[0].sensor_nan...``)."""
+    """The most useful error (an unknown key first: likely a typo), at the key path the
+    file spells (``faults[0].channel``, not pydantic's ``faults[0].sensor_nan.channel``)."""
     errors = err.errors(include_url=False)
     first = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     loc = tuple(first["loc"])
-    if len(loc) >= 3 and loc[0] in ("faults", "expect") and isinstance(loc[1], int):
-        loc = loc[:2] + loc[3:]
     if first["type"].startswith("union_tag_") and loc[:1] == ("faults",):
         kind = first.get("ctx", {}).get("tag")
-        return _error(path, node, (*loc, "kind"),
+        return _error(path, node, (*loc[:2], "kind"),
                       f"expected kind: one of {', '.join(FAULT_KINDS)}", kind)
-    detail = InitErrorDetails(type=first["type"], loc=loc, input=first.get("input"))
-    if "ctx" in first:
-        detail["ctx"] = first["ctx"]
-    return validation_error(path, pydantic.ValidationError.from_exception_data(
-        "Scenario", [detail]), node)
+    return validation_error(path, err, node)
 
 
 def _relative(path: Path, value: str) -> Path:
@@ -429,7 +435,7 @@ def load_scenario(path: str | Path) -> Scenario:
     if not isinstance(data, dict):
         raise ConfigError(str(p), "", "expected a mapping at the top level")
     try:
-        scn = Scenario.model_validate(data)
+        scn = Scenario.model_validate(data, strict=True)
     except pydantic.ValidationError as err:
         raise _first_error(p, node, err) from err
     if scn.name is None:
