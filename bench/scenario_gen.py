@@ -36,6 +36,7 @@ def scenario_yaml(duration_s: float, seed: int = 8) -> str:
         "  Benchmark drive (bench/scenario_gen.py): 60 s laps of forward, turns, spins",
         "  and a reverse with the left thumb; measures speed, proves nothing new.",
         "vehicle: qolo",
+        "golden: none",
         f"duration_s: {duration_s:g}",
         f"seed: {seed}",
         "rider: nominal",

@@ -34,6 +34,7 @@ from firmware_bridge.intent import (
     normalised_positions,
 )
 from firmware_bridge.recording import Recording
+from firmware_bridge.safety.health import SensorHealth
 
 #: the five postures, in sweep order (δ increasing: +x is the robot's left)
 POSTURES = ("spin-CW", "turn-right", "forward", "turn-left", "spin-CCW")
@@ -61,6 +62,34 @@ def _check_channels(rec: Recording, vehicle: VehicleConfig, what: str) -> None:
                                f"vehicle {vehicle.name!r} channels {list(vehicle.channels)}")
     if not np.all(np.isfinite(rec.values)):
         raise CalibrationError(f"{what} recording holds non-finite values")
+    check_recording_health(vehicle, rec, what)
+
+
+def check_recording_health(vehicle: VehicleConfig, rec: Recording, what: str) -> None:
+    """Refuse a recording the safety chain would call faulty: every row through the
+    controller's own sensor-health stage (out of range, saturated, stuck for
+    ``safety.stuck_s``), and any channel flat over the whole recording (never
+    changing by more than ``safety.stuck_tolerance``, e.g. all zero: a stuck or
+    disconnected sensor, also when the recording is shorter than ``stuck_s``).
+
+    Raises:
+        CalibrationError: naming the recording, the time (s), the channel and the cause.
+    """
+    health = SensorHealth.from_config(vehicle)
+    t_ns = np.round(rec.t_s * 1e9).astype(np.int64).tolist()
+    for t, row in zip(t_ns, rec.values.tolist(), strict=True):
+        cause = health.check(row, t, t)
+        if cause is not None:
+            raise CalibrationError(f"{what} recording at t = {t / 1e9:.3f} s: the safety chain "
+                                   f"would fault ({cause}); no profile written")
+    span = rec.values.max(axis=0) - rec.values.min(axis=0)
+    tol = vehicle.safety.stuck_tolerance
+    for ch, sp in zip(rec.channels, span.tolist(), strict=True):
+        if sp <= tol:
+            raise CalibrationError(
+                f"{what} recording: channel {ch} is flat (changes by {sp:g} "
+                f"{vehicle.adc.units}, at most safety.stuck_tolerance = {tol:g}): a stuck or "
+                "disconnected sensor; no profile written")
 
 
 def zero_offsets(vehicle: VehicleConfig, neutral: Recording) -> dict[str, float]:
@@ -188,8 +217,12 @@ def calibrate(vehicle: VehicleConfig, neutral: Recording, sweep: Recording, *, r
     Raises:
         CalibrationError: the recordings cannot yield a valid calibration.
     """
-    zero = zero_offsets(vehicle, neutral)
-    res = analyse_sweep(vehicle, zero, sweep)
+    with np.errstate(all="raise"):  # an overflow is a refusal, never a warning
+        try:
+            zero = zero_offsets(vehicle, neutral)
+            res = analyse_sweep(vehicle, zero, sweep)
+        except FloatingPointError as err:
+            raise CalibrationError(f"recordings give no finite calibration ({err})") from None
     try:
         profile = RiderProfile(
             vehicle=vehicle.name, rider=rider, created=created, method="algorithm1",
@@ -233,5 +266,6 @@ def write_profile(profile: RiderProfile, path: str | Path) -> None:
         raise
 
 
-__all__ = ["POSTURES", "SweepAnalysis", "analyse_sweep", "calibrate", "column_gains",
+__all__ = ["POSTURES", "SweepAnalysis", "analyse_sweep", "calibrate", "check_recording_health",
+           "column_gains",
            "profile_to_dict", "write_profile", "zero_offsets"]

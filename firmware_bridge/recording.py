@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from firmware_bridge.bounds import MAX_RECORDING_BYTES
 from firmware_bridge.config import VehicleConfig
 from firmware_bridge.errors import ConfigError
 
@@ -85,9 +86,15 @@ def read_recording_csv(path: str | Path, vehicle: VehicleConfig) -> Recording:
     """
     file = str(path)
     try:
+        size = Path(path).stat().st_size
+        if size > MAX_RECORDING_BYTES:
+            raise ConfigError(file, "", f"recording too large ({size} bytes; at most "
+                              f"{MAX_RECORDING_BYTES} bytes)")
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(file, "", "recording file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(file, "", "is a folder, expected a recording CSV") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(file, "", f"cannot read recording ({err})") from err
     order: list[int] | None = None

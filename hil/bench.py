@@ -43,6 +43,7 @@ from firmware_bridge.scheduler import Scheduler
 from hil import bench_checks as bc
 from hil import scenario as sc
 from hil.checks import CheckResult
+from hil.interruption import interrupted_result
 from hil.report import ScenarioResult
 from hil.rig import Rig
 from hil.runner import (
@@ -423,6 +424,11 @@ def run_bench(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions) -> B
                 break
             except CanLinkError as err:
                 out.aborted = str(err)
+                out.results.append(ScenarioResult(name=e.scenario.name or e.path.stem,
+                                                  file=str(e.path), verdict="error",
+                                                  expected_verdict=e.scenario.expected_verdict,
+                                                  error=f"session aborted: {err}"))
+                out.benches.append({"ended": {"reason": "aborted"}})
                 break
             except Exception:  # noqa: BLE001 - the drives were stopped; report, then stop
                 out.results.append(ScenarioResult(name=e.scenario.name or e.path.stem,
@@ -439,6 +445,12 @@ def run_bench(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions) -> B
             if stop.requested:
                 out.interrupted = True
                 break
+    why = (f"not run: the session was aborted ({out.aborted})" if out.aborted is not None
+           else "not run: the session was interrupted")
+    for e in entries[len(out.results):]:  # a session is OK only when every scenario ran
+        out.results.append(interrupted_result(e.scenario.name or e.path.stem, e.path,
+                                              e.scenario.expected_verdict, why))
+        out.benches.append({"ended": {"reason": "not run"}})
     return out
 
 

@@ -11,8 +11,8 @@ A normal run compares with :func:`compare_golden`: ``state`` exactly, float
 columns within :data:`GOLDEN_ABS_TOL` absolute (after rounding the run to
 float32 as stored), times within :data:`TIME_TOL_S`; it reports the first
 differing signal, its time and both values. A missing reference is a
-``pass`` whose detail says "no golden reference (run with --update-golden)":
-a new scenario is not a regression, and the report shows it.
+``fail`` ("no golden reference"): a scenario without one says ``golden: none``
+(hil.negative), so a deleted or never-made reference cannot pass silently.
 """
 
 from __future__ import annotations
@@ -137,7 +137,8 @@ def compare_golden(
     """
     p = Path(path)
     if not p.exists():
-        return CheckResult(CHECK_NAME, "pass", "no golden reference (run with --update-golden)")
+        return CheckResult(CHECK_NAME, "fail", "no golden reference (run with --update-golden, "
+                           "or say golden: none in the scenario)")
     try:
         header, gold = read_golden(p)
         step = int(header["step"])

@@ -5,7 +5,9 @@ failed, ``error`` when it crashed (its traceback is kept). A scenario may
 expect ``fail`` (a negative scenario, proving the checks bite): it counts as
 passing the suite when at least one of its checks failed ("fails as
 expected"), and as failing the suite when all its checks passed. An
-``error`` never passes the suite.
+``error`` never passes the suite, nor does an ``interrupted`` scenario (one
+stopped by SIGINT/SIGTERM or an abort before it finished, or never started):
+a run is OK only when every scenario of it ran and met its expected verdict.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from typing import Any, Literal
 
 from hil.checks import CheckResult
 
-ScenarioVerdict = Literal["pass", "fail", "error"]
+ScenarioVerdict = Literal["pass", "fail", "error", "interrupted"]
 Expected = Literal["pass", "fail"]
 
 #: version of the report.json layout
@@ -52,6 +54,8 @@ class ScenarioResult:
     outputs: dict[str, str] = field(default_factory=dict)
     duration_s: float = 0.0
     wall_time_s: float = 0.0
+    #: a negative scenario's checks that must fail, exactly (None: any failure counts)
+    expected_failures: tuple[str, ...] | None = None
 
     @classmethod
     def from_checks(
@@ -68,17 +72,33 @@ class ScenarioResult:
     @property
     def suite_passed(self) -> bool:
         """Whether this scenario counts as passing the suite (see module docstring)."""
-        if self.verdict == "error":
+        if self.verdict in ("error", "interrupted"):
             return False
+        if self.expected_verdict == "fail" and self.expected_failures is not None:
+            return self.verdict == "fail" and self.wrong_failures == ((), ())
         return self.verdict == self.expected_verdict
+
+    @property
+    def wrong_failures(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """A negative scenario's (expected checks that passed, unexpected checks that
+        failed); both empty when exactly the expected ones failed."""
+        if self.expected_failures is None:
+            return (), ()
+        failed = {c.name for c in self.failures}
+        want = set(self.expected_failures)
+        return tuple(sorted(want - failed)), tuple(sorted(failed - want))
 
     @property
     def outcome(self) -> str:
         """Console wording: pass, FAIL, ERROR, fails as expected, PASSED (expected to fail)."""
         if self.verdict == "error":
             return "ERROR"
+        if self.verdict == "interrupted":
+            return "INTERRUPTED"
         if self.expected_verdict == "fail":
-            return "fails as expected" if self.verdict == "fail" else "PASSED (expected to fail)"
+            if self.verdict == "pass":
+                return "PASSED (expected to fail)"
+            return "fails as expected" if self.suite_passed else "FAILS DIFFERENTLY"
         return "pass" if self.verdict == "pass" else "FAIL"
 
 
@@ -110,16 +130,19 @@ def check_dict(c: CheckResult) -> dict[str, Any]:
 
 
 def summary(results: Sequence[ScenarioResult]) -> dict[str, Any]:
-    """Counts: total, passed, failed, errors, expected_failures, unexpected_passes, ok."""
-    neg = [r for r in results if r.expected_verdict == "fail" and r.verdict != "error"]
+    """Counts: total, passed, failed, errors, interrupted, expected_failures,
+    unexpected_passes, ok (at least one scenario, and every one met its verdict)."""
+    neg = [r for r in results if r.expected_verdict == "fail" and r.verdict in ("pass", "fail")]
     return {
         "total": len(results),
         "passed": sum(r.verdict == "pass" and r.expected_verdict == "pass" for r in results),
         "failed": sum(r.verdict == "fail" and r.expected_verdict == "pass" for r in results),
         "errors": sum(r.verdict == "error" for r in results),
-        "expected_failures": sum(r.verdict == "fail" for r in neg),
+        "interrupted": sum(r.verdict == "interrupted" for r in results),
+        "expected_failures": sum(r.verdict == "fail" and r.suite_passed for r in neg),
+        "wrong_failures": sum(r.verdict == "fail" and not r.suite_passed for r in neg),
         "unexpected_passes": sum(r.verdict == "pass" for r in neg),
-        "ok": all(r.suite_passed for r in results),
+        "ok": bool(results) and all(r.suite_passed for r in results),
     }
 
 
@@ -137,6 +160,8 @@ def report_dict(
             "file": r.file,
             "verdict": r.verdict,
             "expected_verdict": r.expected_verdict,
+            "expected_failures": (None if r.expected_failures is None
+                                  else list(r.expected_failures)),
             "suite_passed": r.suite_passed,
             "checks": [check_dict(c) for c in r.checks],
             "metrics": _num(dict(r.metrics)),
@@ -192,12 +217,12 @@ def write_junit_xml(
     its check verdicts in ``<system-out>``. Times in s (wall clock).
     """
     s = summary(results)
-    failures = s["failed"] + s["unexpected_passes"]
+    failures = s["failed"] + s["unexpected_passes"] + s["wrong_failures"]
     total_time = f"{sum(r.wall_time_s for r in results):.3f}"
     counts = {
         "tests": str(s["total"]),
         "failures": str(failures),
-        "errors": str(s["errors"]),
+        "errors": str(s["errors"] + s["interrupted"]),
         "skipped": "0",
         "time": total_time,
     }
@@ -219,9 +244,18 @@ def write_junit_xml(
             last = tb.strip().splitlines()[-1] if tb.strip() else "error"
             el = ET.SubElement(case, "error", {"message": _x(last), "type": "ScenarioError"})
             el.text = _x(tb)
+        elif r.verdict == "interrupted":
+            why = r.error or "interrupted"
+            el = ET.SubElement(case, "error", {"message": _x(why), "type": "Interrupted"})
+            el.text = _x(why)
         elif not r.suite_passed:
-            if r.expected_verdict == "fail":
-                msg = f"expected at least one check to fail; all {len(r.checks)} passed"
+            if r.expected_verdict == "fail" and r.verdict == "fail":
+                missing, extra = r.wrong_failures
+                msg = (f"expected exactly {list(r.expected_failures or ())} to fail; "
+                       f"did not fail: {list(missing)}; failed unexpectedly: {list(extra)}")
+                body = "\n".join([msg, *(_evidence(c) for c in r.failures)])
+            elif r.expected_verdict == "fail":
+                msg = f"expected checks to fail; all {len(r.checks)} passed"
                 body = msg
             else:
                 fails = r.failures
@@ -242,9 +276,9 @@ def _fmt_metric(v: Any) -> str:
 
 
 def _first_problem(r: ScenarioResult) -> str:
-    if r.verdict == "error":
+    if r.verdict in ("error", "interrupted"):
         tb = (r.error or "").strip().splitlines()
-        return tb[-1] if tb else "error"
+        return tb[-1] if tb else r.verdict
     fails = r.failures
     if fails:
         c = fails[0]
@@ -286,6 +320,10 @@ def format_summary_table(
         f"{s['total']} scenarios: {s['passed']} passed, {s['failed']} failed, "
         f"{s['errors']} errors, {s['expected_failures']} fail as expected"
     )
+    if s["interrupted"]:
+        tail += f", {s['interrupted']} interrupted"
+    if s["wrong_failures"]:
+        tail += f", {s['wrong_failures']} failed other checks than expected"
     if s["unexpected_passes"]:
         tail += f", {s['unexpected_passes']} passed but were expected to fail"
     lines.append(tail + (" — OK" if s["ok"] else " — NOT OK"))

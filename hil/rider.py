@@ -209,7 +209,7 @@ def load_rider(name_or_mapping: str | Mapping[str, Any], *, path: str | Path | N
         base = f.riders[like].model_dump(exclude_unset=True)
         data = {**base, **data}
     try:
-        entry = RiderEntry.model_validate(data)
+        entry = RiderEntry.model_validate(data, strict=True)
     except pydantic.ValidationError as err:
         raise validation_error(source, err) from err
     return resolve(name, entry, f.mapping)

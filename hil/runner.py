@@ -28,6 +28,7 @@ from firmware_bridge.scheduler import Scheduler
 from hil import scenario as sc
 from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
 from hil.expectations import evaluate
+from hil.interruption import raise_if_stopped, stop_requested, stopping
 from hil.golden import compare_golden, golden_path, write_golden
 from hil.metrics import metrics_from_columns
 from hil.replay_adc import ReplayAdc
@@ -179,14 +180,16 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
     wall0 = time.perf_counter()
     completed = False
     try:
-        sched.run(until_ns=end_ns)
-        completed = True
+        with stopping(sched):  # SIGINT/SIGTERM: the scheduler stops after its task
+            sched.run(until_ns=end_ns)
+        completed = stop_requested() is None
     finally:
         rig.shutdown(end_ns)
         signals = rig.recorder.finish()
         signals.write_csv(out_dir / "signals.csv")
-        if trace is not None and not completed:  # crash or Ctrl-C: keep what was recorded
+        if trace is not None and not completed:  # crash or a stop: keep what was recorded
             close_trace(trace, rig, signals)
+    raise_if_stopped()  # a cooperative stop: the outputs are written, now report it
     wall_s = time.perf_counter() - wall0
     checks = scenario_checks(scn, vehicle, signals, sched, opts)
     return finish_result(scn, name, profile, signals, checks, rig, out_dir, trace, can_log,
@@ -240,6 +243,7 @@ def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: S
         outputs["profile"] = str(out_dir / "profile.yaml")
     return ScenarioResult.from_checks(
         name, str(scn.resolved.file), checks, expected_verdict=scn.expected_verdict,
+        expected_failures=scn.expected_failure_checks,
         metrics=metrics, outputs=outputs, duration_s=duration_s, wall_time_s=round(wall_s, 3))
 
 
@@ -271,6 +275,8 @@ def scenario_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals, 
                                     jitter_p99_ns=jitter_p99, jitter_bound_ns=jitter_bound)
     checks = run_checks(signals, ctx)
     checks += evaluate(scn.expect, signals)
+    if scn.golden == "none":  # this scenario has no reference by declaration
+        return checks
     gpath = golden_path(scn.resolved.file)
     digest = scenario_hash(scn.resolved.file)
     if opts.update_golden:

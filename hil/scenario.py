@@ -45,6 +45,7 @@ from firmware_bridge.recording import Recording, read_recording_csv
 from firmware_bridge.yamlio import read_yaml, validation_error
 from hil.drive_sim import SimDriveParams
 from hil.expectations import Expectation, expectation_signals
+from hil.negative import ALWAYS_ON_CHECKS, check_name
 from hil.rider import RiderSpec, load_rider
 from hil.signals import column_names
 
@@ -240,6 +241,13 @@ class Scenario(_Strict):
     faults: list[Fault] = Field(default_factory=list, max_length=MAX_CHECKS)
     expect: list[Expectation] = Field(default_factory=list, max_length=MAX_CHECKS)
     expected_verdict: Literal["pass", "fail"] = "pass"
+    expect_failures: list[Name] | None = Field(
+        None, min_length=1, max_length=MAX_CHECKS,
+        description="a negative scenario: the checks that must fail, exactly (expectation "
+        "names, always-on check names such as speed.v_max, or golden)")
+    golden: Literal["none"] | None = Field(
+        None, description="none: this scenario has no golden reference (otherwise a "
+        "missing reference is an error)")
     course: list[Marker] = Field(default_factory=list, max_length=MAX_ENTRIES)
     drives: SimDriveParams | None = Field(None, description="drive simulator overrides")
 
@@ -251,6 +259,14 @@ class Scenario(_Strict):
         if self._resolved is None:
             raise RuntimeError("scenario not loaded with load_scenario")
         return self._resolved
+
+    @property
+    def expected_failure_checks(self) -> tuple[str, ...] | None:
+        """``expect_failures`` as the report's check names (``expect:<name>``), or None."""
+        if self.expect_failures is None:
+            return None
+        own = [e.name for e in self.expect]
+        return tuple(check_name(n, own) or n for n in self.expect_failures)
 
     @property
     def sensor_faults(self) -> list[SensorStuck | SensorNan | SensorOutOfRange | SensorStale]:
@@ -406,6 +422,7 @@ def _check_names(scn: Scenario, vehicle: VehicleConfig, rider: RiderSpec) -> Non
             if sig not in signals:
                 raise _Bad(("expect", i, "signal"), "unknown signal, expected a column of "
                            f"the signal table: {', '.join(signals)}", sig)
+    _check_expect_failures(scn)
     names = [m.name for m in scn.course]
     for i, n in enumerate(names):
         if n in names[:i]:
@@ -417,6 +434,29 @@ def _check_names(scn: Scenario, vehicle: VehicleConfig, rider: RiderSpec) -> Non
     if cal is not None and cal.sweep_segment_s < lim.min_segment_s:
         raise _Bad(("calibrate", "sweep_segment_s"), "must be at least the vehicle's "
                    f"calibration.min_segment_s = {lim.min_segment_s:g}", cal.sweep_segment_s)
+
+
+def _check_expect_failures(scn: Scenario) -> None:
+    """A negative scenario names what must fail; every name is a check of this run."""
+    if scn.expected_verdict == "fail" and scn.expect_failures is None:
+        raise _Bad(("expected_verdict",), "a negative scenario names what must fail: "
+                   "expect_failures: [expectation names or always-on checks]", "fail")
+    if scn.expected_verdict == "pass" and scn.expect_failures is not None:
+        raise _Bad(("expected_verdict",), "expect_failures makes a negative scenario: "
+                   "expected_verdict must be fail (or left out)", "pass")
+    own = [e.name for e in scn.expect]
+    seen: set[str] = set()
+    for i, name in enumerate(scn.expect_failures or ()):
+        check = check_name(name, own)
+        if check is None:
+            raise _Bad(("expect_failures", i), "not a check of this scenario: expected "
+                       f"one of its expectations ({', '.join(own) or 'none'}) or an "
+                       f"always-on check ({', '.join(ALWAYS_ON_CHECKS)})", name)
+        if check in seen:
+            raise _Bad(("expect_failures", i), "named twice", name)
+        if check == "golden" and scn.golden == "none":
+            raise _Bad(("expect_failures", i), "golden: none has no golden check", name)
+        seen.add(check)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -440,6 +480,8 @@ def load_scenario(path: str | Path) -> Scenario:
         raise _first_error(p, node, err) from err
     if scn.name is None:
         scn = scn.model_copy(update={"name": p.stem})
+    if scn.expect_failures is not None and "expected_verdict" not in data:
+        scn = scn.model_copy(update={"expected_verdict": "fail"})
     try:
         scn._resolved = _resolve(p, node, scn)
     except _Bad as bad:

@@ -9,6 +9,7 @@ report is written even when the run is interrupted.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import queue
 import signal
 import sys
@@ -16,10 +17,15 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 from firmware_bridge.errors import ConfigError
+from hil.interruption import (
+    die_with_parent,
+    handle_stop_signal,
+    interrupted_result,
+    signal_name,
+)
 from hil.report import ScenarioResult
 from hil.runner import RunOptions, run_scenario_file
 from hil.scenario import Scenario, load_scenario
@@ -44,8 +50,26 @@ class SuiteEntry:
 
 @dataclass
 class SuiteOutcome:
+    """Results in suite order, one per entry (``interrupted`` ones for scenarios a stop
+    signal cut short or kept from starting); ``signame`` the signal that stopped the run."""
+
     results: list[ScenarioResult] = field(default_factory=list)
     interrupted: bool = False
+    signame: str | None = None
+
+
+def _unfinished(e: SuiteEntry, out_dir: Path, why: str) -> ScenarioResult:
+    return interrupted_result(e.scenario.name or e.path.stem, e.path,
+                              e.scenario.expected_verdict, why, out_dir / e.out_name)
+
+
+def _fill_unfinished(entries: Sequence[SuiteEntry], out_dir: Path,
+                     by_index: dict[int, ScenarioResult], signame: str) -> None:
+    """An ``interrupted`` result for every entry without a result (never started)."""
+    for i, e in enumerate(entries):
+        if i not in by_index:
+            by_index[i] = _unfinished(e, out_dir, f"not run: the run was stopped ({signame}) "
+                                      "before this scenario finished")
 
 
 def discover(paths: Sequence[str | Path]) -> list[Path]:
@@ -137,30 +161,50 @@ def run_suite(
                 done += 1
                 if progress:
                     progress(done, total, res)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             outcome.interrupted = True
+            outcome.signame = signal_name(exc)
+            if done < total:
+                outcome.results.append(_unfinished(
+                    entries[done], out_dir, f"interrupted by {outcome.signame} while running "
+                    "(signals.csv and trace.rrd hold what was recorded)"))
+            by_index = dict(enumerate(outcome.results))
+            _fill_unfinished(entries, out_dir, by_index, outcome.signame)
+            outcome.results = [by_index[i] for i in sorted(by_index)]
         return outcome
     return _run_parallel(entries, out_dir, opts, jobs, progress)
 
 
-def _interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
-
-
-def _worker(tasks: Any, results: Any, out_dir: Path, opts: RunOptions) -> None:
+def _worker(tasks: Any, results: Any, out_dir: Path, opts: RunOptions,
+            parent_pid: int | None = None) -> None:
     """A worker process: run scenarios from ``tasks`` until the sentinel None.
 
     Ctrl-C is the parent's to handle (SIGINT ignored here); the parent stops a
     worker with SIGTERM, which interrupts the running scenario like Ctrl-C
-    would, so it writes what it recorded.
+    would, so it writes what it recorded and reports it ``interrupted``. A
+    worker whose parent dies gets SIGTERM too (it never outlives the run).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGTERM, handle_stop_signal)
+    item = None
     try:
+        if parent_pid is not None:
+            die_with_parent(parent_pid)
         while (item := tasks.get()) is not None:
             index, path, out_name = item
             results.put((index, run_scenario_file(path, out_dir / out_name, opts)))
-    except KeyboardInterrupt:
+            item = None
+            if parent_pid is not None and os.getppid() != parent_pid:
+                return  # the parent is gone: take no new scenario
+    except KeyboardInterrupt as exc:
+        if parent_pid is not None and os.getppid() != parent_pid:
+            os._exit(128 + signal.SIGTERM)  # orphaned: outputs written, nobody to report to
+        if item is not None:
+            index, path, out_name = item
+            why = (f"interrupted by {signal_name(exc)} while running (signals.csv and "
+                   "trace.rrd hold what was recorded)")
+            results.put((index, interrupted_result(Path(path).stem, path, "pass", why,
+                                                   out_dir / out_name)))
         return
 
 
@@ -173,7 +217,8 @@ def _run_parallel(entries: Sequence[SuiteEntry], out_dir: Path, opts: RunOptions
         tasks.put((i, e.path, e.out_name))
     for _ in range(jobs):
         tasks.put(None)
-    procs = [ctx.Process(target=_worker, args=(tasks, results, out_dir, opts), daemon=True)
+    procs = [ctx.Process(target=_worker, args=(tasks, results, out_dir, opts, os.getpid()),
+                         daemon=True)
              for _ in range(min(jobs, len(entries)))]
     for p in procs:
         p.start()
@@ -190,8 +235,9 @@ def _run_parallel(entries: Sequence[SuiteEntry], out_dir: Path, opts: RunOptions
             by_index[index] = res
             if progress:
                 progress(len(by_index), len(entries), res)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         outcome.interrupted = True
+        outcome.signame = signal_name(exc)
         for p in procs:
             if p.is_alive():
                 p.terminate()  # SIGTERM: the running scenario writes what it recorded
@@ -209,6 +255,11 @@ def _run_parallel(entries: Sequence[SuiteEntry], out_dir: Path, opts: RunOptions
             by_index[index] = res
     if not outcome.interrupted and len(by_index) < len(entries):
         outcome.interrupted = True  # workers died before finishing
+        outcome.signame = "SIGKILL"
+    for i, res in list(by_index.items()):  # a worker knows only the file: add the scenario's
+        if res.verdict == "interrupted":
+            by_index[i] = _unfinished(entries[i], out_dir, res.error or "interrupted")
+    _fill_unfinished(entries, out_dir, by_index, outcome.signame or "SIGINT")
     outcome.results = [by_index[i] for i in sorted(by_index)]
     return outcome
 

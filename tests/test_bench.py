@@ -82,6 +82,7 @@ def _scenario(tmp: Path, duration_s: float, name: str = "bench_fwd") -> Path:
     p.write_text(f"""name: {name}
 description: neutral, full forward lean, release
 vehicle: qolo
+golden: none
 duration_s: {duration_s}
 input:
   - {{t_s: 0.0, posture: neutral}}

@@ -154,7 +154,9 @@ def riders(draw: st.DrawFn) -> SynthRider:
         gains=draw(st.lists(st.floats(0.6, 1.6), min_size=n, max_size=n)),
         offsets=draw(st.lists(st.floats(0.0, 400.0), min_size=n, max_size=n)),
         f_max=draw(st.floats(1500.0, 2800.0)),
-        noise_adc=draw(st.floats(0.0, 20.0)),
+        # a live sensor has noise: a channel that never changes for safety.stuck_s is
+        # what the safety chain calls stuck, and calibration refuses it (test below)
+        noise_adc=draw(st.floats(0.5, 20.0)),
         seed=draw(st.integers(0, 2**32 - 1)),
     )
 

@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
@@ -27,6 +28,7 @@ GOOD = HEAD + """\
 input:
   - {t_s: 0, posture: neutral}
   - {t_s: 1.2, posture: forward, ramp_s: 0.3}
+golden: none
 """
 RECORDING = "t_s,fsr1,fsr2,fsr3,fsr4,fsr5,thumb_left,thumb_right\n0,0,0,0,0,0,0,0\n"
 
@@ -161,8 +163,36 @@ expect:
     assert [c["name"] for c in failed] == ["expect:claims a spin"]
     assert failed[0]["t_s"] is not None and failed[0]["bound"] == 0.3
     # a negative scenario whose checks all pass does not meet its expectation: exit 1
-    neg = _write(tmp_path / "neg", "passes", GOOD + "expected_verdict: fail\n")
+    neg = _write(tmp_path / "neg", "passes", GOOD + "expect_failures: [speed.v_max]\n")
     assert main(["run", str(neg), "--out", str(tmp_path / "o2"), "--no-trace", "-q"]) == 1
+
+
+def test_a_negative_scenario_passes_only_when_exactly_its_checks_fail(tmp_path: Path) -> None:
+    """Failing *a* check is not enough: a negative scenario names what must fail, and
+    one where another check (or golden drift) fails instead does not meet its verdict."""
+    claims = ("expect:\n  - {name: claims a spin, check: bounds, signal: omega_cmd_radps, "
+              "min: 0.3, from_s: 2, until_s: 3}\n"
+              "  - {name: claims no speed, check: bounds, signal: v_cmd_mps, max: 0.01, "
+              "from_s: 2, until_s: 3}\n")
+    cases = {"exact": ("[claims a spin, claims no speed]", 0, "fails as expected"),
+             "one_of_two": ("[claims a spin]", 1, "FAILS DIFFERENTLY"),
+             "plus_one": ("[claims a spin, claims no speed, speed.v_max]", 1,
+                          "FAILS DIFFERENTLY")}
+    for name, (names, code, outcome) in cases.items():
+        scn = _write(tmp_path / name, "neg", GOOD + claims + f"expect_failures: {names}\n")
+        out = tmp_path / f"o_{name}"
+        assert main(["run", str(scn), "--out", str(out), "--no-trace", "-q"]) == code, name
+        rep = json.loads((out / "report.json").read_text())
+        assert rep["scenarios"][0]["suite_passed"] is (code == 0)
+        assert rep["summary"]["ok"] is (code == 0)
+        assert outcome in (out / "junit.xml").read_text() + json.dumps(rep) or code == 1
+    # a golden reference that is missing is a failure, not a pass, unless golden: none
+    scn = _write(tmp_path / "nogold", "plain", GOOD.replace("golden: none\n", ""))
+    out = tmp_path / "o_nogold"
+    assert main(["run", str(scn), "--out", str(out), "--no-trace", "-q"]) == 1
+    rep = json.loads((out / "report.json").read_text())
+    gold = [c for c in rep["scenarios"][0]["checks"] if c["name"] == "golden"]
+    assert gold and gold[0]["verdict"] == "fail" and "no golden reference" in gold[0]["detail"]
 
 
 def test_k_filters_by_name_or_path_case_insensitively(tmp_path: Path) -> None:
@@ -209,6 +239,7 @@ def test_negative_scenarios_fail_as_expected_and_the_suite_exits_0(
 LONG = """\
 description: a long drive, to be interrupted
 vehicle: qolo
+golden: none
 duration_s: 60
 seed: {seed}
 input:
@@ -217,10 +248,7 @@ input:
 """
 
 
-@pytest.mark.parametrize(("jobs", "group"), [(1, False), (2, True)],
-                         ids=["j1-sigint-parent", "j2-sigint-process-group"])
-def test_ctrl_c_stops_cleanly_with_what_was_recorded(tmp_path: Path, jobs: int,
-                                                     group: bool) -> None:
+def _start_long_suite(tmp_path: Path, jobs: int) -> tuple[subprocess.Popen[str], Path]:
     folder = tmp_path / "suite"
     for i in range(1, 5):
         _write(folder, f"s{i}", LONG.format(seed=i))
@@ -229,33 +257,85 @@ def test_ctrl_c_stops_cleanly_with_what_was_recorded(tmp_path: Path, jobs: int,
         [sys.executable, "-m", "hil.cli.main", "run", str(folder), "--out", str(out),
          "--no-trace", "-j", str(jobs)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    assert proc.stderr is not None
+    first = proc.stderr.readline()  # the progress line of the first finished scenario
+    assert "1/4" in first, first
+    time.sleep(1.0)  # into the next scenario's run (60 s simulated take a few seconds)
+    return proc, out
+
+
+@pytest.mark.parametrize(("jobs", "group", "sig"), [
+    (1, False, signal.SIGINT), (2, True, signal.SIGINT),
+    (1, False, signal.SIGTERM), (2, False, signal.SIGTERM)],
+    ids=["j1-sigint-parent", "j2-sigint-process-group", "j1-sigterm", "j2-sigterm"])
+def test_a_stop_signal_reports_every_scenario_and_never_ok(tmp_path: Path, jobs: int,
+                                                           group: bool, sig: int) -> None:
+    """SIGINT and SIGTERM alike: report.json and junit.xml list all four scenarios, the
+    unfinished ones ``interrupted`` (junit: error), the summary NOT OK; the scenario that
+    was running keeps its partial signals.csv."""
+    proc, out = _start_long_suite(tmp_path, jobs)
     try:
-        assert proc.stderr is not None
-        first = proc.stderr.readline()  # the progress line of the first finished scenario
-        assert "1/4" in first, first
-        time.sleep(1.0)  # into the next scenario's run (60 s simulated take a few seconds)
         if group:  # what a terminal's Ctrl-C does: the whole foreground process group
-            os.killpg(proc.pid, signal.SIGINT)
+            os.killpg(proc.pid, sig)
         else:
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(sig)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == 128 + sig, stderr
     assert "Traceback" not in stderr + stdout
-    assert "interrupted after" in stderr
+    assert f"interrupted ({signal.Signals(sig).name}) after" in stderr
+    assert "NOT OK" in stdout
     rep = json.loads((out / "report.json").read_text())
     assert rep["meta"]["interrupted"] is True
-    done = [s["name"] for s in rep["scenarios"]]
+    assert rep["meta"]["signal"] == signal.Signals(sig).name
+    verdicts = {s["name"]: s["verdict"] for s in rep["scenarios"]}
+    assert sorted(verdicts) == ["s1", "s2", "s3", "s4"]
+    done = [n for n, v in verdicts.items() if v != "interrupted"]
     assert 1 <= len(done) < 4
+    assert rep["summary"]["ok"] is False and rep["summary"]["interrupted"] == 4 - len(done)
     for name in done:
         assert (out / name / "signals.csv").stat().st_size > 0
-    (out / "junit.xml").read_text()
+    junit = ET.parse(out / "junit.xml").getroot()
+    errors = [c.get("name") for c in junit.iter("testcase") if c.find("error") is not None]
+    assert sorted(errors) == sorted(n for n, v in verdicts.items() if v == "interrupted")
+    assert junit.get("tests") == "4"
     if jobs == 1:  # the scenario running at the signal wrote what it had recorded
         cut = out / f"s{len(done) + 1}" / "signals.csv"
         rows = cut.read_text().count("\n") - 1
         assert 0 < rows < 60 * 500
+        running = rep["scenarios"][len(done)]
+        assert "while running" in running["error"] and running["outputs"]["signals"]
+
+
+def test_workers_die_with_their_parent(tmp_path: Path) -> None:
+    """-j 2: a parent killed outright (SIGKILL, no handler) takes its workers with it."""
+    proc, out = _start_long_suite(tmp_path, 2)
+    workers = _children(proc.pid)
+    assert workers, "no worker processes found"
+    proc.kill()
+    proc.wait(timeout=30)
+    deadline = time.monotonic() + 30  # generous sanity bound
+    while time.monotonic() < deadline and any(_alive(p) for p in workers):
+        time.sleep(0.1)
+    assert not any(_alive(p) for p in workers), "a worker outlived its parent"
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        text = (task / "children").read_text().split()
+        kids += [int(k) for k in text]
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
 def test_out_that_is_a_file_is_refused_with_one_line(tmp_path: Path,

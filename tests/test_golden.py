@@ -82,7 +82,7 @@ def test_within_tolerance_passes_and_length_change_fails(tmp_path: Path) -> None
 
 def test_missing_golden_does_not_fail(tmp_path: Path) -> None:
     r = compare_golden(tmp_path / "none.golden.npz", run())
-    assert r.verdict == "pass" and "no golden reference (run with --update-golden)" in r.detail
+    assert r.verdict == "fail" and "no golden reference (run with --update-golden" in r.detail
 
 
 def test_unreadable_golden_fails(tmp_path: Path) -> None:

@@ -74,6 +74,8 @@ def test_report_json_fields(tmp_path: Path) -> None:
         "errors": 1,
         "expected_failures": 1,
         "unexpected_passes": 1,
+        "interrupted": 0,
+        "wrong_failures": 0,
         "ok": False,
     }
 

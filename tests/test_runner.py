@@ -26,6 +26,7 @@ DRIVE = """\
 description: {name}, a short forward drive with a turn
 vehicle: {vehicle}
 duration_s: {dur}
+golden: none
 seed: {seed}
 input:
   - {{t_s: 0, posture: neutral}}
@@ -90,7 +91,7 @@ def test_jobs_2_gives_the_same_report_as_jobs_1(tmp_path: Path) -> None:
         write(folder, f"drive_{veh}", vehicle=veh, seed=i)
     write(folder, "lossy", LOSSY, seed=5)
     write(folder / "sub", "wrong", DRIVE + """\
-expected_verdict: fail
+expect_failures: [wrong]
 expect:
   - {{name: wrong, check: never, signal: v_cmd_mps, op: ">", value: 0.1}}
 """, seed=9)
@@ -212,9 +213,12 @@ expect:
 
 def test_golden_reference_round_trip(tmp_path: Path) -> None:
     scn = write(tmp_path / "s", "drive", dur=2)
+    scn.write_text(scn.read_text().replace("golden: none\n", ""))
     opts = RunOptions(trace=False)
     first = run_scenario_file(scn, tmp_path / "a", opts)
-    assert "no golden reference" in next(c for c in first.checks if c.name == "golden").detail
+    missing = next(c for c in first.checks if c.name == "golden")
+    assert not missing.passed and "no golden reference" in missing.detail  # an error, not a pass
+    assert first.verdict == "fail"
     run_scenario_file(scn, tmp_path / "b", RunOptions(trace=False, update_golden=True))
     assert (tmp_path / "s" / "drive.golden.npz").exists()
     again = run_scenario_file(scn, tmp_path / "c", opts)

@@ -3,6 +3,7 @@ description: >-
   Benchmark drive (bench/scenario_gen.py): 60 s laps of forward, turns, spins
   and a reverse with the left thumb; measures speed, proves nothing new.
 vehicle: qolo
+golden: none
 duration_s: 60
 seed: 8
 rider: nominal

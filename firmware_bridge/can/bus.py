@@ -32,6 +32,7 @@ passed to it, and the drive protocol filters echoed frames by direction.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import inspect
 import re
@@ -126,6 +127,20 @@ def _resolve_auto(can_cfg: CanConfig, options: dict[str, Any]) -> dict[str, Any]
     return cfg
 
 
+def probe_bus(can_cfg: CanConfig) -> None:
+    """Check that the bus of ``can_cfg`` can be opened (then close it again): the
+    interface is known, its options are its own, the channel exists. Call before
+    any output is written, so a bad bus refuses a run that has touched nothing.
+
+    Raises:
+        ConfigError: unknown interface name or an option the backend does not take.
+        CanLinkError: the bus cannot be opened.
+    """
+    bus = open_bus(can_cfg)
+    with contextlib.suppress(Exception):  # closing a just-opened bus: nothing to report
+        bus.shutdown()
+
+
 def open_bus(can_cfg: CanConfig, *, receive_own_messages: bool = False,
              **overrides: Any) -> can.BusABC:
     """Open the python-can bus described by ``can_cfg``.
@@ -180,4 +195,4 @@ def bus_state(bus: can.BusABC) -> can.BusState:
         return can.BusState.ACTIVE
 
 
-__all__ = ["AUTO", "accepted_options", "bus_class", "bus_state", "open_bus"]
+__all__ = ["AUTO", "accepted_options", "bus_class", "bus_state", "open_bus", "probe_bus"]

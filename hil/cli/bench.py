@@ -25,8 +25,12 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+import pydantic
+
+from firmware_bridge.can.bus import probe_bus
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import ConfigError
+from firmware_bridge.yamlio import validation_error
 from hil import scenario as sc
 from hil.bench import (
     DEFAULT_LIMITS_SCALE,
@@ -36,7 +40,8 @@ from hil.bench import (
     scaled_vehicle,
 )
 from hil.bench_checks import load_bench_params
-from hil.cli.common import make_output_dir, parse_can_options
+from hil.cli.common import parse_can_options
+from hil.outdir import check_output_dir, claim_output_dir
 from hil.report import format_summary_table, report_dict, write_junit_xml
 from hil.runner import suite_meets_expectations
 from hil.suite import SuiteEntry, load_suite, timestamp_dir
@@ -73,6 +78,8 @@ def add_subparser(sub: Any) -> None:
                    help="only scenarios whose name or path contains PATTERN")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default runs/bench-<timestamp>/)")
+    p.add_argument("--force", action="store_true",
+                   help="write into an --out folder that is not empty")
     p.add_argument("--no-trace", action="store_true", help="do not write trace.rrd")
     p.add_argument("--can-log", choices=["blf", "asc"], default="blf",
                    help="CAN log format (default blf)")
@@ -153,6 +160,8 @@ def _do_bench(args: argparse.Namespace) -> int:
     scale = args.limits_scale
     if not (math.isfinite(scale) and 0.0 < scale <= 1.0):
         return _fail(f"--limits-scale: expected a number in (0, 1], got {scale:g}")
+    if args.out is not None:
+        check_output_dir(args.out, force=args.force)
     params = load_bench_params(args.bench_config)
     vehicle = load_vehicle(args.vehicle)
     entries = load_suite(args.paths, args.patterns)
@@ -163,9 +172,12 @@ def _do_bench(args: argparse.Namespace) -> int:
             raise ConfigError(str(e.path), "vehicle", f"scenario is for vehicle "
                               f"{e.scenario.resolved.vehicle.name!r}, not {vehicle.name!r}")
     refuse_simulator_faults(entries)
-    can_cfg = CanConfig(interface=args.interface, channel=args.channel,
-                        bitrate=args.bitrate or vehicle.can.bitrate,
-                        options=parse_can_options(args.can_option))
+    try:
+        can_cfg = CanConfig(interface=args.interface, channel=args.channel,
+                            bitrate=args.bitrate or vehicle.can.bitrate,
+                            options=parse_can_options(args.can_option))
+    except pydantic.ValidationError as err:
+        raise validation_error("command line", err) from None
     if not confirm_wheels_lifted(args.wheels_lifted, sys.stdin, sys.stderr):
         return _fail("refusing to start: confirm that the wheels are off the ground "
                      "(--wheels-lifted)")
@@ -173,8 +185,9 @@ def _do_bench(args: argparse.Namespace) -> int:
     opts = BenchOptions(vehicle=scaled_vehicle(vehicle, scale), can_cfg=can_cfg,
                         limits_scale=scale, params=params, trace=not args.no_trace,
                         can_log_suffix="." + args.can_log, realtime=realtime)
+    probe_bus(can_cfg)  # a bad interface, option or channel: refused before any output
     out = args.out if args.out is not None else timestamp_dir(Path("runs") / "bench")
-    make_output_dir(out)
+    claim_output_dir(out, force=args.force)
     print(f"hil bench: {len(entries)} scenario(s) on {can_cfg.interface}:{can_cfg.channel}, "
           f"limits x{scale:g}; {realtime['sched_fifo']}; {realtime['affinity']}",
           file=sys.stderr, flush=True)

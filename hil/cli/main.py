@@ -11,6 +11,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from firmware_bridge.errors import QoloError
 
@@ -18,12 +19,21 @@ from firmware_bridge.errors import QoloError
 SUBCOMMANDS = ["run", "calibrate", "schema", "drive_sim", "bench", "view"]
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with one-line errors (``hil run: error: ...``, exit 2), not a usage
+    block: the project's rule for every refusal. ``--help`` still shows the usage."""
+
+    def error(self, message: str) -> NoReturn:
+        text = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {text} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="hil",
         description="qolo-hil: torso-controlled vehicle controller and its CAN HIL bench.",
     )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     for name in SUBCOMMANDS:
         importlib.import_module(f"hil.cli.{name}").add_subparser(sub)
     return parser

@@ -1,7 +1,13 @@
 """``hil run``: run scenarios on virtual CAN with simulated drives.
 
 Exit 0 when every scenario meets its expected verdict, 1 when any does not,
-2 on bad input (nothing run), 130 when interrupted (what was recorded is written).
+2 on bad input (nothing run, nothing written), 130 when interrupted by SIGINT
+and 143 by SIGTERM (what was recorded is written; the report lists the
+unfinished scenarios as interrupted and is not OK).
+
+Every option, every scenario file and the bus of every vehicle used are
+validated before the output folder is touched; ``--out`` must be new or
+empty (or ``--force``).
 """
 
 from __future__ import annotations
@@ -12,7 +18,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from hil.cli.common import make_output_dir
+from firmware_bridge.bounds import MAX_SEED
+from firmware_bridge.can.bus import probe_bus
+from firmware_bridge.errors import ConfigError
+from hil.interruption import exit_code, stop_signals_interrupt
+from hil.outdir import check_output_dir, claim_output_dir
 from hil.report import ScenarioResult, format_summary_table, write_junit_xml, write_report_json
 from hil.runner import RunOptions, suite_meets_expectations
 from hil.suite import load_suite, run_suite, timestamp_dir
@@ -40,6 +50,8 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--no-trace", action="store_true", help="do not write trace.rrd")
     p.add_argument("--can-log", choices=["blf", "asc", "none"], default="blf",
                    help="CAN log format (default blf); none writes no CAN log")
+    p.add_argument("--force", action="store_true",
+                   help="write into an --out folder that is not empty")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_do_run)
 
@@ -59,30 +71,53 @@ def _progress(quiet: bool):
     return show
 
 
+#: the most worker processes ``-j`` may ask for
+MAX_JOBS = 256
+
+
+def validate_options(args: argparse.Namespace) -> None:
+    """Every option's range, before anything is read or written.
+
+    Raises:
+        ConfigError: naming the option and what was expected.
+    """
+    if not 1 <= args.jobs <= MAX_JOBS:
+        raise ConfigError("-j", "", f"expected a whole number in 1..{MAX_JOBS}, got {args.jobs}")
+    if args.seed is not None and not 0 <= args.seed <= MAX_SEED:
+        raise ConfigError("--seed", "", f"expected a whole number in 0..{MAX_SEED}, "
+                          f"got {args.seed}")
+    if args.out is not None:
+        check_output_dir(args.out, force=args.force)
+
+
 def _do_run(args: argparse.Namespace) -> int:
-    if args.jobs < 1:
-        print("hil run: error: -j: expected a whole number >= 1", file=sys.stderr)
-        return 2
+    validate_options(args)
     entries = load_suite(args.paths, args.patterns)
     if not entries:
         print("hil run: error: -k: no scenario matches", file=sys.stderr)
         return 2
+    buses = {e.scenario.resolved.vehicle_path.resolve(): e.scenario.resolved.vehicle.can
+             for e in entries}
+    for can_cfg in buses.values():
+        probe_bus(can_cfg)
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
-    make_output_dir(out)
+    claim_output_dir(out, force=args.force)
     opts = RunOptions(realtime=args.realtime, seed=args.seed, trace=not args.no_trace,
                       can_log_suffix=None if args.can_log == "none" else "." + args.can_log,
                       update_golden=args.update_golden)
     t0 = time.monotonic()
-    outcome = run_suite(entries, out, opts, jobs=args.jobs, progress=_progress(args.quiet))
+    with stop_signals_interrupt():
+        outcome = run_suite(entries, out, opts, jobs=args.jobs, progress=_progress(args.quiet))
     meta = {"paths": [str(p) for p in args.paths], "out": str(out), "jobs": args.jobs,
             "realtime": args.realtime, "seed": args.seed, "interrupted": outcome.interrupted,
-            "wall_s": round(time.monotonic() - t0, 3)}
+            "signal": outcome.signame, "wall_s": round(time.monotonic() - t0, 3)}
     write_report_json(out / "report.json", outcome.results, meta)
     write_junit_xml(out / "junit.xml", outcome.results)
     print(format_summary_table(outcome.results))
     print(f"outputs: {out}/ (report.json, junit.xml, one folder per scenario)")
     if outcome.interrupted:
-        print(f"hil run: interrupted after {len(outcome.results)} of {len(entries)} scenarios",
-              file=sys.stderr)
-        return 130
+        done = sum(r.verdict != "interrupted" for r in outcome.results)
+        print(f"hil run: interrupted ({outcome.signame}) after {done} of {len(entries)} "
+              "scenarios", file=sys.stderr)
+        return exit_code(outcome.signame or "SIGINT")
     return 0 if suite_meets_expectations(outcome.results) else 1

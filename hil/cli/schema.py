@@ -32,6 +32,9 @@ def _do_schema(args: argparse.Namespace) -> int:
         return 0
     if out.is_dir() or not out.parent.is_dir():
         raise ConfigError(str(out), "", "--out must be a file in an existing folder")
-    out.write_text(text, encoding="utf-8")
+    try:
+        out.write_text(text, encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(str(out), "--out", f"cannot write the schema ({err.strerror})") from err
     print(f"scenario schema -> {out}")
     return 0

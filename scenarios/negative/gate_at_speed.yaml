@@ -10,6 +10,7 @@ vehicle: vehicles/qolo_standstill_2mps.yaml
 duration_s: 8
 seed: 72
 expected_verdict: fail
+expect_failures: ["gate stays closed when pressed at speed", "never reverses"]   # exactly these
 input:
   - {t_s: 0, posture: neutral}
   - {t_s: 2, posture: forward, ramp_s: 0.3}

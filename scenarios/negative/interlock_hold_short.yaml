@@ -8,6 +8,7 @@ vehicle: vehicles/qolo_hold_0p1s.yaml
 duration_s: 7
 seed: 73
 expected_verdict: fail
+expect_failures: ["not ready before a 1 s hold"]   # exactly these
 input:
   - {t_s: 0, posture: forward}
   - {t_s: 4, posture: neutral, ramp_s: 0.2}

@@ -11,6 +11,7 @@ vehicle: vehicles/qolo_no_drive_watchdog.yaml
 duration_s: 6
 seed: 71
 expected_verdict: fail
+expect_failures: ["wheels slow down by the drive watchdog"]   # exactly these
 input:
   - {t_s: 0, posture: neutral}
   - {t_s: 1.5, posture: forward, ramp_s: 0.5}

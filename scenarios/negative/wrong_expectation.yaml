@@ -7,6 +7,7 @@ vehicle: qolo
 duration_s: 6
 seed: 70
 expected_verdict: fail
+expect_failures: ["WRONG spins", "WRONG no forward speed"]   # exactly these
 input:
   - {t_s: 0, posture: neutral}
   - {t_s: 2, posture: forward, ramp_s: 0.5}
