@@ -46,6 +46,7 @@ from firmware_bridge.yamlio import read_yaml, validation_error
 from hil.drive_sim import SimDriveParams
 from hil.expectations import Expectation, expectation_signals
 from hil.negative import ALWAYS_ON_CHECKS, check_name
+from hil.replay_timing import check_replay_timing
 from hil.rider import RiderSpec, load_rider
 from hil.signals import column_names
 
@@ -238,6 +239,9 @@ class Scenario(_Strict):
     input: list[Segment] | None = Field(None, max_length=MAX_ENTRIES)
     thumbs: list[ThumbPress] = Field(default_factory=list, max_length=MAX_ENTRIES)
     replay: Name | None = Field(None, description="a recording CSV of raw channels")
+    replay_timing: Literal["exact", "resample"] = Field(
+        "exact", description="exact: every recorded row at its own ADC tick (a recording "
+        "that would lose rows is refused); resample: hold-last onto the ADC ticks")
     faults: list[Fault] = Field(default_factory=list, max_length=MAX_CHECKS)
     expect: list[Expectation] = Field(default_factory=list, max_length=MAX_CHECKS)
     expected_verdict: Literal["pass", "fail"] = "pass"
@@ -511,6 +515,8 @@ def _resolve(p: Path, node: Any, scn: Scenario) -> Resolved:
         if not rpath.exists():
             raise _Bad(("replay",), f"recording file not found: {rpath}", scn.replay)
         rec = read_recording_csv(rpath, vehicle)
+        if scn.replay_timing == "exact":
+            check_replay_timing(rec, vehicle.intent.rate_hz, rpath)
     _check_names(scn, vehicle, rider)
     return Resolved(p, vpath, vehicle, ppath, profile, rider, rpath, rec)
 

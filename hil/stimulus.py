@@ -18,8 +18,9 @@ Rules, per sample time t:
 - the rider model turns (COP, pressure, thumbs) into channel values; a
   segment's raw ``channels`` then replace those channels for the segment's
   whole span (no ramp);
-- a ``replay`` recording is resampled by hold-last at the sample times (its
-  first row at t = 0, its first row held before and its last row after);
+- a ``replay`` recording delivers every row at the ADC tick nearest its own
+  time (its first row at t = 0; :mod:`hil.replay_timing`), or, with
+  ``replay_timing: resample``, is resampled by hold-last at the sample times;
 - sensor faults act in ``[t_s, until_s)``: ``sensor_stuck`` holds the value
   of the first sample in the window, ``sensor_nan`` writes NaN,
   ``sensor_out_of_range`` writes its value, ``sensor_stale`` sets ``frozen``
@@ -40,6 +41,7 @@ import numpy as np
 from firmware_bridge.config import RiderProfile, VehicleConfig
 from firmware_bridge.recording import Recording
 from hil.replay_adc import ReplayAdc
+from hil.replay_timing import replay_values
 from hil.rider import RiderModel, RiderSpec, load_rider
 from hil.scenario import (
     POSTURE_PRESSURE,
@@ -166,12 +168,6 @@ def _thumbs(scn: Scenario, t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return left, right
 
 
-def _replay(rec: Recording, t_ns: np.ndarray) -> np.ndarray:
-    rec_ns = np.round((rec.t_s - rec.t_s[0]) * NS_PER_S).astype(np.int64)
-    k = np.searchsorted(rec_ns, t_ns, side="right") - 1
-    return rec.values[np.maximum(k, 0)].astype(np.float64, copy=True)
-
-
 def apply_sensor_faults(scn: Scenario, vehicle: VehicleConfig, t_ns: np.ndarray,
                         values: np.ndarray, frozen: np.ndarray) -> None:
     """Apply the scenario's sensor faults in place (in file order)."""
@@ -209,10 +205,13 @@ def build_stimulus(scenario: Scenario, vehicle: VehicleConfig, profile: RiderPro
     tl, tr = _thumbs(scenario, t_ns)
     rec = scenario.resolved.recording
     if rec is not None:
-        values = _replay(rec, t_ns)
+        values, fresh = replay_values(rec, t_ns, vehicle.intent.rate_hz,
+                                      resample=scenario.replay_timing == "resample",
+                                      file=scenario.resolved.replay_path or "recording")
         cop = np.full(n, np.nan)
         prs = np.full(n, np.nan)
     else:
+        fresh = None
         segs = scenario.input or []
         cop, prs = timeline(segs, t_ns, profile.beta)
         model = RiderModel(vehicle, scenario.resolved.rider, rng, p_max=profile.p_max)
@@ -223,7 +222,7 @@ def build_stimulus(scenario: Scenario, vehicle: VehicleConfig, profile: RiderPro
                 sl = _span(t_ns, seg.t_s, end)
                 for name, v in seg.channels.items():
                     values[sl, vehicle.channel_index(name)] = v
-    frozen = np.zeros(n, dtype=bool)
+    frozen = np.zeros(n, dtype=bool) if fresh is None else ~fresh  # a row once, at its tick
     apply_sensor_faults(scenario, vehicle, t_ns, values, frozen)
     return Stimulus(t_ns, values, frozen, cop, prs, tl, tr, tuple(vehicle.channels))
 

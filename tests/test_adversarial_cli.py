@@ -168,6 +168,14 @@ CASES: dict[str, Case] = {
     "profile_missing": _add("profile: nope.yaml\n", "profile file not found"),
     "vehicle_unknown": _scn("vehicle: qolo", "vehicle: qolo9000", "unknown vehicle"),
     "rider_unknown": _add("rider: p99\n", "rider"),
+    "replay_too_fast": Case(("run", "{d}/bad.yaml", "--out", "{earlier}", "--force", "-q"),
+                            "fall on one ADC tick",
+                            (("bad.yaml", GOOD.replace("input:\n  - {t_s: 0, posture: neutral}\n",
+                                                       "replay: fast.csv\n")),
+                             ("fast.csv", "t_s,fsr1,fsr2,fsr3,fsr4,fsr5,thumb_left,thumb_right\n"
+                              + "".join(f"{k / 500},{k % 9 + 1},2,3,4,5,6,7\n"
+                                        for k in range(200))))),
+    "replay_timing_bogus": _add("replay_timing: sometimes\n", "replay_timing"),
     # --- vehicle files --------------------------------------------------------------------
     "vehicle_dup_vmax": _vehicle(r"^(  v_max_mps: .*)$", r"\1\n  v_max_mps: 15.0", "twice"),
     "vehicle_bitrate_bool": _vehicle(r"^  bitrate: .*$", "  bitrate: true", "can.bitrate"),
