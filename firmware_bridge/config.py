@@ -87,6 +87,10 @@ class ThumbsConfig(_Strict):
     right: Name
 
 
+#: how far the midpoint of the outer columns may sit from the bar centre, m
+CENTRE_TOLERANCE_M = 0.0005
+
+
 class SensorsConfig(_Strict):
     columns: list[ColumnConfig] = Field(min_length=2, max_length=MAX_CHANNELS)
     thumbs: ThumbsConfig
@@ -97,6 +101,14 @@ class SensorsConfig(_Strict):
         xs = [c.x_m for c in cols]
         if any(b <= a for a, b in pairwise(xs)):
             raise ValueError("column x_m must be strictly increasing (x_1 < ... < x_n)")
+        mid = (xs[0] + xs[-1]) / 2.0
+        if abs(mid) > CENTRE_TOLERANCE_M:
+            # s_i = x_i / half-span assumes the origin at the bar centre: off-centre
+            # columns give s outside [-1, 1] (a centre press would read as a spin)
+            raise ValueError(
+                f"columns must be centred on the bar (x_1 + x_n = 0, origin at the bar "
+                f"centre): x_1 = {xs[0]:g} m, x_n = {xs[-1]:g} m, midpoint {mid:+g} m; "
+                f"subtract {mid:g} m from every x_m")
         return cols
 
 

@@ -14,6 +14,16 @@ Two deliberate deviations from the printed equations (DESIGN.md section 2):
 (a) on [β1, β2) v rises continuously 0 → v_m (the printed form falls);
 (b) the COP denominator uses the calibrated pressures p̃ = α·λ̄, so δ stays in
 [-1, 1] for any α.
+
+Two rules the three forms share (pinned by tests):
+
+- **the dead zone** (P < p_neutral, or P not finite): v = ω = 0 exactly and the
+  reported COP is 0.0. δ is undefined there (DESIGN.md §2: never divide by ~0),
+  so the law never computes it; signals.csv, the report's metrics and the trace
+  all carry this one value.
+- **non-finite input is refused**: a NaN or infinite raw value raises
+  ``ValueError`` (the caller checks sensor health first, as the controller
+  does); the law never reads a NaN as 0.
 """
 
 from __future__ import annotations
@@ -183,14 +193,26 @@ def velocity_map(
     return 0.0, omega_m
 
 
+def _refuse_non_finite(raw: Sequence[float]) -> None:
+    for j, x in enumerate(raw):
+        if not -_INF < x < _INF:
+            raise ValueError(f"channel {j} is not finite ({x}): the intent law refuses it "
+                             "(check sensor health first)")
+
+
 def intent_steps(raw: Sequence[float], params: IntentParams) -> Intent:
-    """Steps 1–9 composed from the small functions (reference form of intent_tick)."""
+    """Steps 1–9 composed from the small functions (reference form of intent_tick).
+
+    Raises:
+        ValueError: a raw value is NaN or infinite.
+    """
+    _refuse_non_finite(raw)
     q = offset_correct(raw, params.zero_offset)
     p = calibrated_pressures(column_means(q, params.columns), params.alpha)
     cop = centre_of_pressure(p, params.s)
     pressure = drive_pressure(p)
-    if not (params.p_neutral <= pressure < _INF):  # step 7 (also refuses NaN/inf)
-        return Intent(0.0, 0.0, cop, pressure, False)
+    if not (params.p_neutral <= pressure < _INF):  # step 7: the dead zone, δ undefined
+        return Intent(0.0, 0.0, 0.0, pressure, False)
     v_m, omega_m = magnitudes(pressure, params)
     v, omega = velocity_map(cop, v_m, omega_m, params.beta)
     return Intent(v, omega, cop, pressure, True)
@@ -205,9 +227,14 @@ def intent_tick(raw: Sequence[float], params: IntentParams) -> Intent:
     Args:
         raw: all ADC channels in vehicle.channels order, ADC units.
     Returns:
-        v = ω = 0 exactly (``active`` False) when P < p_neutral (or P is not
-        finite); ``cop`` is reported even then (0.0 when Σp̃ is 0 or infinite).
+        v = ω = 0 exactly and ``cop`` 0.0 (``active`` False) when P < p_neutral
+        (or P is not finite): the dead zone.
+    Raises:
+        ValueError: a raw value is NaN or infinite.
     """
+    for x in raw:  # refused, never read as 0 (the comparison is False for NaN too)
+        if not -_INF < x < _INF:
+            _refuse_non_finite(raw)
     z = params.zero_offset
     alpha = params.alpha
     s = params.s
@@ -223,13 +250,13 @@ def intent_tick(raw: Sequence[float], params: IntentParams) -> Intent:
         den += p
         if p > pressure:  # noqa: PLR1730 (max() is 7x slower on this hot path)
             pressure = p
-    if 0.0 < den < _INF:
+    if not (params.p_neutral <= pressure < _INF):
+        return Intent(0.0, 0.0, 0.0, pressure, False)
+    if den < _INF:  # den >= pressure >= p_neutral > 0 here
         cop = num / den
         cop = -1.0 if cop < -1.0 else (1.0 if cop > 1.0 else cop)  # noqa: FURB136
     else:
         cop = 0.0
-    if not (params.p_neutral <= pressure < _INF):
-        return Intent(0.0, 0.0, cop, pressure, False)
     v_m = params.k1_mps_per_unit * pressure
     if v_m > params.v_max_mps:  # noqa: PLR1730
         v_m = params.v_max_mps
@@ -297,8 +324,11 @@ def intent_batch(raw: np.ndarray, params: IntentParams) -> IntentBatch:
     """The law over a (T, n_channels) array of raw values, ADC units.
 
     Raises:
-        ValueError: ``raw`` is not (T, n_channels).
+        ValueError: ``raw`` is not (T, n_channels), or holds a NaN or infinite value.
     """
+    if not np.isfinite(np.asarray(raw, dtype=float)).all():
+        raise ValueError("raw holds a non-finite value: the intent law refuses it "
+                         "(check sensor health first)")
     p = column_means_batch(raw, params.zero_offset, params.columns) * np.asarray(params.alpha)
     cop = cop_batch(p, params.s)
     pressure = np.zeros(p.shape[0])
@@ -316,6 +346,7 @@ def intent_batch(raw: np.ndarray, params: IntentParams) -> IntentBatch:
                   [-w_m, -w_m + w_m * c1, w_m * c3, w_m], 0.0)
     v = np.where(active, v, 0.0)
     w = np.where(active, w, 0.0)
+    cop = np.where(active, cop, 0.0)  # the dead zone: δ undefined, reported 0.0
     return IntentBatch(v, w, cop, pressure, active)
 
 

@@ -186,6 +186,7 @@ CASES: dict[str, Case] = {
                                       "can.interface"),
     "vehicle_bad_bus_option": _vehicle(r"^  options: .*$", "  options: {frobnicate: 1}",
                                        "can.options.frobnicate"),
+    "vehicle_columns_off_centre": _vehicle(r"x_m: 0\.0980", "x_m: 0.1200", "centred"),
     # --- options --------------------------------------------------------------------------
     "seed_option_negative": Case(("run", "{d}/good.yaml", "--out", "{earlier}", "--force",
                                   "--seed", "-3"), "--seed", (("good.yaml", GOOD),)),

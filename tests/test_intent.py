@@ -133,8 +133,8 @@ def test_tick_by_hand(hand: IntentParams) -> None:
     # fsr3 at 4000: k1 P = 2.5 saturates at v_max 1.5
     ((10.0, 20.0, 4030.0, 40.0, 50.0, 0.0, 0.0), Intent(V_MAX, 0.0, 0.0, 4000.0, True)),
     # dead zone: q3 = 600, q4 = 300 -> p = (0, 0, 600, 150, 0), P = 600 < 700: v = w = 0;
-    # the COP is still reported: 150 * 0.5 / 750 = 0.1
-    ((10.0, 20.0, 630.0, 340.0, 50.0, 0.0, 0.0), Intent(0.0, 0.0, 0.1, 600.0, False)),
+    # the COP is undefined there and reported 0.0 (it would be 150 * 0.5 / 750 = 0.1)
+    ((10.0, 20.0, 630.0, 340.0, 50.0, 0.0, 0.0), Intent(0.0, 0.0, 0.0, 600.0, False)),
 ])
 def test_segments_by_hand(hand: IntentParams, raw: tuple[float, ...], expected: Intent) -> None:
     out = intent_tick(raw, hand)
@@ -184,9 +184,29 @@ def test_input_below_offsets_no_warning(hand: IntentParams) -> None:
     assert not batch.active.any() and np.all(batch.cop == 0.0)
 
 
-def test_nan_channel_reads_as_zero(hand: IntentParams) -> None:
-    raw = (math.nan, 20.0, 1030.0, 40.0, 50.0, 0.0, 0.0)
-    assert intent_tick(raw, hand) == Intent(0.625, 0.0, 0.0, 1000.0, True)
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("where", [0, 2, 5])
+def test_non_finite_channel_is_refused_by_every_form(hand: IntentParams, bad: float,
+                                                     where: int) -> None:
+    """Before: a NaN channel read as 0 inside the law (and drove at 0.625 m/s)."""
+    raw = [10.0, 20.0, 1030.0, 40.0, 50.0, 0.0, 0.0]
+    raw[where] = bad
+    for form in (intent_tick, intent_steps):
+        with pytest.raises(ValueError, match="not finite"):
+            form(tuple(raw), hand)
+    with pytest.raises(ValueError, match="non-finite"):
+        intent_batch(np.asarray([raw]), hand)
+
+
+def test_dead_zone_cop_is_zero_in_every_form(hand: IntentParams) -> None:
+    """One definition of the COP below p_neutral: 0.0 (δ undefined, never computed),
+    in the tick, the staged reference and the batch (what signals, report, trace carry)."""
+    raw = (10.0, 20.0, 30.0, 40.0, 450.0, 0.0, 0.0)  # a light touch at the left end
+    for form in (intent_tick, intent_steps):
+        out = form(raw, hand)
+        assert out.active is False and out.cop == 0.0 and out.pressure > 0.0
+    batch = intent_batch(np.asarray([raw]), hand)
+    assert batch.cop[0] == 0.0 and not batch.active[0]
 
 
 @st.composite
@@ -316,11 +336,13 @@ def blob_raw(layout: str, centre_m: float, sigma_m: float, amp: float) -> tuple[
     return tuple(raw)
 
 
-@given(st.floats(-0.08, 0.08), st.floats(0.025, 0.035), st.floats(1000.0, 4000.0))
+@given(st.floats(-0.08, 0.08), st.floats(0.025, 0.035), st.floats(1500.0, 4000.0))
 def test_same_blob_same_cop_on_every_layout(centre: float, sigma: float, amp: float) -> None:
-    # a contact of sigma 25-35 mm centred within 80 % of the 196 mm bar
-    cops = [intent_tick(blob_raw(name, centre, sigma, amp), PARAMS[name]).cop
-            for name in LAYOUTS]
+    # a contact of sigma 25-35 mm centred within 80 % of the 196 mm bar, pressed above
+    # p_neutral on every layout (in the dead zone the COP is undefined: reported 0.0)
+    outs = [intent_tick(blob_raw(name, centre, sigma, amp), PARAMS[name]) for name in LAYOUTS]
+    assert all(o.active for o in outs), outs
+    cops = [o.cop for o in outs]
     assert max(cops) - min(cops) <= 0.05, cops
 
 
@@ -332,14 +354,3 @@ def test_matrix_has_two_sensor_columns() -> None:
 def test_batch_rejects_wrong_shape() -> None:
     with pytest.raises(ValueError, match="shape"):
         intent_batch(np.zeros((3, 4)), PARAMS["qolo"])
-
-
-def test_infinite_channel_never_drives(hand: IntentParams) -> None:
-    raw = (10.0, 20.0, math.inf, 40.0, 50.0, 0.0, 0.0)
-    out = intent_tick(raw, hand)
-    assert out.v_mps == 0.0 and out.omega_radps == 0.0 and out.active is False
-    assert out == intent_steps(raw, hand) and out.cop == 0.0
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        batch = intent_batch(np.asarray([raw]), hand)
-    assert batch.v_mps[0] == 0.0 and batch.omega_radps[0] == 0.0 and not batch.active[0]

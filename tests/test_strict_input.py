@@ -178,3 +178,14 @@ def test_scenario_list_lengths_are_bounded(tmp_path: Path) -> None:
     faults = "".join(f"  - {{t_s: 0.5, kind: sensor_stale}}\n" for _ in range(1001))
     err = _refused(load_scenario, _write(tmp_path, "s.yaml", SCENARIO + "faults:\n" + faults))
     assert err.key == "faults"
+
+
+def test_columns_off_the_bar_centre_are_refused(tmp_path: Path) -> None:
+    """Before: qolo with every x_m shifted by +0.098 m loaded, and a centre press gave
+    δ = 1 (a spin). The vehicle file is refused, naming the shift to undo."""
+    shifted = QOLO
+    for x in ("0.0980", "0.0490", "0.0000", "-0.0490", "-0.0980"):  # right to left
+        shifted = _sub(shifted, rf"x_m: {x}\b", f"x_m: {float(x) + 0.098:.4f}")
+    err = _refused(load_vehicle, _write(tmp_path, "v.yaml", shifted))
+    assert err.key == "sensors.columns" and "centred" in err.expected
+    assert "subtract 0.098 m" in err.expected
