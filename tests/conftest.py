@@ -1,4 +1,5 @@
-"""Shared pytest setup: hypothesis profiles (CI runs >= 500 examples per property)."""
+"""Shared pytest setup: hypothesis profiles (CI runs >= 500 examples per property,
+nightly 10,000)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,10 @@ from hypothesis import HealthCheck, settings
 
 settings.register_profile(
     "ci", max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.register_profile(  # a nightly job: HYPOTHESIS_PROFILE=nightly scripts/test ...
+    "nightly", max_examples=10_000, deadline=None,
+    suppress_health_check=[HealthCheck.too_slow]
 )
 settings.register_profile(
     "dev", max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow]
