@@ -14,6 +14,10 @@ settings.register_profile(  # a nightly job: HYPOTHESIS_PROFILE=nightly scripts/
     "nightly", max_examples=10_000, deadline=None,
     suppress_health_check=[HealthCheck.too_slow]
 )
+settings.register_profile(  # scripts/mutation: few, reproducible examples per mutant
+    "mutation", max_examples=25, deadline=None, derandomize=True, database=None,
+    suppress_health_check=[HealthCheck.too_slow]
+)
 settings.register_profile(
     "dev", max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow]
 )

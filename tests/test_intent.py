@@ -6,10 +6,12 @@ second specification, not a re-read of the vehicle file).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
 import numpy as np
+import pydantic
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -144,14 +146,17 @@ def test_segments_by_hand(hand: IntentParams, raw: tuple[float, ...], expected: 
     assert intent_steps(raw, hand) == out
 
 
-def test_off_centre_bar_is_clamped() -> None:
+def test_off_centre_bar_is_refused_and_the_law_still_clamps() -> None:
     vehicle, nominal = load_vehicle_and_profile("qolo")
     data = vehicle.model_dump()
-    # x = -0.05, 0, 0.05, 0.10, 0.15: half span 0.1 -> s = -0.5, 0, 0.5, 1.0, 1.5
+    # x = -0.05, 0, 0.05, 0.10, 0.15: not centred on the bar -> the vehicle file is refused
     for col, x in zip(data["sensors"]["columns"], (-0.05, 0.0, 0.05, 0.10, 0.15), strict=True):
         col["x_m"] = x
-    params = IntentParams.from_config(VehicleConfig.model_validate(data), nominal)
-    assert params.s == pytest.approx((-0.5, 0.0, 0.5, 1.0, 1.5))
+    with pytest.raises(pydantic.ValidationError, match="centred on the bar"):
+        VehicleConfig.model_validate(data)
+    # the law's clamp stays as defence in depth: positions s outside [-1, 1]
+    params = dataclasses.replace(IntentParams.from_config(vehicle, nominal),
+                                 s=(-0.5, 0.0, 0.5, 1.0, 1.5))
     out = intent_tick((0.0, 0.0, 0.0, 0.0, 1000.0, 0.0, 0.0), params)  # delta 1.5 -> 1.0
     assert out.cop == 1.0
     assert out.omega_radps == pytest.approx(0.491)
