@@ -4,7 +4,7 @@ scenario as a test item with the same verdicts as ``hil run``.
 Registered as a pytest plugin (entry point ``pytest11``). Files ``*.yaml``
 below a folder named ``scenarios`` are collected, except support files in
 folders named ``vehicles`` or ``profiles`` (``hil.suite.SUPPORT_DIRS``). A negative scenario
-(``expected_verdict: fail``) passes when at least one of its checks fails.
+(``expect_failures: [...]``) passes when exactly those checks fail (``hil.negative``).
 Options: ``--hil-out DIR`` (outputs; default a temporary folder),
 ``--hil-trace`` (also write Rerun traces, off by default for speed).
 """
