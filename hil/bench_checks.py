@@ -47,11 +47,11 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from pydantic import BaseModel, ConfigDict, Field
 
+from firmware_bridge.bounds import MAX_MAGNITUDE, MAX_TIMEOUT_S
 from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.config import VehicleConfig
 from firmware_bridge.scheduler import LatencyStats, Scheduler, TaskStats
 from firmware_bridge.states import ControllerState as S
-from firmware_bridge.bounds import MAX_MAGNITUDE, MAX_TIMEOUT_S
 from firmware_bridge.yamlio import load_model
 from hil.checks import CheckResult
 from hil.signals import Signals

@@ -28,8 +28,8 @@ from firmware_bridge.scheduler import Scheduler
 from hil import scenario as sc
 from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
 from hil.expectations import evaluate
-from hil.interruption import raise_if_stopped, stop_requested, stopping
 from hil.golden import compare_golden, golden_path, write_golden
+from hil.interruption import raise_if_stopped, stop_requested, stopping
 from hil.metrics import metrics_from_columns
 from hil.replay_adc import ReplayAdc
 from hil.report import ScenarioResult

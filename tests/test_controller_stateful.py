@@ -39,12 +39,6 @@ from hypothesis.stateful import (
     precondition,
     rule,
 )
-
-from firmware_bridge.adc import AdcSample, AdcSource
-from firmware_bridge.clock import SimClock
-from firmware_bridge.scheduler import Scheduler
-from firmware_bridge.states import ControllerState as S
-from hil.rig import Rig
 from test_controller_properties import (
     A_EMERGENCY_MPS2,
     A_MAX_MPS2,
@@ -73,6 +67,12 @@ from test_controller_properties import (
     Trace,
     check_all,
 )
+
+from firmware_bridge.adc import AdcSample, AdcSource
+from firmware_bridge.clock import SimClock
+from firmware_bridge.scheduler import Scheduler
+from firmware_bridge.states import ControllerState as S
+from hil.rig import Rig
 
 MS = 1_000_000
 STOPPING = (int(S.FAULT), int(S.ESTOP))

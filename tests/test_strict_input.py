@@ -175,7 +175,7 @@ def test_profile_and_bench_config_are_strict(tmp_path: Path) -> None:
 
 
 def test_scenario_list_lengths_are_bounded(tmp_path: Path) -> None:
-    faults = "".join(f"  - {{t_s: 0.5, kind: sensor_stale}}\n" for _ in range(1001))
+    faults = "".join("  - {t_s: 0.5, kind: sensor_stale}\n" for _ in range(1001))
     err = _refused(load_scenario, _write(tmp_path, "s.yaml", SCENARIO + "faults:\n" + faults))
     assert err.key == "faults"
 
