@@ -42,7 +42,9 @@ def test_nominal_rider_reproduces_requested_cop_and_pressure(veh: str) -> None:
     assert np.abs(p / (pressure * profile.p_max) - 1).max() < 0.05
     # and through the controller's own law
     ib = intent_batch(raw, IntentParams.from_config(vehicle, profile))
-    assert np.abs(ib.cop - cop).max() < 0.05
+    act = ib.active  # below p_neutral the law reports COP 0.0 (undefined there)
+    assert act.sum() > 100 and np.all(ib.cop[~act] == 0.0)
+    assert np.abs(ib.cop[act] - cop[act]).max() < 0.05
     assert np.abs(ib.pressure / (pressure * profile.p_max) - 1).max() < 0.05
 
 
