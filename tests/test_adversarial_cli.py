@@ -331,3 +331,15 @@ def test_an_empty_out_folder_is_accepted_and_force_writes_over(
     assert main([*argv, str(empty)]) == 2  # now it holds a run
     assert main([*argv, str(empty), "--force"]) == 0
     capsys.readouterr()
+
+
+def test_always_on_check_names_are_the_ones_the_checks_produce(tmp_path: Path) -> None:
+    """hil.negative.ALWAYS_ON_CHECKS (what expect_failures may name) cannot go stale."""
+    from hil.negative import ALWAYS_ON_CHECKS
+    from hil.runner import RunOptions, run_scenario_file
+
+    scn = Path(__file__).resolve().parents[1] / "scenarios" / "faults" / "sensor_nan.yaml"
+    res = run_scenario_file(scn, tmp_path / "o", RunOptions(trace=False, can_log_suffix=None))
+    produced = {c.name for c in res.checks if not c.name.startswith("expect:")}
+    assert produced <= set(ALWAYS_ON_CHECKS), produced - set(ALWAYS_ON_CHECKS)
+    assert set(ALWAYS_ON_CHECKS) - produced <= {"cycle.jitter"}  # wall-clock runs only
