@@ -23,10 +23,10 @@ from typing import Any
 
 import can
 
+from firmware_bridge.can.busload import bits_per_s, drive_traffic, frame_bits, load_fraction
 from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.odrive.dbc import load_dbc
-from firmware_bridge.can.busload import bits_per_s, drive_traffic, frame_bits, load_fraction
 from firmware_bridge.can.status import status_traffic
 from firmware_bridge.config import VehicleConfig, load_vehicle
 

@@ -214,7 +214,7 @@ def measure(duration_s: float, rt_priority: int | None) -> dict[str, Any]:
 def run(duration_s: float = 30.0, rt_priority: int | None = None,
         quick: bool = False) -> dict[str, Any]:
     """Process latency and CPU share, beside the in-process tick cost (µs)."""
-    from bench import tick_bench  # noqa: PLC0415 - the same run, after the process part
+    from bench import tick_bench
 
     proc = measure(duration_s, rt_priority)
     tick = tick_bench.run(quick=quick)

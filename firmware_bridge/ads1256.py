@@ -287,9 +287,9 @@ class Ads1256Adc(AdcSource):
                 does not answer (one line naming the device).
         """
         try:
-            import gpiod  # noqa: PLC0415 - optional extra, only on the vehicle
-            import spidev  # noqa: PLC0415
-            from gpiod.line import Direction, Value  # noqa: PLC0415
+            import gpiod
+            import spidev
+            from gpiod.line import Direction, Value
         except ImportError as err:
             raise AdcError(f"ads1256: the {err.name or 'spidev/gpiod'} package is not "
                            "installed (pip install 'qolo-hil[vehicle]')") from None

@@ -113,7 +113,7 @@ def setup_logging(level: str, fmt: str) -> None:
 def _open_adc(args: argparse.Namespace, opts: ProgramOptions, clock: WallClock) -> AdcSource:
     v = opts.vehicle
     if args.adc == "inject":
-        from firmware_bridge.inject import InjectAdc  # noqa: PLC0415 - chosen by flag
+        from firmware_bridge.inject import InjectAdc
 
         address = args.adc_address or v.adc_driver.inject.address
         adc: AdcSource = InjectAdc(v.channels, address, monotonic_origin_ns(clock))
@@ -121,7 +121,7 @@ def _open_adc(args: argparse.Namespace, opts: ProgramOptions, clock: WallClock) 
                  extra={"fields": {"event": "startup", "step": "adc", "adc": "inject",
                                    "address": address}})
         return adc
-    from firmware_bridge.ads1256 import Ads1256Adc  # noqa: PLC0415 - optional extras
+    from firmware_bridge.ads1256 import Ads1256Adc
 
     if v.adc_driver.ads1256 is None:
         raise ConfigError(str(args.vehicle), "adc_driver.ads1256",
@@ -135,7 +135,7 @@ def _open_adc(args: argparse.Namespace, opts: ProgramOptions, clock: WallClock) 
 
 
 def _options(args: argparse.Namespace) -> ProgramOptions:
-    from firmware_bridge.config import VehicleConfig  # noqa: PLC0415
+    from firmware_bridge.config import VehicleConfig
 
     vpath = resolve_vehicle_path(args.vehicle)
     vehicle = load_model(vpath, VehicleConfig)
@@ -147,7 +147,7 @@ def _options(args: argparse.Namespace) -> ProgramOptions:
         raise ConfigError("--cpu", "", f"expected 0..{(os.cpu_count() or 1) - 1}, "
                           f"got {args.cpu}")
     if args.adc_address is not None:
-        from firmware_bridge.config import split_host_port  # noqa: PLC0415
+        from firmware_bridge.config import split_host_port
 
         try:
             split_host_port(args.adc_address)

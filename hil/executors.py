@@ -19,6 +19,7 @@ they recorded, and :class:`ExecOutcome` holds what finished with
 from __future__ import annotations
 
 import multiprocessing
+import os
 import queue
 import signal
 import sys
@@ -26,10 +27,11 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType, TracebackType
+from types import TracebackType
 from typing import Any, Self
 
 from firmware_bridge.errors import ConfigError
+from hil.interruption import die_with_parent, handle_stop_signal, interrupted_result, signal_name
 from hil.report import ScenarioResult
 from hil.runner import RunOptions, run_scenario_file
 
@@ -55,11 +57,14 @@ class Task:
 
 @dataclass
 class ExecOutcome:
-    """What came back: results in task order (those that finished), and whether
-    the run was interrupted (Ctrl-C, or workers lost) before every task finished."""
+    """What came back: results in task order (those that finished, and an
+    ``interrupted`` one for a scenario a stop signal cut short), whether the run
+    was interrupted (a stop signal, or workers lost) before every task finished,
+    and the signal that stopped it (``SIGKILL`` when workers were killed)."""
 
     results: list[ScenarioResult] = field(default_factory=list)
     interrupted: bool = False
+    signame: str | None = None
 
 
 class Executor(ABC):
@@ -96,6 +101,14 @@ def run_task(task: Task, opts: RunOptions) -> ScenarioResult:
     return run_scenario_file(task.path, task.out_dir, opts)
 
 
+def cut_short(task: Task, exc: BaseException) -> ScenarioResult:
+    """The ``interrupted`` result of a task a stop signal cut short (its folder holds
+    what was recorded; the suite names the scenario properly)."""
+    why = (f"interrupted by {signal_name(exc)} while running (signals.csv and trace.rrd "
+           "hold what was recorded)")
+    return interrupted_result(Path(task.path).stem, task.path, "pass", why, task.out_dir)
+
+
 class InlineExecutor(Executor):
     """In this process, in task order."""
 
@@ -104,37 +117,49 @@ class InlineExecutor(Executor):
     def run(self, tasks: Sequence[Task], opts: RunOptions,
             progress: Progress | None = None) -> ExecOutcome:
         outcome = ExecOutcome()
+        t: Task | None = None
         try:
             for t in tasks:
                 res = run_task(t, opts)
                 outcome.results.append(res)
+                t = None
                 if progress:
                     progress(len(outcome.results), len(tasks), res)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             outcome.interrupted = True
+            outcome.signame = signal_name(exc)
+            if t is not None:
+                outcome.results.append(cut_short(t, exc))
         return outcome
 
     def describe(self) -> dict[str, Any]:
         return {"executor": self.name, "jobs": 1}
 
 
-def _interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
-
-
-def _worker(tasks: Any, results: Any, opts: RunOptions) -> None:
+def _worker(tasks: Any, results: Any, opts: RunOptions, parent_pid: int | None = None) -> None:
     """A worker process: run tasks from ``tasks`` until the sentinel None.
 
     Ctrl-C is the parent's to handle (SIGINT ignored here); the parent stops a
     worker with SIGTERM, which interrupts the running scenario like Ctrl-C
-    would, so it writes what it recorded.
+    would, so it writes what it recorded and reports it ``interrupted``. A
+    worker whose parent dies gets SIGTERM too (it never outlives the run).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGTERM, handle_stop_signal)
+    task: Task | None = None
     try:
+        if parent_pid is not None:
+            die_with_parent(parent_pid)
         while (task := tasks.get()) is not None:
             results.put((task.index, run_task(task, opts)))
-    except KeyboardInterrupt:
+            task = None
+            if parent_pid is not None and os.getppid() != parent_pid:
+                return  # the parent is gone: take no new scenario
+    except KeyboardInterrupt as exc:
+        if parent_pid is not None and os.getppid() != parent_pid:
+            os._exit(128 + signal.SIGTERM)  # orphaned: outputs written, nobody to report to
+        if task is not None:
+            results.put((task.index, cut_short(task, exc)))
         return
 
 
@@ -161,7 +186,7 @@ class ProcessExecutor(Executor):
             tq.put(t)
         for _ in range(self.jobs):
             tq.put(None)
-        procs = [ctx.Process(target=_worker, args=(tq, rq, opts), daemon=True)
+        procs = [ctx.Process(target=_worker, args=(tq, rq, opts, os.getpid()), daemon=True)
                  for _ in range(min(self.jobs, len(tasks)))]
         for p in procs:
             p.start()
@@ -178,8 +203,9 @@ class ProcessExecutor(Executor):
                 by_index[index] = res
                 if progress:
                     progress(len(by_index), len(tasks), res)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             outcome.interrupted = True
+            outcome.signame = signal_name(exc)
             for p in procs:
                 if p.is_alive():
                     p.terminate()  # SIGTERM: the running scenario writes what it recorded
@@ -197,6 +223,7 @@ class ProcessExecutor(Executor):
                 by_index[index] = res
         if not outcome.interrupted and len(by_index) < len(tasks):
             outcome.interrupted = True  # workers died before finishing
+            outcome.signame = "SIGKILL"
         outcome.results = [by_index[i] for i in sorted(by_index, key=order.__getitem__)]
         return outcome
 
@@ -255,6 +282,6 @@ def add_executor_args(p: Any, *, default_jobs: int = 1) -> None:
 
 __all__ = [
     "EXECUTOR_NAMES", "RAY_INSTALL_HINT", "ExecOutcome", "Executor", "InlineExecutor",
-    "ProcessExecutor", "Progress", "Task", "add_executor_args", "local_executor",
+    "ProcessExecutor", "Progress", "Task", "add_executor_args", "cut_short", "local_executor",
     "make_executor", "run_task",
 ]

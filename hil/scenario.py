@@ -27,6 +27,16 @@ import pydantic
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, StrictInt, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
+from firmware_bridge.bounds import (
+    MAX_CHECKS,
+    MAX_ENTRIES,
+    MAX_MAGNITUDE,
+    MAX_RUN_S,
+    MAX_SEED,
+    MAX_TEXT,
+    MAX_TIMEOUT_S,
+    Duration,
+)
 from firmware_bridge.config import RiderProfile, VehicleConfig, load_vehicle, resolve_vehicle_path
 from firmware_bridge.config import load_profile as _load_profile
 from firmware_bridge.errors import ConfigError
@@ -39,15 +49,19 @@ from hil.drive_sim import (
     axis_error_bits,
 )
 from hil.expectations import Expectation, expectation_signals
+from hil.negative import ALWAYS_ON_CHECKS, check_name
+from hil.replay_timing import check_replay_timing
 from hil.rider import RiderSpec, load_rider
 from hil.signals import column_names
 
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+#: a time of run time, s (checked against duration_s at load)
+NonNegFloat = Annotated[float, Field(ge=0, le=MAX_RUN_S, allow_inf_nan=False)]
+#: a length of a calibration recording, s
+PosFloat = Annotated[float, Field(gt=0, le=MAX_TIMEOUT_S, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE, allow_inf_nan=False)]
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 PosFraction = Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)]
-Name = Annotated[str, Field(min_length=1)]
+Name = Annotated[str, Field(min_length=1, max_length=MAX_TEXT)]
 Posture = Literal["neutral", "forward", "turn_left", "turn_right", "spin_left", "spin_right"]
 Side = Literal["left", "right", "both"]
 
@@ -71,7 +85,7 @@ class Segment(_Strict):
     posture: Posture | None = None
     cop: Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)] | None = None
     pressure: Fraction | None = Field(None, description="fraction of the profile's p_max")
-    channels: dict[Name, FiniteFloat] | None = Field(None, min_length=1)
+    channels: dict[Name, FiniteFloat] | None = Field(None, min_length=1, max_length=MAX_ENTRIES)
     ramp_s: NonNegFloat = Field(0.0, description="blend cop/pressure from the previous segment")
 
     @model_validator(mode="after")
@@ -228,16 +242,26 @@ class Scenario(_Strict):
         "vehicle file judged against the shipped one)")
     profile: Name | None = Field(None, description="rider profile file; default: nominal")
     calibrate: Calibrate | None = None
-    duration_s: PosFloat
-    seed: Annotated[StrictInt, Field(ge=0)] = 0
+    duration_s: Duration
+    seed: Annotated[StrictInt, Field(ge=0, le=MAX_SEED)] = 0
     rider: Name | dict[str, Any] = Field(DEFAULT_RIDER, description="named rider or parameters")
-    input: list[Segment] | None = None
-    thumbs: list[ThumbPress] = Field(default_factory=list)
+    input: list[Segment] | None = Field(None, max_length=MAX_ENTRIES)
+    thumbs: list[ThumbPress] = Field(default_factory=list, max_length=MAX_ENTRIES)
     replay: Name | None = Field(None, description="a recording CSV of raw channels")
-    faults: list[Fault] = Field(default_factory=list)
-    expect: list[Expectation] = Field(default_factory=list)
+    replay_timing: Literal["exact", "resample"] = Field(
+        "exact", description="exact: every recorded row at its own ADC tick (a recording "
+        "that would lose rows is refused); resample: hold-last onto the ADC ticks")
+    faults: list[Fault] = Field(default_factory=list, max_length=MAX_CHECKS)
+    expect: list[Expectation] = Field(default_factory=list, max_length=MAX_CHECKS)
     expected_verdict: Literal["pass", "fail"] = "pass"
-    course: list[Marker] = Field(default_factory=list)
+    expect_failures: list[Name] | None = Field(
+        None, min_length=1, max_length=MAX_CHECKS,
+        description="a negative scenario: the checks that must fail, exactly (expectation "
+        "names, always-on check names such as speed.v_max, or golden)")
+    golden: Literal["none"] | None = Field(
+        None, description="none: this scenario has no golden reference (otherwise a "
+        "missing reference is an error)")
+    course: list[Marker] = Field(default_factory=list, max_length=MAX_ENTRIES)
     drives: SimDriveParams | None = Field(None, description="drive simulator overrides")
 
     _resolved: Resolved | None = PrivateAttr(None)
@@ -248,6 +272,14 @@ class Scenario(_Strict):
         if self._resolved is None:
             raise RuntimeError("scenario not loaded with load_scenario")
         return self._resolved
+
+    @property
+    def expected_failure_checks(self) -> tuple[str, ...] | None:
+        """``expect_failures`` as the report's check names (``expect:<name>``), or None."""
+        if self.expect_failures is None:
+            return None
+        own = [e.name for e in self.expect]
+        return tuple(check_name(n, own) or n for n in self.expect_failures)
 
     @property
     def sensor_faults(self) -> list[SensorStuck | SensorNan | SensorOutOfRange | SensorStale]:
@@ -292,22 +324,16 @@ def _error(path: Path, node: Any, loc: tuple[int | str, ...], msg: str,
 
 
 def _first_error(path: Path, node: Any, err: pydantic.ValidationError) -> ConfigError:
-    """The most useful error (an unknown key first: likely a typo), its location
-    without pydantic's union tag (``faults[0].channel``, not ``faults[0].sensor_nan...``)."""
+    """The most useful error (an unknown key first: likely a typo), at the key path the
+    file spells (``faults[0].channel``, not pydantic's ``faults[0].sensor_nan.channel``)."""
     errors = err.errors(include_url=False)
     first = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     loc = tuple(first["loc"])
-    if len(loc) >= 3 and loc[0] in ("faults", "expect") and isinstance(loc[1], int):
-        loc = loc[:2] + loc[3:]
     if first["type"].startswith("union_tag_") and loc[:1] == ("faults",):
         kind = first.get("ctx", {}).get("tag")
-        return _error(path, node, (*loc, "kind"),
+        return _error(path, node, (*loc[:2], "kind"),
                       f"expected kind: one of {', '.join(FAULT_KINDS)}", kind)
-    detail = InitErrorDetails(type=first["type"], loc=loc, input=first.get("input"))
-    if "ctx" in first:
-        detail["ctx"] = first["ctx"]
-    return validation_error(path, pydantic.ValidationError.from_exception_data(
-        "Scenario", [detail]), node)
+    return validation_error(path, err, node)
 
 
 def _relative(path: Path, value: str) -> Path:
@@ -416,6 +442,7 @@ def _check_names(scn: Scenario, vehicle: VehicleConfig, rider: RiderSpec) -> Non
             if sig not in signals:
                 raise _Bad(("expect", i, "signal"), "unknown signal, expected a column of "
                            f"the signal table: {', '.join(signals)}", sig)
+    _check_expect_failures(scn)
     names = [m.name for m in scn.course]
     for i, n in enumerate(names):
         if n in names[:i]:
@@ -427,6 +454,29 @@ def _check_names(scn: Scenario, vehicle: VehicleConfig, rider: RiderSpec) -> Non
     if cal is not None and cal.sweep_segment_s < lim.min_segment_s:
         raise _Bad(("calibrate", "sweep_segment_s"), "must be at least the vehicle's "
                    f"calibration.min_segment_s = {lim.min_segment_s:g}", cal.sweep_segment_s)
+
+
+def _check_expect_failures(scn: Scenario) -> None:
+    """A negative scenario names what must fail; every name is a check of this run."""
+    if scn.expected_verdict == "fail" and scn.expect_failures is None:
+        raise _Bad(("expected_verdict",), "a negative scenario names what must fail: "
+                   "expect_failures: [expectation names or always-on checks]", "fail")
+    if scn.expected_verdict == "pass" and scn.expect_failures is not None:
+        raise _Bad(("expected_verdict",), "expect_failures makes a negative scenario: "
+                   "expected_verdict must be fail (or left out)", "pass")
+    own = [e.name for e in scn.expect]
+    seen: set[str] = set()
+    for i, name in enumerate(scn.expect_failures or ()):
+        check = check_name(name, own)
+        if check is None:
+            raise _Bad(("expect_failures", i), "not a check of this scenario: expected "
+                       f"one of its expectations ({', '.join(own) or 'none'}) or an "
+                       f"always-on check ({', '.join(ALWAYS_ON_CHECKS)})", name)
+        if check in seen:
+            raise _Bad(("expect_failures", i), "named twice", name)
+        if check == "golden" and scn.golden == "none":
+            raise _Bad(("expect_failures", i), "golden: none has no golden check", name)
+        seen.add(check)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -445,11 +495,13 @@ def load_scenario(path: str | Path) -> Scenario:
     if not isinstance(data, dict):
         raise ConfigError(str(p), "", "expected a mapping at the top level")
     try:
-        scn = Scenario.model_validate(data)
+        scn = Scenario.model_validate(data, strict=True)
     except pydantic.ValidationError as err:
         raise _first_error(p, node, err) from err
     if scn.name is None:
         scn = scn.model_copy(update={"name": p.stem})
+    if scn.expect_failures is not None and "expected_verdict" not in data:
+        scn = scn.model_copy(update={"expected_verdict": "fail"})
     try:
         scn._resolved = _resolve(p, node, scn)
     except _Bad as bad:
@@ -490,6 +542,8 @@ def _resolve(p: Path, node: Any, scn: Scenario) -> Resolved:
         if not rpath.exists():
             raise _Bad(("replay",), f"recording file not found: {rpath}", scn.replay)
         rec = read_recording_csv(rpath, vehicle)
+        if scn.replay_timing == "exact":
+            check_replay_timing(rec, vehicle.intent.rate_hz, rpath)
     _check_names(scn, vehicle, rider)
     judge = jpath = None
     if scn.checks_vehicle is not None:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from firmware_bridge.errors import ConfigError
 from hil.executors import Executor, Task, local_executor
+from hil.interruption import interrupted_result
 from hil.report import ScenarioResult
 from hil.runner import RunOptions
 from hil.scenario import Scenario, load_scenario
@@ -37,8 +38,26 @@ class SuiteEntry:
 
 @dataclass
 class SuiteOutcome:
+    """Results in suite order, one per entry (``interrupted`` ones for scenarios a stop
+    signal cut short or kept from starting); ``signame`` the signal that stopped the run."""
+
     results: list[ScenarioResult] = field(default_factory=list)
     interrupted: bool = False
+    signame: str | None = None
+
+
+def _unfinished(e: SuiteEntry, out_dir: Path, why: str) -> ScenarioResult:
+    return interrupted_result(e.scenario.name or e.path.stem, e.path,
+                              e.scenario.expected_verdict, why, out_dir / e.out_name)
+
+
+def _fill_unfinished(entries: Sequence[SuiteEntry], out_dir: Path,
+                     by_index: dict[int, ScenarioResult], signame: str) -> None:
+    """An ``interrupted`` result for every entry without a result (never started)."""
+    for i, e in enumerate(entries):
+        if i not in by_index:
+            by_index[i] = _unfinished(e, out_dir, f"not run: the run was stopped ({signame}) "
+                                      "before this scenario finished")
 
 
 def discover(paths: Sequence[str | Path]) -> list[Path]:
@@ -120,11 +139,22 @@ def run_suite(
     executor: Executor | None = None,
 ) -> SuiteOutcome:
     """Run every entry on ``executor`` (default: :func:`hil.executors.local_executor`
-    with ``jobs``); results come back in suite order whatever the executor."""
+    with ``jobs``); results come back in suite order whatever the executor, one per
+    entry: an ``interrupted`` one for a scenario a stop signal cut short or kept
+    from starting."""
     tasks = [Task(i, e.path, out_dir / e.out_name) for i, e in enumerate(entries)]
     ex = executor if executor is not None else local_executor(jobs)
     done = ex.run(tasks, opts, progress)
-    return SuiteOutcome(results=done.results, interrupted=done.interrupted)
+    by_file = {r.file: r for r in done.results}
+    by_index = {i: by_file[str(e.path)] for i, e in enumerate(entries) if str(e.path) in by_file}
+    for i, res in list(by_index.items()):  # an executor knows only the file: name the scenario
+        if res.verdict == "interrupted":
+            by_index[i] = _unfinished(entries[i], out_dir, res.error or "interrupted")
+    signame = done.signame or ("SIGINT" if done.interrupted else None)
+    if done.interrupted:
+        _fill_unfinished(entries, out_dir, by_index, signame or "SIGINT")
+    return SuiteOutcome(results=[by_index[i] for i in sorted(by_index)],
+                        interrupted=done.interrupted, signame=signame)
 
 
 def timestamp_dir(base: Path) -> Path:

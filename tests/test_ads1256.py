@@ -6,11 +6,10 @@ from __future__ import annotations
 
 import pytest
 
-from firmware_bridge.faults import FaultKind
-
 from firmware_bridge.ads1256 import Ads1256Adc, code_to_mv, decode_code, setup_transactions
 from firmware_bridge.config import load_vehicle
 from firmware_bridge.errors import AdcError
+from firmware_bridge.faults import FaultKind
 from firmware_bridge.safety.health import SensorHealth
 from tests.ads1256_model import Ads1256Model, FakeLineRequest, FakeSpiDev, Value
 
@@ -19,7 +18,7 @@ CFG = VEHICLE.adc_driver.ads1256
 assert CFG is not None
 
 
-def make(chip: Ads1256Model | None = None, cfg=CFG) -> tuple[Ads1256Adc, Ads1256Model]:  # noqa: ANN001
+def make(chip: Ads1256Model | None = None, cfg=CFG) -> tuple[Ads1256Adc, Ads1256Model]:
     chip = chip or Ads1256Model(vref_mv=cfg.vref_mv, sclk_hz=cfg.spi_max_speed_hz)
     adc = Ads1256Adc(cfg, VEHICLE.channels, FakeSpiDev(chip),
                      FakeLineRequest(chip, cfg.drdy_line, cfg.cs_line, cfg.reset_line),
@@ -174,11 +173,12 @@ def test_open_device_without_the_packages_or_device_is_one_line() -> None:
     assert "\n" not in str(err.value) and str(err.value).startswith("ads1256: ")
 
 
-def test_the_channel_map_must_match_the_vehicle(tmp_path) -> None:  # noqa: ANN001
+def test_the_channel_map_must_match_the_vehicle(tmp_path) -> None:
+    from pathlib import Path
+
     import yaml
 
     from firmware_bridge.errors import ConfigError
-    from pathlib import Path
 
     data = yaml.safe_load(Path("firmware_bridge/vehicles/qolo.yaml").read_text())
     del data["adc_driver"]["ads1256"]["channels"]["thumb_right"]

@@ -20,7 +20,6 @@ import pytest
 
 from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.status import STATUS_FRAME_ID, load_status_dbc
-from firmware_bridge.inject import encode_datagram
 from tests.can_env import udp_multicast_unusable, unique_udp_group
 
 VEHICLE = "scenarios/process/vehicles/qolo_process.yaml"

@@ -82,7 +82,7 @@ def _raw(x: float, scale: float, lo: int, hi: int) -> int:
     if x != x:  # NaN: never on the wire
         return 0
     r = round(x / scale)
-    return lo if r < lo else hi if r > hi else r
+    return lo if r < lo else min(r, hi)
 
 
 def encode_status(st: ControllerStatus) -> bytes:
@@ -249,7 +249,7 @@ def check_status_config(vehicle: VehicleConfig) -> None:
 
 def load_status_dbc() -> Any:
     """The controller's DBC as a cantools database (tools and tests only)."""
-    import cantools  # noqa: PLC0415 - tools only, never on the vehicle's hot path
+    import cantools
 
     return cantools.database.load_file(str(STATUS_DBC_PATH), strict=True)
 
