@@ -11,7 +11,9 @@ controller's status frame in the repository's DBC
 (``firmware_bridge/can/qolo_controller.dbc``): they are a wire format, so a
 value is never reused or renumbered, only added.
 
-``str(cause)`` is the one-line human text used in logs and reports.
+``str(cause)`` is the one-line human text used in logs and reports, e.g.
+``sensor stuck: fsr3, value 812 mV (bound 0.5 mV), for 2.00 s``; ``as_dict()``
+keeps the kind's name (``sensor_stuck``) and its code for machines.
 """
 
 from __future__ import annotations
@@ -88,7 +90,7 @@ class FaultCause:
     detail: str = ""
 
     def __str__(self) -> str:
-        parts = [self.kind.name.lower()]
+        parts = [self.kind.name.lower().replace("_", " ")]
         if self.subject:
             parts.append(self.subject)
         if self.value is not None:

@@ -287,6 +287,9 @@ def generate(spec: FuzzSpec, vehicle: VehicleConfig, index: int) -> dict[str, An
         "duration_s": dur,
         "seed": seed,
         "rider": rider,
+        # a generated scenario has no golden reference (to keep a shrunk one in
+        # scenarios/, drop this key and record one with hil run --update-golden)
+        "golden": "none",
     }
     ctx = GenContext(spec, vehicle, dur)
     for kind in INPUT_KINDS:

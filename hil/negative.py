@@ -18,9 +18,10 @@ from collections.abc import Iterable, Sequence
 #: the names the checks produce, so it cannot go stale
 ALWAYS_ON_CHECKS: tuple[str, ...] = (
     "speed.v_max", "speed.v_back_max", "speed.omega_max", "speed.wheel_max",
-    "accel.v", "accel.omega", "gate.v_ref", "gate.reverse_stop", "interlock.start",
+    "accel.v", "accel.omega", "gate.v_ref", "gate.reverse_stop", "gate.standstill",
+    "interlock.start",
     "stop.release", "stop.fault", "cycle.frames", "cycle.jitter", "watchdog.reaction",
-    "golden",
+    "watchdog.cause", "golden",
 )
 EXPECT_PREFIX = "expect:"
 

@@ -257,6 +257,10 @@ def write_runs(sweep_path: str | Path, sw: SweepFile, scenarios: Sequence[Path],
                         str(raw.get("vehicle", ""))) else str(raw["vehicle"])
             name = f"{scn.name}[{cell.cell_id}]"
             data["name"] = name
+            # a cell changes the run, so the source's golden reference does not apply
+            data["golden"] = "none"
+            if "expect_failures" in data:
+                data["expect_failures"] = [f for f in data["expect_failures"] if f != "golden"]
             path = folder / f"{src.stem}.yaml"
             if path.exists():
                 path = folder / f"{src.parent.name}__{src.stem}.yaml"

@@ -27,7 +27,9 @@ DOCTORED = REPO / "scenarios" / "negative" / "vehicles" / "qolo_standstill_2mps.
 FAST = RunOptions(trace=False, can_log_suffix=None)
 #: digest of the first 8 scenarios of seed 1234 (qolo, all faults, all riders): pins the
 #: stream of draws, so a change of generator, numpy bit stream or platform shows here
-PINNED = "777c2b1e7a8d90be418b6588864c282327e3e9d7b3b1416a6e3a002f845ba346"
+#: (re-pinned when generated scenarios gained `golden: none` and drive error names of the
+#: vehicle's firmware generation: intended format changes, not a change of the draws)
+PINNED = "af8e4b827e2f92c11820c690206305eea34840cc222f02ef6e3888554ccc7617"
 
 
 def _digest(spec: FuzzSpec, n: int) -> str:

@@ -47,7 +47,7 @@ def test_junit_parses_as_ci_tools_read_it(tmp_path: Path) -> None:
     (e,) = cases["crash"].result
     assert isinstance(e, Error) and e.message == "ValueError: boom \ufffd"
     (n,) = cases["neg"].result
-    assert isinstance(n, Failure) and "expected at least one check to fail" in (n.message or "")
+    assert isinstance(n, Failure) and "expected checks to fail" in (n.message or "")
     assert cases["overspeed"].classname == "scenarios.postures"
     assert "interlock.start: not_run" in (cases["capture"].system_out or "")
     # the counts junitparser recomputes from the cases agree with the written attributes

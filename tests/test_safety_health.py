@@ -185,4 +185,4 @@ def test_check_sample_duck_types_adc_sample() -> None:
     assert make().check_sample(Sample(0, healthy(0)), 0) is None
     cause = make().check_sample(Sample(0, (math.nan,) * N), 0)
     assert cause is not None and (cause.kind, cause.subject) == (FaultKind.SENSOR_NAN, CHANNELS[0])
-    assert str(cause).startswith(f"sensor_nan: {CHANNELS[0]}")
+    assert str(cause).startswith(f"sensor nan: {CHANNELS[0]}")

@@ -85,7 +85,7 @@ def test_cause_example() -> None:
         heartbeat_t_ns=300_000_000, feedback_t_ns=300_000_000))
     assert cause == FaultCause(FaultKind.DRIVE_HEARTBEAT_MISSING, "left", 0.3, HEARTBEAT_TIMEOUT_S,
                                "s", "node 0")
-    assert str(cause) == "drive_heartbeat_missing: left, value 0.3 s (bound 0.25 s), node 0"
+    assert str(cause) == "drive heartbeat missing: left, value 0.3 s (bound 0.25 s), node 0"
 
 
 def test_never_heard_counts_from_start() -> None:
