@@ -169,6 +169,32 @@ class CalibrationConfig(_Strict):
     min_active_fraction: Annotated[float, Field(gt=0, le=1)]
 
 
+class JoystickAxisConfig(_Strict):
+    """One joystick axis on one ADC channel: its reading at rest and at full deflection
+    (ADC units); full_value may lie below centre_value (an axis wired the other way)."""
+
+    channel: Name
+    centre_value: FiniteFloat
+    full_value: FiniteFloat
+
+
+class JoystickConfig(_Strict):
+    """A 2-axis analog joystick, the alternative input device (issue 14): present in a
+    vehicle file, the controller reads it instead of the torso bar.
+
+    ``x`` is lateral (full deflection to the left: ω = +omega_max_radps, CCW), ``y``
+    longitudinal (full forward: v = +v_max_mps; pulled back: reverse through the
+    backward gate, at standstill only). ``dead_zone`` is a radial fraction of full
+    deflection; inside it the stick is centred (no motion; the start interlock's neutral).
+    """
+
+    x: JoystickAxisConfig
+    y: JoystickAxisConfig
+    dead_zone: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]
+    v_max_mps: PosFloat
+    omega_max_radps: PosFloat
+
+
 class WheelPair(_Strict):
     left: int
     right: int
@@ -230,6 +256,8 @@ class VehicleConfig(_Strict):
     drive: DriveConfig
     can: CanConfig
     nominal_profile: str = Field(min_length=1)
+    #: optional: a joystick instead of the torso bar (firmware_bridge/joystick.py)
+    joystick: JoystickConfig | None = None
 
     @model_validator(mode="after")
     def _channels(self) -> VehicleConfig:
@@ -261,7 +289,31 @@ class VehicleConfig(_Strict):
             raise ValueError("sensors.thumbs: left and right must be different channels")
         if self.motion.rate_hz < self.intent.rate_hz:
             raise ValueError("motion.rate_hz: must be at least intent.rate_hz")
+        if self.joystick is not None:
+            self._check_joystick(self.joystick, seen, used)
         return self
+
+    def _check_joystick(self, joy: JoystickConfig, seen: set[str], used: dict[str, str]) -> None:
+        for ax in ("x", "y"):
+            a: JoystickAxisConfig = getattr(joy, ax)
+            where = f"joystick.{ax}.channel"
+            if a.channel not in seen:
+                raise ValueError(f"{where}: channel {a.channel!r} is not in channels")
+            if a.channel in used:
+                raise ValueError(f"{where}: channel {a.channel!r} already used by "
+                                 f"{used[a.channel]}")
+            used[a.channel] = f"joystick.{ax}"
+            if a.full_value == a.centre_value:
+                raise ValueError(f"joystick.{ax}: full_value must differ from centre_value")
+            for key in ("centre_value", "full_value"):
+                val = getattr(a, key)
+                if not self.adc.min_value <= val <= self.adc.max_value:
+                    raise ValueError(f"joystick.{ax}.{key}: {val:g} is outside the ADC range "
+                                     f"[{self.adc.min_value:g}, {self.adc.max_value:g}]")
+        if joy.v_max_mps > self.limits.v_max_mps:
+            raise ValueError("joystick.v_max_mps: must not exceed limits.v_max_mps")
+        if joy.omega_max_radps > self.limits.omega_max_radps:
+            raise ValueError("joystick.omega_max_radps: must not exceed limits.omega_max_radps")
 
     # Derived views ------------------------------------------------------------
     @property
@@ -390,7 +442,8 @@ def load_vehicle_and_profile(
 
 __all__ = [
     "AdcConfig", "CalibrationConfig", "CanConfig", "ColumnConfig", "DriveConfig",
-    "GeometryConfig", "IntentConfig", "LimitsConfig", "MotionConfig", "RiderProfile",
+    "GeometryConfig", "IntentConfig", "JoystickAxisConfig", "JoystickConfig", "LimitsConfig",
+    "MotionConfig", "RiderProfile",
     "SafetyConfig", "SensorsConfig", "VehicleConfig", "load_profile", "load_vehicle",
     "load_vehicle_and_profile", "nominal_profile_path", "resolve_vehicle_path",
     "shipped_vehicles",

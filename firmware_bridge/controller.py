@@ -31,6 +31,7 @@ from firmware_bridge.can.protocol import DriveProtocol, DriveSide
 from firmware_bridge.config import RiderProfile, VehicleConfig
 from firmware_bridge.errors import CanLinkError
 from firmware_bridge.intent import Intent, IntentParams, intent_tick, thumb_pressures
+from firmware_bridge.joystick import input_device
 from firmware_bridge.safety import (
     BackwardGate,
     FaultLatch,
@@ -111,13 +112,17 @@ class Controller:
         self.adc = adc
         self.drives = drives
         self.health = SensorHealth.from_config(vehicle)
-        self.interlock = StartInterlock.from_config(vehicle)
+        #: the input-device seam: None reads the torso bar (intent law), else a joystick
+        self.joystick = input_device(vehicle)
+        self.interlock = (StartInterlock.from_config(vehicle) if self.joystick is None
+                          else self.joystick.start_interlock())
         self.gate = BackwardGate.from_config(vehicle)
         self.limiter = MotionLimiter.from_config(vehicle)
         self.watchdog = LinkWatchdog.from_config(vehicle, start_ns)
         self.latch = FaultLatch()
         self.on_transition = on_transition
-        self._p_neutral = vehicle.intent.p_neutral
+        self._p_neutral = (vehicle.intent.p_neutral if self.joystick is None
+                           else self.joystick.p_neutral)
         self._running_state = RUNNING_AXIS_STATE[vehicle.drive.protocol]
         self._fb_left = drives.feedback(DriveSide.LEFT)
         self._fb_right = drives.feedback(DriveSide.RIGHT)
@@ -235,10 +240,14 @@ class Controller:
                 self.trip(cause, t_ns)
             return
         assert sample is not None  # health passed
-        params = self.params
-        intent = intent_tick(sample.values, params)
+        joystick = self.joystick
+        if joystick is None:
+            params = self.params
+            intent = intent_tick(sample.values, params)
+            tl, tr = thumb_pressures(sample.values, params)
+        else:
+            intent, tl, tr = joystick.read(sample.values)
         self.intent = intent
-        tl, tr = thumb_pressures(sample.values, params)
         self.thumbs = (tl, tr)
         self.neutral = intent.pressure < self._p_neutral
         state = self.state

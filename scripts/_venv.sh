@@ -10,6 +10,6 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 stamp="$VENV/.qolo-hil-installed"
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
-  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -e ".[test]"
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -e ".[test,study]"
   touch "$stamp"
 fi
