@@ -132,7 +132,10 @@ class CheckContext:
         fs = tuple(f if isinstance(f, InjectedFault) else InjectedFault(*f) for f in faults)
         return cls(
             vehicle=vehicle,
-            p_neutral=vehicle.intent.p_neutral,
+            # the input device's neutral: the torso bar's dead-zone pressure, or the
+            # joystick's dead zone (its intent's "pressure" is the radial deflection)
+            p_neutral=(vehicle.intent.p_neutral if vehicle.joystick is None
+                       else vehicle.joystick.dead_zone),
             motion_period_ns=NS_PER_S // vehicle.motion.rate_hz,
             intent_period_ns=NS_PER_S // vehicle.intent.rate_hz,
             faults=fs,

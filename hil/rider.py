@@ -115,6 +115,8 @@ class RiderEntry(_Strict):
 class RidersFile(_Strict):
     mapping: RiderMapping
     riders: dict[str, RiderEntry] = Field(min_length=1)
+    #: the closed-loop riders' control parameters (validated by hil.closed_loop)
+    control: dict[str, Any] = Field(default_factory=dict)
 
 
 class RiderSpec(_Strict):

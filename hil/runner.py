@@ -25,10 +25,13 @@ from firmware_bridge.clock import SimClock, WallClock
 from firmware_bridge.config import RiderProfile, VehicleConfig, load_profile, nominal_profile_path
 from firmware_bridge.errors import QoloError
 from firmware_bridge.scheduler import Scheduler
+from firmware_bridge.adc import AdcSource
 from hil import scenario as sc
+from hil.closed_loop import ClosedLoopAdc
 from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
 from hil.expectations import evaluate
 from hil.golden import compare_golden, golden_path, write_golden
+from hil.lap import course_outcome, lap_metrics
 from hil.metrics import metrics_from_columns
 from hil.replay_adc import ReplayAdc
 from hil.report import ScenarioResult
@@ -50,6 +53,8 @@ class RunOptions:
     trace: bool = True
     can_log_suffix: str | None = ".blf"
     update_golden: bool = False
+    #: closed-loop riders: end the run once the lap is done and the vehicle is still
+    stop_after_lap: bool = False
 
 
 def scenario_meets_expectation(res: ScenarioResult) -> bool:
@@ -175,12 +180,15 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
               on_chunk=trace.write_chunk if trace is not None else None)
     rig.add_actions(drive_actions(rig, scn))
     rig.add_tasks()
+    if isinstance(adc, ClosedLoopAdc):
+        adc.bind(rig.plant, sched.stop if opts.stop_after_lap else None)
     end_ns = _ns(scn.duration_s)
     wall0 = time.perf_counter()
     completed = False
     try:
         sched.run(until_ns=end_ns)
         completed = True
+        end_ns = min(end_ns, sched.clock.now_ns())  # a closed-loop lap may end the run early
     finally:
         rig.shutdown(end_ns)
         signals = rig.recorder.finish()
@@ -190,13 +198,14 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
     wall_s = time.perf_counter() - wall0
     checks = scenario_checks(scn, vehicle, signals, sched, opts)
     return finish_result(scn, name, profile, signals, checks, rig, out_dir, trace, can_log,
-                         duration_s=scn.duration_s, wall_s=wall_s)
+                         duration_s=end_ns / NS_PER_S, wall_s=wall_s)
 
 
 def prepare_inputs(scn: sc.Scenario, vehicle: VehicleConfig, out_dir: Path,
-                   seed: int) -> tuple[RiderProfile, ReplayAdc, np.random.Generator]:
+                   seed: int) -> tuple[RiderProfile, AdcSource, np.random.Generator]:
     """A scenario's rider profile (made by Algorithm 1 first with ``calibrate``), its
-    replay ADC and the drive simulators' generator, all from ``seed``; creates ``out_dir``.
+    ADC (the replay, or a closed-loop rider's) and the drive simulators' generator,
+    all from ``seed``; creates ``out_dir``.
 
     Raises:
         QoloError: the calibration or the stimulus cannot be built.
@@ -205,6 +214,13 @@ def prepare_inputs(scn: sc.Scenario, vehicle: VehicleConfig, out_dir: Path,
     rng_cal, rng_stim, rng_sim = rng.spawn(3)
     out_dir.mkdir(parents=True, exist_ok=True)
     profile = _profile_for(scn, out_dir, rng_cal)
+    res = scn.resolved
+    if res.closed_loop is not None:
+        assert res.course is not None  # checked at load
+        # the rider believes in the postures of its calibration sweep: the nominal β
+        nominal = load_profile(nominal_profile_path(res.vehicle_path), vehicle)
+        return profile, ClosedLoopAdc(vehicle, profile, res.rider, res.closed_loop, res.course,
+                                      list(nominal.beta), rng_stim, res.interface), rng_sim
     stim = build_stimulus(scn, vehicle, profile, rng_stim)
     adc = ReplayAdc(vehicle.channels, stim.t_ns, stim.values, stim.frozen)
     return profile, adc, rng_sim
@@ -215,7 +231,7 @@ def open_trace(scn: sc.Scenario, out_dir: Path, name: str, vehicle: VehicleConfi
     """The streaming Rerun trace of a run, ``out_dir/trace.rrd``."""
     return TraceWriter(out_dir / "trace.rrd", scenario_name=name, vehicle=vehicle,
                        profile=profile, adc_channels=vehicle.channels,
-                       course_markers=[CourseMarker(m.x_m, m.y_m, m.name) for m in scn.course])
+                       course_markers=[CourseMarker(m.x_m, m.y_m, m.name) for m in scn.markers])
 
 
 def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: Signals,
@@ -228,8 +244,12 @@ def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: S
     signals.events.extend(_violation(c) for c in checks if not c.passed and c.t_s is not None)
     if trace is not None:
         close_trace(trace, rig, signals)
-    metrics: dict[str, Any] = dict(
-        metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict())
+    if scn.resolved.course is not None:  # the paper's metrics over the lap
+        metrics: dict[str, Any] = lap_metrics(signals.columns, scn.resolved.vehicle,
+                                              profile.p_max, course_outcome(
+                                                  scn.resolved.course, signals.columns))
+    else:
+        metrics = dict(metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict())
     metrics["real_time_factor"] = round(duration_s / wall_s, 2) if wall_s > 0 else None
     outputs = {"signals": str(out_dir / "signals.csv")}
     if can_log is not None:
@@ -270,6 +290,9 @@ def scenario_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals, 
     ctx = CheckContext.from_vehicle(vehicle, faults, realtime=opts.realtime,
                                     jitter_p99_ns=jitter_p99, jitter_bound_ns=jitter_bound)
     checks = run_checks(signals, ctx)
+    outcome = course_outcome(scn.resolved.course, signals.columns)
+    if outcome is not None:
+        checks += outcome.checks
     checks += evaluate(scn.expect, signals)
     gpath = golden_path(scn.resolved.file)
     digest = scenario_hash(scn.resolved.file)

@@ -33,6 +33,8 @@ from firmware_bridge.config import load_profile as _load_profile
 from firmware_bridge.errors import ConfigError
 from firmware_bridge.recording import Recording, read_recording_csv
 from firmware_bridge.yamlio import read_yaml, validation_error
+from hil.closed_loop import ClosedLoopSpec, ControlParams, resolve_closed_loop
+from hil.course import Course, build_course, check_drivable, course_spec
 from hil.drive_sim import SimDriveParams
 from hil.expectations import Expectation, expectation_signals
 from hil.rider import RiderSpec, load_rider
@@ -221,14 +223,18 @@ class Scenario(_Strict):
     calibrate: Calibrate | None = None
     duration_s: PosFloat
     seed: Annotated[StrictInt, Field(ge=0)] = 0
-    rider: Name | dict[str, Any] = Field(DEFAULT_RIDER, description="named rider or parameters")
+    rider: Name | dict[str, Any] = Field(
+        DEFAULT_RIDER, description="named rider, parameters, or {closed_loop: {body, control, "
+        "interface}}: a rider who drives the named course (hil/closed_loop.py)")
     input: list[Segment] | None = None
     thumbs: list[ThumbPress] = Field(default_factory=list)
     replay: Name | None = Field(None, description="a recording CSV of raw channels")
     faults: list[Fault] = Field(default_factory=list)
     expect: list[Expectation] = Field(default_factory=list)
     expected_verdict: Literal["pass", "fail"] = "pass"
-    course: list[Marker] = Field(default_factory=list)
+    course: list[Marker] | Name | dict[str, Any] = Field(
+        default_factory=list, description="named points, or a named course (figure8, or "
+        "{name: figure8, ...parameters}) with its course checks")
     drives: SimDriveParams | None = Field(None, description="drive simulator overrides")
 
     _resolved: Resolved | None = PrivateAttr(None)
@@ -239,6 +245,18 @@ class Scenario(_Strict):
         if self._resolved is None:
             raise RuntimeError("scenario not loaded with load_scenario")
         return self._resolved
+
+    @property
+    def markers(self) -> list[Marker]:
+        """The course's points for the trace: the listed ones, or a named course's
+        markers and gates."""
+        if isinstance(self.course, list):
+            return self.course
+        c = self.resolved.course
+        if c is None:
+            return []
+        pts = [Marker(name=n, x_m=x, y_m=y) for n, (x, y) in c.markers.items()]
+        return pts + [Marker(name=g.name, x_m=g.x_m, y_m=g.y_m) for g in c.gates]
 
     @property
     def sensor_faults(self) -> list[SensorStuck | SensorNan | SensorOutOfRange | SensorStale]:
@@ -263,6 +281,9 @@ class Resolved:
     rider: RiderSpec
     replay_path: Path | None
     recording: Recording | None
+    course: Course | None = None
+    closed_loop: ControlParams | None = None
+    interface: Literal["torso", "joystick"] = "torso"
 
 
 def _error(path: Path, node: Any, loc: tuple[int | str, ...], msg: str,
@@ -319,7 +340,35 @@ class _Bad(Exception):
         self.loc, self.msg, self.value = loc, msg, value
 
 
+def _closed_loop(scn: Scenario, source: str) -> tuple[RiderSpec, ControlParams, str | None]:
+    """A ``rider: {closed_loop: ...}``: the body, its control and the interface asked for."""
+    assert isinstance(scn.rider, dict)
+    if set(scn.rider) != {"closed_loop"}:
+        extra = sorted(set(scn.rider) - {"closed_loop"})
+        raise _Bad(("rider", extra[0]), "a closed-loop rider is {closed_loop: {...}} alone")
+    data = scn.rider["closed_loop"] or {}
+    if not isinstance(data, dict):
+        raise _Bad(("rider", "closed_loop"), "expected a mapping (body, control, interface)")
+    iface = data.get("interface")
+    if iface not in (None, "torso", "joystick"):
+        raise _Bad(("rider", "closed_loop", "interface"), "expected torso or joystick", iface)
+    rest = {k: v for k, v in data.items() if k != "interface"}
+    try:
+        spec = ClosedLoopSpec.model_validate(rest)
+    except pydantic.ValidationError as err:
+        e = err.errors(include_url=False)[0]
+        raise _Bad(("rider", "closed_loop", *e["loc"]), e["msg"]) from None
+    try:
+        body, control = resolve_closed_loop(spec, source=source)
+    except ConfigError as err:
+        raise _Bad(("rider", "closed_loop", *(k for k in err.key.split(".") if k)),
+                   err.expected) from None
+    return body, control, iface
+
+
 def _rider(scn: Scenario, source: str) -> RiderSpec:
+    if isinstance(scn.rider, dict) and "closed_loop" in scn.rider:
+        return _closed_loop(scn, source)[0]
     try:
         return load_rider(scn.rider, source=source)
     except ConfigError as err:
@@ -400,7 +449,7 @@ def _check_names(scn: Scenario, vehicle: VehicleConfig, rider: RiderSpec) -> Non
             if sig not in signals:
                 raise _Bad(("expect", i, "signal"), "unknown signal, expected a column of "
                            f"the signal table: {', '.join(signals)}", sig)
-    names = [m.name for m in scn.course]
+    names = [m.name for m in scn.course] if isinstance(scn.course, list) else []
     for i, n in enumerate(names):
         if n in names[:i]:
             raise _Bad(("course", i, "name"), "course marker names must be unique", n)
@@ -464,7 +513,44 @@ def _resolve(p: Path, node: Any, scn: Scenario) -> Resolved:
             raise _Bad(("replay",), f"recording file not found: {rpath}", scn.replay)
         rec = read_recording_csv(rpath, vehicle)
     _check_names(scn, vehicle, rider)
-    return Resolved(p, vpath, vehicle, ppath, profile, rider, rpath, rec)
+    course = _course(scn, vehicle, str(p))
+    control, interface = None, "joystick" if vehicle.joystick is not None else "torso"
+    if isinstance(scn.rider, dict) and "closed_loop" in scn.rider:
+        _, control, asked = _closed_loop(scn, str(p))
+        if asked == "joystick" and vehicle.joystick is None:
+            raise _Bad(("rider", "closed_loop", "interface"), f"vehicle {vehicle.name!r} has no "
+                       "joystick section (joystick channels missing)", asked)
+        if asked == "torso" and vehicle.joystick is not None:
+            raise _Bad(("rider", "closed_loop", "interface"), f"vehicle {vehicle.name!r} reads "
+                       "a joystick, not the torso bar", asked)
+        if course is None:
+            raise _Bad(("course",), "a closed-loop rider needs a named course (figure8)")
+        if scn.input is not None or scn.replay is not None or scn.thumbs:
+            raise _Bad(("rider",), "a closed-loop rider makes the input: no input, replay "
+                       "or thumbs")
+    return Resolved(p, vpath, vehicle, ppath, profile, rider, rpath, rec, course, control,
+                    interface)  # type: ignore[arg-type]
+
+
+def _course(scn: Scenario, vehicle: VehicleConfig, source: str) -> Course | None:
+    """A named course, built and checked against the vehicle's limits (or None)."""
+    if isinstance(scn.course, list):
+        return None
+    try:
+        spec = course_spec(scn.course)
+    except ValueError as err:
+        if isinstance(err, pydantic.ValidationError):
+            e = err.errors(include_url=False)[0]
+            raise _Bad(("course", *e["loc"]), e["msg"]) from None
+        raise _Bad(("course",), str(err), scn.course if isinstance(scn.course, str)
+                   else None) from None
+    try:
+        course = build_course(spec)
+        check_drivable(course, vehicle, source=source)
+    except ConfigError as err:
+        raise _Bad(tuple(k for k in err.key.split(".") if k) or ("course",),
+                   err.expected) from None
+    return course
 
 
 def scenario_json_schema() -> dict[str, Any]:

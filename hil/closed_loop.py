@@ -1,0 +1,470 @@
+"""The closed-loop rider (issue 14): sees the pose and the course, drives round it.
+
+Each intent tick (the ADC rate, 150 Hz) :class:`ClosedLoopAdc` produces one
+ADC sample from a rider who:
+
+1. **perceives** the vehicle's pose and speed (from :class:`hil.plant.Plant`)
+   ``reaction_delay_s`` late (a delay line of perceptions);
+2. **follows the path** by pure pursuit on the course's centreline: the
+   nearest centreline point (searched forward from the last one, so the
+   figure-8's crossing is never confused), a look-ahead point
+   ``max(lookahead_min_m, lookahead_s·v)`` further on, the arc through it,
+   ``κ = 2·sin(α)/L``; it wants ``ω* = v*·κ`` at a speed ``v*`` of
+   ``skill·cruise_speed_mps`` on straights, at most ``sqrt(lateral_accel_mps2·skill/|κ_ahead|)``
+   on the tightest curvature of the next ``preview_m`` of the course and at
+   most ``ω_max/|κ|``, times ``max(0, cos α)`` when pointing away from the
+   look-ahead point; after the finish gate it lets go (neutral);
+3. **turns (v*, ω*) into an input** through its *own* model of the input
+   device: for the torso bar the intent law's inverse with the β points the
+   rider believes in (the postures it made in its calibration sweep; with
+   ``beta_error`` added, and with ``swap_turns`` its turn-left and turn-right
+   postures exchanged) and its belief ``gain_belief`` of k1, k2: pressure
+   ``P = v*/k1 + |ω*|/k2`` (capped at ``max_press`` of P_max), blend fraction
+   ``c = (|ω*|/k2)/P`` placed on the turn band's raised cosine; within
+   ``steering_deadband_radps`` of ω* = 0 it sweeps across the forward band.
+   For the joystick: ``x = ω*/ω_max``, ``y = v*/v_max`` (scaled into the unit
+   circle), past the dead zone it knows of;
+4. adds **motor noise** (``cop_noise``, ``pressure_noise`` ∝ pressure,
+   ``deflection_noise``: the standard deviation of the posture about its
+   target, white at the tick rate before the lag) and moves its body through a
+   **first-order neuromuscular lag** (``trunk_lag_s`` for the torso,
+   ``hand_lag_s`` for the joystick);
+5. its posture becomes ADC values: through the contact model of its body
+   (:class:`hil.rider.RiderModel`) for the torso bar; the stick's two
+   potentiometers (``centre + d·(full − centre)`` plus ``joystick_adc_noise``)
+   for the joystick, the torso bar then carrying the relaxed lean.
+
+The rider stands neutral until ``start_after_s`` (the drives' start-up and the
+start interlock's hold), then drives. Its parameters per named rider live in
+``hil/riders/riders.yaml`` (section ``control``: defaults with their sources,
+per-rider values with their reasons); any can be given in a scenario's
+``rider: {closed_loop: {...}}``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import pydantic
+from pydantic import BaseModel, ConfigDict, Field
+
+from firmware_bridge.adc import AdcSample, AdcSource
+from firmware_bridge.clock import NS_PER_S
+from firmware_bridge.config import RiderProfile, VehicleConfig
+from firmware_bridge.errors import ConfigError
+from firmware_bridge.yamlio import load_model, validation_error
+from hil.course import Course
+from hil.plant import Plant
+from hil.rider import RIDERS_FILE, RiderModel, RiderSpec, load_rider
+
+Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Unit = Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class CalibrationBelief(_Strict):
+    """What the rider believes of its calibration (errors relative to the truth)."""
+
+    beta_error: list[Annotated[float, Field(allow_inf_nan=False)]] = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0, 0.0], min_length=4, max_length=4,
+        description="added to the β points the rider believes in (COP units)")
+    gain_belief: Pos = Field(1.0, description="the rider's belief of k1, k2 as a factor")
+    swap_turns: bool = Field(False, description="turn-left and turn-right postures exchanged")
+
+
+class ControlParams(_Strict):
+    """A closed-loop rider's control parameters (module docstring; sources in riders.yaml)."""
+
+    reaction_delay_s: NonNeg
+    trunk_lag_s: Pos
+    hand_lag_s: Pos
+    cop_noise: NonNeg
+    pressure_noise: NonNeg
+    deflection_noise: NonNeg
+    joystick_adc_noise: NonNeg
+    skill: Unit
+    cruise_speed_mps: Pos
+    lateral_accel_mps2: Pos
+    lookahead_s: Pos
+    lookahead_min_m: Pos
+    preview_m: Pos
+    steering_deadband_radps: Pos
+    max_press: Unit
+    start_after_s: NonNeg
+    calibration: CalibrationBelief = Field(default_factory=CalibrationBelief)
+
+
+class ControlSection(_Strict):
+    """``control`` in riders.yaml: defaults plus per-rider overrides."""
+
+    defaults: ControlParams
+    riders: dict[str, dict[str, Any]] = Field(default_factory=dict)
+
+
+class _RidersWithControl(_Strict):
+    mapping: dict[str, Any]
+    riders: dict[str, Any]
+    control: ControlSection
+
+
+class ClosedLoopSpec(_Strict):
+    """A scenario's ``rider: {closed_loop: {...}}``: the body (a named rider or a
+    mapping as for ``rider:``) and overrides of its control parameters."""
+
+    body: str | dict[str, Any] = Field("nominal", description="named rider or parameters")
+    control: dict[str, Any] = Field(default_factory=dict,
+                                    description="overrides of the control parameters")
+
+
+def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(
+            out.get(k), Mapping) else v
+    return out
+
+
+def load_control(body: str, overrides: Mapping[str, Any] | None = None, *,
+                 path: str | Path | None = None, source: str = "rider") -> ControlParams:
+    """The control parameters of a rider: riders.yaml defaults, the rider's own
+    entry (when ``body`` names one) and ``overrides``, in that order.
+
+    Raises:
+        ConfigError: the riders file or the overrides are invalid (``source`` names
+            where the overrides came from).
+    """
+    p = RIDERS_FILE if path is None else Path(path)
+    f = load_model(p, _RidersWithControl)
+    base = f.control.defaults.model_dump()
+    merged = _merge(base, f.control.riders.get(body, {}))
+    try:
+        ControlParams.model_validate(merged)
+    except pydantic.ValidationError as err:
+        raise validation_error(p, err) from err
+    try:
+        return ControlParams.model_validate(_merge(merged, overrides or {}))
+    except pydantic.ValidationError as err:
+        raise validation_error(source, err) from err
+
+
+def resolve_closed_loop(spec: ClosedLoopSpec, *, source: str) -> tuple[RiderSpec, ControlParams]:
+    """The body (contact model) and the control parameters of a closed-loop rider.
+
+    Raises:
+        ConfigError: unknown rider or invalid parameters.
+    """
+    body = load_rider(spec.body, source=source)
+    name = spec.body if isinstance(spec.body, str) else str(spec.body.get("like", ""))
+    return body, load_control(name, spec.control, source=source)
+
+
+# -- the rider's internal models of the input devices -----------------------------------
+
+
+class TorsoInverse:
+    """The rider's model of the torso intent law: (v*, ω*) → (COP δ, pressure fraction)."""
+
+    def __init__(self, vehicle: VehicleConfig, beta: list[float], p_max: float,
+                 params: ControlParams) -> None:
+        cal = params.calibration
+        self.beta = [b + e for b, e in zip(beta, cal.beta_error, strict=True)]
+        self.k1 = vehicle.intent.k1_mps_per_unit * cal.gain_belief
+        self.k2 = vehicle.intent.k2_radps_per_unit * cal.gain_belief
+        self.p_max = p_max
+        sat = max(vehicle.limits.v_max_mps / self.k1, vehicle.limits.omega_max_radps / self.k2)
+        self.p_cap = min(params.max_press * p_max, sat)
+        self.eps = params.steering_deadband_radps
+        self.swap = cal.swap_turns
+
+    def __call__(self, v: float, w: float) -> tuple[float, float]:
+        b1, b2, b3, b4 = self.beta
+        if v <= 0.0 and w == 0.0:
+            return (b2 + b3) / 2.0, 0.0
+        aw = abs(w)
+        if aw <= self.eps:  # straight on: across the forward band, no ω asked
+            p = v / self.k1
+            mid, half = (b2 + b3) / 2.0, (b3 - b2) / 2.0
+            return mid + (w / self.eps) * half * (-1.0 if self.swap else 1.0), min(
+                p, self.p_cap) / self.p_max
+        p = max(v, 0.0) / self.k1 + aw / self.k2
+        c = (aw / self.k2) / p
+        left = (w > 0.0) != self.swap
+        if left:  # [β3, β4): v = v_m(1 − c), ω = ω_m·c
+            u = math.acos(1.0 - 2.0 * c) / math.pi
+            cop = b3 + u * (b4 - b3)
+        else:  # [β1, β2): v = v_m·c', ω = −ω_m(1 − c')
+            u = math.acos(1.0 - 2.0 * (1.0 - c)) / math.pi
+            cop = b1 + u * (b2 - b1)
+        return cop, min(p, self.p_cap) / self.p_max
+
+
+class JoystickInverse:
+    """The rider's model of the joystick: (v*, ω*) → (x, y) deflections."""
+
+    def __init__(self, vehicle: VehicleConfig, params: ControlParams) -> None:
+        joy = vehicle.joystick
+        assert joy is not None
+        g = params.calibration.gain_belief
+        self.v_max = joy.v_max_mps * g
+        self.w_max = joy.omega_max_radps * g
+        self.dz = joy.dead_zone
+        self.swap = params.calibration.swap_turns
+
+    def __call__(self, v: float, w: float) -> tuple[float, float]:
+        x, y = w / self.w_max, max(v, 0.0) / self.v_max
+        r = math.hypot(x, y)
+        if r < 1e-9:
+            return 0.0, 0.0
+        if r > 1.0:
+            x, y, r = x / r, y / r, 1.0
+        k = (self.dz + r * (1.0 - self.dz)) / r
+        return (-x if self.swap else x) * k, y * k
+
+
+# -- path following ----------------------------------------------------------------------
+
+
+class PurePursuit:
+    """Pure pursuit on a course's centreline (module docstring, step 2)."""
+
+    def __init__(self, course: Course, vehicle: VehicleConfig, params: ControlParams) -> None:
+        self.path = course.path
+        self.s = course.s_m
+        self.curv = np.abs(course.curvature)
+        self.length = course.length_m
+        self.n = len(self.s)
+        step = self.length / (self.n - 1)
+        self._back = max(1, int(0.3 / step))
+        self._ahead = max(2, int(1.5 / step))
+        self._preview = max(1, int(params.preview_m / step))
+        lim = vehicle.limits if vehicle.joystick is None else vehicle.joystick
+        self.w_max = lim.omega_max_radps
+        self.v_cruise = params.skill * params.cruise_speed_mps
+        self.a_lat = params.skill * params.lateral_accel_mps2
+        self.lookahead_s = params.lookahead_s
+        self.lookahead_min = params.lookahead_min_m
+        self.i = 0
+        end = self.path[-1] - self.path[-2]
+        self._end_dir = end / np.linalg.norm(end)
+        self.finished = False
+
+    def _nearest(self, x: float, y: float) -> int:
+        lo, hi = max(0, self.i - self._back), min(self.n, self.i + self._ahead)
+        seg = self.path[lo:hi]
+        d = (seg[:, 0] - x) ** 2 + (seg[:, 1] - y) ** 2
+        self.i = max(self.i, lo + int(np.argmin(d)))  # progress never goes back
+        return self.i
+
+    def _point_at(self, s: float) -> tuple[float, float]:
+        if s >= self.length:
+            p = self.path[-1] + self._end_dir * (s - self.length)
+            return float(p[0]), float(p[1])
+        j = int(np.searchsorted(self.s, s))
+        p = self.path[min(j, self.n - 1)]
+        return float(p[0]), float(p[1])
+
+    def command(self, x: float, y: float, heading: float, v_now: float) -> tuple[float, float]:
+        """(v*, ω*) wanted from the perceived pose (m, rad) and speed (m/s)."""
+        i = self._nearest(x, y)
+        if i >= self.n - 2:
+            self.finished = True
+        if self.finished:
+            return 0.0, 0.0
+        look = max(self.lookahead_min, self.lookahead_s * abs(v_now))
+        tx, ty = self._point_at(self.s[i] + look)
+        dx, dy = tx - x, ty - y
+        alpha = math.remainder(math.atan2(dy, dx) - heading, math.tau)
+        dist = max(math.hypot(dx, dy), 1e-6)
+        kappa = 2.0 * math.sin(alpha) / dist
+        k_ahead = float(self.curv[i:i + self._preview].max()) if i < self.n else 0.0
+        v = self.v_cruise
+        if k_ahead > 0.0:
+            v = min(v, math.sqrt(self.a_lat / k_ahead))
+        if abs(kappa) > 0.0:
+            v = min(v, self.w_max / abs(kappa))
+        v *= max(0.0, math.cos(alpha))
+        return v, v * kappa if v > 0.0 else math.copysign(self.w_max * 0.5, alpha)
+
+
+# -- the ADC source ------------------------------------------------------------------------
+
+
+class OneSampleContact:
+    """:meth:`hil.rider.RiderModel.channels` for one sample, no thumbs, in plain floats
+    (the closed loop calls it every intent tick; the array form costs ~10x more).
+    Same formulas, same noise draws from the model's generator; equal to it within
+    one ADC step (pinned by a test)."""
+
+    def __init__(self, model: RiderModel) -> None:
+        self.model = model
+        self._x = model._x.tolist()
+        self._two_sigma2 = 2.0 * model.rider.contact_sigma_m ** 2
+        self._tab_cop = model._cop_tab
+        self._tab_x = model._x_tab
+        self._idx = model._sensor_idx.tolist()
+        self._col = model._sensor_col.tolist()
+        self._sens = model.sensitivity.tolist()
+        base = [model.zero_offset_adc] * model.n_channels
+        for j, i in enumerate(self._idx):
+            base[i] += self._sens[j] * model.rider.baseline_adc
+        self._base = base
+        self._noise = model.rider.noise_std_adc
+        self._p_max = model.p_max
+
+    def values(self, cop: float, pressure: float) -> np.ndarray:
+        """(1, n_channels) raw ADC values for COP δ* and pressure fraction (no thumbs)."""
+        xc = float(np.interp(cop, self._tab_cop, self._tab_x))
+        logg = [-((x - xc) * (x - xc)) / self._two_sigma2 for x in self._x]
+        mx = max(logg)
+        amp = (pressure if pressure > 0.0 else 0.0) * self._p_max
+        blob = [math.exp(lg - mx) * amp for lg in logg]
+        out = list(self._base)
+        col, sens = self._col, self._sens
+        for j, i in enumerate(self._idx):
+            out[i] += blob[col[j]] * sens[j]
+        row = np.array([out])
+        if self._noise > 0.0:
+            row += self.model.rng.normal(0.0, self._noise, size=row.shape)
+        return self.model.quantise(row)
+
+
+
+class ClosedLoopAdc(AdcSource):
+    """An :class:`AdcSource` whose samples come from a closed-loop rider (module docstring).
+
+    Args:
+        vehicle, profile: the configuration (the profile's P_max scales the body's press).
+        body: the rider's body (contact model parameters).
+        params: its control parameters.
+        course: the course to drive.
+        believed_beta: the β points the rider believes in (its calibration postures).
+        rng: the only source of noise.
+        interface: ``torso`` or ``joystick``.
+
+    Call :meth:`bind` with the rig's plant before the first read.
+    """
+
+    def __init__(self, vehicle: VehicleConfig, profile: RiderProfile, body: RiderSpec,
+                 params: ControlParams, course: Course, believed_beta: list[float],
+                 rng: np.random.Generator, interface: Literal["torso", "joystick"]) -> None:
+        self.channels = tuple(vehicle.channels)
+        self.vehicle = vehicle
+        self.params = params
+        self.interface = interface
+        rng_adc, self._rng = rng.spawn(2)
+        self.model = RiderModel(vehicle, body, rng_adc, p_max=profile.p_max)
+        self._contact = OneSampleContact(self.model)
+        self.follower = PurePursuit(course, vehicle, params)
+        rate = vehicle.intent.rate_hz
+        self._rate = rate
+        dt = 1.0 / rate
+        self._delay = deque(maxlen=max(1, round(params.reaction_delay_s * rate)) + 1)
+        self._start_ns = round(params.start_after_s * NS_PER_S)
+        if interface == "torso":
+            self._inverse: Callable[[float, float], tuple[float, float]] = TorsoInverse(
+                vehicle, believed_beta, profile.p_max, params)
+            lag = params.trunk_lag_s
+            noise = (params.cop_noise, params.pressure_noise)
+            self._posture = [self._inverse(0.0, 0.0)[0], 0.0]
+        else:
+            if vehicle.joystick is None:
+                raise ConfigError(vehicle.name, "joystick", "the vehicle has no joystick "
+                                  "section (joystick channels missing)")
+            self._inverse = JoystickInverse(vehicle, params)
+            lag = params.hand_lag_s
+            noise = (params.deflection_noise, params.deflection_noise)
+            joy = vehicle.joystick
+            self._ix = vehicle.channel_index(joy.x.channel)
+            self._iy = vehicle.channel_index(joy.y.channel)
+            self._axes = ((joy.x.centre_value, joy.x.full_value - joy.x.centre_value),
+                          (joy.y.centre_value, joy.y.full_value - joy.y.centre_value))
+            self._posture = [0.0, 0.0]
+        self._a = 1.0 - math.exp(-dt / lag)
+        gain = math.sqrt((2.0 - self._a) / self._a)  # white-noise std → posture std
+        self._noise_in = (noise[0] * gain, noise[1] * gain)
+        self._plant: Plant | None = None
+        self._on_done: Callable[[], None] | None = None
+        self._k = 0
+        self._latest: AdcSample | None = None
+        self.finished_ns: int | None = None
+        #: per sample: t_s, wanted v and ω, input target (2), posture (2)
+        self.log: list[tuple[float, float, float, float, float, float, float]] = []
+
+    def bind(self, plant: Plant, on_done: Callable[[], None] | None = None) -> None:
+        """Attach the plant whose pose the rider sees; ``on_done`` is called once the
+        rider has finished the lap and the vehicle is still (e.g. a scheduler's stop)."""
+        self._plant = plant
+        self._on_done = on_done
+
+    def _sample_ns(self, k: int) -> int:
+        return (k * NS_PER_S) // self._rate
+
+    def read(self, now_ns: int) -> AdcSample | None:
+        """The newest sample at or before ``now_ns``; the rider acts once per sample time."""
+        while self._sample_ns(self._k) <= now_ns:
+            self._latest = self._step(self._sample_ns(self._k))
+            self._k += 1
+        return self._latest
+
+    def _step(self, t_ns: int) -> AdcSample:
+        plant = self._plant
+        if plant is None:
+            raise RuntimeError("ClosedLoopAdc.bind(plant) was not called")
+        self._delay.append((plant.x_m, plant.y_m, plant.heading_rad, plant.v_mps))
+        x, y, h, v_now = self._delay[0]
+        if t_ns < self._start_ns:
+            v, w = 0.0, 0.0
+            target = (self._posture[0], 0.0) if self.interface == "torso" else (0.0, 0.0)
+        else:
+            v, w = self.follower.command(x, y, h, v_now)
+            target = self._inverse(v, w)
+            if self.follower.finished:
+                target = (target[0], 0.0) if self.interface == "torso" else (0.0, 0.0)
+        n0, n1 = self._noise_in
+        rng = self._rng
+        a = self._a
+        pa, pb = self._posture
+        ta = target[0] + (rng.normal(0.0, n0) if n0 > 0.0 else 0.0)
+        tb = target[1]
+        if n1 > 0.0 and (self.interface == "joystick" or tb > 0.0):
+            tb += rng.normal(0.0, n1 * (tb if self.interface == "torso" else 1.0))
+        pa += a * (ta - pa)
+        pb += a * (tb - pb)
+        self._posture = [pa, pb]
+        self.log.append((t_ns / NS_PER_S, v, w, target[0], target[1], pa, pb))
+        values = self._channels(pa, pb)
+        if self.follower.finished and self.finished_ns is None:
+            self.finished_ns = t_ns
+        if (self._on_done is not None and self.finished_ns is not None
+                and abs(plant.v_mps) < 1e-3 and abs(plant.omega_radps) < 1e-3
+                and t_ns - self.finished_ns > NS_PER_S // 2):
+            self._on_done()
+            self._on_done = None
+        return AdcSample(t_ns, values)
+
+    def _channels(self, pa: float, pb: float) -> tuple[float, ...]:
+        if self.interface == "torso":
+            cop = -1.0 if pa < -1.0 else (1.0 if pa > 1.0 else pa)  # noqa: FURB136
+            return tuple(self._contact.values(cop, max(pb, 0.0))[0].tolist())
+        row = self._contact.values(0.0, 0.0)
+        for idx, d, (centre, span) in ((self._ix, pa, self._axes[0]),
+                                       (self._iy, pb, self._axes[1])):
+            d = -1.0 if d < -1.0 else (1.0 if d > 1.0 else d)  # noqa: FURB136
+            noise = self._rng.normal(0.0, self.params.joystick_adc_noise) if (
+                self.params.joystick_adc_noise > 0.0) else 0.0
+            row[0, idx] = centre + d * span + noise
+        return tuple(self.model.quantise(row)[0].tolist())
+
+
+__all__ = ["CalibrationBelief", "ClosedLoopAdc", "ClosedLoopSpec", "ControlParams",
+           "JoystickInverse", "OneSampleContact", "PurePursuit", "TorsoInverse", "load_control",
+           "resolve_closed_loop"]
