@@ -9,17 +9,20 @@ ADC sample from a rider who:
    nearest centreline point (searched forward from the last one, so the
    figure-8's crossing is never confused), a look-ahead point
    ``max(lookahead_min_m, lookahead_s·v)`` further on, the arc through it,
-   ``κ = 2·sin(α)/L``; it wants ``ω* = v*·κ`` at a speed ``v*`` of
-   ``skill·cruise_speed_mps`` on straights, at most ``sqrt(lateral_accel_mps2·skill/|κ_ahead|)``
-   on the tightest curvature of the next ``preview_m`` of the course and at
-   most ``ω_max/|κ|``, times ``max(0, cos α)`` when pointing away from the
-   look-ahead point; after the finish gate it lets go (neutral);
+   ``κ = 2·sin(α)/L`` (α the bearing of that point from the heading). The
+   curve speed ``v_c`` is ``skill·cruise_speed_mps``, at most
+   ``sqrt(skill·lateral_accel_mps2/|κ_ahead|)`` for the tightest curvature of
+   the next ``preview_m`` of the course; it wants ``ω* = v_c·κ`` (clamped to
+   ±ω_max) and ``v* = min(v_c, ω_max/|κ|)·max(0, cos α)``: pointing away from
+   the look-ahead point it slows down but keeps turning towards it. After
+   the end of the centreline (the finish gate) it lets go (neutral);
 3. **turns (v*, ω*) into an input** through its *own* model of the input
    device: for the torso bar the intent law's inverse with the β points the
    rider believes in (the postures it made in its calibration sweep; with
    ``beta_error`` added, and with ``swap_turns`` its turn-left and turn-right
    postures exchanged) and its belief ``gain_belief`` of k1, k2: pressure
-   ``P = v*/k1 + |ω*|/k2`` (capped at ``max_press`` of P_max), blend fraction
+   ``P = v*/k1 + |ω*|/k2`` (at least 1.05·p_neutral: the rider knows a light
+   touch does not move the vehicle; capped at ``max_press`` of P_max), blend fraction
    ``c = (|ω*|/k2)/P`` placed on the turn band's raised cosine; within
    ``steering_deadband_radps`` of ω* = 0 it sweeps across the forward band.
    For the joystick: ``x = ω*/ω_max``, ``y = v*/v_max`` (scaled into the unit
@@ -65,6 +68,8 @@ from hil.rider import RIDERS_FILE, RiderModel, RiderSpec, load_rider
 Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Unit = Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)]
+#: the rider presses at least this much above the neutral threshold to move at all
+_PAST_NEUTRAL = 1.05
 
 
 class _Strict(BaseModel):
@@ -182,6 +187,7 @@ class TorsoInverse:
         self.p_max = p_max
         sat = max(vehicle.limits.v_max_mps / self.k1, vehicle.limits.omega_max_radps / self.k2)
         self.p_cap = min(params.max_press * p_max, sat)
+        self.p_min = _PAST_NEUTRAL * vehicle.intent.p_neutral
         self.eps = params.steering_deadband_radps
         self.swap = cal.swap_turns
 
@@ -191,12 +197,13 @@ class TorsoInverse:
             return (b2 + b3) / 2.0, 0.0
         aw = abs(w)
         if aw <= self.eps:  # straight on: across the forward band, no ω asked
-            p = v / self.k1
+            p = max(v / self.k1, self.p_min)
             mid, half = (b2 + b3) / 2.0, (b3 - b2) / 2.0
             return mid + (w / self.eps) * half * (-1.0 if self.swap else 1.0), min(
                 p, self.p_cap) / self.p_max
         p = max(v, 0.0) / self.k1 + aw / self.k2
         c = (aw / self.k2) / p
+        p = max(p, self.p_min)
         left = (w > 0.0) != self.swap
         if left:  # [β3, β4): v = v_m(1 − c), ω = ω_m·c
             u = math.acos(1.0 - 2.0 * c) / math.pi
@@ -286,13 +293,14 @@ class PurePursuit:
         dist = max(math.hypot(dx, dy), 1e-6)
         kappa = 2.0 * math.sin(alpha) / dist
         k_ahead = float(self.curv[i:i + self._preview].max()) if i < self.n else 0.0
-        v = self.v_cruise
+        v_curve = self.v_cruise
         if k_ahead > 0.0:
-            v = min(v, math.sqrt(self.a_lat / k_ahead))
-        if abs(kappa) > 0.0:
-            v = min(v, self.w_max / abs(kappa))
-        v *= max(0.0, math.cos(alpha))
-        return v, v * kappa if v > 0.0 else math.copysign(self.w_max * 0.5, alpha)
+            v_curve = min(v_curve, math.sqrt(self.a_lat / k_ahead))
+        # steer as if at the curve speed (a slowed or stopped rider still turns towards
+        # the look-ahead point), slow down when pointing away from it
+        w = max(-self.w_max, min(self.w_max, v_curve * kappa))
+        v = v_curve if kappa == 0.0 else min(v_curve, self.w_max / abs(kappa))
+        return v * max(0.0, math.cos(alpha)), w
 
 
 # -- the ADC source ------------------------------------------------------------------------

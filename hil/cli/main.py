@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from firmware_bridge.errors import QoloError
 
 #: subcommand modules, in the order ``--help`` lists them
-SUBCOMMANDS = ["run", "calibrate", "schema", "drive_sim", "bench", "view"]
+SUBCOMMANDS = ["run", "calibrate", "schema", "drive_sim", "bench", "view", "study"]
 
 
 def build_parser() -> argparse.ArgumentParser:
