@@ -46,6 +46,7 @@ per-rider values with their reasons); any can be given in a scenario's
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 from collections.abc import Callable, Mapping
@@ -245,14 +246,18 @@ class PurePursuit:
 
     def __init__(self, course: Course, vehicle: VehicleConfig, params: ControlParams) -> None:
         self.path = course.path
-        self.s = course.s_m
-        self.curv = np.abs(course.curvature)
+        self._px = course.path[:, 0].tolist()
+        self._py = course.path[:, 1].tolist()
+        self.s = course.s_m.tolist()
         self.length = course.length_m
         self.n = len(self.s)
         step = self.length / (self.n - 1)
         self._back = max(1, int(0.3 / step))
         self._ahead = max(2, int(1.5 / step))
-        self._preview = max(1, int(params.preview_m / step))
+        preview = max(1, int(params.preview_m / step))
+        curv = np.abs(course.curvature)
+        #: the largest |curvature| over the next preview_m from each point
+        self.curv_ahead = [float(curv[i:i + preview].max()) for i in range(self.n)]
         lim = vehicle.limits if vehicle.joystick is None else vehicle.joystick
         self.w_max = lim.omega_max_radps
         self.v_cruise = params.skill * params.cruise_speed_mps
@@ -261,23 +266,27 @@ class PurePursuit:
         self.lookahead_min = params.lookahead_min_m
         self.i = 0
         end = self.path[-1] - self.path[-2]
-        self._end_dir = end / np.linalg.norm(end)
+        self._end_dir = (end / np.linalg.norm(end)).tolist()
         self.finished = False
 
     def _nearest(self, x: float, y: float) -> int:
-        lo, hi = max(0, self.i - self._back), min(self.n, self.i + self._ahead)
-        seg = self.path[lo:hi]
-        d = (seg[:, 0] - x) ** 2 + (seg[:, 1] - y) ** 2
-        self.i = max(self.i, lo + int(np.argmin(d)))  # progress never goes back
+        """The nearest centreline point in [i − 0.3 m, i + 1.5 m] (progress never goes back)."""
+        px, py = self._px, self._py
+        best, best_d = self.i, math.inf
+        for j in range(max(0, self.i - self._back), min(self.n, self.i + self._ahead)):
+            dx, dy = px[j] - x, py[j] - y
+            d = dx * dx + dy * dy
+            if d < best_d:
+                best, best_d = j, d
+        self.i = max(self.i, best)
         return self.i
 
     def _point_at(self, s: float) -> tuple[float, float]:
         if s >= self.length:
-            p = self.path[-1] + self._end_dir * (s - self.length)
-            return float(p[0]), float(p[1])
-        j = int(np.searchsorted(self.s, s))
-        p = self.path[min(j, self.n - 1)]
-        return float(p[0]), float(p[1])
+            e = self._end_dir
+            return self._px[-1] + e[0] * (s - self.length), self._py[-1] + e[1] * (s - self.length)
+        j = min(bisect.bisect_left(self.s, s), self.n - 1)
+        return self._px[j], self._py[j]
 
     def command(self, x: float, y: float, heading: float, v_now: float) -> tuple[float, float]:
         """(v*, ω*) wanted from the perceived pose (m, rad) and speed (m/s)."""
@@ -292,7 +301,7 @@ class PurePursuit:
         alpha = math.remainder(math.atan2(dy, dx) - heading, math.tau)
         dist = max(math.hypot(dx, dy), 1e-6)
         kappa = 2.0 * math.sin(alpha) / dist
-        k_ahead = float(self.curv[i:i + self._preview].max()) if i < self.n else 0.0
+        k_ahead = self.curv_ahead[i]
         v_curve = self.v_cruise
         if k_ahead > 0.0:
             v_curve = min(v_curve, math.sqrt(self.a_lat / k_ahead))
@@ -328,8 +337,8 @@ class OneSampleContact:
         self._noise = model.rider.noise_std_adc
         self._p_max = model.p_max
 
-    def values(self, cop: float, pressure: float) -> np.ndarray:
-        """(1, n_channels) raw ADC values for COP δ* and pressure fraction (no thumbs)."""
+    def values(self, cop: float, pressure: float) -> list[float]:
+        """Raw ADC values (vehicle.channels order) for COP δ* and pressure fraction."""
         xc = float(np.interp(cop, self._tab_cop, self._tab_x))
         logg = [-((x - xc) * (x - xc)) / self._two_sigma2 for x in self._x]
         mx = max(logg)
@@ -339,10 +348,20 @@ class OneSampleContact:
         col, sens = self._col, self._sens
         for j, i in enumerate(self._idx):
             out[i] += blob[col[j]] * sens[j]
-        row = np.array([out])
         if self._noise > 0.0:
-            row += self.model.rng.normal(0.0, self._noise, size=row.shape)
-        return self.model.quantise(row)
+            noise = self.model.rng.normal(0.0, self._noise, size=(1, len(out)))[0].tolist()
+            out = [v + e for v, e in zip(out, noise, strict=True)]
+        return self.quantise(out)
+
+    def quantise(self, values: list[float]) -> list[float]:
+        """:meth:`hil.rider.RiderModel.quantise` on a list (same float operations)."""
+        adc = self.model.vehicle.adc
+        lo, hi, lsb = adc.min_value, adc.max_value, adc.lsb
+        out = []
+        for v in values:
+            q = round((v - lo) / lsb) * lsb + lo
+            out.append(lo if q < lo else (hi if q > hi else q))
+        return out
 
 
 
@@ -462,15 +481,15 @@ class ClosedLoopAdc(AdcSource):
     def _channels(self, pa: float, pb: float) -> tuple[float, ...]:
         if self.interface == "torso":
             cop = -1.0 if pa < -1.0 else (1.0 if pa > 1.0 else pa)  # noqa: FURB136
-            return tuple(self._contact.values(cop, max(pb, 0.0))[0].tolist())
+            return tuple(self._contact.values(cop, max(pb, 0.0)))
         row = self._contact.values(0.0, 0.0)
         for idx, d, (centre, span) in ((self._ix, pa, self._axes[0]),
                                        (self._iy, pb, self._axes[1])):
             d = -1.0 if d < -1.0 else (1.0 if d > 1.0 else d)  # noqa: FURB136
             noise = self._rng.normal(0.0, self.params.joystick_adc_noise) if (
                 self.params.joystick_adc_noise > 0.0) else 0.0
-            row[0, idx] = centre + d * span + noise
-        return tuple(self.model.quantise(row)[0].tolist())
+            row[idx] = centre + d * span + noise
+        return tuple(self._contact.quantise(row))
 
 
 __all__ = ["CalibrationBelief", "ClosedLoopAdc", "ClosedLoopSpec", "ControlParams",

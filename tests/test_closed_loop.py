@@ -45,7 +45,7 @@ def test_one_sample_contact_equals_the_array_model(name: str, cop: float, p: flo
                                                    seed: int) -> None:
     a = RiderModel(TORSO, load_rider(name), np.random.default_rng(seed))
     b = RiderModel(TORSO, load_rider(name), np.random.default_rng(seed))
-    np.testing.assert_array_equal(OneSampleContact(b).values(cop, p), a.channels(cop, p))
+    np.testing.assert_array_equal([OneSampleContact(b).values(cop, p)], a.channels(cop, p))
 
 
 def _law(cop: float, pressure_frac: float) -> tuple[float, float]:
