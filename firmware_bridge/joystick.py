@@ -116,7 +116,7 @@ class Joystick:
         x, y = self.deflection(raw)
         r = math.hypot(x, y)
         if not (self._dz <= r < math.inf):  # centred, or NaN: no motion
-            return Intent(0.0, 0.0, x, r if r == r else 0.0, False), 0.0, 0.0
+            return Intent(0.0, 0.0, x, r if math.isfinite(r) else 0.0, False), 0.0, 0.0
         if r > 1.0:
             x, y, r = x / r, y / r, 1.0
         g = (r - self._dz) / ((1.0 - self._dz) * r)

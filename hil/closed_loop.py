@@ -342,7 +342,7 @@ class OneSampleContact:
         xc = float(np.interp(cop, self._tab_cop, self._tab_x))
         logg = [-((x - xc) * (x - xc)) / self._two_sigma2 for x in self._x]
         mx = max(logg)
-        amp = (pressure if pressure > 0.0 else 0.0) * self._p_max
+        amp = max(0.0, pressure) * self._p_max
         blob = [math.exp(lg - mx) * amp for lg in logg]
         out = list(self._base)
         col, sens = self._col, self._sens
@@ -360,7 +360,7 @@ class OneSampleContact:
         out = []
         for v in values:
             q = round((v - lo) / lsb) * lsb + lo
-            out.append(lo if q < lo else (hi if q > hi else q))
+            out.append(lo if q < lo else min(q, hi))
         return out
 
 

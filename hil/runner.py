@@ -20,15 +20,15 @@ from typing import Any
 
 import numpy as np
 
+from firmware_bridge.adc import AdcSource
 from firmware_bridge.calibration import calibrate, write_profile
 from firmware_bridge.clock import SimClock, WallClock
 from firmware_bridge.config import RiderProfile, VehicleConfig, load_profile, nominal_profile_path
 from firmware_bridge.errors import QoloError
 from firmware_bridge.scheduler import Scheduler
-from firmware_bridge.adc import AdcSource
 from hil import scenario as sc
-from hil.closed_loop import ClosedLoopAdc
 from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
+from hil.closed_loop import ClosedLoopAdc
 from hil.expectations import evaluate
 from hil.golden import compare_golden, golden_path, write_golden
 from hil.lap import course_outcome, lap_metrics

@@ -73,14 +73,14 @@ def test_the_torso_inverse_inverts_the_intent_law(v: float, aw: float, left: boo
     assert got_v == pytest.approx(v, abs=1e-6) and got_w == pytest.approx(w, abs=1e-6)
     swapped = TorsoInverse(TORSO, list(TORSO_PROF.beta), TORSO_PROF.p_max, load_control(
         "nominal", {"calibration": {"swap_turns": True}}))
-    sv, sw = _law(*swapped(v, w))
+    _, sw = _law(*swapped(v, w))
     assert math.copysign(1.0, sw) == -math.copysign(1.0, w)
 
 
 def test_the_torso_inverse_goes_straight_in_the_forward_band() -> None:
     inv = TorsoInverse(TORSO, list(TORSO_PROF.beta), TORSO_PROF.p_max, PARAMS)
     assert _law(*inv(1.0, 0.0)) == pytest.approx((1.0, 0.0))
-    v, w = _law(*inv(0.1, 0.0))  # below the neutral threshold the rider presses past it
+    v, _ = _law(*inv(0.1, 0.0))  # below the neutral threshold the rider presses past it
     assert v == pytest.approx(1.05 * TORSO.intent.p_neutral * TORSO.intent.k1_mps_per_unit)
 
 

@@ -74,7 +74,7 @@ def _do_study(args: argparse.Namespace) -> int:
         if not args.quiet:
             lap = res.metrics.get("lap_time_s")
             print(f"[{done:>3}/{total}] {res.name:<28} "
-                  f"{'lap %.2f s' % lap if lap else 'lap not finished':<18} "
+                  f"{f'lap {lap:.2f} s' if lap else 'lap not finished':<18} "
                   f"{time.perf_counter() - t0:6.1f} s", file=sys.stderr, flush=True)
 
     outcome = run_suite(entries, out / "trials", opts, jobs=args.jobs, progress=progress)
