@@ -231,6 +231,20 @@ def gate_crossings(gate: Gate, t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray
     return (t_s[i] + u * (t_s[i + 1] - t_s[i]))[ok]
 
 
+def _early_crossing(course: Course, first: dict[str, np.ndarray],
+                    times: dict[str, float | None]) -> float | None:
+    """The time of the first gate crossed before its predecessor was passed, if any."""
+    prev: float | None = None
+    for k, g in enumerate(course.gates):
+        crossed = first[g.name]
+        if k and g.name != "finish" and crossed.size and (prev is None or crossed[0] < prev):
+            return float(crossed[0])
+        prev = times.get(g.name)
+        if prev is None:
+            return None
+    return None
+
+
 @dataclass(frozen=True)
 class CourseOutcome:
     """The course checks of one run and the lap window (s; None when not finished)."""
@@ -276,10 +290,14 @@ def evaluate_course(course: Course, t_s: np.ndarray, x_m: np.ndarray, y_m: np.nd
                                   f"{course.gates[k - 1].name}")
         prev = float(after[0])
     tf = times.get("finish")
+    t_end = float(t[-1]) if t.size else 0.0
+    n_passed = sum(v is not None for v in times.values())
+    # evidence on a fail: the early crossing, or the end of the run (not passed by then)
+    at = problem_t if (problem_t := _early_crossing(course, first, times)) is not None else t_end
     checks = [CheckResult("course.gates", "fail" if problem else "pass",
                           problem or "gates passed in order: " + ", ".join(
                               f"{n} {v:.2f} s" for n, v in times.items() if v is not None),
-                          None if tf is None else tf)]
+                          at if problem else tf, float(n_passed), float(len(course.gates)))]
     dmin, where, which = math.inf, None, ""
     for name, (mx, my) in course.markers.items():
         dist = np.hypot(x - mx, y - my)
@@ -294,11 +312,13 @@ def evaluate_course(course: Course, t_s: np.ndarray, x_m: np.ndarray, y_m: np.nd
         where, dmin, sp.marker_hit_radius_m))
     lap = None if tf is None or t0 is None else tf - t0
     ok = lap is not None and lap <= sp.lap_time_limit_s
+    elapsed = t_end - (t0 if t0 is not None else 0.0)
     checks.append(CheckResult(
         "course.lap_time", "pass" if ok else "fail",
         f"lap {lap:.3f} s (limit {sp.lap_time_limit_s:g} s)" if lap is not None
-        else f"lap not finished (limit {sp.lap_time_limit_s:g} s)",
-        tf, lap, sp.lap_time_limit_s))
+        else f"lap not finished in {elapsed:.3f} s of motion (limit {sp.lap_time_limit_s:g} s)",
+        tf if lap is not None else t_end, lap if lap is not None else elapsed,
+        sp.lap_time_limit_s))
     return CourseOutcome(checks, t0, tf, times, dmin)
 
 
