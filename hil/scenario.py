@@ -42,6 +42,8 @@ from firmware_bridge.config import load_profile as _load_profile
 from firmware_bridge.errors import ConfigError
 from firmware_bridge.recording import Recording, read_recording_csv
 from firmware_bridge.yamlio import read_yaml, validation_error
+from hil.closed_loop import ClosedLoopSpec, ControlParams, resolve_closed_loop
+from hil.course import Course, build_course, check_drivable, course_spec
 from hil.drive_sim import (
     AXIS_ERROR_NAMES,
     AXIS_ERROR_NAMES_BY_FIRMWARE,
@@ -244,7 +246,9 @@ class Scenario(_Strict):
     calibrate: Calibrate | None = None
     duration_s: Duration
     seed: Annotated[StrictInt, Field(ge=0, le=MAX_SEED)] = 0
-    rider: Name | dict[str, Any] = Field(DEFAULT_RIDER, description="named rider or parameters")
+    rider: Name | dict[str, Any] = Field(
+        DEFAULT_RIDER, description="named rider, parameters, or {closed_loop: {body, control, "
+        "interface}}: a rider who drives the named course (hil/closed_loop.py)")
     input: list[Segment] | None = Field(None, max_length=MAX_ENTRIES)
     thumbs: list[ThumbPress] = Field(default_factory=list, max_length=MAX_ENTRIES)
     replay: Name | None = Field(None, description="a recording CSV of raw channels")
@@ -261,7 +265,9 @@ class Scenario(_Strict):
     golden: Literal["none"] | None = Field(
         None, description="none: this scenario has no golden reference (otherwise a "
         "missing reference is an error)")
-    course: list[Marker] = Field(default_factory=list, max_length=MAX_ENTRIES)
+    course: list[Marker] | Name | dict[str, Any] = Field(
+        default_factory=list, description="named points, or a named course (figure8, or "
+        "{name: figure8, ...parameters}) with its course checks")
     drives: SimDriveParams | None = Field(None, description="drive simulator overrides")
 
     _resolved: Resolved | None = PrivateAttr(None)
@@ -280,6 +286,17 @@ class Scenario(_Strict):
             return None
         own = [e.name for e in self.expect]
         return tuple(check_name(n, own) or n for n in self.expect_failures)
+
+    def markers(self) -> list[Marker]:
+        """The course's points for the trace: the listed ones, or a named course's
+        markers and gates."""
+        if isinstance(self.course, list):
+            return self.course
+        c = self.resolved.course
+        if c is None:
+            return []
+        pts = [Marker(name=n, x_m=x, y_m=y) for n, (x, y) in c.markers.items()]
+        return pts + [Marker(name=g.name, x_m=g.x_m, y_m=g.y_m) for g in c.gates]
 
     @property
     def sensor_faults(self) -> list[SensorStuck | SensorNan | SensorOutOfRange | SensorStale]:
@@ -311,6 +328,9 @@ class Resolved:
     def judge(self) -> VehicleConfig:
         """The vehicle the always-on checks judge against (``checks_vehicle`` or ``vehicle``)."""
         return self.checks_vehicle if self.checks_vehicle is not None else self.vehicle
+    course: Course | None = None
+    closed_loop: ControlParams | None = None
+    interface: Literal["torso", "joystick"] = "torso"
 
 
 def _error(path: Path, node: Any, loc: tuple[int | str, ...], msg: str,
@@ -361,7 +381,35 @@ class _Bad(Exception):
         self.loc, self.msg, self.value = loc, msg, value
 
 
+def _closed_loop(scn: Scenario, source: str) -> tuple[RiderSpec, ControlParams, str | None]:
+    """A ``rider: {closed_loop: ...}``: the body, its control and the interface asked for."""
+    assert isinstance(scn.rider, dict)
+    if set(scn.rider) != {"closed_loop"}:
+        extra = sorted(set(scn.rider) - {"closed_loop"})
+        raise _Bad(("rider", extra[0]), "a closed-loop rider is {closed_loop: {...}} alone")
+    data = scn.rider["closed_loop"] or {}
+    if not isinstance(data, dict):
+        raise _Bad(("rider", "closed_loop"), "expected a mapping (body, control, interface)")
+    iface = data.get("interface")
+    if iface not in (None, "torso", "joystick"):
+        raise _Bad(("rider", "closed_loop", "interface"), "expected torso or joystick", iface)
+    rest = {k: v for k, v in data.items() if k != "interface"}
+    try:
+        spec = ClosedLoopSpec.model_validate(rest)
+    except pydantic.ValidationError as err:
+        e = err.errors(include_url=False)[0]
+        raise _Bad(("rider", "closed_loop", *e["loc"]), e["msg"]) from None
+    try:
+        body, control = resolve_closed_loop(spec, source=source)
+    except ConfigError as err:
+        raise _Bad(("rider", "closed_loop", *(k for k in err.key.split(".") if k)),
+                   err.expected) from None
+    return body, control, iface
+
+
 def _rider(scn: Scenario, source: str) -> RiderSpec:
+    if isinstance(scn.rider, dict) and "closed_loop" in scn.rider:
+        return _closed_loop(scn, source)[0]
     try:
         return load_rider(scn.rider, source=source)
     except ConfigError as err:
@@ -443,7 +491,7 @@ def _check_names(scn: Scenario, vehicle: VehicleConfig, rider: RiderSpec) -> Non
                 raise _Bad(("expect", i, "signal"), "unknown signal, expected a column of "
                            f"the signal table: {', '.join(signals)}", sig)
     _check_expect_failures(scn)
-    names = [m.name for m in scn.course]
+    names = [m.name for m in scn.course] if isinstance(scn.course, list) else []
     for i, n in enumerate(names):
         if n in names[:i]:
             raise _Bad(("course", i, "name"), "course marker names must be unique", n)
@@ -553,7 +601,44 @@ def _resolve(p: Path, node: Any, scn: Scenario) -> Resolved:
                 vehicle.channels, vehicle.motion.rate_hz, vehicle.intent.rate_hz):
             raise _Bad(("checks_vehicle",), "expected a vehicle with the same channels and "
                        "task rates as vehicle", scn.checks_vehicle)
-    return Resolved(p, vpath, vehicle, ppath, profile, rider, rpath, rec, judge, jpath)
+    course = _course(scn, vehicle, str(p))
+    control, interface = None, "joystick" if vehicle.joystick is not None else "torso"
+    if isinstance(scn.rider, dict) and "closed_loop" in scn.rider:
+        _, control, asked = _closed_loop(scn, str(p))
+        if asked == "joystick" and vehicle.joystick is None:
+            raise _Bad(("rider", "closed_loop", "interface"), f"vehicle {vehicle.name!r} has no "
+                       "joystick section (joystick channels missing)", asked)
+        if asked == "torso" and vehicle.joystick is not None:
+            raise _Bad(("rider", "closed_loop", "interface"), f"vehicle {vehicle.name!r} reads "
+                       "a joystick, not the torso bar", asked)
+        if course is None:
+            raise _Bad(("course",), "a closed-loop rider needs a named course (figure8)")
+        if scn.input is not None or scn.replay is not None or scn.thumbs:
+            raise _Bad(("rider",), "a closed-loop rider makes the input: no input, replay "
+                       "or thumbs")
+    return Resolved(p, vpath, vehicle, ppath, profile, rider, rpath, rec, judge, jpath,
+                    course, control, interface)  # type: ignore[arg-type]
+
+
+def _course(scn: Scenario, vehicle: VehicleConfig, source: str) -> Course | None:
+    """A named course, built and checked against the vehicle's limits (or None)."""
+    if isinstance(scn.course, list):
+        return None
+    try:
+        spec = course_spec(scn.course)
+    except ValueError as err:
+        if isinstance(err, pydantic.ValidationError):
+            e = err.errors(include_url=False)[0]
+            raise _Bad(("course", *e["loc"]), e["msg"]) from None
+        raise _Bad(("course",), str(err), scn.course if isinstance(scn.course, str)
+                   else None) from None
+    try:
+        course = build_course(spec)
+        check_drivable(course, vehicle, source=source)
+    except ConfigError as err:
+        raise _Bad(tuple(k for k in err.key.split(".") if k) or ("course",),
+                   err.expected) from None
+    return course
 
 
 def scenario_json_schema() -> dict[str, Any]:
