@@ -23,6 +23,8 @@ ALWAYS_ON_CHECKS: tuple[str, ...] = (
     "stop.release", "stop.fault", "cycle.frames", "cycle.jitter", "watchdog.reaction",
     "watchdog.cause", "golden",
 )
+#: the course checks of a scenario on a named course (hil.course)
+COURSE_CHECKS: tuple[str, ...] = ("course.gates", "course.markers", "course.lap_time")
 EXPECT_PREFIX = "expect:"
 
 
@@ -34,7 +36,7 @@ def check_name(name: str, expectation_names: Iterable[str]) -> str | None:
         return EXPECT_PREFIX + name
     if name.startswith(EXPECT_PREFIX) and name[len(EXPECT_PREFIX):] in names:
         return name
-    if name in ALWAYS_ON_CHECKS:
+    if name in ALWAYS_ON_CHECKS or name in COURSE_CHECKS:
         return name
     return None
 
@@ -44,4 +46,4 @@ def exactly_these_failed(failed: Sequence[str], expected: Sequence[str]) -> bool
     return set(failed) == set(expected)
 
 
-__all__ = ["ALWAYS_ON_CHECKS", "EXPECT_PREFIX", "check_name", "exactly_these_failed"]
+__all__ = ["ALWAYS_ON_CHECKS", "COURSE_CHECKS", "EXPECT_PREFIX", "check_name", "exactly_these_failed"]

@@ -10,3 +10,4 @@ seed: 14
 rider: {closed_loop: {body: nominal, control: {calibration: {swap_turns: true}}}}
 course: figure8
 expected_verdict: fail
+expect_failures: [course.gates, course.lap_time]
