@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Generator
+from typing import Any
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile(
@@ -13,3 +16,20 @@ settings.register_profile(
     "dev", max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow]
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+
+
+#: set by scripts/vm-socketcan inside its VM: there a socketcan test must run, not skip
+IN_VM_LANE = os.environ.get("QOLO_VM_LANE") == "1"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]
+                              ) -> Generator[None, Any, None]:
+    """In the VM lane a skipped ``@pytest.mark.socketcan`` test is a failure: the lane
+    exists so that these tests run (outside it they skip with their reason)."""
+    outcome = yield
+    report: pytest.TestReport = outcome.get_result()
+    if IN_VM_LANE and report.skipped and item.get_closest_marker("socketcan") is not None:
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
+        report.outcome = "failed"
+        report.longrepr = f"socketcan test skipped inside the VM lane: {reason}"

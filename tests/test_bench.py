@@ -25,7 +25,6 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from can_env import vcan0_unusable
 
 from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.config import load_vehicle
@@ -347,17 +346,7 @@ def test_sigint_stops_drives_then_reports(group: str, listener: Listener, tmp_pa
 
 
 # -- socketcan (vcan0) ----------------------------------------------------------------------
-@pytest.mark.skipif(vcan0_unusable() is not None, reason=str(vcan0_unusable()))
-def test_socketcan_vcan_end_to_end(tmp_path: Path, procs: list[subprocess.Popen[str]]) -> None:
-    procs.append(_sim("vcan0", interface="socketcan"))
-    out = tmp_path / "out"
-    b = _bench([str(_scenario(tmp_path, 3.0)), "--vehicle", "qolo", "--interface",
-                "socketcan", "--channel", "vcan0", "--out", str(out), "--wheels-lifted",
-                "--no-trace"], procs)
-    _, stderr = b.communicate(timeout=40)
-    scn = _report(out)["scenarios"][0]
-    failed = {n for n, c in _checks(scn).items() if c["verdict"] != "pass"}
-    assert failed <= TIMING_CHECKS, (failed, stderr)
+# hil bench on SocketCAN runs in the VM lane (scripts/vm-socketcan): tests/test_vm_socketcan.py
 
 
 # -- units ----------------------------------------------------------------------------------

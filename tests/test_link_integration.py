@@ -12,7 +12,8 @@
    * ``udp_multicast`` with ``hil drive-sim`` as a separate process (fresh
      multicast group per run; our own frames are echoed and filtered by the
      protocol), wall-clock time;
-   * ``socketcan`` (``vcan0``) the same, skipped when the kernel has no AF_CAN.
+   * ``socketcan`` (``vcan0``) the same at the emulation vehicle's timing, skipped when
+     the kernel has no AF_CAN (run for real by ``scripts/vm-socketcan``).
 
 2. **Faults** on ``virtual`` in simulated time, each while driving at ~1 m/s,
    injected at t0 = 2.0 s; bound on latching the fault (T = 2 ms):
@@ -62,6 +63,7 @@ from firmware_bridge.clock import SimClock, WallClock
 from firmware_bridge.config import (
     CanConfig,
     VehicleConfig,
+    load_vehicle,
     load_vehicle_and_profile,
     nominal_profile_path,
 )
@@ -258,7 +260,15 @@ _NO_SOCKETCAN = vcan0_unusable()
 @pytest.mark.socketcan
 @pytest.mark.skipif(_NO_SOCKETCAN is not None, reason=f"socketcan: {_NO_SOCKETCAN}")
 class TestSocketcanLink(_ProcessDrives):
+    """Run for real in the SocketCAN VM lane (scripts/vm-socketcan): qemu's software
+    emulation costs ~100x native per frame, so the emulation vehicle's timing (100 Hz
+    motion, 50 ms encoder period, wider watchdogs) and a later, longer lean (the drives
+    come up later; the feedback window holds > 100 rows at 100 Hz)."""
+
     INTERFACE = "socketcan"
+    VEHICLE = load_vehicle("qolo_vm")
+    LEAN = (3.0, 5.2)
+    END_S = 6.0
 
     def channel(self) -> str:
         return "vcan0"
