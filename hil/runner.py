@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,7 +35,10 @@ from hil.report import ScenarioResult
 from hil.rig import Rig, TimedAction
 from hil.signals import Event, Signals
 from hil.stimulus import build_stimulus, sweep_recordings
-from hil.trace_rerun import CourseMarker, TraceWriter
+
+if TYPE_CHECKING:  # the Rerun SDK is imported only when a trace is written (~half the
+    # start-up of a CLI process that writes none)
+    from hil.trace_rerun import TraceWriter
 
 NS_PER_S = 1_000_000_000
 
@@ -213,6 +216,7 @@ def prepare_inputs(scn: sc.Scenario, vehicle: VehicleConfig, out_dir: Path,
 def open_trace(scn: sc.Scenario, out_dir: Path, name: str, vehicle: VehicleConfig,
                profile: RiderProfile) -> TraceWriter:
     """The streaming Rerun trace of a run, ``out_dir/trace.rrd``."""
+    from hil.trace_rerun import CourseMarker, TraceWriter
     return TraceWriter(out_dir / "trace.rrd", scenario_name=name, vehicle=vehicle,
                        profile=profile, adc_channels=vehicle.channels,
                        course_markers=[CourseMarker(m.x_m, m.y_m, m.name) for m in scn.course])
