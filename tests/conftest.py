@@ -33,3 +33,15 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]
         reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
         report.outcome = "failed"
         report.longrepr = f"socketcan test skipped inside the VM lane: {reason}"
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    """In the VM lane: each phase's outcome and duration, and a failure's text, written to
+    the lane's artifacts at once (a lane that times out still tells what happened)."""
+    folder = os.environ.get("QOLO_VM_ARTIFACTS")
+    if not IN_VM_LANE or not folder:
+        return
+    with open(os.path.join(folder, "progress.txt"), "a", encoding="utf-8") as f:
+        f.write(f"{report.nodeid} {report.when} {report.outcome} {report.duration:.1f} s\n")
+        if report.failed:
+            f.write(report.longreprtext + "\n\n")

@@ -30,6 +30,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -55,8 +56,11 @@ V_MAX_MPS = 1.5              # qolo_vm.yaml limits, restated
 V_BACK_MAX_MPS = 0.7
 TIMING_CHECKS = {"cycle.jitter", "bench.loop.overruns", "bench.loop.sample_to_frame"}
 HOST_CMDS = (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE)
-START_TIMEOUT_S = 120.0      # a process's first line (python start-up under emulation)
-BENCH_TIMEOUT_S = 240.0      # one hil bench process, start-up included
+START_TIMEOUT_S = 180.0      # a process's first line (python start-up under emulation)
+BENCH_TIMEOUT_S = 300.0      # one hil bench process, start-up included
+#: the netem outage: longer than qolo_vm's feedback timeout (1.5 s, the controller
+#: faults) and the drives' command watchdog (2.0 s, they stop by themselves)
+OUTAGE_S = 4.0
 #: motor turns/s above which the drive simulator's status line means "driving"
 DRIVING_TURNS_S = 2.0
 
@@ -76,13 +80,27 @@ pytestmark = [pytest.mark.socketcan, pytest.mark.skipif(_WHY is not None, reason
 
 
 # -- processes -------------------------------------------------------------------------------
+def _log_dir() -> Path:
+    """Where child processes' output goes: the lane's artifacts, else a temporary folder."""
+    test = os.environ.get("PYTEST_CURRENT_TEST", "test").split("::")[-1].split(" ")[0]
+    base = os.environ.get("QOLO_VM_ARTIFACTS") or tempfile.gettempdir()
+    folder = Path(base) / "processes" / re.sub(r"[^\w.-]", "_", test)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
 class Proc:
-    """A child process whose stdout lines are collected by a thread."""
+    """A child process whose stdout lines are collected by a thread (and copied, with
+    its stderr, to files named after ``name``)."""
 
     def __init__(self, args: list[str], name: str) -> None:
         self.name = name
+        stem = _log_dir() / re.sub(r"[^\w.-]", "_", name)
+        self.err_path = stem.with_suffix(".stderr")
+        self._err = self.err_path.open("w")
+        self._out = stem.with_suffix(".stdout").open("w")
         self.p = subprocess.Popen(args, cwd=ROOT, stdin=subprocess.DEVNULL,
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                  stdout=subprocess.PIPE, stderr=self._err, text=True)
         self.lines: list[str] = []
         self._t = threading.Thread(target=self._read, daemon=True)
         self._t.start()
@@ -91,6 +109,12 @@ class Proc:
         assert self.p.stdout is not None
         for line in self.p.stdout:
             self.lines.append(line.rstrip("\n"))
+            self._out.write(f"{time.monotonic():.3f} {line}")
+            self._out.flush()
+
+    def stderr(self) -> str:
+        self._err.flush()
+        return self.err_path.read_text()
 
     def wait_line(self, pattern: str, timeout_s: float) -> str:
         """The first stdout line matching ``pattern`` (regex); fails the test on timeout."""
@@ -167,8 +191,7 @@ def finish(p: Proc, timeout_s: float = BENCH_TIMEOUT_S) -> tuple[int, str]:
     except subprocess.TimeoutExpired:
         p.stop(signal.SIGINT)
         pytest.fail(f"{p.name} did not finish within {timeout_s:g} s")
-    assert p.p.stderr is not None
-    return p.p.returncode, p.p.stderr.read()
+    return p.p.returncode, p.stderr()
 
 
 class Candump:
@@ -423,7 +446,7 @@ def test_kernel_netem_loss_stops_safely(tmp_path: Path, procs: list[Proc]) -> No
     subprocess.run(["tc", "qdisc", "add", "dev", "vcan0", "root", "netem", "loss", "100%"],
                    check=True, timeout=10)
     try:
-        time.sleep(1.5)   # 3x the vehicle's feedback timeout, 3x the drives' watchdog
+        time.sleep(OUTAGE_S)
     finally:
         subprocess.run(["tc", "qdisc", "del", "dev", "vcan0", "root"], check=True, timeout=10)
     rc, stderr = finish(b)

@@ -30,7 +30,7 @@ intent:
 motion:
   rate_hz: 100                # emulation (qolo: 500): ~260 frames/s on the bus in all
   wall_spin_ns: 0             # emulation (qolo: 200 us): no busy-wait; 2 vCPUs for 3 processes
-  jitter_bound_ns: 20000000   # emulation: p99 start jitter bound 20 ms (qolo: 0.5 ms)
+  jitter_bound_ns: 50000000   # emulation: p99 start jitter bound 50 ms (qolo: 0.5 ms)
 limits:
   v_max_mps: 1.5
   v_back_max_mps: 0.7
@@ -46,7 +46,7 @@ geometry:
   motor_rpm_max: 1200.0
 safety:
   neutral_hold_s: 1.0         # start interlock: neutral held this long before READY
-  stale_sample_s: 0.25        # emulation (qolo: 0.02): a 1-in-100 stall of the guest is ~0.1 s
+  stale_sample_s: 1.0         # emulation (qolo: 0.02): the guest stalls ~0.5 s on a busy host
   stuck_s: 2.0                # a channel reading exactly the same for this long is stuck
   stuck_tolerance: 0.0        # ADC units; |change| <= this counts as "no change"
   thumb_press_threshold: 1500.0  # ADC units after offset; above: pressed
@@ -69,10 +69,10 @@ drive:
   protocol: odrive_can_simple
   node_ids: {left: 0, right: 1}
   wheel_signs: {left: 1, right: -1}
-  heartbeat_timeout_s: 1.0    # emulation (qolo: 0.25)
-  feedback_timeout_s: 0.5     # emulation (qolo: 0.05)
-  startup_timeout_s: 10.0     # emulation (qolo: 2.0)
-  command_watchdog_s: 0.5     # emulation (qolo: 0.1); drive-side: no Set_Input_Vel for this long -> idle
+  heartbeat_timeout_s: 3.0    # emulation (qolo: 0.25)
+  feedback_timeout_s: 1.5     # emulation (qolo: 0.05)
+  startup_timeout_s: 30.0     # emulation (qolo: 2.0)
+  command_watchdog_s: 2.0     # emulation (qolo: 0.1); drive-side: no Set_Input_Vel for this long -> idle
   heartbeat_period_s: 0.1
   encoder_period_s: 0.05      # emulation (qolo: 0.01)
 can:

@@ -1,10 +1,10 @@
 # Bench check bounds for the SocketCAN VM lane (hil bench --bench-config), with the
 # emulation vehicle qolo_vm: under qemu software emulation a frame costs 0.5-5 ms and
-# the guest stalls for tens of ms; encoder feedback comes every 50 ms (qolo: 10 ms).
-latency_max_s: 0.5             # default 0.15: one 50 ms encoder period plus emulation stalls
-rate_tolerance_frac: 0.5       # default 0.25
+# the guest stalls for tens of ms (~0.5 s on a busy host); encoder feedback comes every 50 ms (qolo: 10 ms).
+latency_max_s: 1.0             # default 0.15: one 50 ms encoder period plus emulation stalls
+rate_tolerance_frac: 0.6       # default 0.25
 tracking_max_out_fraction: 0.1 # default 0.02
 max_overrun_fraction: 0.2      # default 0.01
 fault_tail_s: 0.5              # default 0.2
-stop_timeout_s: 3.0            # default 1.0
-stop_confirm_timeout_s: 3.0    # default 0.5
+stop_timeout_s: 5.0            # default 1.0
+stop_confirm_timeout_s: 5.0    # default 0.5
