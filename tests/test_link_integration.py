@@ -153,8 +153,8 @@ class _LinkContract:
             if running["on"]:
                 c.intent_task(t)
 
-        sched.add_task("intent", 150, intent, order=20)
-        sched.add_task("motion", 500, motion, order=30)
+        sched.add_task("intent", vehicle.intent.rate_hz, intent, order=20)
+        sched.add_task("motion", vehicle.motion.rate_hz, motion, order=30)
         sched.run(round(self.END_S * NS))
         states = [tr.dst for tr in c.transitions]
         assert states[:5] == [S.BOOT, S.WAIT_NEUTRAL, S.READY, S.DRIVING, S.READY], (
@@ -261,14 +261,14 @@ _NO_SOCKETCAN = vcan0_unusable()
 @pytest.mark.skipif(_NO_SOCKETCAN is not None, reason=f"socketcan: {_NO_SOCKETCAN}")
 class TestSocketcanLink(_ProcessDrives):
     """Run for real in the SocketCAN VM lane (scripts/vm-socketcan): qemu's software
-    emulation costs ~100x native per frame, so the emulation vehicle's timing (100 Hz
-    motion, 50 ms encoder period, wider watchdogs) and a later, longer lean (the drives
-    come up later; the feedback window holds > 100 rows at 100 Hz)."""
+    emulation costs ~100x native per frame, so the emulation vehicle's timing (50 Hz
+    motion, 100 ms encoder period, wider watchdogs) and a later, longer lean (the drives
+    come up later; the feedback window holds > 100 rows at 50 Hz; 1.4 s to stop)."""
 
     INTERFACE = "socketcan"
     VEHICLE = load_vehicle("qolo_vm")
-    LEAN = (3.0, 5.2)
-    END_S = 6.0
+    LEAN = (3.0, 6.2)
+    END_S = 7.6
 
     def channel(self) -> str:
         return "vcan0"

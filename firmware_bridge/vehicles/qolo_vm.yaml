@@ -28,7 +28,7 @@ intent:
   k1_mps_per_unit: 0.000625   # v_m = min(k1 * P, v_max): saturates at P = 2400
   k2_radps_per_unit: 0.000491 # w_m = min(k2 * P, w_max): saturates at P = 2400
 motion:
-  rate_hz: 100                # emulation (qolo: 500): ~260 frames/s on the bus in all
+  rate_hz: 50                 # emulation (qolo: 500): ~140 frames/s on the bus in all
   wall_spin_ns: 0             # emulation (qolo: 200 us): no busy-wait; 2 vCPUs for 3 processes
   jitter_bound_ns: 50000000   # emulation: p99 start jitter bound 50 ms (qolo: 0.5 ms)
 limits:
@@ -74,7 +74,7 @@ drive:
   startup_timeout_s: 30.0     # emulation (qolo: 2.0)
   command_watchdog_s: 2.0     # emulation (qolo: 0.1); drive-side: no Set_Input_Vel for this long -> idle
   heartbeat_period_s: 0.1
-  encoder_period_s: 0.05      # emulation (qolo: 0.01)
+  encoder_period_s: 0.1       # emulation (qolo: 0.01)
 can:
   interface: virtual           # hil run (simulated time); the VM lane gives --interface socketcan
   channel: qolo

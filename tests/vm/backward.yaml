@@ -12,5 +12,5 @@ thumbs:
   - {t_s: 1.5, until_s: 5.5, left: 1.0}
 expect:
   - {name: gate opens at standstill, check: reaches, signal: backward_gate, value: 1, within_s: 0.5, from_s: 1.5}
-  - {name: hold-to-run stops, check: bounds, signal: v_cmd_mps, min: 0, max: 0, from_s: 5.2}
-  - {name: gate closed after release, check: bounds, signal: backward_gate, max: 0, from_s: 5.8}
+  - {name: hold-to-run stops, check: bounds, signal: v_cmd_mps, min: 0, max: 0, from_s: 5.6}
+  - {name: gate closed after release, check: bounds, signal: backward_gate, max: 0, from_s: 6.0}

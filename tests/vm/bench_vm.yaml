@@ -1,7 +1,7 @@
 # Bench check bounds for the SocketCAN VM lane (hil bench --bench-config), with the
 # emulation vehicle qolo_vm: under qemu software emulation a frame costs 0.5-5 ms and
-# the guest stalls for tens of ms (~0.5 s on a busy host); encoder feedback comes every 50 ms (qolo: 10 ms).
-latency_max_s: 1.0             # default 0.15: one 50 ms encoder period plus emulation stalls
+# the guest stalls for tens of ms (~0.5 s on a busy host); encoder feedback comes every 100 ms (qolo: 10 ms).
+latency_max_s: 1.0             # default 0.15: one 100 ms encoder period plus emulation stalls
 rate_tolerance_frac: 0.6       # default 0.25
 tracking_max_out_fraction: 0.1 # default 0.02
 max_overrun_fraction: 0.2      # default 0.01
