@@ -23,6 +23,7 @@ frame) are reported but are not pass criteria; safety, tracking and link checks 
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import select
@@ -54,6 +55,8 @@ DBC = ROOT / "firmware_bridge" / "can" / "odrive_can_simple.dbc"
 SCALE = 0.25                 # the bench's default limits scale, restated
 V_MAX_MPS = 1.5              # qolo_vm.yaml limits, restated
 V_BACK_MAX_MPS = 0.7
+A_EMERGENCY_MPS2 = 3.0       # kept unscaled by the bench
+T_S = 1 / 50                 # qolo_vm motion period
 TIMING_CHECKS = {"cycle.jitter", "bench.loop.overruns", "bench.loop.sample_to_frame"}
 HOST_CMDS = (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE)
 START_TIMEOUT_S = 180.0      # a process's first line (python start-up under emulation)
@@ -62,7 +65,7 @@ BENCH_TIMEOUT_S = 300.0      # one hil bench process, start-up included
 #: faults) and the drives' command watchdog (2.0 s, they stop by themselves)
 OUTAGE_S = 4.0
 #: motor turns/s above which the drive simulator's status line means "driving"
-DRIVING_TURNS_S = 2.0
+DRIVING_TURNS_S = 1.0
 
 
 def _unusable() -> str | None:
@@ -161,11 +164,15 @@ def drive_sim(procs: list[Proc], channel: str, node_ids: str | None = None) -> P
     return p
 
 
-def wait_driving(sim: Proc, side: str, timeout_s: float) -> None:
-    """Until the simulator's status line shows drive ``side`` ("L"/"R") turning."""
+def wait_driving(sim: Proc, side: str, timeout_s: float, bench: Proc) -> None:
+    """Until the simulator's status line shows drive ``side`` ("L"/"R") turning; fails at
+    once when ``bench`` ends first."""
     rx = re.compile(rf"\b{side}\[\d+\] CLOSED_LOOP_CONTROL \S+ vel=([+-][\d.]+)t/s")
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
+        if bench.p.poll() is not None:
+            pytest.fail(f"hil bench ended (exit {bench.p.returncode}) before drive {side} "
+                        f"drove: {bench.stderr()[-1500:]} {bench.lines[-8:]}")
         for line in list(sim.lines):
             m = rx.search(line)
             if m and abs(float(m.group(1))) > DRIVING_TURNS_S:
@@ -308,14 +315,20 @@ def assert_safe_stop_after_fault(scn: dict, side: str, stderr: str) -> None:
     node = 1 if side == "right" else 0
     assert f"drive {side} (node {node})" in c["bench.drive_fault"]["detail"], \
         c["bench.drive_fault"]
-    assert c["stop.fault"]["verdict"] == "pass", (c["stop.fault"], stderr[-2000:])
+    # stop.fault's bound is wall-clock (|v|/a_emergency + T): a late tick of the emulated
+    # loop can break it while the ramp is right; the ramp is judged in motion ticks by
+    # assert_stop_reached_zero, and this check must at least have seen the stop done
+    assert c["stop.fault"]["verdict"] == "pass" or "done after" in c["stop.fault"]["detail"], (
+        c["stop.fault"], stderr[-2000:])
     for name in ("speed.v_max", "gate.v_ref", "interlock.start"):
         assert c[name]["verdict"] == "pass", c[name]
     assert scn["bench"]["ended"]["reason"] == "drive fault", scn["bench"]["ended"]
 
 
 def assert_stop_reached_zero(folder: Path) -> None:
-    """After the latch, the command ramps to zero and stays there."""
+    """After the latch, the command ramps to zero at the emergency deceleration, counted in
+    motion ticks (rows of signals.csv: independent of how late the emulated loop ran
+    them), and stays there."""
     cols = columns(folder)
     latched = cols["fault_latched"].astype(float) > 0
     assert latched.any(), "no fault latched"
@@ -324,6 +337,8 @@ def assert_stop_reached_zero(folder: Path) -> None:
     assert v[:i].max() > 0.8 * SCALE * V_MAX_MPS, "it was not driving before the fault"
     zero = np.flatnonzero(v[i:] == 0.0)
     assert zero.size, "the command never reached zero after the fault"
+    bound = math.ceil(abs(v[i - 1]) / (A_EMERGENCY_MPS2 * T_S)) + 1
+    assert int(zero[0]) <= bound, f"{int(zero[0])} ticks to zero, bound {bound}"
     assert np.all(v[i + int(zero[0]):] == 0.0), "the command left zero after the stop"
 
 
@@ -374,7 +389,7 @@ def test_bench_drive_killed_mid_run_stops_safely(tmp_path: Path, procs: list[Pro
     right = drive_sim(procs, "vcan0", node_ids="41,1")   # the right drive
     out = tmp_path / "out"
     b = bench(procs, ["lean_long.yaml"], out)
-    wait_driving(right, "R", BENCH_TIMEOUT_S)
+    wait_driving(right, "R", BENCH_TIMEOUT_S, b)
     right.p.kill()
     rc, stderr = finish(b)
     witness = dump.stop()
@@ -426,14 +441,15 @@ def test_kernel_gateway_drops_the_right_drive_frames(tmp_path: Path, procs: list
     sim = drive_sim(procs, "vcan1")
     out = tmp_path / "out"
     b = bench(procs, ["lean_long.yaml"], out, channel="vcan0")
-    wait_driving(sim, "R", BENCH_TIMEOUT_S)
+    wait_driving(sim, "R", BENCH_TIMEOUT_S, b)
     _cangw("-D", "-s", "vcan1", "-d", "vcan0", "-e", *NODE1)   # the kernel drops node 1's
     routes = _routes()
     rc, stderr = finish(b)
     witness = dump.stop()
     keep(out, "cangw_drop")
     keep(dump.path, "cangw_drop/candump_vcan1.log")
-    assert routes.count("cangw -A") == 2 and "020:7E0" not in routes.replace(" ", ""), routes
+    left = [line for line in routes.splitlines() if "cangw -A" in line]
+    assert len(left) == 2 and not any("020:" in line for line in left), routes
     assert rc == 1, stderr[-2000:]
     scn = report(out)["scenarios"][0]
     assert_safe_stop_after_fault(scn, "right", stderr)
@@ -450,7 +466,7 @@ def test_kernel_netem_loss_stops_safely(tmp_path: Path, procs: list[Proc]) -> No
     sim = drive_sim(procs, "vcan0")
     out = tmp_path / "out"
     b = bench(procs, ["lean_long.yaml"], out)
-    wait_driving(sim, "R", BENCH_TIMEOUT_S)
+    wait_driving(sim, "R", BENCH_TIMEOUT_S, b)
     subprocess.run(["tc", "qdisc", "add", "dev", "vcan0", "root", "netem", "loss", "100%"],
                    check=True, timeout=10)
     try:
