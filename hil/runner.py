@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,14 +33,16 @@ from hil.expectations import evaluate
 from hil.golden import compare_golden, golden_path, stream_digest, write_golden
 from hil.interruption import raise_if_stopped, stop_requested, stopping
 from hil.lap import course_outcome, lap_metrics
-from hil.live import LiveTrace
 from hil.metrics import metrics_from_columns
 from hil.replay_adc import ReplayAdc
 from hil.report import ScenarioResult
 from hil.rig import Rig, TimedAction
 from hil.signals import Event, Signals
 from hil.stimulus import build_stimulus, sweep_recordings
-from hil.trace_rerun import CourseMarker, TraceWriter
+
+if TYPE_CHECKING:  # the Rerun SDK is imported only when a trace is written (~half the
+    # start-up of a CLI process that writes none)
+    from hil.trace_rerun import TraceWriter
 
 NS_PER_S = 1_000_000_000
 
@@ -185,8 +187,8 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
               on_chunk=trace.write_chunk if trace is not None else None)
     rig.add_actions(drive_actions(rig, scn))
     rig.add_tasks()
-    if isinstance(trace, LiveTrace):
-        trace.attach(sched, rig.recorder)
+    if trace is not None and opts.live_url is not None:
+        trace.attach(sched, rig.recorder)  # type: ignore[attr-defined]  # a LiveTrace
     if isinstance(adc, ClosedLoopAdc):
         adc.bind(rig.plant, sched.stop if opts.stop_after_lap else None)
     end_ns = _ns(scn.duration_s)
@@ -239,10 +241,12 @@ def open_trace(scn: sc.Scenario, out_dir: Path, name: str, vehicle: VehicleConfi
                profile: RiderProfile, *, live_url: str | None = None) -> TraceWriter:
     """The streaming Rerun trace of a run, ``out_dir/trace.rrd``; with ``live_url`` a
     :class:`~hil.live.LiveTrace` (same methods) that also streams to that viewer."""
+    from hil.trace_rerun import CourseMarker, TraceWriter  # the Rerun SDK only when tracing
     if live_url is not None:
+        from hil.live import LiveTrace
         return LiveTrace(out_dir / "trace.rrd", live_url, scenario_name=name,  # type: ignore[return-value]
                          vehicle=vehicle, profile=profile, adc_channels=vehicle.channels,
-                         course_markers=[CourseMarker(m.x_m, m.y_m, m.name) for m in scn.course])
+                         course_markers=[CourseMarker(m.x_m, m.y_m, m.name) for m in scn.markers])
     return TraceWriter(out_dir / "trace.rrd", scenario_name=name, vehicle=vehicle,
                        profile=profile, adc_channels=vehicle.channels,
                        course_markers=[CourseMarker(m.x_m, m.y_m, m.name) for m in scn.markers])
