@@ -287,6 +287,7 @@ class Scenario(_Strict):
         own = [e.name for e in self.expect]
         return tuple(check_name(n, own) or n for n in self.expect_failures)
 
+    @property
     def markers(self) -> list[Marker]:
         """The course's points for the trace: the listed ones, or a named course's
         markers and gates."""

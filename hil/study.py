@@ -127,6 +127,7 @@ def plan_trials(course: str, riders: Sequence[str], interfaces: Sequence[str], t
                     "seed": s,
                     "rider": {"closed_loop": {"body": rider}},
                     "course": course,
+                    "golden": "none",  # a trial is judged by its course checks and metrics
                 }
                 if iface == "torso":
                     doc["calibrate"] = dict(_CALIBRATE)

@@ -13,8 +13,8 @@ from typing import Any
 
 from firmware_bridge.config import load_vehicle_and_profile
 from hil.capture_check import prepare_check, run_check
-from hil.cli.common import make_output_dir
 from hil.console import print_checks, print_summary
+from hil.outdir import claim_output_dir
 from hil.report import write_junit_xml, write_report_json
 from hil.status_frames import default_decoder
 from hil.suite import timestamp_dir
@@ -40,6 +40,8 @@ def add_subparser(sub: Any) -> None:
                    help="a YAML file with `expect:` entries, as in a scenario")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default runs/<timestamp>/)")
+    p.add_argument("--force", action="store_true",
+                   help="write into an --out folder that is not empty")
     p.add_argument("--no-trace", action="store_true", help="do not write trace.rrd")
     p.set_defaults(func=_do_check_log)
 
@@ -49,7 +51,7 @@ def _do_check_log(args: argparse.Namespace) -> int:
     prep = prepare_check(args.capture, vehicle, profile, expect_path=args.expect,
                          status=default_decoder())
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
-    make_output_dir(out)
+    claim_output_dir(out, force=args.force)
     res = run_check(prep, out / prep.name, trace=not args.no_trace)
     meta = {"command": "check-log", "capture": str(args.capture), "vehicle": vehicle.name,
             "expect": None if args.expect is None else str(args.expect), "out": str(out),

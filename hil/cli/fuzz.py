@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from hil.campaign import run_fuzz, write_reports
-from hil.cli.common import make_output_dir
 from hil.executors import add_executor_args, make_executor
 from hil.fuzz import DEFAULT_DURATION_S, make_spec
+from hil.outdir import claim_output_dir
 from hil.report import ScenarioResult, format_summary_table
 from hil.runner import RunOptions
 from hil.scenario import DEFAULT_RIDER
@@ -54,6 +54,8 @@ def add_subparser(sub: Any) -> None:
     add_executor_args(p)
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default runs/<timestamp>/)")
+    p.add_argument("--force", action="store_true",
+                   help="write into an --out folder that is not empty")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_do_fuzz)
 
@@ -81,7 +83,7 @@ def _do_fuzz(args: argparse.Namespace) -> int:
         return 2
     executor = make_executor(args.executor, args.jobs, args.address)  # before any output
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
-    make_output_dir(out)
+    claim_output_dir(out, force=args.force)
     opts = RunOptions(trace=args.trace, can_log_suffix=".blf" if args.trace else None)
     t0 = time.monotonic()
     quiet = args.quiet

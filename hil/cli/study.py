@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from firmware_bridge.errors import ConfigError
-from hil.cli.common import make_output_dir
 from hil.course import build_course, course_spec
+from hil.outdir import claim_output_dir
 from hil.runner import RunOptions
 from hil.study import (
     INTERFACE_VEHICLES,
@@ -38,7 +38,7 @@ def add_subparser(sub: Any) -> None:
         help="the paper's figure-8 study with closed-loop riders (torso bar vs joystick)",
         description="Run riders x interfaces x trials of closed-loop riders round a course; "
         "print T, J, F per interface beside the paper's, with a Wilcoxon signed-rank test "
-        "over riders; write study.json, a signals.csv per trial and PNG plots.",
+        "over riders; write study.json, a signals.csv and a Rerun trace per trial and PNG plots.",
     )
     p.add_argument("course", metavar="COURSE", help="the course (figure8)")
     p.add_argument("--riders", default="all", help="all (p1..p8) or a comma list")
@@ -50,6 +50,10 @@ def add_subparser(sub: Any) -> None:
                    help="run in N worker processes")
     p.add_argument("--out", type=Path, default=None, help="output folder (default "
                    "runs/study-<timestamp>/)")
+    p.add_argument("--force", action="store_true",
+                   help="write into an --out folder that is not empty")
+    p.add_argument("--no-trace", action="store_true",
+                   help="no Rerun trace.rrd per trial (signals.csv only; faster)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_do_study)
 
@@ -63,11 +67,11 @@ def _do_study(args: argparse.Namespace) -> int:
     riders = parse_riders(args.riders)
     interfaces = parse_interfaces(args.interfaces)
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
-    make_output_dir(out)
+    claim_output_dir(out, force=args.force)
     trials = plan_trials(args.course, riders, interfaces, args.trials, args.seed,
                          out / "scenarios")
     entries = load_suite([t.scenario for t in trials])  # validated before anything runs
-    opts = RunOptions(trace=False, can_log_suffix=None, stop_after_lap=True)
+    opts = RunOptions(trace=not args.no_trace, can_log_suffix=None, stop_after_lap=True)
     t0 = time.perf_counter()
 
     def progress(done: int, total: int, res: Any) -> None:

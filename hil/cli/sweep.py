@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from hil.campaign import write_reports
-from hil.cli.common import make_output_dir
 from hil.executors import Task, add_executor_args, make_executor
+from hil.outdir import claim_output_dir
 from hil.report import ScenarioResult
 from hil.runner import RunOptions
 from hil.suite import timestamp_dir
@@ -35,6 +35,8 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--trace", action="store_true", help="write trace.rrd and the CAN log per run")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default runs/<timestamp>/)")
+    p.add_argument("--force", action="store_true",
+                   help="write into an --out folder that is not empty")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_do_sweep)
 
@@ -43,7 +45,7 @@ def _do_sweep(args: argparse.Namespace) -> int:
     sw, scenarios, cells = load_sweep(args.sweep)
     executor = make_executor(args.executor, args.jobs, args.address)  # before any output
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
-    make_output_dir(out)
+    claim_output_dir(out, force=args.force)
     with executor:
         runs = write_runs(args.sweep, sw, scenarios, cells, out)
         tasks = [Task(i, r.path, out / r.out_name) for i, r in enumerate(runs)]
