@@ -204,6 +204,83 @@ class DriveConfig(_Strict):
         return self
 
 
+#: a CiA 402 PDO mapping entry: object index and sub-index in hex, ``"6040:00"``
+OdEntry = Annotated[str, Field(pattern=r"^[0-9A-Fa-f]{4}:[0-9A-Fa-f]{2}$")]
+
+
+class Cia402PdoConfig(_Strict):
+    """The PDO mapping written to each CiA 402 drive at start-up (objects as ``"6040:00"``).
+
+    ``rpdo1`` (host to drive, every motion tick) must hold the controlword 6040h and
+    the target velocity 60FFh; ``tpdo1`` (drive to host, every ``feedback_period_s``)
+    the statusword 6041h and the velocity actual value 606Ch; ``tpdo2`` (same period)
+    may hold more (the position actual value 6064h) or be empty (disabled). Each must
+    fit in 8 bytes (checked against the EDS at load).
+    """
+
+    rpdo1: list[OdEntry] = Field(min_length=1, max_length=8)
+    tpdo1: list[OdEntry] = Field(min_length=1, max_length=8)
+    tpdo2: list[OdEntry] = Field(max_length=8)
+
+
+class Cia402DriveConfig(_Strict):
+    """Two CiA 402 drives over CANopen (``drive.protocol: cia402``); see docs/cia402.md.
+
+    The EDS (``eds_path``, relative to the vehicle file, or a file name shipped in
+    ``firmware_bridge/can/cia402/``) is parsed and checked at load.
+    """
+
+    protocol: Literal["cia402"]
+    eds_path: str = Field(min_length=1)
+    mode_of_operation: Literal["profile_velocity", "cyclic_sync_velocity"]
+    node_ids: WheelPair
+    wheel_signs: WheelPair
+    velocity_unit: Literal["rpm", "increments_per_s"]
+    increments_per_rev: PosInt | None  # encoder increments per motor revolution
+    heartbeat_timeout_s: PosFloat
+    feedback_timeout_s: PosFloat
+    startup_timeout_s: PosFloat
+    sdo_timeout_s: PosFloat            # one SDO request's response, at start-up
+    command_watchdog_s: PosFloat       # drive side: RPDO1 event timer (deadline)
+    heartbeat_period_s: PosFloat       # 1017h producer heartbeat time
+    feedback_period_s: PosFloat        # TPDO event timer, or every n-th SYNC (cyclic sync)
+    sync_period_s: PosFloat | None     # the SYNC the host produces (cyclic sync velocity)
+    pdo: Cia402PdoConfig
+    bus_load_max: Annotated[float, Field(gt=0, le=1)]  # worst-case stuffing, fraction
+
+    @model_validator(mode="after")
+    def _check(self) -> Cia402DriveConfig:
+        for side in ("left", "right"):
+            nid = getattr(self.node_ids, side)
+            if not 1 <= nid <= 127:
+                raise ValueError(f"node_ids.{side} must be in 1..127 (CANopen node id)")
+            if getattr(self.wheel_signs, side) not in (-1, 1):
+                raise ValueError(f"wheel_signs.{side} must be +1 or -1")
+        if self.node_ids.left == self.node_ids.right:
+            raise ValueError(f"node_ids: node id clash, left and right are both "
+                             f"{self.node_ids.left}")
+        if self.heartbeat_timeout_s <= self.heartbeat_period_s:
+            raise ValueError("heartbeat_timeout_s must exceed heartbeat_period_s")
+        if self.feedback_timeout_s <= self.feedback_period_s:
+            raise ValueError("feedback_timeout_s must exceed feedback_period_s")
+        if self.mode_of_operation == "cyclic_sync_velocity":
+            if self.sync_period_s is None:
+                raise ValueError("sync_period_s is required for cyclic_sync_velocity")
+            n = self.feedback_period_s / self.sync_period_s
+            if not 1 <= round(n) <= 240 or abs(n - round(n)) > 1e-9:
+                raise ValueError("feedback_period_s must be 1..240 times sync_period_s (the "
+                                 "TPDOs go on every n-th SYNC)")
+        if self.velocity_unit == "increments_per_s" and self.increments_per_rev is None:
+            raise ValueError("increments_per_rev is required for velocity_unit increments_per_s")
+        for name, ms in (("heartbeat_period_s", self.heartbeat_period_s),
+                         ("command_watchdog_s", self.command_watchdog_s),
+                         ("feedback_period_s", self.feedback_period_s)):
+            if not 0.001 <= ms <= 65.535 or abs(ms * 1000 - round(ms * 1000)) > 1e-9:
+                raise ValueError(f"{name} must be a whole number of ms in 1..65535 "
+                                 "(a 16-bit ms object)")
+        return self
+
+
 class CanConfig(_Strict):
     """The python-can bus: interface by name, channel, bitrate, interface options."""
 
@@ -227,7 +304,7 @@ class VehicleConfig(_Strict):
     geometry: GeometryConfig
     safety: SafetyConfig
     calibration: CalibrationConfig
-    drive: DriveConfig
+    drive: Annotated[DriveConfig | Cia402DriveConfig, Field(discriminator="protocol")]
     can: CanConfig
     nominal_profile: str = Field(min_length=1)
 
@@ -351,13 +428,33 @@ def load_vehicle(name_or_path: str | Path) -> VehicleConfig:
     Raises:
         ConfigError: one line naming the file, the key path and what was expected.
     """
-    return load_model(resolve_vehicle_path(name_or_path), VehicleConfig)
+    return _load_vehicle_file(resolve_vehicle_path(name_or_path))
+
+
+def _load_vehicle_file(vpath: Path) -> VehicleConfig:
+    """Validate a vehicle file, then the drive protocol's own files (a CiA 402 EDS).
+
+    Raises:
+        ConfigError: one line naming the file, the key path and what was expected.
+    """
+    vehicle = load_model(vpath, VehicleConfig)
+    if vehicle.drive.protocol != "odrive_can_simple":
+        from firmware_bridge.can import check_drive_config  # lazy: only that protocol's files
+        try:
+            vehicle = check_drive_config(vehicle, vpath)
+        except ConfigError as err:
+            if err.line is not None or not err.key:
+                raise
+            _, node = read_yaml(vpath)
+            raise ConfigError(err.file, err.key, err.expected,
+                              line=key_line(node, err.key)) from None
+    return vehicle
 
 
 def nominal_profile_path(vehicle_name_or_path: str | Path) -> Path:
     """The nominal profile file that ships beside a vehicle file."""
     vpath = resolve_vehicle_path(vehicle_name_or_path)
-    vehicle = load_model(vpath, VehicleConfig)
+    vehicle = _load_vehicle_file(vpath)
     return (vpath.parent / vehicle.nominal_profile).resolve()
 
 
@@ -383,13 +480,13 @@ def load_vehicle_and_profile(
 ) -> tuple[VehicleConfig, RiderProfile]:
     """Vehicle plus profile (the vehicle's nominal one when ``profile`` is None)."""
     vpath = resolve_vehicle_path(vehicle)
-    veh = load_model(vpath, VehicleConfig)
+    veh = _load_vehicle_file(vpath)
     ppath = Path(profile) if profile is not None else vpath.parent / veh.nominal_profile
     return veh, load_profile(ppath, veh)
 
 
 __all__ = [
-    "AdcConfig", "CalibrationConfig", "CanConfig", "ColumnConfig", "DriveConfig",
+    "AdcConfig", "CalibrationConfig", "CanConfig", "Cia402DriveConfig", "Cia402PdoConfig", "ColumnConfig", "DriveConfig",
     "GeometryConfig", "IntentConfig", "LimitsConfig", "MotionConfig", "RiderProfile",
     "SafetyConfig", "SensorsConfig", "VehicleConfig", "load_profile", "load_vehicle",
     "load_vehicle_and_profile", "nominal_profile_path", "resolve_vehicle_path",

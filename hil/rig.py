@@ -28,7 +28,7 @@ import numpy as np
 from firmware_bridge.adc import AdcSource
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.log import CanLog
-from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
 from firmware_bridge.scheduler import Scheduler
@@ -52,6 +52,15 @@ def _tee(log: Callable[[can.Message], None] | None,
         log(msg)
         tap(msg)
     return both
+
+
+def make_sim_pair(bus: can.BusABC, vehicle: VehicleConfig, *, rng: np.random.Generator,
+                  tick_rate_hz: int, params: SimDriveParams | None = None) -> Any:
+    """The two simulated drives speaking ``vehicle.drive.protocol``."""
+    if vehicle.drive.protocol == "cia402":
+        from hil.cia402_sim import Cia402SimPair
+        return Cia402SimPair(bus, vehicle, rng=rng, tick_rate_hz=tick_rate_hz, params=params)
+    return DriveSimPair(bus, vehicle, rng=rng, tick_rate_hz=tick_rate_hz, params=params)
 
 
 class SendFailureBus:
@@ -147,17 +156,16 @@ class Rig:
         self.can_log = CanLog(can_log_path) if can_log_path is not None else None
         self.bus = open_bus(can_cfg)
         self.sim_bus: can.BusABC | None = None
-        self.sims: DriveSimPair | None = None
+        self.sims: Any = None  # DriveSimPair or Cia402SimPair
         if simulate_drives:
             self.sim_bus = open_bus(can_cfg)
-            self.sims = DriveSimPair(self.sim_bus, vehicle, rng=rng,
-                                     tick_rate_hz=vehicle.motion.rate_hz, params=sim_params)
+            self.sims = make_sim_pair(self.sim_bus, vehicle, rng=rng,
+                                      tick_rate_hz=vehicle.motion.rate_hz, params=sim_params)
         self.link_bus = SendFailureBus(self.bus)
         #: every frame the protocol sends or receives, for the trace's bus statistics
         self.frame_stats = FrameStats() if frame_stats else None
         tap = _tee(self.frame_stats, frame_tap)
-        self.drives = OdriveCanSimple(self.link_bus, vehicle.drive, vehicle.geometry,  # type: ignore[arg-type]
-                                      log=_tee(self.can_log, tap))
+        self.drives = make_drive_protocol(vehicle, self.link_bus, log=_tee(self.can_log, tap))
         self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk)
         self.controller = Controller(vehicle, profile, adc, self.drives,
                                      on_transition=self._on_transition)

@@ -171,6 +171,38 @@ class FrameCorrupt(_DriveFault):
     fraction: PosFraction
 
 
+class DriveEmcy(_DriveFault):
+    """CiA 402: the drive sends an EMCY with ``emcy_code`` and enters Fault."""
+
+    kind: Literal["drive_emcy"]
+    emcy_code: int = Field(0x2310, gt=0, le=0xFFFF)
+
+
+class DriveHeartbeatStop(_DriveFault):
+    """CiA 402: the drive's heartbeat producer stops (its PDOs go on)."""
+
+    kind: Literal["drive_heartbeat_stop"]
+
+
+class DriveStaysDisabled(_DriveFault):
+    """CiA 402: the drive ignores Shutdown and stays in Switch on disabled (acts at start-up)."""
+
+    kind: Literal["drive_stays_disabled"]
+
+
+class DriveSdoAbort(_DriveFault):
+    """CiA 402: the drive aborts SDO writes to object ``index`` (acts at start-up)."""
+
+    kind: Literal["drive_sdo_abort"]
+    index: int = Field(0x6060, ge=0x1000, le=0xFFFF)
+    abort_code: int = Field(0x06090030, gt=0, le=0xFFFFFFFF)
+
+
+#: fault kinds only a CiA 402 drive has
+CIA402_FAULT_KINDS = ("drive_emcy", "drive_heartbeat_stop", "drive_stays_disabled",
+                      "drive_sdo_abort")
+
+
 class CanSendFailure(_Fault):
     """The controller's CAN sends fail."""
 
@@ -179,7 +211,8 @@ class CanSendFailure(_Fault):
 
 SensorFault = SensorStuck | SensorNan | SensorOutOfRange | SensorStale
 SENSOR_FAULTS = (SensorStuck, SensorNan, SensorOutOfRange, SensorStale)
-DriveFault = DriveSilent | DriveErrorFault | DriveNoFeedback | FrameLoss | FrameCorrupt
+DriveFault = (DriveSilent | DriveErrorFault | DriveNoFeedback | FrameLoss | FrameCorrupt
+              | DriveEmcy | DriveHeartbeatStop | DriveStaysDisabled | DriveSdoAbort)
 Fault = Annotated[SensorFault | DriveFault | CanSendFailure, Field(discriminator="kind")]
 FAULT_KINDS: tuple[str, ...] = (
     "sensor_stuck", "sensor_nan", "sensor_out_of_range", "sensor_stale", "drive_silent",
@@ -193,6 +226,13 @@ def drive_sim_fault(f: DriveFault) -> tuple[str, str, dict[str, Any]]:
         return "error", f.side, {"axis_error": int(AxisError[f.code])}
     if isinstance(f, FrameLoss | FrameCorrupt):
         return ("drop" if isinstance(f, FrameLoss) else "corrupt"), f.side, {"p": f.fraction}
+    if isinstance(f, DriveEmcy):
+        return "error", f.side, {"emcy_code": f.emcy_code}
+    if isinstance(f, DriveSdoAbort):
+        return "sdo_abort", f.side, {"index": f.index, "code": f.abort_code}
+    if isinstance(f, DriveHeartbeatStop | DriveStaysDisabled):
+        return ("heartbeat_stop" if isinstance(f, DriveHeartbeatStop) else "stay_disabled"
+                ), f.side, {}
     return ("silent" if isinstance(f, DriveSilent) else "no_feedback"), f.side, {}
 
 
@@ -285,8 +325,8 @@ def _first_error(path: Path, node: Any, err: pydantic.ValidationError) -> Config
         loc = loc[:2] + loc[3:]
     if first["type"].startswith("union_tag_") and loc[:1] == ("faults",):
         kind = first.get("ctx", {}).get("tag")
-        return _error(path, node, (*loc, "kind"),
-                      f"expected kind: one of {', '.join(FAULT_KINDS)}", kind)
+        kinds = ", ".join((*FAULT_KINDS, *CIA402_FAULT_KINDS))
+        return _error(path, node, (*loc, "kind"), f"expected kind: one of {kinds}", kind)
     detail = InitErrorDetails(type=first["type"], loc=loc, input=first.get("input"))
     if "ctx" in first:
         detail["ctx"] = first["ctx"]
@@ -383,6 +423,9 @@ def _check_names(scn: Scenario, vehicle: VehicleConfig, rider: RiderSpec) -> Non
                 raise _Bad(("input", i, "channels", ch), f"unknown channel, expected {known}")
     lo, hi = vehicle.adc.min_value, vehicle.adc.saturation_value
     for i, f in enumerate(scn.faults):
+        if f.kind in CIA402_FAULT_KINDS and vehicle.drive.protocol != "cia402":
+            raise _Bad(("faults", i, "kind"), f"a CiA 402 fault; vehicle {vehicle.name!r} has "
+                       f"drive.protocol {vehicle.drive.protocol}", f.kind)
         fch = getattr(f, "channel", None)
         if fch is not None and fch not in chans:
             raise _Bad(("faults", i, "channel"), f"unknown channel, expected {known}", fch)
@@ -476,7 +519,7 @@ def scenario_json_schema() -> dict[str, Any]:
 
 
 __all__ = [
-    "AXIS_ERROR_NAMES", "FAULT_KINDS", "POSTURE_PRESSURE", "SENSOR_FAULTS", "Calibrate",
+    "AXIS_ERROR_NAMES", "CIA402_FAULT_KINDS", "FAULT_KINDS", "POSTURE_PRESSURE", "SENSOR_FAULTS", "Calibrate",
     "CanSendFailure",
     "DriveErrorFault", "DriveFault", "DriveNoFeedback", "DriveSilent", "Fault", "FrameCorrupt",
     "FrameLoss", "Marker", "Posture", "Resolved", "Scenario", "Segment", "SensorFault",

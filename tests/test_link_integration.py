@@ -54,10 +54,10 @@ import pytest
 import yaml
 from can_env import udp_multicast_unusable, unique_udp_group, vcan0_unusable
 
+from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.can.bus import open_bus
-from firmware_bridge.can.odrive import OdriveCanSimple
-from firmware_bridge.can.protocol import DriveSide
+from firmware_bridge.can.protocol import DriveFeedback, DriveSide
 from firmware_bridge.clock import SimClock, WallClock
 from firmware_bridge.config import (
     CanConfig,
@@ -69,10 +69,9 @@ from firmware_bridge.controller import Controller
 from firmware_bridge.errors import CanLinkError
 from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState as S
-from hil.drive_sim import DriveSimPair
 from hil.replay_adc import ReplayAdc, sample_times_ns
 from hil.rider import RiderModel, load_rider
-from hil.rig import Rig, TimedAction
+from hil.rig import Rig, TimedAction, make_sim_pair
 
 VEHICLE, PROFILE = load_vehicle_and_profile("qolo")
 #: the cross-process runs share this machine's two cores with the test process and
@@ -117,6 +116,12 @@ class _LinkContract:
         """python-can interface options of the contract's bus (none by default)."""
         return {}
 
+    @staticmethod
+    def idle(fb: DriveFeedback) -> bool:
+        """The drive reports it is not driving (ODrive: IDLE; a CiA 402 subclass: not
+        running)."""
+        return fb.axis_state == IDLE
+
     def test_startup_driving_feedback_shutdown(self) -> None:
         can_cfg = CanConfig(interface=self.INTERFACE, channel=self.channel(), bitrate=500_000,
                             options=self.options())
@@ -132,7 +137,7 @@ class _LinkContract:
 
     def _contract(self, bus: can.BusABC, sched: Scheduler) -> None:
         vehicle = self.VEHICLE
-        drives = OdriveCanSimple(bus, vehicle.drive, vehicle.geometry)
+        drives = make_drive_protocol(vehicle, bus)
         adc = rider_adc(vehicle, self.LEAN, 0.6, self.END_S)
         c = Controller(vehicle, PROFILE, adc, drives)
         fb = (drives.feedback(DriveSide.LEFT), drives.feedback(DriveSide.RIGHT))
@@ -174,7 +179,7 @@ class _LinkContract:
         now = sched.clock.now_ns()
         drives.stop(now)
         sched.run(now + 300_000_000)
-        assert fb[0].axis_state == IDLE and fb[1].axis_state == IDLE
+        assert self.idle(fb[0]) and self.idle(fb[1])
         assert fb[0].heartbeat_t_ns is not None and fb[0].heartbeat_t_ns > now
         assert drives.counters.rx_bad_length == drives.counters.rx_unknown == 0
 
@@ -188,8 +193,8 @@ class TestVirtualLink(_LinkContract):
 
     def start_drives(self, can_cfg: CanConfig, sched: Scheduler) -> Callable[[], None]:
         sim_bus = open_bus(can_cfg)
-        pair = DriveSimPair(sim_bus, self.VEHICLE, rng=np.random.default_rng(0),
-                            tick_rate_hz=500)
+        pair = make_sim_pair(sim_bus, self.VEHICLE, rng=np.random.default_rng(0),
+                             tick_rate_hz=500)
         pair.add_to(sched, order=10)
         return sim_bus.shutdown
 
@@ -203,10 +208,11 @@ class _ProcessDrives(_LinkContract):
         folder = Path(tempfile.mkdtemp(prefix="link-vehicle-"))
         vehicle_file = folder / "qolo_relaxed.yaml"
         data = self.VEHICLE.model_dump(mode="json")
-        data["nominal_profile"] = str(nominal_profile_path("qolo"))
+        data["nominal_profile"] = str(nominal_profile_path(self.VEHICLE.name))
         vehicle_file.write_text(yaml.safe_dump(data, sort_keys=False))
         args = ["drive-sim", "--interface", self.INTERFACE, "--channel", str(can_cfg.channel),
-                "--vehicle", str(vehicle_file), "--duration", "60", "--status-period", "30"]
+                "--vehicle", str(vehicle_file), "--duration", "60", "--status-period", "30",
+                "--protocol", self.VEHICLE.drive.protocol]
         for key, value in can_cfg.options.items():
             args += ["--can-option", f"{key}={value}"]
         proc = None

@@ -14,6 +14,8 @@ from enum import StrEnum
 
 import can
 
+from firmware_bridge.faults import FaultCause
+
 
 class DriveSide(StrEnum):
     """Which wheel a drive turns."""
@@ -36,6 +38,12 @@ class DriveFeedback:
     heartbeat_t_ns: int | None = None
     encoder_t_ns: int | None = None
     wheel_radps: float = 0.0  # measured wheel speed, wheel frame, sign applied
+    # Protocol-neutral fields (the seam's target shape; CiA 402 fills these)
+    running: bool = False     # in velocity control (CiA 402 "Operation enabled")
+    faulted: bool = False     # the drive reports a fault (CiA 402 Fault, an EMCY)
+    error_code: int = 0       # the protocol's own code (CiA 402: the EMCY error code)
+    error_name: str = ""      # its name ("" when none)
+    feedback_t_ns: int | None = None  # now_ns of the poll that got the last speed feedback
 
 
 @dataclass(slots=True)
@@ -87,6 +95,7 @@ class StartupStatus:
 
     phase: StartupPhase
     message: str = ""
+    cause: FaultCause | None = None  # DRIVE_STARTUP_FAILED when failed (subject: the side)
 
     @property
     def ready(self) -> bool:
@@ -147,6 +156,10 @@ class DriveProtocol(ABC):
     @abstractmethod
     def estop(self, now_ns: int) -> None:
         """Emergency stop both drives. Raises CanLinkError."""
+
+    @abstractmethod
+    def reset_startup(self) -> None:
+        """Forget any start-up progress: the next :meth:`startup_step` starts over."""
 
     @abstractmethod
     def bus_state(self) -> can.BusState:

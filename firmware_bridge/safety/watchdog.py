@@ -26,7 +26,10 @@ from firmware_bridge.config import DriveConfig, VehicleConfig
 from firmware_bridge.safety.health import NS_PER_S, seconds_to_ns
 
 #: The axis state a running drive must report, per ``drive.protocol``.
-RUNNING_AXIS_STATE: dict[str, int] = {"odrive_can_simple": int(AxisState.CLOSED_LOOP_CONTROL)}
+RUNNING_AXIS_STATE: dict[str, int] = {"odrive_can_simple": int(AxisState.CLOSED_LOOP_CONTROL),
+                                      # CiA 402 maps its neutral feedback onto 1 = running
+                                      # until the watchdog reads the neutral fields
+                                      "cia402": 1}
 
 
 class DriveLinkStatus(Protocol):

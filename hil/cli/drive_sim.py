@@ -1,6 +1,7 @@
 """``hil drive-sim``: both simulated drives of a vehicle, in real time, on a CAN bus.
 
-Typical use: ``hil drive-sim --interface udp_multicast --vehicle qolo`` in one
+Typical use: ``hil drive-sim --interface udp_multicast --vehicle qolo`` (or
+``--vehicle qolo_cia402 --protocol cia402``: two canopen LocalNode drives) in one
 process and the controller on the same udp_multicast group in another. Runs
 until Ctrl-C / SIGTERM (or ``--duration``), prints a one-line status every
 ``--status-period`` seconds and exits 0.
@@ -24,6 +25,8 @@ from firmware_bridge.clock import Clock, WallClock
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import ConfigError, QoloError
 from hil.cli.common import parse_can_options
+from hil.cia402_sim import Cia402SimPair
+from hil.cia402_sim import FaultKind as Cia402FaultKind
 from hil.drive_sim import DriveSimPair, FaultKind, SimulatedDrive
 
 #: python-can's own default group; IPv6 and IPv4 both work on loopback here
@@ -63,7 +66,7 @@ def run_realtime(tick: Callable[[int], None], rate_hz: int, clock: Clock, *,
     return ticks
 
 
-def parse_fault(text: str) -> tuple[str, str, dict[str, Any]]:
+def parse_fault(text: str, protocol: str = "odrive_can_simple") -> tuple[str, str, dict[str, Any]]:
     """``KIND[:key=value[,key=value]][@left|@right]`` → (side, kind, params).
 
     Values are int (``0x20`` too), float, or text.
@@ -77,8 +80,9 @@ def parse_fault(text: str) -> tuple[str, str, dict[str, Any]]:
         if side not in ("left", "right"):
             raise ConfigError("--fault", side, "side must be left or right")
     kind, _, rest = text.partition(":")
-    if kind not in set(FaultKind):
-        raise ConfigError("--fault", kind, "one of " + ", ".join(FaultKind))
+    kinds = set(FaultKind) if protocol != "cia402" else set(Cia402FaultKind)
+    if kind not in kinds:
+        raise ConfigError("--fault", kind, "one of " + ", ".join(sorted(kinds)))
     params: dict[str, Any] = {}
     for item in filter(None, rest.split(",")):
         key, eq, value = item.partition("=")
@@ -97,8 +101,12 @@ def _value(text: str) -> Any:
     return text
 
 
-def _status_line(t_ns: int, pair: DriveSimPair) -> str:
-    def one(name: str, d: SimulatedDrive) -> str:
+def _status_line(t_ns: int, pair: Any) -> str:
+    def one(name: str, d: Any) -> str:
+        if not isinstance(d, SimulatedDrive):  # CiA 402
+            return (f"{name}[{d.node_id}] {d.state.label} nmt={d.node.nmt.state} "
+                    f"vel={d.vel_turns_s:+.2f}t/s rx={d.counters.rx_frames} "
+                    f"tx={d.counters.tx_frames} faults={','.join(d.faults) or '-'}")
         state = oc.AxisState(d.axis_state).name if d.axis_state in set(oc.AxisState) else "?"
         faults = ",".join(d.faults) or "-"
         return (f"{name}[{d.node_id}] {state} err=0x{d.axis_error:X} "
@@ -109,6 +117,9 @@ def _status_line(t_ns: int, pair: DriveSimPair) -> str:
 
 def _do_drive_sim(args: argparse.Namespace) -> int:
     vehicle = load_vehicle(args.vehicle)
+    if args.protocol is not None and args.protocol != vehicle.drive.protocol:
+        raise ConfigError("--protocol", args.protocol, f"vehicle {vehicle.name} has drive.protocol "
+                          f"{vehicle.drive.protocol}")
     node_ids = None
     if args.node_ids:
         try:
@@ -119,7 +130,7 @@ def _do_drive_sim(args: argparse.Namespace) -> int:
     channel = args.channel or (DEFAULT_UDP_GROUP if args.interface == "udp_multicast"
                                else str(vehicle.can.channel))
     rate_hz = args.rate or vehicle.motion.rate_hz
-    faults = [parse_fault(f) for f in args.fault]
+    faults = [parse_fault(f, vehicle.drive.protocol) for f in args.fault]
     bus = open_bus(CanConfig(interface=args.interface, channel=channel,
                              bitrate=args.bitrate or vehicle.can.bitrate,
                              options=parse_can_options(args.can_option)))
@@ -130,8 +141,12 @@ def _do_drive_sim(args: argparse.Namespace) -> int:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        pair = DriveSimPair(bus, vehicle, rng=np.random.default_rng(args.seed),
-                            tick_rate_hz=rate_hz, node_ids=node_ids)
+        if vehicle.drive.protocol == "cia402":
+            pair: Any = Cia402SimPair(bus, vehicle, rng=np.random.default_rng(args.seed),
+                                      tick_rate_hz=rate_hz, node_ids=node_ids)
+        else:
+            pair = DriveSimPair(bus, vehicle, rng=np.random.default_rng(args.seed),
+                                tick_rate_hz=rate_hz, node_ids=node_ids)
         for side, kind, params in faults:
             pair.set_fault(kind, side, **params)
         print(f"drive-sim: {vehicle.name} nodes {pair.left.node_id},{pair.right.node_id} on "
@@ -151,13 +166,16 @@ def _do_drive_sim(args: argparse.Namespace) -> int:
 def add_subparser(subparsers: Any) -> None:
     """Register ``drive-sim`` on the ``hil`` parser."""
     p = subparsers.add_parser(
-        "drive-sim", help="run the two simulated ODrive drives in real time on a CAN bus",
+        "drive-sim", help="run the vehicle's two simulated drives (ODrive or CiA 402) in real "
+        "time on a CAN bus",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--interface", default="udp_multicast",
                    help="python-can interface (default udp_multicast)")
     p.add_argument("--channel", default=None,
                    help=f"channel / multicast group (udp_multicast default {DEFAULT_UDP_GROUP})")
     p.add_argument("--vehicle", default="qolo", help="shipped vehicle name or YAML path")
+    p.add_argument("--protocol", choices=["odrive_can_simple", "cia402"], default=None,
+                   help="the drives' protocol (default: the vehicle's drive.protocol; must agree)")
     p.add_argument("--bitrate", type=int, default=None, help="bit/s (default: vehicle file)")
     p.add_argument("--can-option", action="append", default=[], metavar="KEY=VALUE",
                    help="python-can interface option, e.g. port=51000 (repeatable)")

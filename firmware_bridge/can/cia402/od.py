@@ -1,0 +1,255 @@
+"""The CiA 402 drive's object dictionary, read from its EDS with ``canopen``, and
+what the vehicle file asks of it, checked at load.
+
+:func:`load_drive_od` parses the EDS (``canopen.import_od``) and checks the
+mandatory CiA 402 objects; :func:`pdo_layout` turns a PDO mapping of the vehicle
+file into byte offsets and ``struct`` codecs (built once: the 500 Hz path packs
+with them); :func:`check_vehicle` runs every check of a ``drive.protocol:
+cia402`` vehicle (the EDS, the mapping, the velocity unit against 60A9h, the
+worst-case bus load) and refuses the file with one :class:`ConfigError` line.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+import canopen
+from canopen.objectdictionary import ODArray, ODRecord, ODVariable
+
+from firmware_bridge.config import Cia402DriveConfig, VehicleConfig
+from firmware_bridge.errors import ConfigError
+
+#: the objects a CiA 402 velocity drive must have for this protocol
+MANDATORY = {0x6040: "Controlword", 0x6041: "Statusword", 0x60FF: "Target velocity",
+             0x606C: "Velocity actual value"}
+#: objects written at start-up (needed in the EDS too)
+CONFIGURED = {0x1017: "Producer heartbeat time", 0x6060: "Modes of operation",
+              0x1400: "RPDO1 communication parameter", 0x1600: "RPDO1 mapping parameter",
+              0x1800: "TPDO1 communication parameter", 0x1A00: "TPDO1 mapping parameter"}
+#: 60A9h "SI unit velocity" values (CiA 402-2): revolutions per minute, increments/s
+SI_UNIT_RPM = 0x00B44700
+SI_UNIT_INC_PER_S = 0x00B50300
+_SI_UNITS = {"rpm": SI_UNIT_RPM, "increments_per_s": SI_UNIT_INC_PER_S}
+PDO_MAX_BITS = 64
+SHIPPED_DIR = Path(__file__).parent
+
+
+def resolve_eds(eds_path: str, vehicle_path: Path | None) -> Path:
+    """The EDS file: relative to the vehicle file, else a file shipped beside this module."""
+    p = Path(eds_path)
+    if p.is_absolute():
+        return p
+    if vehicle_path is not None and (vehicle_path.parent / p).exists():
+        return (vehicle_path.parent / p).resolve()
+    if (SHIPPED_DIR / p.name).exists() and p.name == eds_path:
+        return SHIPPED_DIR / p.name
+    return (vehicle_path.parent / p).resolve() if vehicle_path is not None else p.resolve()
+
+
+def load_drive_od(eds: Path, node_id: int, *, file: str = "", key: str = "drive.eds_path"
+                  ) -> canopen.ObjectDictionary:
+    """Parse an EDS for one node and check the mandatory CiA 402 objects.
+
+    Raises:
+        ConfigError: the file is missing or does not parse, or an object is missing.
+    """
+    where = file or str(eds)
+    if not eds.is_file():
+        raise ConfigError(where, key, f"EDS file {eds} not found")
+    try:
+        od = canopen.import_od(str(eds), node_id)
+    except Exception as err:  # noqa: BLE001 - configparser, ValueError, ObjectDictionaryError
+        raise ConfigError(where, key, f"EDS {eds} does not parse: "
+                          f"{type(err).__name__}: {' '.join(str(err).split())}") from None
+    for index, name in {**MANDATORY, **CONFIGURED}.items():
+        if index not in od:
+            raise ConfigError(where, key, f"EDS {eds.name} lacks the mandatory object "
+                              f"{index:04X}h ({name})")
+    return od
+
+
+def od_variable(od: canopen.ObjectDictionary, index: int, sub: int) -> ODVariable:
+    """One variable of the dictionary (KeyError if absent)."""
+    obj = od[index]
+    if isinstance(obj, (ODRecord, ODArray)):
+        return obj[sub]
+    return obj
+
+
+def parse_entry(text: str) -> tuple[int, int]:
+    """``"6040:00"`` → (0x6040, 0)."""
+    idx, sub = text.split(":")
+    return int(idx, 16), int(sub, 16)
+
+
+@dataclass(frozen=True, slots=True)
+class PdoLayout:
+    """A PDO's payload: its objects, the byte offset of each, and one ``struct``."""
+
+    entries: tuple[tuple[int, int], ...]    # (index, sub-index)
+    bits: tuple[int, ...]                   # bit length of each
+    offsets: tuple[int, ...]                # byte offset of each
+    codec: struct.Struct                    # the whole payload, little-endian
+
+    @property
+    def length(self) -> int:
+        """Payload bytes."""
+        return self.codec.size
+
+    def offset_of(self, index: int, sub: int = 0) -> int:
+        """Byte offset of an object in the payload (ValueError if not mapped)."""
+        return self.offsets[self.entries.index((index, sub))]
+
+    def mapping_values(self) -> list[int]:
+        """The values of the mapping parameter's entries (1600h/1A00h sub 1..n)."""
+        return [i << 16 | s << 8 | b for (i, s), b in zip(self.entries, self.bits, strict=True)]
+
+
+def pdo_layout(od: canopen.ObjectDictionary, entries: list[str], *, file: str = "",
+               key: str = "") -> PdoLayout:
+    """The layout of a PDO mapping, from the EDS's data types.
+
+    Raises:
+        ConfigError: an object is not in the EDS, not of a whole-byte integer type,
+            or the mapping does not fit 8 bytes.
+    """
+    fmt, parsed, bits, offsets, total = "<", [], [], [], 0
+    for text in entries:
+        index, sub = parse_entry(text)
+        try:
+            var = od_variable(od, index, sub)
+        except KeyError:
+            raise ConfigError(file, key, f"object {index:04X}h:{sub:02X} is not in the EDS"
+                              ) from None
+        st = ODVariable.STRUCT_TYPES.get(var.data_type)
+        if not isinstance(st, struct.Struct) or st.format[-1] not in "bBhHlLiI":
+            raise ConfigError(file, key, f"object {index:04X}h:{sub:02X} ({var.name}) is not "
+                              "an 8/16/32-bit integer")
+        parsed.append((index, sub))
+        bits.append(st.size * 8)
+        offsets.append(total // 8)
+        total += st.size * 8
+        fmt += st.format[-1]
+    if total > PDO_MAX_BITS:
+        raise ConfigError(file, key, f"the mapping needs {total} bits ({total // 8} bytes); "
+                          f"a PDO holds {PDO_MAX_BITS} bits (8 bytes)")
+    return PdoLayout(tuple(parsed), tuple(bits), tuple(offsets), struct.Struct(fmt))
+
+
+def velocity_per_wheel_radps(drive: Cia402DriveConfig, gear_ratio: float) -> dict[str, float]:
+    """Drive velocity units per wheel rad/s, wheel sign applied, per side.
+
+    rpm: ``wheel_radps * gear * sign * 60 / (2 pi)``; increments/s:
+    ``wheel_radps * gear * sign * increments_per_rev / (2 pi)``.
+    """
+    per_rev = 60.0 if drive.velocity_unit == "rpm" else float(drive.increments_per_rev or 0)
+    k = gear_ratio * per_rev / (2.0 * math.pi)
+    return {"left": k * drive.wheel_signs.left, "right": k * drive.wheel_signs.right}
+
+
+# -- bus load ---------------------------------------------------------------------------
+def frame_bits_worst(dlc: int) -> int:
+    """Bits of a standard-id data frame with worst-case bit stuffing (incl. the 3-bit
+    interframe space): ``47 + 8n + floor((34 + 8n - 1) / 4)`` (Davis et al. 2007)."""
+    return 47 + 8 * dlc + (34 + 8 * dlc - 1) // 4
+
+
+@dataclass(frozen=True, slots=True)
+class BusLoad:
+    """The cyclic traffic of two drives and its share of the bus (worst-case stuffing)."""
+
+    bits_per_s: float
+    bitrate: int
+    rows: tuple[tuple[str, float, int], ...]  # (what, frames/s, dlc)
+
+    @property
+    def fraction(self) -> float:
+        return self.bits_per_s / self.bitrate
+
+
+def bus_load(vehicle: VehicleConfig, rpdo: PdoLayout, tpdo1: PdoLayout,
+             tpdo2: PdoLayout | None) -> BusLoad:
+    """Worst-case bus load of the configured rates at ``can.bitrate``: both drives'
+    RPDO1 every motion tick, TPDO1 (and TPDO2) every feedback period (every n-th
+    SYNC in cyclic sync velocity), heartbeats, and the SYNC itself."""
+    d = vehicle.drive
+    assert isinstance(d, Cia402DriveConfig)
+    motion_hz = float(vehicle.motion.rate_hz)
+    csv = d.mode_of_operation == "cyclic_sync_velocity"
+    fb_hz = 1.0 / d.feedback_period_s
+    rows = [("RPDO1 (controlword, target velocity)", 2 * motion_hz, rpdo.length),
+            ("TPDO1 (statusword, velocity actual)", 2 * fb_hz, tpdo1.length),
+            ("heartbeat", 2 / d.heartbeat_period_s, 1)]
+    if tpdo2 is not None:
+        rows.append(("TPDO2", 2 * fb_hz, tpdo2.length))
+    if csv and d.sync_period_s:
+        rows.append(("SYNC", 1.0 / d.sync_period_s, 0))
+    bits = sum(rate * frame_bits_worst(dlc) for _, rate, dlc in rows)
+    return BusLoad(bits, vehicle.can.bitrate, tuple(rows))
+
+
+@dataclass(frozen=True, slots=True)
+class DriveModel:
+    """What the protocol needs from the EDS and the vehicle file, checked."""
+
+    eds: Path
+    rpdo1: PdoLayout
+    tpdo1: PdoLayout
+    tpdo2: PdoLayout | None
+    load: BusLoad
+
+
+def drive_model(vehicle: VehicleConfig, vehicle_path: Path | None = None) -> DriveModel:
+    """Every load-time check of a CiA 402 vehicle, once.
+
+    Raises:
+        ConfigError: naming the vehicle file, the key and why.
+    """
+    d = vehicle.drive
+    assert isinstance(d, Cia402DriveConfig)
+    file = str(vehicle_path) if vehicle_path is not None else vehicle.name
+    eds = resolve_eds(d.eds_path, vehicle_path)
+    od = load_drive_od(eds, d.node_ids.left, file=file)
+    rpdo = pdo_layout(od, d.pdo.rpdo1, file=file, key="drive.pdo.rpdo1")
+    tpdo1 = pdo_layout(od, d.pdo.tpdo1, file=file, key="drive.pdo.tpdo1")
+    tpdo2 = (pdo_layout(od, d.pdo.tpdo2, file=file, key="drive.pdo.tpdo2")
+             if d.pdo.tpdo2 else None)
+    for layout, key, need in ((rpdo, "drive.pdo.rpdo1", (0x6040, 0x60FF)),
+                              (tpdo1, "drive.pdo.tpdo1", (0x6041, 0x606C))):
+        for index in need:
+            if (index, 0) not in layout.entries:
+                raise ConfigError(file, key, f"must map {index:04X}h:00 ({MANDATORY[index]})")
+    if d.pdo.tpdo2 and 0x1801 not in od:
+        raise ConfigError(file, "drive.pdo.tpdo2", f"EDS {eds.name} has no TPDO2 (1801h)")
+    if 0x60A9 in od:
+        unit = od[0x60A9]
+        si = unit.value if unit.value is not None else unit.default
+        if si is not None and si != _SI_UNITS[d.velocity_unit]:
+            raise ConfigError(file, "drive.velocity_unit", f"{d.velocity_unit} disagrees with "
+                              f"the EDS's SI unit velocity 60A9h = 0x{si:08X}")
+    load = bus_load(vehicle, rpdo, tpdo1, tpdo2)
+    if load.fraction > d.bus_load_max:
+        raise ConfigError(file, "can.bitrate", f"worst-case bus load {load.fraction:.1%} at "
+                          f"{vehicle.can.bitrate} bit/s exceeds drive.bus_load_max "
+                          f"{d.bus_load_max:.0%} (raise the bitrate or lower the rates)")
+    return DriveModel(eds, rpdo, tpdo1, tpdo2, load)
+
+
+def check_vehicle(vehicle: VehicleConfig, vehicle_path: Path) -> VehicleConfig:
+    """Check a CiA 402 vehicle (see :func:`drive_model`); returns it with ``eds_path``
+    made absolute, so the file is found from any working directory.
+
+    Raises:
+        ConfigError: naming the vehicle file, the key and why.
+    """
+    model = drive_model(vehicle, vehicle_path)
+    drive = vehicle.drive.model_copy(update={"eds_path": str(model.eds)})
+    return vehicle.model_copy(update={"drive": drive})
+
+
+__all__ = ["MANDATORY", "BusLoad", "DriveModel", "PdoLayout", "bus_load", "check_vehicle",
+           "drive_model", "frame_bits_worst", "load_drive_od", "pdo_layout", "resolve_eds",
+           "velocity_per_wheel_radps"]

@@ -1,0 +1,528 @@
+"""Two CiA 402 velocity drives over CANopen (``drive.protocol: cia402``).
+
+The EDS is parsed with ``canopen`` (``import_od``, one dictionary per node, so
+``$NODEID`` COB-IDs resolve); PDO layouts and value encodings come from it.
+Per motion tick :meth:`Cia402Drives.command` sends each drive its RPDO1
+(controlword + target velocity, packed in place with a precompiled ``struct``)
+and, in cyclic synchronous velocity, the SYNC when due; :meth:`poll` reads
+TPDO1 (statusword + velocity actual), TPDO2 (position actual), heartbeats,
+EMCY and SDO replies. The start-up (:mod:`.startup`) is non-blocking.
+
+Velocity on the wire: ``round(wheel_radps * gear * sign * U / (2 pi))`` with U =
+60 (rpm) or ``increments_per_rev`` (increments/s), INTEGER32.
+
+Stop: target 0 with the controlword's quick stop (the drive decelerates at its
+quick stop deceleration 6085h, then disables per 605Ah). Emergency stop:
+disable voltage (the bridge switches off at once, as ODrive's Estop disarms).
+Clear errors: fault reset (controlword bit 7, rising edge).
+
+Feedback is protocol-neutral (:class:`DriveFeedback` ``running``, ``faulted``,
+``error_code``/``error_name``, times); an EMCY with a non-zero code marks the
+drive faulted at once (before its statusword says so) and is kept as a typed
+:class:`FaultCause` (``DRIVE_EMERGENCY``) in :meth:`emergency`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import can
+import canopen
+
+from firmware_bridge.can.bus import bus_state as _backend_state
+from firmware_bridge.can.cia402 import frames as f
+from firmware_bridge.can.cia402.od import drive_model, resolve_eds, velocity_per_wheel_radps
+from firmware_bridge.can.cia402.startup import DriveStartup, Phase, config_writes
+from firmware_bridge.can.frame import Frame
+from firmware_bridge.can.protocol import (
+    DriveFeedback,
+    DriveProtocol,
+    DriveSide,
+    LinkCounters,
+    StartupPhase,
+    StartupStatus,
+)
+from firmware_bridge.config import Cia402DriveConfig, VehicleConfig
+from firmware_bridge.errors import CanLinkError
+from firmware_bridge.faults import FaultCause, FaultKind
+
+FrameLog = Callable[[can.Message], None]
+_I32_MIN, _I32_MAX = -(2**31), 2**31 - 1
+_IN_PROGRESS = StartupStatus(StartupPhase.IN_PROGRESS)
+_READY = StartupStatus(StartupPhase.READY)
+_OE = f.PowerState.OPERATION_ENABLED
+_FAULTY = (f.PowerState.FAULT, f.PowerState.FAULT_REACTION_ACTIVE)
+_ERR_CRTL, _ERR_BUSOFF, _ERR_RESTARTED = 0x004, 0x040, 0x100
+_CRTL_PASSIVE, _CRTL_ACTIVE = 0x10 | 0x20, 0x40
+_STATE_RANK = {can.BusState.ACTIVE: 0, can.BusState.PASSIVE: 1, can.BusState.ERROR: 2}
+# receive classes
+_TPDO1, _TPDO2, _HEARTBEAT, _EMCY, _SDO = range(5)
+
+
+@dataclass(slots=True)
+class Cia402Counters(LinkCounters):
+    """:class:`LinkCounters` plus the classes CANopen adds."""
+
+    rx_feedback: int = 0     # accepted TPDOs of our drives
+    rx_emergency: int = 0    # EMCY messages of our drives
+    rx_sdo: int = 0          # SDO replies of our drives
+
+    def rx_classified(self) -> int:
+        return (LinkCounters.rx_classified(self) + self.rx_feedback + self.rx_emergency
+                + self.rx_sdo)
+
+
+class _Drive:
+    """Per-drive state: the feedback record and what decoding it needs."""
+
+    __slots__ = ("cw", "emcy", "fb", "k", "node_id", "position", "power", "side", "startup",
+                 "hb_state", "started_ns", "sw_t_ns", "hb_t_ns")
+
+    def __init__(self, side: DriveSide, node_id: int, k: float, startup: DriveStartup) -> None:
+        self.side, self.node_id, self.k, self.startup = side, node_id, k, startup
+        self.fb = DriveFeedback(node_id=node_id)
+        self.cw = int(f.Controlword.DISABLE_VOLTAGE)
+        self.power: f.PowerState | None = None
+        self.hb_state: int | None = None
+        self.emcy: FaultCause | None = None
+        self.position = 0
+        self.started_ns: int | None = None  # when NMT start was sent
+        self.sw_t_ns: int | None = None     # when the last statusword arrived
+        self.hb_t_ns: int | None = None
+
+    def who(self) -> str:
+        return f"drive {self.side} (node {self.node_id})"
+
+    def refresh(self) -> None:
+        """Neutral feedback from the power state and the EMCY; then the legacy view."""
+        fb, emcy = self.fb, self.emcy
+        fb.running = self.power is _OE and emcy is None
+        fb.faulted = self.power in _FAULTY or emcy is not None
+        if emcy is not None:
+            fb.error_code = int(emcy.value or 0)
+            fb.error_name = emcy.detail
+        elif fb.faulted:
+            fb.error_code, fb.error_name = 0, "Fault"
+        else:
+            fb.error_code, fb.error_name = 0, ""
+        # Legacy fields the current watchdog reads (axis state 1 = running); removed
+        # when the watchdog reads the neutral fields (the seam branch).
+        fb.axis_state = int(fb.running)
+        fb.axis_error = fb.error_code or int(fb.faulted)
+
+
+class Cia402Drives(DriveProtocol):
+    """Two CiA 402 drives (left, right) on one python-can bus.
+
+    Args:
+        bus: an open python-can bus.
+        vehicle: a vehicle with ``drive.protocol: cia402`` (checked at load).
+        log: called with every frame sent and received (timestamps set to run time).
+        max_frames_per_poll: bound on the frames one :meth:`poll` drains.
+
+    Raises:
+        ConfigError: the EDS or the mapping does not fit (as at load).
+    """
+
+    def __init__(self, bus: can.BusABC, vehicle: VehicleConfig, *,
+                 log: FrameLog | None = None, max_frames_per_poll: int = 4096) -> None:
+        d = vehicle.drive
+        if not isinstance(d, Cia402DriveConfig):
+            raise TypeError("Cia402Drives needs drive.protocol: cia402")
+        self._bus, self._log, self._max_frames = bus, log, max_frames_per_poll
+        self.counters = Cia402Counters()
+        self.model = model = drive_model(vehicle)
+        self._cfg = d
+        eds = str(resolve_eds(d.eds_path, None))
+        ks = velocity_per_wheel_radps(d, vehicle.geometry.gear_ratio)
+        self._drives: dict[DriveSide, _Drive] = {}
+        for side in DriveSide:
+            nid = getattr(d.node_ids, side.value)
+            od = canopen.import_od(eds, nid)
+            st = DriveStartup(nid, config_writes(d, model, nid, od), d.sdo_timeout_s)
+            self._drives[side] = _Drive(side, nid, ks[side.value], st)
+        self._left, self._right = self._drives[DriveSide.LEFT], self._drives[DriveSide.RIGHT]
+        r = model.rpdo1
+        self._n_rpdo = len(r.entries)
+        self._i_cw, self._i_v = r.entries.index((0x6040, 0)), r.entries.index((0x60FF, 0))
+        self._rpdo_codec = r.codec
+        t1 = model.tpdo1
+        self._t1_codec, self._t1_len = t1.codec, t1.length
+        self._i_sw, self._i_va = t1.entries.index((0x6041, 0)), t1.entries.index((0x606C, 0))
+        t2 = model.tpdo2
+        self._t2_codec = t2.codec if t2 is not None else None
+        self._i_pos = (t2.entries.index((0x6064, 0)) if t2 is not None
+                       and (0x6064, 0) in t2.entries else None)
+        self._vel_frames = {s: self._rpdo(dr, 0, 0) for s, dr in self._drives.items()}
+        self._rx: dict[int, tuple[int, _Drive]] = {}
+        self._tx_ids = {f.COB_NMT, f.COB_SYNC}
+        for dr in self._drives.values():
+            n = dr.node_id
+            self._rx[f.COB_TPDO1 + n] = (_TPDO1, dr)
+            self._rx[f.COB_TPDO2 + n] = (_TPDO2, dr)
+            self._rx[f.COB_HEARTBEAT + n] = (_HEARTBEAT, dr)
+            self._rx[f.COB_EMCY + n] = (_EMCY, dr)
+            self._rx[f.COB_SDO_TX + n] = (_SDO, dr)
+            self._tx_ids.update((f.COB_RPDO1 + n, f.COB_SDO_RX + n))
+        self._csv = d.mode_of_operation == "cyclic_sync_velocity"
+        self._sync_ns = round((d.sync_period_s or 0.0) * 1e9)
+        self._next_sync_ns: int | None = None
+        self._timeout_ns = round(d.startup_timeout_s * 1e9)
+        self._t0_ns: int | None = None
+        self._result: StartupStatus | None = None
+        self._queued: list[Frame] = []
+        self._rpdo_sent_ns: int | None = None
+        self._error_state = can.BusState.ACTIVE
+        self.last_rx_error = ""
+
+    # Introspection --------------------------------------------------------------------
+    def feedback(self, side: DriveSide) -> DriveFeedback:
+        return self._drives[side].fb
+
+    def node_id(self, side: DriveSide) -> int:
+        return self._drives[side].node_id
+
+    def power_state(self, side: DriveSide) -> f.PowerState | None:
+        """The drive's power state from its last statusword (None before one)."""
+        return self._drives[side].power
+
+    def emergency(self, side: DriveSide) -> FaultCause | None:
+        """The drive's active EMCY as a typed cause (``DRIVE_EMERGENCY``), or None."""
+        return self._drives[side].emcy
+
+    def position(self, side: DriveSide) -> int:
+        """The last position actual value 6064h (position units), 0 before one."""
+        return self._drives[side].position
+
+    def velocity_units(self, side: DriveSide, wheel_radps: float) -> int:
+        """The target velocity 60FFh value for a wheel speed (rad/s)."""
+        return self._units(self._drives[side], wheel_radps)
+
+    def bus_state(self) -> can.BusState:
+        backend = _backend_state(self._bus)
+        if _STATE_RANK.get(self._error_state, 0) > _STATE_RANK.get(backend, 0):
+            return self._error_state
+        return backend
+
+    # Pure frame builders ----------------------------------------------------------------
+    @staticmethod
+    def _units(dr: _Drive, wheel_radps: float) -> int:
+        u = wheel_radps * dr.k
+        if not -2.0**31 <= u <= 2.0**31 - 1:  # also False for NaN
+            raise ValueError(f"wheel setpoint not representable: {dr.side} {wheel_radps!r} rad/s")
+        return round(u)
+
+    def _rpdo(self, dr: _Drive, controlword: int, target: int) -> Frame:
+        vals = [0] * self._n_rpdo
+        vals[self._i_cw], vals[self._i_v] = controlword, target
+        return f.pdo_frame(f.COB_RPDO1 + dr.node_id, self._rpdo_codec.pack(*vals))
+
+    def make_command(self, left_wheel_radps: float, right_wheel_radps: float) -> list[Frame]:
+        """RPDO1 to each drive: its current controlword and the target velocity.
+
+        Raises:
+            ValueError: a setpoint is not finite or beyond INTEGER32.
+        """
+        ul = self._units(self._left, left_wheel_radps)
+        ur = self._units(self._right, right_wheel_radps)
+        return [self._rpdo(self._left, self._left.cw, ul),
+                self._rpdo(self._right, self._right.cw, ur)]
+
+    def make_stop(self) -> list[Frame]:
+        """Target 0 with quick stop, to each drive."""
+        return [self._rpdo(dr, f.Controlword.QUICK_STOP, 0) for dr in self._drives.values()]
+
+    def make_estop(self) -> list[Frame]:
+        """Target 0 with disable voltage (power stage off at once), to each drive."""
+        return [self._rpdo(dr, f.Controlword.DISABLE_VOLTAGE, 0)
+                for dr in self._drives.values()]
+
+    def make_clear_errors(self) -> list[Frame]:
+        """Fault reset (controlword bit 7) with target 0, to each drive."""
+        return [self._rpdo(dr, f.Controlword.FAULT_RESET, 0) for dr in self._drives.values()]
+
+    # Transmit ------------------------------------------------------------------------
+    def send_batch(self, frames: Sequence[can.Message], now_ns: int) -> None:
+        """Send one tick's frames; every frame is tried, then the first failure raised.
+
+        Raises:
+            CanLinkError: naming the COB-ID and the bus's error.
+        """
+        failed: tuple[can.Message, Exception] | None = None
+        t_s = now_ns * 1e-9
+        send, c, log = self._bus.send, self.counters, self._log
+        for msg in frames:
+            msg.timestamp = t_s
+            try:
+                send(msg)
+            except (can.CanError, OSError) as err:
+                c.tx_errors += 1
+                if failed is None:
+                    failed = (msg, err)
+                continue
+            c.tx_frames += 1
+            if log is not None:
+                log(msg)
+        if failed is not None:
+            bad, cause = failed
+            raise CanLinkError(f"CAN send of COB-ID 0x{bad.arbitration_id:03X} failed: "
+                               f"{' '.join(str(cause).split())}") from cause
+
+    def _sync_due(self, now_ns: int) -> list[Frame]:
+        if not self._csv:
+            return []
+        nxt = self._next_sync_ns
+        if nxt is not None and now_ns < nxt:
+            return []
+        self._next_sync_ns = (now_ns if nxt is None or nxt + self._sync_ns <= now_ns
+                              else nxt) + self._sync_ns
+        return [f.sync_frame()]
+
+    def command(self, left_wheel_radps: float, right_wheel_radps: float, now_ns: int) -> None:
+        """Send both RPDO1 (and the SYNC when due) as one batch.
+
+        During start-up the start sequence already sent this tick's RPDO1 (it carries
+        the controlword steps); a second call at the same time sends nothing.
+
+        Raises:
+            ValueError: a setpoint is not representable (nothing is sent).
+            CanLinkError: a frame could not be sent.
+        """
+        left, right = self._left, self._right
+        ul = self._units(left, left_wheel_radps)
+        ur = self._units(right, right_wheel_radps)
+        if self._result is not _READY and self._rpdo_sent_ns == now_ns:
+            return
+        ml, mr = self._vel_frames[DriveSide.LEFT], self._vel_frames[DriveSide.RIGHT]
+        codec, n, icw, iv = self._rpdo_codec, self._n_rpdo, self._i_cw, self._i_v
+        vals = [0] * n
+        vals[icw], vals[iv] = left.cw, ul
+        codec.pack_into(ml.data, 0, *vals)
+        vals[icw], vals[iv] = right.cw, ur
+        codec.pack_into(mr.data, 0, *vals)
+        self._rpdo_sent_ns = now_ns
+        if self._csv:
+            self.send_batch([ml, mr, *self._sync_due(now_ns)], now_ns)
+        else:
+            self.send_batch((ml, mr), now_ns)
+
+    def stop(self, now_ns: int) -> None:
+        """Quick stop with target 0 to both drives; a later start-up starts afresh."""
+        self.reset_startup()
+        self.send_batch(self.make_stop(), now_ns)
+
+    def estop(self, now_ns: int) -> None:
+        """Disable voltage to both drives. Raises CanLinkError."""
+        self.reset_startup()
+        self.send_batch(self.make_estop(), now_ns)
+
+    def clear_errors(self, now_ns: int) -> None:
+        """Fault reset to both drives. Raises CanLinkError."""
+        self.send_batch(self.make_clear_errors(), now_ns)
+
+    # Start-up ------------------------------------------------------------------------
+    def reset_startup(self) -> None:
+        self._t0_ns = None
+        self._result = None
+        self._queued.clear()
+        self._next_sync_ns = None
+        for dr in self._drives.values():
+            dr.startup.reset()
+            dr.cw = int(f.Controlword.DISABLE_VOLTAGE)
+            dr.started_ns = None
+
+    def startup_step(self, now_ns: int) -> StartupStatus:
+        """One non-blocking step of the start-up of both drives (see :mod:`.startup`).
+
+        READY once both drives report Operation enabled (a statusword and an
+        OPERATIONAL heartbeat received after their NMT start) with no EMCY. FAILED at
+        once on an SDO abort, else after ``drive.startup_timeout_s``, naming each
+        drive that did not come up and why; the result is kept until
+        :meth:`reset_startup` (or :meth:`stop`).
+
+        Raises:
+            CanLinkError: a start-up frame could not be sent.
+        """
+        if self._result is not None:
+            return self._result
+        self.poll(now_ns)
+        if self._t0_ns is None:
+            self._t0_ns = now_ns
+            for dr in self._drives.values():
+                dr.emcy = None
+                dr.power = None
+                dr.refresh()
+        out = self._queued
+        self._queued = []
+        for dr in self._drives.values():
+            out += dr.startup.frames(now_ns)
+            if dr.startup.phase is Phase.STARTING and dr.started_ns is None:
+                dr.started_ns = now_ns
+        powering = [dr for dr in self._drives.values() if dr.startup.phase is Phase.STARTING]
+        for dr in powering:
+            fresh = dr.sw_t_ns is not None and dr.sw_t_ns > (dr.started_ns or 0)
+            nxt = f.next_controlword(dr.power if fresh else f.PowerState.SWITCH_ON_DISABLED)
+            if nxt == f.Controlword.FAULT_RESET and dr.cw == f.Controlword.FAULT_RESET:
+                nxt = f.Controlword.DISABLE_VOLTAGE  # bit 7 low again: the next edge resets
+            dr.cw = int(nxt)
+            if (fresh and dr.power is _OE and dr.emcy is None and dr.hb_t_ns is not None
+                    and dr.hb_t_ns > (dr.started_ns or 0) and dr.hb_state == f.HB_OPERATIONAL):
+                dr.startup.phase = Phase.UP
+                dr.cw = int(f.Controlword.ENABLE_OPERATION)
+        if powering:
+            out += [self._rpdo(dr, dr.cw, 0) for dr in self._drives.values()]
+            self._rpdo_sent_ns = now_ns
+        out += self._sync_due(now_ns) if powering else []
+        try:
+            if out:
+                self.send_batch(out, now_ns)
+        except CanLinkError:
+            self.reset_startup()
+            raise
+        drives = list(self._drives.values())
+        failed = [dr for dr in drives if dr.startup.phase is Phase.FAILED]
+        if not failed and all(dr.startup.phase is Phase.UP for dr in drives):
+            self._result = _READY
+        elif failed:
+            self._result = self._failed(failed, now_ns)
+        elif now_ns - self._t0_ns >= self._timeout_ns:
+            self._result = self._failed([dr for dr in drives if dr.startup.phase is not Phase.UP],
+                                        now_ns)
+        else:
+            return _IN_PROGRESS
+        return self._result
+
+    def _why(self, dr: _Drive) -> str:
+        st = dr.startup
+        within = f"within {self._cfg.startup_timeout_s} s"
+        if st.phase is Phase.FAILED:
+            return st.reason
+        if dr.emcy is not None:
+            return f"{dr.emcy.detail}, not Operation enabled {within}"
+        if dr.hb_t_ns is None or dr.hb_t_ns <= (self._t0_ns or 0):
+            return f"no heartbeat {within}"
+        pend = st.pending
+        if pend is not None:
+            return f"no SDO reply to {pend.index:04X}h:{pend.sub:02X} ({pend.what}) {within}"
+        if dr.hb_state != f.HB_OPERATIONAL:
+            return f"NMT {f.nmt_state_name(dr.hb_state or 0)}, not OPERATIONAL {within}"
+        state = dr.power.label if dr.power is not None else "no statusword"
+        return f"stays in {state}, not Operation enabled {within}"
+
+    def _failed(self, drives: list[_Drive], now_ns: int) -> StartupStatus:
+        texts = [f"{dr.who()}: {self._why(dr)}" for dr in drives]
+        first = drives[0]
+        cause = FaultCause(FaultKind.DRIVE_STARTUP_FAILED, first.side.value,
+                           detail=f"node {first.node_id}: {self._why(first)}")
+        return StartupStatus(StartupPhase.FAILED, "; ".join(texts), cause)
+
+    # Receive -------------------------------------------------------------------------
+    def poll(self, now_ns: int) -> None:
+        """Drain received frames (at most ``max_frames_per_poll``); never raises."""
+        recv, log, handle = self._bus.recv, self._log, self.handle_frame
+        for _ in range(self._max_frames):
+            try:
+                msg = recv(0.0)
+            except Exception as err:  # noqa: BLE001 - any backend failure is counted
+                self.counters.rx_recv_errors += 1
+                self.last_rx_error = f"{type(err).__name__}: {err}"
+                return
+            if msg is None:
+                return
+            if log is not None:
+                msg.timestamp = now_ns * 1e-9
+                log(msg)
+            handle(msg, now_ns)
+
+    def handle_frame(self, msg: can.Message, now_ns: int) -> None:
+        """Classify one received frame, update the feedback, count it; never raises."""
+        c = self.counters
+        c.rx_frames += 1
+        if msg.is_error_frame:
+            c.rx_error_frames += 1
+            self._note_error_frame(msg)
+            return
+        if msg.is_extended_id or msg.is_fd:
+            c.rx_unknown += 1
+            return
+        aid = msg.arbitration_id
+        if msg.is_remote_frame:
+            c.rx_remote += 1
+            return
+        hit = self._rx.get(aid)
+        if hit is None:
+            if aid in self._tx_ids:
+                c.rx_echo += 1
+            else:
+                c.rx_unknown += 1
+            return
+        kind, dr = hit
+        data = msg.data
+        n = len(data)
+        if kind == _TPDO1:
+            if n != self._t1_len:
+                c.rx_bad_length += 1
+                return
+            vals = self._t1_codec.unpack_from(data)
+            dr.power = f.power_state(vals[self._i_sw])
+            fb = dr.fb
+            fb.wheel_radps = vals[self._i_va] / dr.k
+            fb.feedback_t_ns = fb.encoder_t_ns = dr.sw_t_ns = now_ns
+            dr.refresh()
+            c.rx_feedback += 1
+        elif kind == _HEARTBEAT:
+            if n != 1:
+                c.rx_bad_length += 1
+                return
+            state = data[0]
+            if state not in (f.HB_BOOTUP, f.HB_STOPPED, f.HB_OPERATIONAL, f.HB_PRE_OPERATIONAL):
+                c.rx_bad_value += 1
+                return
+            dr.hb_state = state
+            dr.hb_t_ns = dr.fb.heartbeat_t_ns = now_ns
+            c.rx_heartbeat += 1
+        elif kind == _EMCY:
+            if n != 8:
+                c.rx_bad_length += 1
+                return
+            code, register, _extra = f.emcy_fields(data)
+            dr.emcy = None if code == 0 else FaultCause(
+                FaultKind.DRIVE_EMERGENCY, dr.side.value, value=float(code),
+                detail=f"{f.emcy_text(code)}, error register 0x{register:02X}")
+            dr.refresh()
+            c.rx_emergency += 1
+        elif kind == _TPDO2:
+            t2 = self._t2_codec
+            if t2 is None:
+                c.rx_unknown += 1
+                return
+            if n != t2.size:
+                c.rx_bad_length += 1
+                return
+            if self._i_pos is not None:
+                dr.position = t2.unpack_from(data)[self._i_pos]
+            c.rx_feedback += 1
+        else:  # _SDO
+            if n != 8:
+                c.rx_bad_length += 1
+                return
+            c.rx_sdo += 1
+            self._queued += dr.startup.on_sdo_reply(data, now_ns)
+
+    def _note_error_frame(self, msg: can.Message) -> None:
+        """Controller state from SocketCAN error frames (class in the id)."""
+        cls, data = msg.arbitration_id, msg.data
+        if cls & _ERR_BUSOFF:
+            self._error_state = can.BusState.ERROR
+        elif cls & _ERR_RESTARTED:
+            self._error_state = can.BusState.ACTIVE
+        elif cls & _ERR_CRTL and len(data) > 1:
+            if data[1] & _CRTL_PASSIVE:
+                self._error_state = can.BusState.PASSIVE
+            elif data[1] & _CRTL_ACTIVE:
+                self._error_state = can.BusState.ACTIVE
+
+
+
+__all__ = ["Cia402Counters", "Cia402Drives"]

@@ -1,0 +1,182 @@
+"""Bad CiA 402 vehicle files are refused at load with one line naming the file,
+the key (or object) and why: an EDS that does not parse, a missing mandatory
+object, a PDO mapping over 8 bytes, a node id clash, a bus load over the bound,
+a velocity unit the EDS contradicts. ``hil run`` exits 2 on each."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from firmware_bridge.can.cia402.od import bus_load, drive_model, frame_bits_worst
+from firmware_bridge.config import VEHICLE_DIR, load_vehicle
+from firmware_bridge.errors import ConfigError
+
+EDS = VEHICLE_DIR.parent / "can" / "cia402" / "generic_velocity_drive.eds"
+BASE = yaml.safe_load((VEHICLE_DIR / "qolo_cia402.yaml").read_text())
+
+
+def _write(tmp: Path, mutate) -> Path:  # type: ignore[no-untyped-def]
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["nominal_profile"] = str(VEHICLE_DIR / "qolo_cia402_nominal.yaml")
+    data["drive"]["eds_path"] = str(EDS)
+    mutate(data)
+    p = tmp / "vehicle.yaml"
+    p.write_text(yaml.safe_dump(data, sort_keys=False))
+    return p
+
+
+def _eds_without(tmp: Path, index: str) -> Path:
+    text = EDS.read_text()
+    text = re.sub(rf"\[{index}\]\n(?:[^\[]*\n)", "", text)
+    text = re.sub(rf"^\d+=0x{index}\n", "", text, flags=re.M)
+    p = tmp / f"no_{index}.eds"
+    p.write_text(text)
+    return p
+
+
+def test_shipped_vehicle_loads_and_fits_the_bus() -> None:
+    v = load_vehicle("qolo_cia402")
+    assert Path(v.drive.eds_path).is_absolute() and Path(v.drive.eds_path).is_file()
+    m = drive_model(v)
+    # restated: 2 x 500 RPDO (6 B), 2 x 100 TPDO1 (6 B) and TPDO2 (4 B), 2 x 10 heartbeats
+    bits = 1000 * (47 + 48 + 81 // 4) + 200 * (47 + 48 + 81 // 4) + 200 * (47 + 32 + 65 // 4) \
+        + 20 * (47 + 8 + 41 // 4)
+    assert m.load.bits_per_s == bits and m.load.bitrate == 1_000_000
+    assert m.load.fraction < 0.35
+
+
+def test_worst_case_frame_bits() -> None:
+    # Davis et al.: 8-byte standard frame with worst-case stuffing = 135 bits
+    assert frame_bits_worst(8) == 135 and frame_bits_worst(0) == 55
+
+
+def _refused(tmp: Path, mutate, pattern: str) -> str:  # type: ignore[no-untyped-def]
+    path = _write(tmp, mutate)
+    with pytest.raises(ConfigError) as err:
+        load_vehicle(path)
+    text = str(err.value)
+    assert "\n" not in text and str(path) in text
+    assert re.search(pattern, text), text
+    return text
+
+
+def test_eds_that_does_not_parse(tmp_path: Path) -> None:
+    bad = tmp_path / "garbage.eds"
+    bad.write_text("[1000]\nParameterName=Device type\nObjectType=0x7\nDataType=zz\n[[[\n")
+
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["eds_path"] = str(bad)
+    _refused(tmp_path, mutate, r"drive\.eds_path: EDS .*garbage\.eds does not parse")
+
+
+def test_missing_eds_file(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["eds_path"] = str(tmp_path / "nope.eds")
+    _refused(tmp_path, mutate, r"drive\.eds_path: EDS file .*nope\.eds not found")
+
+
+@pytest.mark.parametrize("index,name", [("6040", "Controlword"), ("6041", "Statusword"),
+                                        ("60FF", "Target velocity"),
+                                        ("606C", "Velocity actual value")])
+def test_missing_mandatory_object(tmp_path: Path, index: str, name: str) -> None:
+    eds = _eds_without(tmp_path, index)
+
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["eds_path"] = str(eds)
+    _refused(tmp_path, mutate, rf"drive\.eds_path: EDS no_{index}\.eds lacks the mandatory "
+             rf"object {index}h \({name}\)")
+
+
+def test_pdo_mapping_over_8_bytes(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["pdo"]["tpdo1"] = ["6041:00", "606C:00", "6064:00"]
+    _refused(tmp_path, mutate, r"drive\.pdo\.tpdo1: the mapping needs 80 bits \(10 bytes\); "
+             r"a PDO holds 64 bits")
+
+
+def test_mapping_without_the_mandatory_objects(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["pdo"]["rpdo1"] = ["6040:00"]
+    _refused(tmp_path, mutate, r"drive\.pdo\.rpdo1: must map 60FFh:00 \(Target velocity\)")
+
+
+def test_node_id_clash(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["node_ids"] = {"left": 3, "right": 3}
+    _refused(tmp_path, mutate, r"drive.*node id clash, left and right are both 3")
+
+
+def test_node_id_out_of_range(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["node_ids"] = {"left": 0, "right": 3}
+    _refused(tmp_path, mutate, r"node_ids\.left must be in 1\.\.127")
+
+
+def test_bus_load_over_the_bound(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["can"]["bitrate"] = 250_000
+    text = _refused(tmp_path, mutate, r"can\.bitrate: worst-case bus load 63\.3% at 250000 "
+                    r"bit/s exceeds drive\.bus_load_max 35%")
+    assert ":" in text.split("can.bitrate")[0]  # file:line
+
+
+def test_velocity_unit_against_the_eds(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["velocity_unit"] = "increments_per_s"
+        d["drive"]["increments_per_rev"] = 4096
+    _refused(tmp_path, mutate, r"drive\.velocity_unit: increments_per_s disagrees with the "
+             r"EDS's SI unit velocity 60A9h = 0x00B44700")
+
+
+def test_wrong_protocol_key(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["firmwre"] = "0.5"
+    _refused(tmp_path, mutate, r"drive\.cia402\.firmwre|firmwre")
+
+
+def test_cyclic_sync_needs_a_sync_period(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["mode_of_operation"] = "cyclic_sync_velocity"
+    _refused(tmp_path, mutate, r"sync_period_s is required for cyclic_sync_velocity")
+
+
+def test_cyclic_sync_load_counts_the_sync(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["mode_of_operation"] = "cyclic_sync_velocity"
+        d["drive"]["sync_period_s"] = 0.002   # TPDOs every 5th SYNC (10 ms)
+    v = load_vehicle(_write(tmp_path, mutate))
+    m = drive_model(v)
+    assert [r[0] for r in m.load.rows][-1] == "SYNC"
+    assert dict((r[0], r[1]) for r in m.load.rows)["SYNC"] == 500.0
+    assert bus_load(v, m.rpdo1, m.tpdo1, m.tpdo2).fraction == m.load.fraction
+    assert m.load.bits_per_s == 158_300 + 500 * 55   # the profile velocity load plus SYNC
+
+
+def test_cyclic_sync_feedback_on_every_sync_is_over_the_bound(tmp_path: Path) -> None:
+    """The trade-off: feedback on every 2 ms SYNC (with position) needs 35.4 %."""
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["mode_of_operation"] = "cyclic_sync_velocity"
+        d["drive"]["sync_period_s"] = 0.002
+        d["drive"]["feedback_period_s"] = 0.002
+    _refused(tmp_path, mutate, r"worst-case bus load 35\.4% at 1000000")
+
+
+def test_hil_run_exits_2_with_one_line(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["node_ids"] = {"left": 5, "right": 5}
+    vpath = _write(tmp_path, mutate)
+    scn = tmp_path / "s.yaml"
+    scn.write_text(f"description: x\nvehicle: {vpath}\nduration_s: 1\n"
+                   "input:\n  - {t_s: 0, posture: neutral}\n")
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "hil.cli.main", "run", str(scn), "--out", str(out),
+                        "--no-trace"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and "node id clash" in lines[0] and "Traceback" not in r.stderr
