@@ -180,3 +180,20 @@ def test_hil_run_exits_2_with_one_line(tmp_path: Path) -> None:
     assert r.returncode == 2, r.stderr
     lines = [x for x in r.stderr.splitlines() if x.strip()]
     assert len(lines) == 1 and "node id clash" in lines[0] and "Traceback" not in r.stderr
+
+
+def test_cia402_fault_kinds_load_and_are_refused_on_an_odrive(tmp_path: Path) -> None:
+    from hil.scenario import CIA402_FAULT_KINDS, load_scenario
+    faults = ("faults:\n  - {t_s: 0, kind: drive_stays_disabled, side: left}\n"
+              "  - {t_s: 0, kind: drive_sdo_abort, side: right, index: 0x6060}\n"
+              "  - {t_s: 1, kind: drive_emcy, side: left, emcy_code: 0x2310}\n"
+              "  - {t_s: 1.5, kind: drive_heartbeat_stop, side: right}\n")
+    body = "description: x\nduration_s: 2\ninput:\n  - {t_s: 0, posture: neutral}\n" + faults
+    good = tmp_path / "good.yaml"
+    good.write_text("vehicle: qolo_cia402\n" + body)
+    assert {f.kind for f in load_scenario(good).faults} == set(CIA402_FAULT_KINDS)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("vehicle: qolo\n" + body)
+    with pytest.raises(ConfigError, match=r"bad\.yaml:\d+: faults\[0\]\.kind: a CiA 402 fault; "
+                       r"vehicle 'qolo' has drive.protocol odrive_can_simple"):
+        load_scenario(bad)
