@@ -1,7 +1,7 @@
 """``python -m bench [--quick] [--json out.json] [--only a,b]``: the performance suite.
 
 Sections (``--only`` takes these names): tick, codec, bus, rtf, scaling, suite,
-loop, busload, profile. Each figure is printed beside its peer or budget from
+loop, busload, profile, cia402 (bench/cia402_bench.py). Each figure is printed beside its peer or budget from
 the same run, with the ratio; the JSON carries every raw number and the
 machine. Benchmarks, not tests: nothing here asserts a bound.
 """
@@ -22,7 +22,8 @@ from bench.machine import machine_info, machine_line
 from bench.report import ISSUE_STACK, rows_for, table
 from bench.scenario_gen import DRIVE_60S, LAP_S
 
-SECTIONS = ("tick", "codec", "bus", "rtf", "scaling", "suite", "loop", "busload", "profile")
+SECTIONS = ("tick", "codec", "bus", "rtf", "scaling", "suite", "loop", "busload", "profile",
+            "cia402")
 
 
 def _owned(module: str) -> Any | None:
@@ -152,9 +153,15 @@ def _profile(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:
             "cprofile": cprofile_run(DRIVE_60S, LAP_S, top=20)}
 
 
+def _cia402(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:
+    from bench import cia402_bench
+    return {"source": "bench/cia402_bench.py", **cia402_bench.run(quick)}
+
+
 RUNNERS: dict[str, Callable[[bool, dict[str, Any]], dict[str, Any]]] = {
     "tick": _tick, "codec": _codec, "bus": _bus, "rtf": _rtf, "scaling": _scaling,
     "suite": _suite, "loop": _loop, "busload": _busload, "profile": _profile,
+    "cia402": _cia402,
 }
 
 

@@ -197,6 +197,7 @@ class SimulatedCia402Drive:
         for m in self.node.rpdo.map.values():
             m.add_callback(self._on_rpdo)
         self._subscribed: list[tuple[int, Any]] = []
+        self._rpdo_vars: dict[int, tuple[Any, Any]] = {}
         self.faults: dict[FaultKind, BaseModel] = {}
         self._silent = self._no_feedback = self._stay_disabled = False
         self._drop_p = self._corrupt_p = 0.0
@@ -304,6 +305,7 @@ class SimulatedCia402Drive:
         node = self.node
         node.rpdo.read()
         node.tpdo.read()
+        self._rpdo_vars = {}
         self._subscribed = [(m.cob_id, m.on_message) for m in (
             *node.rpdo.map.values(), *node.tpdo.map.values()) if m.enabled]
         rp = node.rpdo.map[1]
@@ -331,7 +333,10 @@ class SimulatedCia402Drive:
         self._sync_tpdos = []
 
     def _on_rpdo(self, m: Any) -> None:
-        cw, target = int(m[0x6040].raw), int(m[0x60FF].raw)
+        vars_ = self._rpdo_vars.get(id(m))
+        if vars_ is None:  # canopen's map variables for 6040h and 60FFh, found once per read
+            vars_ = self._rpdo_vars[id(m)] = (m[0x6040], m[0x60FF])
+        cw, target = int(vars_[0].raw), int(vars_[1].raw)
         self._fed_ns = self._now_ns
         if self._rpdo_sync:
             self._pending_rpdo = (cw, target)
