@@ -277,11 +277,18 @@ def stop_and_confirm(rig: Rig, clock: WallClock, timeout_s: float) -> dict[str, 
             for side in DriveSide:
                 fb = rig.drives.feedback(side)
                 if (got[side.value] is None and fb.heartbeat_t_ns is not None
-                        and fb.heartbeat_t_ns > t0 and fb.axis_state == oc.AxisState.IDLE):
+                        and fb.heartbeat_t_ns > t0 and _idle(fb, rig.vehicle.drive.protocol)):
                     got[side.value] = (fb.heartbeat_t_ns - t0) / NS_PER_S
     except KeyboardInterrupt:
         pass  # a second Ctrl-C skips the confirmation; the stop frames were sent
     return got
+
+
+def _idle(fb: Any, protocol: str) -> bool:
+    """The drive reports it stopped: ODrive axis IDLE, CiA 402 not Operation enabled."""
+    if protocol == "cia402":
+        return not fb.running
+    return bool(fb.axis_state == oc.AxisState.IDLE)
 
 
 @dataclass
@@ -309,7 +316,7 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
     clock = WallClock(vehicle.motion.wall_spin_ns)
     sched = Scheduler(clock)
     nodes = {"left": vehicle.drive.node_ids.left, "right": vehicle.drive.node_ids.right}
-    tap = bc.DriveFrameTap(nodes)
+    tap = bc.DriveFrameTap(nodes, protocol=vehicle.drive.protocol)
     can_log = out_dir / f"can{opts.can_log_suffix}"
     trace = open_trace(scn, out_dir, name, vehicle, profile) if opts.trace else None
     try:

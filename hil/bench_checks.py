@@ -122,12 +122,18 @@ class DriveFrameTap:
     heartbeats: dict[str, list[float]] = field(default_factory=dict)
     encoders: dict[str, list[float]] = field(default_factory=dict)
 
+    protocol: str = "odrive_can_simple"
+
     def __post_init__(self) -> None:
         self._by_id: dict[int, list[float]] = {}
         for side, nid in self.node_ids.items():
-            self.heartbeats[side] = self._by_id[oc.arbitration_id(nid, oc.CMD_HEARTBEAT)] = []
-            self.encoders[side] = self._by_id[
-                oc.arbitration_id(nid, oc.CMD_GET_ENCODER_ESTIMATES)] = []
+            if self.protocol == "cia402":  # heartbeat 700h + node, TPDO1 180h + node
+                hb_id, fb_id = 0x700 + nid, 0x180 + nid
+            else:
+                hb_id = oc.arbitration_id(nid, oc.CMD_HEARTBEAT)
+                fb_id = oc.arbitration_id(nid, oc.CMD_GET_ENCODER_ESTIMATES)
+            self.heartbeats[side] = self._by_id[hb_id] = []
+            self.encoders[side] = self._by_id[fb_id] = []
 
     def __call__(self, msg: can.Message) -> None:
         times = self._by_id.get(msg.arbitration_id)
@@ -254,7 +260,8 @@ def check_link(tap: DriveFrameTap, vehicle: VehicleConfig, t_end_s: float,
     for side in SIDES:
         who = f"drive {side} (node {tap.node_ids[side]})"
         hb = drive_link_figures(tap.heartbeats[side], t_end_s, d.heartbeat_period_s)
-        enc = drive_link_figures(tap.encoders[side], t_end_s, d.encoder_period_s)
+        enc = drive_link_figures(tap.encoders[side], t_end_s, getattr(
+            d, "encoder_period_s", getattr(d, "feedback_period_s", None)))
         for what, fig in (("heartbeat", hb), ("feedback", enc)):
             nominal, rate = fig["nominal_hz"], fig["rate_hz"]
             lo, hi = (nominal * (1 - params.rate_tolerance_frac),
