@@ -111,7 +111,7 @@ def per_frame(n: int) -> dict[str, Any]:
         drive.transmit = _NullDrive().transmit  # type: ignore[method-assign]
         drive.step(0)
         net = drive.network
-        for w in proto._left.startup._writes:  # noqa: SLF001 - the real configuration
+        for w in proto._left.startup._writes:
             m = f.sdo_download(drive.node_id, w.index, w.sub, w.data)
             net.notify(m.arbitration_id, m.data, 0.0)
         net.notify(0, bytearray((f.NMT_START, drive.node_id)), 0.0)

@@ -48,7 +48,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from pydantic import BaseModel, ConfigDict, Field
 
 from firmware_bridge.can import odrive_codec as oc
-from firmware_bridge.config import VehicleConfig
+from firmware_bridge.config import DriveConfig, VehicleConfig
 from firmware_bridge.scheduler import LatencyStats, Scheduler, TaskStats
 from firmware_bridge.states import ControllerState as S
 from firmware_bridge.yamlio import load_model
@@ -260,8 +260,9 @@ def check_link(tap: DriveFrameTap, vehicle: VehicleConfig, t_end_s: float,
     for side in SIDES:
         who = f"drive {side} (node {tap.node_ids[side]})"
         hb = drive_link_figures(tap.heartbeats[side], t_end_s, d.heartbeat_period_s)
-        enc = drive_link_figures(tap.encoders[side], t_end_s, getattr(
-            d, "encoder_period_s", getattr(d, "feedback_period_s", None)))
+        period_s = (d.encoder_period_s if isinstance(d, DriveConfig)
+                    else d.feedback_period_s)
+        enc = drive_link_figures(tap.encoders[side], t_end_s, period_s)
         for what, fig in (("heartbeat", hb), ("feedback", enc)):
             nominal, rate = fig["nominal_hz"], fig["rate_hz"]
             lo, hi = (nominal * (1 - params.rate_tolerance_frac),

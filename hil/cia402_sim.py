@@ -155,6 +155,13 @@ class SimTimeBus:
                 t.next_ns = nxt if nxt > now_ns else now_ns + t.period_ns
 
 
+def _maps(pdo: Any) -> list[Any]:
+    """The PdoMap objects of a canopen RPDO/TPDO, in order."""
+    maps = pdo.map
+    assert maps is not None
+    return list(maps.values())
+
+
 class SimulatedCia402Drive:
     """One CiA 402 velocity drive: a canopen ``LocalNode`` plus its drive behaviour.
 
@@ -194,7 +201,7 @@ class SimulatedCia402Drive:
         self.network.subscribe(0x000, self._on_nmt)          # after canopen's NMT slave
         self.network.subscribe(f.COB_SYNC, self._on_sync)
         self.node.add_write_callback(self._on_sdo_write)
-        for m in self.node.rpdo.map.values():
+        for m in _maps(self.node.rpdo):
             m.add_callback(self._on_rpdo)
         self._subscribed: list[tuple[int, Any]] = []
         self._rpdo_vars: dict[int, tuple[Any, Any]] = {}
@@ -254,7 +261,7 @@ class SimulatedCia402Drive:
         self.faults.pop(k, None)
         self._apply_faults()
         if k is FaultKind.HEARTBEAT_STOP and self._booted:
-            self.node.nmt.start_heartbeat(self.node.sdo[0x1017].raw)
+            self.node.nmt.start_heartbeat(self._od_int(0x1017, 0))
 
     def _apply_faults(self) -> None:
         fs = self.faults
@@ -276,6 +283,10 @@ class SimulatedCia402Drive:
         u = float(self._ubuf[self._ui])
         self._ui += 1
         return u
+
+    def _od_int(self, index: int, sub: int) -> int:
+        """An unsigned value of the node's dictionary, as canopen's LocalNode holds it."""
+        return int.from_bytes(self.node.get_data(index, sub), "little")
 
     # -- canopen callbacks ------------------------------------------------------------
     def _on_sdo_write(self, index: int, subindex: int, od: Any, data: bytes) -> None:
@@ -307,14 +318,14 @@ class SimulatedCia402Drive:
         node.tpdo.read()
         self._rpdo_vars = {}
         self._subscribed = [(m.cob_id, m.on_message) for m in (
-            *node.rpdo.map.values(), *node.tpdo.map.values()) if m.enabled]
-        rp = node.rpdo.map[1]
-        self._deadline_ns = round(node.sdo[0x1400][5].raw * 1e6)
+            *_maps(node.rpdo), *_maps(node.tpdo)) if m.enabled and m.cob_id is not None]
+        rp = _maps(node.rpdo)[0]
+        self._deadline_ns = self._od_int(0x1400, 5) * 1_000_000  # RPDO1 event timer, ms
         self._rpdo_sync = rp.trans_type is not None and rp.trans_type <= 240
         self._sync_tpdos = []
         self._sync_count = 0
         self._tpdo_cobs = set()
-        for m in node.tpdo.map.values():
+        for m in _maps(node.tpdo):
             if not m.enabled:
                 continue
             self._tpdo_cobs.add(m.cob_id)
@@ -410,7 +421,7 @@ class SimulatedCia402Drive:
         values = {0x6041: f.STATUSWORD[self.state], 0x606C: round(self.velocity_u),
                   0x6064: round(self.pos_turns * self._pos_per_turn) & 0xFFFFFFFF,
                   0x6061: self._mode_code}
-        for m in self.node.tpdo.map.values():
+        for m in _maps(self.node.tpdo):
             if not m.enabled:
                 continue
             for var in m.map:

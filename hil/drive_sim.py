@@ -28,7 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from firmware_bridge.can import odrive_codec as oc
 from firmware_bridge.can.frame import Frame
-from firmware_bridge.config import VehicleConfig
+from firmware_bridge.config import DriveConfig, VehicleConfig
 from firmware_bridge.errors import ConfigError
 
 _IDLE = int(oc.AxisState.IDLE)
@@ -154,6 +154,8 @@ class SimulatedDrive:
             raise ConfigError("drive_sim", "node_id", f"0..{oc.MAX_NODE_ID}, got {node_id}")
         p = params or SimDriveParams()
         d = vehicle.drive
+        if not isinstance(d, DriveConfig):
+            raise ConfigError("drive_sim", "drive.protocol", "an odrive_can_simple vehicle")
         self.node_id = node_id
         self.params = p
         self.counters = SimDriveCounters()

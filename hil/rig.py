@@ -26,9 +26,9 @@ import can
 import numpy as np
 
 from firmware_bridge.adc import AdcSource
+from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.log import CanLog
-from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
 from firmware_bridge.scheduler import Scheduler

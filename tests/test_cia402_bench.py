@@ -67,7 +67,7 @@ def test_emulated_cia402_bench(tmp_path: Path) -> None:
         b = subprocess.run([sys.executable, "-m", "hil.cli.main", "bench", str(scn), *common,
                             "--vehicle", str(vehicle), "--out", str(out), "--wheels-lifted"],
                            cwd=ROOT, stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                           timeout=60)
+                           timeout=60, check=False)
     finally:
         sim.kill()
         sim.communicate(timeout=10)

@@ -34,7 +34,7 @@ def _write(tmp: Path, mutate) -> Path:  # type: ignore[no-untyped-def]
 def _eds_without(tmp: Path, index: str) -> Path:
     text = EDS.read_text()
     text = re.sub(rf"\[{index}\]\n(?:[^\[]*\n)", "", text)
-    text = re.sub(rf"^\d+=0x{index}\n", "", text, flags=re.M)
+    text = re.sub(rf"^\d+=0x{index}\n", "", text, flags=re.MULTILINE)
     p = tmp / f"no_{index}.eds"
     p.write_text(text)
     return p
@@ -153,7 +153,7 @@ def test_cyclic_sync_load_counts_the_sync(tmp_path: Path) -> None:
     v = load_vehicle(_write(tmp_path, mutate))
     m = drive_model(v)
     assert [r[0] for r in m.load.rows][-1] == "SYNC"
-    assert dict((r[0], r[1]) for r in m.load.rows)["SYNC"] == 500.0
+    assert {r[0]: r[1] for r in m.load.rows}["SYNC"] == 500.0
     assert bus_load(v, m.rpdo1, m.tpdo1, m.tpdo2).fraction == m.load.fraction
     assert m.load.bits_per_s == 158_300 + 500 * 55   # the profile velocity load plus SYNC
 
@@ -176,7 +176,7 @@ def test_hil_run_exits_2_with_one_line(tmp_path: Path) -> None:
                    "input:\n  - {t_s: 0, posture: neutral}\n")
     out = tmp_path / "out"
     r = subprocess.run([sys.executable, "-m", "hil.cli.main", "run", str(scn), "--out", str(out),
-                        "--no-trace"], capture_output=True, text=True, timeout=120)
+                        "--no-trace"], capture_output=True, text=True, timeout=120, check=False)
     assert r.returncode == 2, r.stderr
     lines = [x for x in r.stderr.splitlines() if x.strip()]
     assert len(lines) == 1 and "node id clash" in lines[0] and "Traceback" not in r.stderr

@@ -40,9 +40,10 @@ class TestCia402VirtualLink(_Cia402Mixin, _LinkContract):
         return f"cia402-contract-{os.getpid()}-{time.monotonic_ns()}"
 
     def start_drives(self, can_cfg, sched):  # type: ignore[no-untyped-def]
+        import numpy as np
+
         from firmware_bridge.can.bus import open_bus
         from hil.rig import make_sim_pair
-        import numpy as np
         sim_bus = open_bus(can_cfg)
         pair = make_sim_pair(sim_bus, self.VEHICLE, rng=np.random.default_rng(0),
                              tick_rate_hz=500)

@@ -94,7 +94,7 @@ def test_cia301_frame_builders() -> None:
 
 def test_startup_writes_in_order() -> None:
     proto = Cia402Drives(can.Bus(interface="virtual", channel="nobus-3"), VEHICLE)
-    w = proto._left.startup._writes  # noqa: SLF001 - the sequence is the spec under test
+    w = proto._left.startup._writes
     head = [(x.index, x.sub, x.data) for x in w[:4]]
     assert head == [(0x1017, 0, b"\x64\x00"), (0x6060, 0, b"\x03"),
                     (0x1400, 1, (0x80000201).to_bytes(4, "little")), (0x1600, 0, b"\x00")]
@@ -113,7 +113,7 @@ def test_command_in_place_equals_builder(link) -> None:  # type: ignore[no-untyp
     proto, sims = link
     run_startup(proto, sims)
     sent: list[can.Message] = []
-    proto._log = lambda m: sent.append(m)  # noqa: SLF001
+    proto._log = lambda m: sent.append(m)
     proto.command(0.5, -0.7, 10**10)
     assert [bytes(m.data) for m in sent] == [bytes(m.data) for m in proto.make_command(0.5, -0.7)]
     assert bytes(sent[0].data)[:2] == b"\x0f\x00"   # enable operation once up
@@ -215,7 +215,7 @@ def test_restart_after_reset(link) -> None:  # type: ignore[no-untyped-def]
 
 def test_emcy_is_a_typed_cause_and_faults_at_once(link) -> None:  # type: ignore[no-untyped-def]
     proto, sims = link
-    st, t = run_startup(proto, sims)
+    _, t = run_startup(proto, sims)
     sims.set_fault("error", "left", emcy_code=0x2310)
     sims.tick(t + TICK_NS)
     proto.poll(t + TICK_NS)
@@ -294,7 +294,7 @@ def test_cyclic_sync_velocity_with_sync() -> None:
     assert st.ready, st.message
     assert sims.left.node.sdo[0x6060].raw == 9 and sims.left.node.sdo[0x1800][2].raw == 5
     syncs = []
-    proto._log = lambda m: syncs.append(m.arbitration_id == 0x080)  # noqa: SLF001
+    proto._log = lambda m: syncs.append(m.arbitration_id == 0x080)
     for i in range(1, 300):
         sims.tick(t + i * TICK_NS)
         proto.poll(t + i * TICK_NS)
@@ -304,3 +304,21 @@ def test_cyclic_sync_velocity_with_sync() -> None:
     assert sum(syncs) == 299   # one SYNC per 2 ms tick
     a.shutdown()
     b.shutdown()
+
+
+def test_a_drive_leaving_operational_is_not_running(link) -> None:  # type: ignore[no-untyped-def]
+    """NMT pre-operational (a reset, another master): the drive ignores RPDOs from then
+    on; its next heartbeat says so and the drive is not running at once."""
+    proto, sims = link
+    _, t = run_startup(proto, sims)
+    assert proto.feedback(DriveSide.RIGHT).running
+    sims.right.handle(f.nmt_frame(f.NMT_PRE_OPERATIONAL, NODE_R), t)
+    for i in range(1, 60):   # up to one heartbeat period (0.1 s)
+        sims.tick(t + i * TICK_NS)
+        proto.poll(t + i * TICK_NS)
+        proto.command(1.0, 1.0, t + i * TICK_NS)
+        if not proto.feedback(DriveSide.RIGHT).running:
+            break
+    fb = proto.feedback(DriveSide.RIGHT)
+    assert not fb.running and fb.axis_state == 0 and i * TICK_NS <= 100_000_000
+    assert proto.feedback(DriveSide.LEFT).running

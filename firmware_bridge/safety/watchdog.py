@@ -22,7 +22,7 @@ from __future__ import annotations
 from typing import Protocol
 
 from firmware_bridge.can.odrive_codec import AxisState
-from firmware_bridge.config import DriveConfig, VehicleConfig
+from firmware_bridge.config import Cia402DriveConfig, DriveConfig, VehicleConfig
 from firmware_bridge.safety.health import NS_PER_S, seconds_to_ns
 
 #: The axis state a running drive must report, per ``drive.protocol``.
@@ -59,7 +59,7 @@ class LinkWatchdog:
 
     __slots__ = ("_fb_ns", "_hb_ns", "_names", "_running_state", "_start_ns")
 
-    def __init__(self, drive: DriveConfig, start_ns: int = 0,
+    def __init__(self, drive: DriveConfig | Cia402DriveConfig, start_ns: int = 0,
                  running_axis_state: int | None = None) -> None:
         """Args:
         drive: node ids and the timeouts (s) from the vehicle file.

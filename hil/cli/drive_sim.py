@@ -24,9 +24,9 @@ from firmware_bridge.can.bus import open_bus
 from firmware_bridge.clock import Clock, WallClock
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import ConfigError, QoloError
-from hil.cli.common import parse_can_options
 from hil.cia402_sim import Cia402SimPair
 from hil.cia402_sim import FaultKind as Cia402FaultKind
+from hil.cli.common import parse_can_options
 from hil.drive_sim import DriveSimPair, FaultKind, SimulatedDrive
 
 #: python-can's own default group; IPv6 and IPv4 both work on loopback here

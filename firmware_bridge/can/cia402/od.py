@@ -124,7 +124,7 @@ def pdo_layout(od: canopen.ObjectDictionary, entries: list[str], *, file: str = 
         except KeyError:
             raise ConfigError(file, key, f"object {index:04X}h:{sub:02X} is not in the EDS"
                               ) from None
-        st = ODVariable.STRUCT_TYPES.get(var.data_type)
+        st = ODVariable.STRUCT_TYPES.get(var.data_type or -1)
         if not isinstance(st, struct.Struct) or st.format[-1] not in "bBhHlLiI":
             raise ConfigError(file, key, f"object {index:04X}h:{sub:02X} ({var.name}) is not "
                               "an 8/16/32-bit integer")
@@ -225,7 +225,7 @@ def drive_model(vehicle: VehicleConfig, vehicle_path: Path | None = None) -> Dri
     if d.pdo.tpdo2 and 0x1801 not in od:
         raise ConfigError(file, "drive.pdo.tpdo2", f"EDS {eds.name} has no TPDO2 (1801h)")
     if 0x60A9 in od:
-        unit = od[0x60A9]
+        unit = od_variable(od, 0x60A9, 0)
         si = unit.value if unit.value is not None else unit.default
         if si is not None and si != _SI_UNITS[d.velocity_unit]:
             raise ConfigError(file, "drive.velocity_unit", f"{d.velocity_unit} disagrees with "

@@ -76,8 +76,21 @@ class Cia402Counters(LinkCounters):
 class _Drive:
     """Per-drive state: the feedback record and what decoding it needs."""
 
-    __slots__ = ("cw", "emcy", "fb", "k", "node_id", "position", "power", "side", "startup",
-                 "hb_state", "started_ns", "sw_t_ns", "hb_t_ns")
+    __slots__ = (
+        "cw",
+        "emcy",
+        "fb",
+        "hb_state",
+        "hb_t_ns",
+        "k",
+        "node_id",
+        "position",
+        "power",
+        "side",
+        "started_ns",
+        "startup",
+        "sw_t_ns",
+    )
 
     def __init__(self, side: DriveSide, node_id: int, k: float, startup: DriveStartup) -> None:
         self.side, self.node_id, self.k, self.startup = side, node_id, k, startup
@@ -97,7 +110,9 @@ class _Drive:
     def refresh(self) -> None:
         """Neutral feedback from the power state and the EMCY; then the legacy view."""
         fb, emcy = self.fb, self.emcy
-        fb.running = self.power is _OE and emcy is None
+        # a heartbeat saying anything but OPERATIONAL means the drive ignores its RPDOs
+        nmt_ok = self.hb_state is None or self.hb_state == f.HB_OPERATIONAL
+        fb.running = self.power is _OE and emcy is None and nmt_ok
         fb.faulted = self.power in _FAULTY or emcy is not None
         if emcy is not None:
             fb.error_code = int(emcy.value or 0)
@@ -124,6 +139,8 @@ class Cia402Drives(DriveProtocol):
     Raises:
         ConfigError: the EDS or the mapping does not fit (as at load).
     """
+
+    counters: Cia402Counters
 
     def __init__(self, bus: can.BusABC, vehicle: VehicleConfig, *,
                  log: FrameLog | None = None, max_frames_per_poll: int = 4096) -> None:
@@ -479,7 +496,9 @@ class Cia402Drives(DriveProtocol):
             if state not in (f.HB_BOOTUP, f.HB_STOPPED, f.HB_OPERATIONAL, f.HB_PRE_OPERATIONAL):
                 c.rx_bad_value += 1
                 return
-            dr.hb_state = state
+            if state != dr.hb_state:
+                dr.hb_state = state
+                dr.refresh()
             dr.hb_t_ns = dr.fb.heartbeat_t_ns = now_ns
             c.rx_heartbeat += 1
         elif kind == _EMCY:

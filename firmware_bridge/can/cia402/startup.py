@@ -98,7 +98,7 @@ def config_writes(drive: Cia402DriveConfig, model: DriveModel, node_id: int,
 class DriveStartup:
     """The start-up of one drive; the protocol feeds it replies and asks it for frames."""
 
-    __slots__ = ("_i", "_sent_ns", "_sdo_timeout_ns", "_writes", "node_id", "phase", "reason")
+    __slots__ = ("_i", "_sdo_timeout_ns", "_sent_ns", "_writes", "node_id", "phase", "reason")
 
     def __init__(self, node_id: int, writes: list[SdoWrite], sdo_timeout_s: float) -> None:
         self.node_id = node_id
