@@ -144,8 +144,27 @@ def _profile(r: dict[str, Any]) -> list[Row]:
              f"{v['share_of_wall']:.1%} of wall", "-", "-", "-") for k, v in top]
 
 
+def _cia402(r: dict[str, Any]) -> list[Row]:
+    rtf, pf, bl = r["rtf"], r["per_frame"], r["bus_load"]
+    o, c = rtf["odrive"], rtf["cia402"]
+    return [
+        ("cia402: 60 s scenario RTF", f"{c['rtf']}x", f"ODrive {o['rtf']}x",
+         f"{c['rtf'] / o['rtf']:.2f}", "-", "-"),
+        ("cia402: tick cost", f"{c['tick_us']} us", f"ODrive {o['tick_us']} us",
+         f"{c['tick_us'] / o['tick_us']:.2f}", "-", "-"),
+        ("cia402: canopen RPDO receive (peer)", f"{pf['canopen_rpdo_notify_us']} us/frame",
+         f"our TPDO decode {pf['ours_cia402_tpdo_handle_us']} us",
+         f"{pf['canopen_rpdo_over_ours_tpdo']}", "-", "-"),
+        ("cia402: bus load (worst case)", f"{bl['worst_case_fraction']:.1%}",
+         f"bound {bl['bound']:.0%} at {bl['bitrate']} bit/s",
+         f"{bl['worst_case_fraction'] / bl['bound']:.2f}", "<= 1",
+         _yn(bl["worst_case_fraction"] <= bl["bound"])),
+    ]
+
+
 BUILDERS = {"tick": _tick, "codec": _codec, "bus": _bus, "rtf": _rtf, "scaling": _scaling,
-            "suite": _suite, "loop": _loop, "busload": _busload, "profile": _profile}
+            "suite": _suite, "loop": _loop, "busload": _busload, "profile": _profile,
+            "cia402": _cia402}
 
 
 def rows_for(results: dict[str, Any]) -> list[Row]:

@@ -459,7 +459,8 @@ class SimulatedCia402Drive:
         if self._fault_emcy and self.state is not PS.FAULT:
             self._enter_fault(self._fault_emcy)
         if (self.state is PS.OPERATION_ENABLED and self._deadline_ns and self._fed_ns is not None
-                and now_ns - self._fed_ns > self._deadline_ns):
+                and now_ns - self._fed_ns > self._deadline_ns and self._subscribed):
+            # the RPDO deadline is monitored while the PDOs run (NMT operational)
             self._enter_fault(EMCY_RPDO_TIMEOUT)
         if dt > 0:
             self._integrate(dt)
