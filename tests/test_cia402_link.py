@@ -55,8 +55,10 @@ class TestCia402UdpMulticastLink(_Cia402Mixin, _ProcessDrives):
     INTERFACE = "udp_multicast"
     VEHICLE: ClassVar[VehicleConfig] = CIA_RELAXED
     #: two processes in real time on a shared machine: a tick that overruns is
-    #: skipped, so the ramp down after the release may take longer than 0.8 s
-    END_S: ClassVar[float] = 5.5
+    #: skipped, so the ramp down after the release may take longer than 0.8 s of
+    #: wall time (seen at a load average of 10 on 2 cores)
+    END_S: ClassVar[float] = 6.0
+    STOP_S: ClassVar[float] = 2.0
 
     def options(self) -> dict[str, object]:
         return {"port": 43000 + (os.getpid() * 7 + time.monotonic_ns()) % 20000}

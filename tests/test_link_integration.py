@@ -104,6 +104,9 @@ class _LinkContract:
     REALTIME: ClassVar[bool] = True
     LEAN: ClassVar[tuple[float, float]] = (1.6, 3.4)
     END_S: ClassVar[float] = 4.2
+    #: the command is zero this long after the release (the ramp from ~1.1 m/s at
+    #: 1.5 m/s^2 takes 0.75 s of motion ticks)
+    STOP_S: ClassVar[float] = 1.0
 
     def start_drives(self, can_cfg: CanConfig, sched: Scheduler) -> Callable[[], None]:
         """Bring up the two drives on ``can_cfg``; returns their cleanup."""
@@ -173,7 +176,7 @@ class _LinkContract:
             assert np.all(np.abs(meas - cmd) <= 0.05 * np.abs(cmd) + 0.3), (
                 f"feedback does not follow: max error {np.abs(meas - cmd).max():.3f} rad/s")
             assert np.abs(cmd).min() > 5.0  # really driving (~1.1 m/s: 7.4 rad/s)
-        assert np.all(arr[t > self.LEAN[1] + 1.0, 2] == 0.0)  # released: stopped
+        assert np.all(arr[t > self.LEAN[1] + self.STOP_S, 2] == 0.0)  # released: stopped
         # shutdown: zero velocity then IDLE; the drives' heartbeats report IDLE
         running["on"] = False
         now = sched.clock.now_ns()

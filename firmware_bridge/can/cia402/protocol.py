@@ -25,22 +25,20 @@ drive faulted at once (before its statusword says so) and is kept as a typed
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import can
 import canopen
 
 from firmware_bridge.can.bus import bus_state as _backend_state
 from firmware_bridge.can.cia402 import frames as f
+from firmware_bridge.can.cia402.feedback import Cia402Counters, DriveState
 from firmware_bridge.can.cia402.od import drive_model, resolve_eds, velocity_per_wheel_radps
-from firmware_bridge.can.cia402.startup import DriveStartup, Phase, config_writes
+from firmware_bridge.can.cia402.startup import Cia402StartupMixin, DriveStartup, config_writes
 from firmware_bridge.can.frame import Frame
 from firmware_bridge.can.protocol import (
     DriveFeedback,
     DriveProtocol,
     DriveSide,
-    LinkCounters,
-    StartupPhase,
     StartupStatus,
 )
 from firmware_bridge.config import Cia402DriveConfig, VehicleConfig
@@ -48,11 +46,6 @@ from firmware_bridge.errors import CanLinkError
 from firmware_bridge.faults import FaultCause, FaultKind
 
 FrameLog = Callable[[can.Message], None]
-_I32_MIN, _I32_MAX = -(2**31), 2**31 - 1
-_IN_PROGRESS = StartupStatus(StartupPhase.IN_PROGRESS)
-_READY = StartupStatus(StartupPhase.READY)
-_OE = f.PowerState.OPERATION_ENABLED
-_FAULTY = (f.PowerState.FAULT, f.PowerState.FAULT_REACTION_ACTIVE)
 _ERR_CRTL, _ERR_BUSOFF, _ERR_RESTARTED = 0x004, 0x040, 0x100
 _CRTL_PASSIVE, _CRTL_ACTIVE = 0x10 | 0x20, 0x40
 _STATE_RANK = {can.BusState.ACTIVE: 0, can.BusState.PASSIVE: 1, can.BusState.ERROR: 2}
@@ -60,74 +53,7 @@ _STATE_RANK = {can.BusState.ACTIVE: 0, can.BusState.PASSIVE: 1, can.BusState.ERR
 _TPDO1, _TPDO2, _HEARTBEAT, _EMCY, _SDO = range(5)
 
 
-@dataclass(slots=True)
-class Cia402Counters(LinkCounters):
-    """:class:`LinkCounters` plus the classes CANopen adds."""
-
-    rx_feedback: int = 0     # accepted TPDOs of our drives
-    rx_emergency: int = 0    # EMCY messages of our drives
-    rx_sdo: int = 0          # SDO replies of our drives
-
-    def rx_classified(self) -> int:
-        return (LinkCounters.rx_classified(self) + self.rx_feedback + self.rx_emergency
-                + self.rx_sdo)
-
-
-class _Drive:
-    """Per-drive state: the feedback record and what decoding it needs."""
-
-    __slots__ = (
-        "cw",
-        "emcy",
-        "fb",
-        "hb_state",
-        "hb_t_ns",
-        "k",
-        "node_id",
-        "position",
-        "power",
-        "side",
-        "started_ns",
-        "startup",
-        "sw_t_ns",
-    )
-
-    def __init__(self, side: DriveSide, node_id: int, k: float, startup: DriveStartup) -> None:
-        self.side, self.node_id, self.k, self.startup = side, node_id, k, startup
-        self.fb = DriveFeedback(node_id=node_id)
-        self.cw = int(f.Controlword.DISABLE_VOLTAGE)
-        self.power: f.PowerState | None = None
-        self.hb_state: int | None = None
-        self.emcy: FaultCause | None = None
-        self.position = 0
-        self.started_ns: int | None = None  # when NMT start was sent
-        self.sw_t_ns: int | None = None     # when the last statusword arrived
-        self.hb_t_ns: int | None = None
-
-    def who(self) -> str:
-        return f"drive {self.side} (node {self.node_id})"
-
-    def refresh(self) -> None:
-        """Neutral feedback from the power state and the EMCY; then the legacy view."""
-        fb, emcy = self.fb, self.emcy
-        # a heartbeat saying anything but OPERATIONAL means the drive ignores its RPDOs
-        nmt_ok = self.hb_state is None or self.hb_state == f.HB_OPERATIONAL
-        fb.running = self.power is _OE and emcy is None and nmt_ok
-        fb.faulted = self.power in _FAULTY or emcy is not None
-        if emcy is not None:
-            fb.error_code = int(emcy.value or 0)
-            fb.error_name = emcy.detail
-        elif fb.faulted:
-            fb.error_code, fb.error_name = 0, "Fault"
-        else:
-            fb.error_code, fb.error_name = 0, ""
-        # Legacy fields the current watchdog reads (axis state 1 = running); removed
-        # when the watchdog reads the neutral fields (the seam branch).
-        fb.axis_state = int(fb.running)
-        fb.axis_error = fb.error_code or int(fb.faulted)
-
-
-class Cia402Drives(DriveProtocol):
+class Cia402Drives(Cia402StartupMixin, DriveProtocol):
     """Two CiA 402 drives (left, right) on one python-can bus.
 
     Args:
@@ -153,12 +79,12 @@ class Cia402Drives(DriveProtocol):
         self._cfg = d
         eds = str(resolve_eds(d.eds_path, None))
         ks = velocity_per_wheel_radps(d, vehicle.geometry.gear_ratio)
-        self._drives: dict[DriveSide, _Drive] = {}
+        self._drives: dict[DriveSide, DriveState] = {}
         for side in DriveSide:
             nid = getattr(d.node_ids, side.value)
             od = canopen.import_od(eds, nid)
             st = DriveStartup(nid, config_writes(d, model, nid, od), d.sdo_timeout_s)
-            self._drives[side] = _Drive(side, nid, ks[side.value], st)
+            self._drives[side] = DriveState(side, nid, ks[side.value], st)
         self._left, self._right = self._drives[DriveSide.LEFT], self._drives[DriveSide.RIGHT]
         r = model.rpdo1
         self._n_rpdo = len(r.entries)
@@ -172,7 +98,7 @@ class Cia402Drives(DriveProtocol):
         self._i_pos = (t2.entries.index((0x6064, 0)) if t2 is not None
                        and (0x6064, 0) in t2.entries else None)
         self._vel_frames = {s: self._rpdo(dr, 0, 0) for s, dr in self._drives.items()}
-        self._rx: dict[int, tuple[int, _Drive]] = {}
+        self._rx: dict[int, tuple[int, DriveState]] = {}
         self._tx_ids = {f.COB_NMT, f.COB_SYNC}
         for dr in self._drives.values():
             n = dr.node_id
@@ -224,13 +150,13 @@ class Cia402Drives(DriveProtocol):
 
     # Pure frame builders ----------------------------------------------------------------
     @staticmethod
-    def _units(dr: _Drive, wheel_radps: float) -> int:
+    def _units(dr: DriveState, wheel_radps: float) -> int:
         u = wheel_radps * dr.k
         if not -2.0**31 <= u <= 2.0**31 - 1:  # also False for NaN
             raise ValueError(f"wheel setpoint not representable: {dr.side} {wheel_radps!r} rad/s")
         return round(u)
 
-    def _rpdo(self, dr: _Drive, controlword: int, target: int) -> Frame:
+    def _rpdo(self, dr: DriveState, controlword: int, target: int) -> Frame:
         vals = [0] * self._n_rpdo
         vals[self._i_cw], vals[self._i_v] = controlword, target
         return f.pdo_frame(f.COB_RPDO1 + dr.node_id, self._rpdo_codec.pack(*vals))
@@ -309,7 +235,7 @@ class Cia402Drives(DriveProtocol):
         left, right = self._left, self._right
         ul = self._units(left, left_wheel_radps)
         ur = self._units(right, right_wheel_radps)
-        if self._result is not _READY and self._rpdo_sent_ns == now_ns:
+        if self._rpdo_sent_ns == now_ns and (self._result is None or not self._result.ready):
             return
         ml, mr = self._vel_frames[DriveSide.LEFT], self._vel_frames[DriveSide.RIGHT]
         codec, n, icw, iv = self._rpdo_codec, self._n_rpdo, self._i_cw, self._i_v
@@ -337,102 +263,6 @@ class Cia402Drives(DriveProtocol):
     def clear_errors(self, now_ns: int) -> None:
         """Fault reset to both drives. Raises CanLinkError."""
         self.send_batch(self.make_clear_errors(), now_ns)
-
-    # Start-up ------------------------------------------------------------------------
-    def reset_startup(self) -> None:
-        self._t0_ns = None
-        self._result = None
-        self._queued.clear()
-        self._next_sync_ns = None
-        for dr in self._drives.values():
-            dr.startup.reset()
-            dr.cw = int(f.Controlword.DISABLE_VOLTAGE)
-            dr.started_ns = None
-
-    def startup_step(self, now_ns: int) -> StartupStatus:
-        """One non-blocking step of the start-up of both drives (see :mod:`.startup`).
-
-        READY once both drives report Operation enabled (a statusword and an
-        OPERATIONAL heartbeat received after their NMT start) with no EMCY. FAILED at
-        once on an SDO abort, else after ``drive.startup_timeout_s``, naming each
-        drive that did not come up and why; the result is kept until
-        :meth:`reset_startup` (or :meth:`stop`).
-
-        Raises:
-            CanLinkError: a start-up frame could not be sent.
-        """
-        if self._result is not None:
-            return self._result
-        self.poll(now_ns)
-        if self._t0_ns is None:
-            self._t0_ns = now_ns
-            for dr in self._drives.values():
-                dr.emcy = None
-                dr.power = None
-                dr.refresh()
-        out = self._queued
-        self._queued = []
-        for dr in self._drives.values():
-            out += dr.startup.frames(now_ns)
-            if dr.startup.phase is Phase.STARTING and dr.started_ns is None:
-                dr.started_ns = now_ns
-        powering = [dr for dr in self._drives.values() if dr.startup.phase is Phase.STARTING]
-        for dr in powering:
-            fresh = dr.sw_t_ns is not None and dr.sw_t_ns > (dr.started_ns or 0)
-            nxt = f.next_controlword(dr.power if fresh else f.PowerState.SWITCH_ON_DISABLED)
-            if nxt == f.Controlword.FAULT_RESET and dr.cw == f.Controlword.FAULT_RESET:
-                nxt = f.Controlword.DISABLE_VOLTAGE  # bit 7 low again: the next edge resets
-            dr.cw = int(nxt)
-            if (fresh and dr.power is _OE and dr.emcy is None and dr.hb_t_ns is not None
-                    and dr.hb_t_ns > (dr.started_ns or 0) and dr.hb_state == f.HB_OPERATIONAL):
-                dr.startup.phase = Phase.UP
-                dr.cw = int(f.Controlword.ENABLE_OPERATION)
-        if powering:
-            out += [self._rpdo(dr, dr.cw, 0) for dr in self._drives.values()]
-            self._rpdo_sent_ns = now_ns
-        out += self._sync_due(now_ns) if powering else []
-        try:
-            if out:
-                self.send_batch(out, now_ns)
-        except CanLinkError:
-            self.reset_startup()
-            raise
-        drives = list(self._drives.values())
-        failed = [dr for dr in drives if dr.startup.phase is Phase.FAILED]
-        if not failed and all(dr.startup.phase is Phase.UP for dr in drives):
-            self._result = _READY
-        elif failed:
-            self._result = self._failed(failed, now_ns)
-        elif now_ns - self._t0_ns >= self._timeout_ns:
-            self._result = self._failed([dr for dr in drives if dr.startup.phase is not Phase.UP],
-                                        now_ns)
-        else:
-            return _IN_PROGRESS
-        return self._result
-
-    def _why(self, dr: _Drive) -> str:
-        st = dr.startup
-        within = f"within {self._cfg.startup_timeout_s} s"
-        if st.phase is Phase.FAILED:
-            return st.reason
-        if dr.emcy is not None:
-            return f"{dr.emcy.detail}, not Operation enabled {within}"
-        if dr.hb_t_ns is None or dr.hb_t_ns <= (self._t0_ns or 0):
-            return f"no heartbeat {within}"
-        pend = st.pending
-        if pend is not None:
-            return f"no SDO reply to {pend.index:04X}h:{pend.sub:02X} ({pend.what}) {within}"
-        if dr.hb_state != f.HB_OPERATIONAL:
-            return f"NMT {f.nmt_state_name(dr.hb_state or 0)}, not OPERATIONAL {within}"
-        state = dr.power.label if dr.power is not None else "no statusword"
-        return f"stays in {state}, not Operation enabled {within}"
-
-    def _failed(self, drives: list[_Drive], now_ns: int) -> StartupStatus:
-        texts = [f"{dr.who()}: {self._why(dr)}" for dr in drives]
-        first = drives[0]
-        cause = FaultCause(FaultKind.DRIVE_STARTUP_FAILED, first.side.value,
-                           detail=f"node {first.node_id}: {self._why(first)}")
-        return StartupStatus(StartupPhase.FAILED, "; ".join(texts), cause)
 
     # Receive -------------------------------------------------------------------------
     def poll(self, now_ns: int) -> None:

@@ -17,14 +17,28 @@ protocol's poll.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
+from typing import TYPE_CHECKING
 
+import can
 import canopen
 
 from firmware_bridge.can.cia402 import frames as f
 from firmware_bridge.can.cia402.od import DriveModel, PdoLayout, od_variable
+from firmware_bridge.can.frame import Frame
+from firmware_bridge.can.protocol import DriveSide, StartupPhase, StartupStatus
 from firmware_bridge.config import Cia402DriveConfig
+from firmware_bridge.errors import CanLinkError
+from firmware_bridge.faults import FaultCause, FaultKind
+
+if TYPE_CHECKING:
+    from firmware_bridge.can.cia402.feedback import DriveState
+
+_IN_PROGRESS = StartupStatus(StartupPhase.IN_PROGRESS)
+_READY = StartupStatus(StartupPhase.READY)
+_OE = f.PowerState.OPERATION_ENABLED
 
 MODE_CODE = {"profile_velocity": 3, "cyclic_sync_velocity": 9}
 _PDO_DISABLED = 0x8000_0000
@@ -161,4 +175,124 @@ class DriveStartup:
         return self._request(now_ns)
 
 
-__all__ = ["MODE_CODE", "DriveStartup", "Phase", "SdoWrite", "config_writes"]
+class Cia402StartupMixin:
+    """The start-up of both drives, mixed into
+    :class:`~firmware_bridge.can.cia402.protocol.Cia402Drives` (which provides the
+    attributes and methods declared here)."""
+
+    _drives: dict[DriveSide, DriveState]
+    _queued: list[Frame]
+    _t0_ns: int | None
+    _result: StartupStatus | None
+    _next_sync_ns: int | None
+    _rpdo_sent_ns: int | None
+    _timeout_ns: int
+    _cfg: Cia402DriveConfig
+
+    if TYPE_CHECKING:  # provided by the protocol class
+        def poll(self, now_ns: int) -> None: ...
+
+        def send_batch(self, frames: Sequence[can.Message], now_ns: int) -> None: ...
+
+        def _rpdo(self, dr: DriveState, controlword: int, target: int) -> Frame: ...
+
+        def _sync_due(self, now_ns: int) -> list[Frame]: ...
+
+    def reset_startup(self) -> None:
+        self._t0_ns = None
+        self._result = None
+        self._queued.clear()
+        self._next_sync_ns = None
+        for dr in self._drives.values():
+            dr.startup.reset()
+            dr.cw = int(f.Controlword.DISABLE_VOLTAGE)
+            dr.started_ns = None
+
+    def startup_step(self, now_ns: int) -> StartupStatus:
+        """One non-blocking step of the start-up of both drives (see :mod:`.startup`).
+
+        READY once both drives report Operation enabled (a statusword and an
+        OPERATIONAL heartbeat received after their NMT start) with no EMCY. FAILED at
+        once on an SDO abort, else after ``drive.startup_timeout_s``, naming each
+        drive that did not come up and why; the result is kept until
+        :meth:`reset_startup` (or :meth:`stop`).
+
+        Raises:
+            CanLinkError: a start-up frame could not be sent.
+        """
+        if self._result is not None:
+            return self._result
+        self.poll(now_ns)
+        if self._t0_ns is None:
+            self._t0_ns = now_ns
+            for dr in self._drives.values():
+                dr.emcy = None
+                dr.power = None
+                dr.refresh()
+        out = self._queued
+        self._queued = []
+        for dr in self._drives.values():
+            out += dr.startup.frames(now_ns)
+            if dr.startup.phase is Phase.STARTING and dr.started_ns is None:
+                dr.started_ns = now_ns
+        powering = [dr for dr in self._drives.values() if dr.startup.phase is Phase.STARTING]
+        for dr in powering:
+            fresh = dr.sw_t_ns is not None and dr.sw_t_ns > (dr.started_ns or 0)
+            nxt = f.next_controlword(dr.power if fresh else f.PowerState.SWITCH_ON_DISABLED)
+            if nxt == f.Controlword.FAULT_RESET and dr.cw == f.Controlword.FAULT_RESET:
+                nxt = f.Controlword.DISABLE_VOLTAGE  # bit 7 low again: the next edge resets
+            dr.cw = int(nxt)
+            if (fresh and dr.power is _OE and dr.emcy is None and dr.hb_t_ns is not None
+                    and dr.hb_t_ns > (dr.started_ns or 0) and dr.hb_state == f.HB_OPERATIONAL):
+                dr.startup.phase = Phase.UP
+                dr.cw = int(f.Controlword.ENABLE_OPERATION)
+        if powering:
+            out += [self._rpdo(dr, dr.cw, 0) for dr in self._drives.values()]
+            self._rpdo_sent_ns = now_ns
+        out += self._sync_due(now_ns) if powering else []
+        try:
+            if out:
+                self.send_batch(out, now_ns)
+        except CanLinkError:
+            self.reset_startup()
+            raise
+        drives = list(self._drives.values())
+        failed = [dr for dr in drives if dr.startup.phase is Phase.FAILED]
+        if not failed and all(dr.startup.phase is Phase.UP for dr in drives):
+            self._result = _READY
+        elif failed:
+            self._result = self._failed(failed, now_ns)
+        elif now_ns - self._t0_ns >= self._timeout_ns:
+            self._result = self._failed([dr for dr in drives if dr.startup.phase is not Phase.UP],
+                                        now_ns)
+        else:
+            return _IN_PROGRESS
+        return self._result
+
+    def _why(self, dr: DriveState) -> str:
+        st = dr.startup
+        within = f"within {self._cfg.startup_timeout_s} s"
+        if st.phase is Phase.FAILED:
+            return st.reason
+        if dr.emcy is not None:
+            return f"{dr.emcy.detail}, not Operation enabled {within}"
+        if dr.hb_t_ns is None or dr.hb_t_ns <= (self._t0_ns or 0):
+            return f"no heartbeat {within}"
+        pend = st.pending
+        if pend is not None:
+            return f"no SDO reply to {pend.index:04X}h:{pend.sub:02X} ({pend.what}) {within}"
+        if dr.hb_state != f.HB_OPERATIONAL:
+            return f"NMT {f.nmt_state_name(dr.hb_state or 0)}, not OPERATIONAL {within}"
+        state = dr.power.label if dr.power is not None else "no statusword"
+        return f"stays in {state}, not Operation enabled {within}"
+
+    def _failed(self, drives: list[DriveState], now_ns: int) -> StartupStatus:
+        texts = [f"{dr.who()}: {self._why(dr)}" for dr in drives]
+        first = drives[0]
+        cause = FaultCause(FaultKind.DRIVE_STARTUP_FAILED, first.side.value,
+                           detail=f"node {first.node_id}: {self._why(first)}")
+        return StartupStatus(StartupPhase.FAILED, "; ".join(texts), cause)
+
+
+__all__ = ["MODE_CODE", "Cia402StartupMixin", "DriveStartup", "Phase", "SdoWrite",
+           "config_writes"]
