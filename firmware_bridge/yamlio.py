@@ -47,6 +47,28 @@ def _node_line(node: yaml.Node | None, loc: tuple[int | str, ...]) -> int | None
     return line
 
 
+def _drop_union_tags(node: yaml.Node | None, loc: tuple[int | str, ...]
+                     ) -> tuple[int | str, ...]:
+    """``loc`` without the tags pydantic inserts for a discriminated union: a part
+    (never the last) that is not a key of its mapping but the value of one of its
+    keys (``drive.odrive_can_simple.firmware`` → ``drive.firmware``)."""
+    out: list[int | str] = []
+    for i, part in enumerate(loc):
+        if isinstance(node, yaml.MappingNode):
+            keys = {k.value: v for k, v in node.value if isinstance(k, yaml.ScalarNode)}
+            if (isinstance(part, str) and part not in keys and i < len(loc) - 1
+                    and any(isinstance(v, yaml.ScalarNode) and v.value == part
+                            for v in keys.values())):
+                continue
+            node = keys.get(str(part))
+        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
+            node = node.value[part] if 0 <= part < len(node.value) else None
+        else:
+            node = None
+        out.append(part)
+    return tuple(out)
+
+
 def parse_loc(path: str) -> tuple[int | str, ...]:
     """``a[0].b`` → ``('a', 0, 'b')`` (the inverse of :func:`format_loc`)."""
     return tuple(int(i) if i else name for i, name in _PATH_PART.findall(path))
@@ -133,6 +155,7 @@ def validation_error(
     """Turn the first error of a pydantic ValidationError into a ConfigError."""
     first = err.errors(include_url=False)[0]
     loc = tuple(p for p in first["loc"] if not (isinstance(p, str) and p.startswith("function-")))
+    loc = _drop_union_tags(node, loc)
     msg = str(first["msg"])
     if first["type"] == "extra_forbidden":
         msg = "unknown key (not part of the format)"

@@ -54,6 +54,15 @@ def _tee(log: Callable[[can.Message], None] | None,
     return both
 
 
+def make_sim_pair(bus: can.BusABC, vehicle: VehicleConfig, *, rng: np.random.Generator,
+                  tick_rate_hz: int, params: SimDriveParams | None = None) -> Any:
+    """The two simulated drives speaking ``vehicle.drive.protocol``."""
+    if vehicle.drive.protocol == "cia402":
+        from hil.cia402_sim import Cia402SimPair
+        return Cia402SimPair(bus, vehicle, rng=rng, tick_rate_hz=tick_rate_hz, params=params)
+    return DriveSimPair(bus, vehicle, rng=rng, tick_rate_hz=tick_rate_hz, params=params)
+
+
 class SendFailureBus:
     """Fault injection in front of a python-can bus: while ``failing`` is set,
     ``send`` raises :class:`can.CanOperationError` as a dead transceiver would;
@@ -147,11 +156,11 @@ class Rig:
         self.can_log = CanLog(can_log_path) if can_log_path is not None else None
         self.bus = open_bus(can_cfg)
         self.sim_bus: can.BusABC | None = None
-        self.sims: DriveSimPair | None = None
+        self.sims: Any = None  # DriveSimPair or Cia402SimPair
         if simulate_drives:
             self.sim_bus = open_bus(can_cfg)
-            self.sims = DriveSimPair(self.sim_bus, vehicle, rng=rng,
-                                     tick_rate_hz=vehicle.motion.rate_hz, params=sim_params)
+            self.sims = make_sim_pair(self.sim_bus, vehicle, rng=rng,
+                                      tick_rate_hz=vehicle.motion.rate_hz, params=sim_params)
         self.link_bus = SendFailureBus(self.bus)
         #: every frame the protocol sends or receives, for the trace's bus statistics
         self.frame_stats = FrameStats() if frame_stats else None

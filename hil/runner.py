@@ -22,7 +22,13 @@ import numpy as np
 
 from firmware_bridge.calibration import calibrate, write_profile
 from firmware_bridge.clock import SimClock, WallClock
-from firmware_bridge.config import RiderProfile, VehicleConfig, load_profile, nominal_profile_path
+from firmware_bridge.config import (
+    DriveConfig,
+    RiderProfile,
+    VehicleConfig,
+    load_profile,
+    nominal_profile_path,
+)
 from firmware_bridge.errors import QoloError
 from firmware_bridge.scheduler import Scheduler
 from hil import scenario as sc
@@ -88,6 +94,13 @@ def reaction_bound_s(kind: str, vehicle: VehicleConfig) -> float | None:
         "drive_no_feedback": d.feedback_timeout_s + 2 * tick_s,
         "drive_error": d.heartbeat_period_s + 2 * tick_s,
         "can_send_failure": 2 * tick_s,
+        # CiA 402: an EMCY is sent at once; a stopped heartbeat is missed after its timeout
+        "drive_emcy": 2 * tick_s,
+        "drive_heartbeat_stop": d.heartbeat_timeout_s + 2 * tick_s,
+        # CiA 402 start-up faults act at the start-up, which begins at t = 0 (the
+        # scenario refuses them at any other time): it fails by startup_timeout_s
+        "drive_stays_disabled": d.startup_timeout_s + 2 * tick_s,
+        "drive_sdo_abort": d.startup_timeout_s + 2 * tick_s,
     }
     return bounds.get(kind)
 
@@ -112,7 +125,8 @@ def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
             continue
         if sims is None:
             continue
-        kind, params = _sim_fault(f, rig.vehicle.drive.firmware)
+        d = rig.vehicle.drive
+        kind, params = _sim_fault(f, d.firmware if isinstance(d, DriveConfig) else None)
         side = f.side
 
         def on_f(k: str = kind, p: dict[str, Any] = params, sd: str = side) -> None:
@@ -126,7 +140,7 @@ def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
     return acts
 
 
-def _sim_fault(f: Any, firmware: str) -> tuple[str, dict[str, Any]]:
+def _sim_fault(f: Any, firmware: str | None) -> tuple[str, dict[str, Any]]:
     """Scenario fault → (drive simulator fault kind, parameters)."""
     kind, _side, params = sc.drive_sim_fault(f, firmware)
     return kind, params

@@ -2,14 +2,18 @@
 
 :func:`make_drive_protocol` is the one place a protocol is chosen (by
 ``vehicle.drive.protocol``); it imports the protocol's package only when it is
-chosen, as python-can's interface registry does. Nothing outside
-``firmware_bridge/can/`` imports a protocol package (a test enforces it).
+chosen, as python-can's interface registry does. :func:`check_drive_config` runs
+a protocol's own load-time checks (a CiA 402 EDS and its mapping), when the
+protocol has any. Nothing outside ``firmware_bridge/can/`` imports a protocol
+package (a test enforces it).
 """
 
 from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -19,9 +23,19 @@ if TYPE_CHECKING:
     from firmware_bridge.config import VehicleConfig
 
 #: ``drive.protocol`` -> the module whose ``make(vehicle, bus, *, log)`` builds it
+#: (and whose optional ``check_vehicle(vehicle, vehicle_path)`` checks its files)
 PROTOCOLS: dict[str, str] = {
     "odrive_can_simple": "firmware_bridge.can.odrive",
+    "cia402": "firmware_bridge.can.cia402",
 }
+
+
+def _protocol_module(vehicle: VehicleConfig) -> ModuleType:
+    name = vehicle.drive.protocol
+    module = PROTOCOLS.get(name)
+    if module is None:
+        raise ValueError(f"drive.protocol {name!r}: expected one of {', '.join(PROTOCOLS)}")
+    return importlib.import_module(module)
 
 
 def make_drive_protocol(vehicle: VehicleConfig, bus: can.BusABC, *,
@@ -36,13 +50,22 @@ def make_drive_protocol(vehicle: VehicleConfig, bus: can.BusABC, *,
     Raises:
         ValueError: a protocol this build does not have (the vehicle file's
             validation refuses unknown names first).
+        ConfigError: the protocol's files do not fit (CiA 402: EDS, mapping).
     """
-    name = vehicle.drive.protocol
-    module = PROTOCOLS.get(name)
-    if module is None:
-        raise ValueError(f"drive.protocol {name!r}: expected one of {', '.join(PROTOCOLS)}")
-    make: Callable[..., DriveProtocol] = importlib.import_module(module).make
+    make: Callable[..., DriveProtocol] = _protocol_module(vehicle).make
     return make(vehicle, bus, log=log)
 
 
-__all__ = ["PROTOCOLS", "make_drive_protocol"]
+def check_drive_config(vehicle: VehicleConfig, vehicle_path: Path) -> VehicleConfig:
+    """A protocol's load-time checks; returns the vehicle with its paths resolved
+    (unchanged for a protocol without checks).
+
+    Raises:
+        ConfigError: naming the vehicle file, the key and why.
+    """
+    check: Callable[[VehicleConfig, Path], VehicleConfig] | None = getattr(
+        _protocol_module(vehicle), "check_vehicle", None)
+    return vehicle if check is None else check(vehicle, vehicle_path)
+
+
+__all__ = ["PROTOCOLS", "check_drive_config", "make_drive_protocol"]

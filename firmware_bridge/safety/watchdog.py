@@ -1,7 +1,7 @@
 """Safety stage 6: the link watchdog and the fault latch (DESIGN.md section 4).
 
 :class:`LinkWatchdog` turns what the CAN link knows (per drive: last heartbeat
-and feedback times, axis error and state; plus send failures and the bus
+and feedback times, running, faulted and error code; plus send failures and the bus
 state) into a fault cause, e.g. ``"drive left (node 0) heartbeat missing for
 0.30 s"``. The controller reacts with a controlled stop at the emergency
 deceleration and latches the fault in a :class:`FaultLatch`.
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from firmware_bridge.config import DriveConfig, VehicleConfig
+from firmware_bridge.config import Cia402DriveConfig, DriveConfig, VehicleConfig
 from firmware_bridge.faults import FaultCause, FaultKind
 from firmware_bridge.safety.health import NS_PER_S, seconds_to_ns
 
@@ -64,7 +64,7 @@ class LinkWatchdog:
 
     __slots__ = ("_fb_ns", "_hb_ns", "_nodes", "_start_ns")
 
-    def __init__(self, drive: DriveConfig, start_ns: int = 0) -> None:
+    def __init__(self, drive: DriveConfig | Cia402DriveConfig, start_ns: int = 0) -> None:
         """Args:
         drive: node ids and the timeouts (s) from the vehicle file.
         start_ns: when watching starts (after the drives came up), ns.
