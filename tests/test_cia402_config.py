@@ -197,3 +197,25 @@ def test_cia402_fault_kinds_load_and_are_refused_on_an_odrive(tmp_path: Path) ->
     with pytest.raises(ConfigError, match=r"bad\.yaml:\d+: faults\[0\]\.kind: a CiA 402 fault; "
                        r"vehicle 'qolo' has drive.protocol odrive_can_simple"):
         load_scenario(bad)
+
+
+def test_cia402_scenario_refusals(tmp_path: Path) -> None:
+    """A start-up fault at any time but 0, and an ODrive Axis_Error code on a CiA 402
+    vehicle (its drive_error is an EMCY; drive_emcy names one): one line each."""
+    from hil.scenario import drive_sim_fault, load_scenario
+    head = ("vehicle: qolo_cia402\ndescription: x\nduration_s: 2\n"
+            "input:\n  - {t_s: 0, posture: neutral}\nfaults:\n")
+    late = tmp_path / "late.yaml"
+    late.write_text(head + "  - {t_s: 1, kind: drive_stays_disabled, side: left}\n")
+    with pytest.raises(ConfigError, match=r"late\.yaml:\d+: faults\[0\]\.t_s: 0: "
+                       r"drive_stays_disabled acts at the drives' start-up"):
+        load_scenario(late)
+    coded = tmp_path / "coded.yaml"
+    coded.write_text(head + "  - {t_s: 1, kind: drive_error, side: left, code: DRV_FAULT}\n")
+    with pytest.raises(ConfigError, match=r"coded\.yaml:\d+: faults\[0\]\.code: an ODrive "
+                       r"Axis_Error name, but vehicle 'qolo_cia402' has drive.protocol cia402"):
+        load_scenario(coded)
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(head + "  - {t_s: 1, kind: drive_error, side: left}\n")
+    f = load_scenario(plain).faults[0]
+    assert drive_sim_fault(f, None) == ("error", "left", {})  # type: ignore[arg-type]

@@ -239,9 +239,42 @@ def test_send_failure_raises_can_link_error() -> None:
             return None, False
 
     proto = make_drive_protocol(VEHICLE, Dead())
-    with pytest.raises(CanLinkError, match="0x201"):
+    assert isinstance(proto, Cia402Drives)  # the factory's table entry "cia402"
+    with pytest.raises(CanLinkError, match="0x201") as info:
         proto.command(0.0, 0.0, 0)
     assert proto.counters.tx_errors == 2
+    cause = info.value.cause  # typed: the first frame that failed, its drive
+    assert cause is not None and cause.kind is FaultKind.CAN_SEND_FAILED
+    assert cause.subject == "left" and cause.detail.startswith("RPDO1 to drive left (node 1)")
+
+
+def test_cyclic_frame_ids_are_heartbeat_and_tpdo1() -> None:
+    proto = Cia402Drives(can.Bus(interface="virtual", channel="nobus-ids"), VEHICLE)
+    assert proto.cyclic_frame_ids(DriveSide.LEFT) == (0x700 + NODE_L, 0x180 + NODE_L)
+    assert proto.cyclic_frame_ids(DriveSide.RIGHT) == (0x700 + NODE_R, 0x180 + NODE_R)
+
+
+def test_rebase_time_moves_every_time_the_protocol_keeps(link) -> None:  # type: ignore[no-untyped-def]
+    """As the bench does: drives brought up at negative run time, then run time 0 is
+    now; the start-up's own times move too, so feedback stays fresh and the drive up."""
+    proto, sims = link
+    st, t = run_startup(proto, sims)
+    assert st.ready
+    fb = proto.feedback(DriveSide.LEFT)
+    hb, tp = fb.heartbeat_t_ns, fb.feedback_t_ns
+    assert hb is not None and tp is not None
+    proto.rebase_time(t)
+    assert (fb.heartbeat_t_ns, fb.feedback_t_ns) == (hb - t, tp - t)
+    assert proto.startup_step(0).ready  # kept until reset
+    proto.reset_startup()  # a new start-up from the rebased origin comes up again
+    for i in range(1, 1500):
+        now = i * TICK_NS
+        sims.tick(t + now)
+        st = proto.startup_step(now)
+        proto.command(0.0, 0.0, now)
+        if st.done:
+            break
+    assert st.ready, st.message
 
 
 def test_own_frames_echoed_are_counted_not_used() -> None:
