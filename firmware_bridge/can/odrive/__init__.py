@@ -16,6 +16,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from firmware_bridge.can.odrive.link import FrameLog, OdriveCanSimple
+from firmware_bridge.config import DriveConfig
 
 if TYPE_CHECKING:
     import can
@@ -25,7 +26,14 @@ if TYPE_CHECKING:
 
 def make(vehicle: VehicleConfig, bus: can.BusABC, *, log: FrameLog | None = None
          ) -> OdriveCanSimple:
-    """The ODrive link of a vehicle file's ``drive`` and ``geometry`` on ``bus``."""
+    """The ODrive link of a vehicle file's ``drive`` and ``geometry`` on ``bus``.
+
+    Raises:
+        TypeError: the vehicle's drive is not ``odrive_can_simple`` (the factory
+            chooses by ``drive.protocol``, so only a direct call can get here).
+    """
+    if not isinstance(vehicle.drive, DriveConfig):
+        raise TypeError("the ODrive link needs drive.protocol: odrive_can_simple")
     return OdriveCanSimple(bus, vehicle.drive, vehicle.geometry, log=log)
 
 
