@@ -19,12 +19,14 @@ Checks (name: rule), per drive ``<side>`` in ``left``/``right``:
   ramp is not counted). ``response_63_s`` (from the command leaving the first
   plateau) is reported as well.
 - ``bench.heartbeat_rate.<side>`` / ``bench.feedback_rate.<side>``: the rate of
-  received heartbeats (encoder estimates) within ``rate_tolerance_frac`` of
-  ``1 / drive.heartbeat_period_s`` (``1 / drive.encoder_period_s``).
+  received heartbeats (speed feedback) within ``rate_tolerance_frac`` of
+  ``1 / drive.heartbeat_period_s`` (``1 / drive.encoder_period_s`` on ODrive,
+  ``1 / drive.feedback_period_s`` on CiA 402).
 - ``bench.alive.<side>``: the drive was heard until the run ended (last
   heartbeat within ``drive.heartbeat_timeout_s``, last encoder frame within
   ``drive.feedback_timeout_s``); otherwise the report says when it went silent.
-- ``bench.stop.<side>``: after the final stop the drive reported IDLE within
+- ``bench.stop.<side>``: after the final stop the drive reported it is not
+  running (ODrive IDLE, CiA 402 not Operation enabled) within
   ``stop_confirm_timeout_s``.
 - ``bench.error_frames``: no CAN error frame received.
 - ``bench.loop.overruns``: motion ticks that started after their next deadline
@@ -48,7 +50,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from pydantic import BaseModel, ConfigDict, Field
 
 from firmware_bridge.bounds import MAX_MAGNITUDE, MAX_TIMEOUT_S
-from firmware_bridge.config import VehicleConfig
+from firmware_bridge.config import DriveConfig, VehicleConfig
 from firmware_bridge.scheduler import LatencyStats, Scheduler, TaskStats
 from firmware_bridge.states import ControllerState as S
 from firmware_bridge.yamlio import load_model
@@ -265,7 +267,9 @@ def check_link(tap: DriveFrameTap, vehicle: VehicleConfig, t_end_s: float,
     for side in SIDES:
         who = f"drive {side} (node {tap.node_ids[side]})"
         hb = drive_link_figures(tap.heartbeats[side], t_end_s, d.heartbeat_period_s)
-        enc = drive_link_figures(tap.encoders[side], t_end_s, d.encoder_period_s)
+        period_s = (d.encoder_period_s if isinstance(d, DriveConfig)
+                    else d.feedback_period_s)
+        enc = drive_link_figures(tap.encoders[side], t_end_s, period_s)
         for what, fig in (("heartbeat", hb), ("feedback", enc)):
             nominal, rate = fig["nominal_hz"], fig["rate_hz"]
             lo, hi = (nominal * (1 - params.rate_tolerance_frac),

@@ -529,6 +529,11 @@ EXPECTED_CAUSES: dict[str, frozenset[FaultKind]] = {
     "drive_no_feedback": frozenset({K.DRIVE_FEEDBACK_MISSING}),
     "drive_error": frozenset({K.DRIVE_ERROR}),
     "can_send_failure": frozenset({K.CAN_SEND_FAILED}),
+    # CiA 402: an EMCY marks the drive faulted (the watchdog's drive error)
+    "drive_emcy": frozenset({K.DRIVE_ERROR, K.DRIVE_EMERGENCY}),
+    "drive_heartbeat_stop": frozenset({K.DRIVE_HEARTBEAT_MISSING}),
+    "drive_stays_disabled": frozenset({K.DRIVE_STARTUP_FAILED}),
+    "drive_sdo_abort": frozenset({K.DRIVE_STARTUP_FAILED}),
 }
 
 

@@ -29,7 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from firmware_bridge.bounds import MAX_MAGNITUDE, MAX_TIMEOUT_S
 from firmware_bridge.can.frame import Frame
 from firmware_bridge.can.odrive import codec as oc
-from firmware_bridge.config import VehicleConfig
+from firmware_bridge.config import DriveConfig, VehicleConfig
 from firmware_bridge.errors import ConfigError
 
 _IDLE = int(oc.AxisState.IDLE)
@@ -178,6 +178,8 @@ class SimulatedDrive:
             raise ConfigError("drive_sim", "node_id", f"0..{oc.MAX_NODE_ID}, got {node_id}")
         p = params or SimDriveParams()
         d = vehicle.drive
+        if not isinstance(d, DriveConfig):
+            raise ConfigError("drive_sim", "drive.protocol", "an odrive_can_simple vehicle")
         #: the firmware generation this drive speaks (vehicle ``drive.firmware``)
         self.generation = gen = oc.GENERATIONS[d.firmware]
         self._dlc_get = gen.dlc.get

@@ -253,9 +253,11 @@ class FaultInput(InputKind):
                 f["channel"] = draw.choice(ctx.vehicle.channels)
             if kind in _DRIVE_FAULTS:
                 f["side"] = draw.choice(("left", "right", "both"))
-            if kind == "drive_error":
-                # an error name of the vehicle's drive firmware generation
-                f["code"] = draw.choice(AXIS_ERROR_NAMES_BY_FIRMWARE[ctx.vehicle.drive.firmware])
+            firmware = getattr(ctx.vehicle.drive, "firmware", None)  # ODrive only
+            if kind == "drive_error" and firmware is not None:
+                # an error name of the vehicle's drive firmware generation (a CiA 402
+                # drive error takes no code: the simulator's EMCY 5000h)
+                f["code"] = draw.choice(AXIS_ERROR_NAMES_BY_FIRMWARE[firmware])
             if kind in ("frame_loss", "frame_corrupt"):
                 f["fraction"] = draw.uniform(*FRAME_FRACTION, FRACTION_STEP)
             faults.append(f)

@@ -37,7 +37,13 @@ from firmware_bridge.bounds import (
     MAX_TIMEOUT_S,
     Duration,
 )
-from firmware_bridge.config import RiderProfile, VehicleConfig, load_vehicle, resolve_vehicle_path
+from firmware_bridge.config import (
+    DriveConfig,
+    RiderProfile,
+    VehicleConfig,
+    load_vehicle,
+    resolve_vehicle_path,
+)
 from firmware_bridge.config import load_profile as _load_profile
 from firmware_bridge.errors import ConfigError
 from firmware_bridge.recording import Recording, read_recording_csv
@@ -191,6 +197,40 @@ class FrameCorrupt(_DriveFault):
     fraction: PosFraction
 
 
+class DriveEmcy(_DriveFault):
+    """CiA 402: the drive sends an EMCY with ``emcy_code`` and enters Fault."""
+
+    kind: Literal["drive_emcy"]
+    emcy_code: int = Field(0x2310, gt=0, le=0xFFFF)
+
+
+class DriveHeartbeatStop(_DriveFault):
+    """CiA 402: the drive's heartbeat producer stops (its PDOs go on)."""
+
+    kind: Literal["drive_heartbeat_stop"]
+
+
+class DriveStaysDisabled(_DriveFault):
+    """CiA 402: the drive ignores Shutdown and stays in Switch on disabled (acts at start-up)."""
+
+    kind: Literal["drive_stays_disabled"]
+
+
+class DriveSdoAbort(_DriveFault):
+    """CiA 402: the drive aborts SDO writes to object ``index`` (acts at start-up)."""
+
+    kind: Literal["drive_sdo_abort"]
+    index: int = Field(0x6060, ge=0x1000, le=0xFFFF)
+    abort_code: int = Field(0x06090030, gt=0, le=0xFFFFFFFF)
+
+
+#: fault kinds only a CiA 402 drive has
+CIA402_FAULT_KINDS = ("drive_emcy", "drive_heartbeat_stop", "drive_stays_disabled",
+                      "drive_sdo_abort")
+#: fault kinds that act at the drives' start-up (injected at t = 0)
+STARTUP_FAULT_KINDS = ("drive_stays_disabled", "drive_sdo_abort")
+
+
 class CanSendFailure(_Fault):
     """The controller's CAN sends fail."""
 
@@ -199,7 +239,8 @@ class CanSendFailure(_Fault):
 
 SensorFault = SensorStuck | SensorNan | SensorOutOfRange | SensorStale
 SENSOR_FAULTS = (SensorStuck, SensorNan, SensorOutOfRange, SensorStale)
-DriveFault = DriveSilent | DriveErrorFault | DriveNoFeedback | FrameLoss | FrameCorrupt
+DriveFault = (DriveSilent | DriveErrorFault | DriveNoFeedback | FrameLoss | FrameCorrupt
+              | DriveEmcy | DriveHeartbeatStop | DriveStaysDisabled | DriveSdoAbort)
 Fault = Annotated[SensorFault | DriveFault | CanSendFailure, Field(discriminator="kind")]
 FAULT_KINDS: tuple[str, ...] = (
     "sensor_stuck", "sensor_nan", "sensor_out_of_range", "sensor_stale", "drive_silent",
@@ -207,13 +248,24 @@ FAULT_KINDS: tuple[str, ...] = (
 )
 
 
-def drive_sim_fault(f: DriveFault, firmware: str) -> tuple[str, str, dict[str, Any]]:
-    """``(kind, side, params)`` for ``hil.drive_sim.DriveSimPair.set_fault``, for a
-    vehicle with ODrive firmware generation ``firmware`` (checked at load)."""
+def drive_sim_fault(f: DriveFault, firmware: str | None) -> tuple[str, str, dict[str, Any]]:
+    """``(kind, side, params)`` for the drive simulator's ``set_fault``, for a vehicle
+    with ODrive firmware generation ``firmware`` (checked at load), or None for a
+    CiA 402 vehicle (its ``drive_error`` is the simulator's default EMCY 5000h,
+    device hardware: ``drive_emcy`` names a code)."""
     if isinstance(f, DriveErrorFault):
+        if firmware is None:
+            return "error", f.side, {}
         return "error", f.side, {"axis_error": axis_error_bits(f.code, firmware)}
     if isinstance(f, FrameLoss | FrameCorrupt):
         return ("drop" if isinstance(f, FrameLoss) else "corrupt"), f.side, {"p": f.fraction}
+    if isinstance(f, DriveEmcy):
+        return "error", f.side, {"emcy_code": f.emcy_code}
+    if isinstance(f, DriveSdoAbort):
+        return "sdo_abort", f.side, {"index": f.index, "code": f.abort_code}
+    if isinstance(f, DriveHeartbeatStop | DriveStaysDisabled):
+        return ("heartbeat_stop" if isinstance(f, DriveHeartbeatStop) else "stay_disabled"
+                ), f.side, {}
     return ("silent" if isinstance(f, DriveSilent) else "no_feedback"), f.side, {}
 
 
@@ -352,8 +404,8 @@ def _first_error(path: Path, node: Any, err: pydantic.ValidationError) -> Config
     loc = tuple(first["loc"])
     if first["type"].startswith("union_tag_") and loc[:1] == ("faults",):
         kind = first.get("ctx", {}).get("tag")
-        return _error(path, node, (*loc[:2], "kind"),
-                      f"expected kind: one of {', '.join(FAULT_KINDS)}", kind)
+        kinds = ", ".join((*FAULT_KINDS, *CIA402_FAULT_KINDS))
+        return _error(path, node, (*loc[:2], "kind"), f"expected kind: one of {kinds}", kind)
     return validation_error(path, err, node)
 
 
@@ -474,6 +526,12 @@ def _check_names(scn: Scenario, vehicle: VehicleConfig, rider: RiderSpec) -> Non
                 raise _Bad(("input", i, "channels", ch), f"unknown channel, expected {known}")
     lo, hi = vehicle.adc.min_value, vehicle.adc.saturation_value
     for i, f in enumerate(scn.faults):
+        if f.kind in CIA402_FAULT_KINDS and vehicle.drive.protocol != "cia402":
+            raise _Bad(("faults", i, "kind"), f"a CiA 402 fault; vehicle {vehicle.name!r} has "
+                       f"drive.protocol {vehicle.drive.protocol}", f.kind)
+        if f.kind in STARTUP_FAULT_KINDS and f.t_s != 0:
+            raise _Bad(("faults", i, "t_s"), f"0: {f.kind} acts at the drives' start-up, "
+                       "which begins at t = 0", f.t_s)
         fch = getattr(f, "channel", None)
         if fch is not None and fch not in chans:
             raise _Bad(("faults", i, "channel"), f"unknown channel, expected {known}", fch)
@@ -559,12 +617,21 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def _check_error_codes(scn: Scenario, vehicle: VehicleConfig) -> None:
-    """A ``drive_error`` code must name a bit of the vehicle's firmware generation."""
-    names = AXIS_ERROR_NAMES_BY_FIRMWARE[vehicle.drive.firmware]
+    """A ``drive_error`` code must name a bit of the vehicle's firmware generation; a
+    CiA 402 vehicle takes none (its drive error is an EMCY: ``drive_emcy`` names one)."""
+    d = vehicle.drive
+    if not isinstance(d, DriveConfig):
+        for i, f in enumerate(scn.faults):
+            if isinstance(f, DriveErrorFault) and "code" in f.model_fields_set:
+                raise _Bad(("faults", i, "code"), f"an ODrive Axis_Error name, but vehicle "
+                           f"{vehicle.name!r} has drive.protocol {d.protocol} (use kind "
+                           "drive_emcy with emcy_code for a CiA 402 EMCY code)", f.code)
+        return
+    names = AXIS_ERROR_NAMES_BY_FIRMWARE[d.firmware]
     for i, f in enumerate(scn.faults):
         if isinstance(f, DriveErrorFault) and f.code not in names:
             raise _Bad(("faults", i, "code"), f"not an Axis_Error name of ODrive firmware "
-                       f"{vehicle.drive.firmware} (the vehicle's drive.firmware): expected one "
+                       f"{d.firmware} (the vehicle's drive.firmware): expected one "
                        f"of {', '.join(names)}", f.code)
 
 
@@ -651,7 +718,7 @@ def scenario_json_schema() -> dict[str, Any]:
 
 
 __all__ = [
-    "AXIS_ERROR_NAMES", "FAULT_KINDS", "POSTURE_PRESSURE", "SENSOR_FAULTS", "Calibrate",
+    "AXIS_ERROR_NAMES", "CIA402_FAULT_KINDS", "FAULT_KINDS", "POSTURE_PRESSURE", "SENSOR_FAULTS", "Calibrate",
     "CanSendFailure",
     "DriveErrorFault", "DriveFault", "DriveNoFeedback", "DriveSilent", "Fault", "FrameCorrupt",
     "FrameLoss", "Marker", "Posture", "Resolved", "Scenario", "Segment", "SensorFault",

@@ -55,10 +55,10 @@ import pytest
 import yaml
 from can_env import udp_multicast_unusable, unique_udp_group, vcan0_unusable
 
+from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.bus import open_bus
-from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.can.odrive import codec as oc
-from firmware_bridge.can.protocol import DriveSide
+from firmware_bridge.can.protocol import DriveProtocol, DriveSide
 from firmware_bridge.clock import SimClock, WallClock
 from firmware_bridge.config import (
     CanConfig,
@@ -72,10 +72,9 @@ from firmware_bridge.errors import CanLinkError
 from firmware_bridge.faults import FaultKind
 from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState as S
-from hil.drive_sim import DriveSimPair
 from hil.replay_adc import ReplayAdc, sample_times_ns
 from hil.rider import RiderModel, load_rider
-from hil.rig import Rig, TimedAction
+from hil.rig import Rig, TimedAction, make_sim_pair
 
 VEHICLE, PROFILE = load_vehicle_and_profile("qolo")
 #: the cross-process runs share this machine's two cores with the test process and
@@ -112,6 +111,9 @@ class _LinkContract:
     MIN_ROWS: ClassVar[int] = 100
     #: how long the drives get to report IDLE after the stop (s)
     SHUTDOWN_S: ClassVar[float] = 0.3
+    #: the command is zero this long after the release (the ramp from ~1.1 m/s at
+    #: 1.5 m/s^2 takes 0.75 s of motion ticks)
+    STOP_S: ClassVar[float] = 1.0
 
     def start_drives(self, can_cfg: CanConfig, sched: Scheduler) -> Callable[[], None]:
         """Bring up the two drives on ``can_cfg``; returns their cleanup."""
@@ -123,6 +125,13 @@ class _LinkContract:
     def options(self) -> dict[str, object]:
         """python-can interface options of the contract's bus (none by default)."""
         return {}
+
+    @staticmethod
+    def idle(drives: DriveProtocol, side: DriveSide) -> bool:
+        """The drive reports it is not driving (ODrive: not running and its heartbeat
+        says IDLE; a CiA 402 subclass: not running)."""
+        return (not drives.feedback(side).running
+                and drives.axis_state(side) == IDLE)  # type: ignore[attr-defined]
 
     def test_startup_driving_feedback_shutdown(self) -> None:
         can_cfg = CanConfig(interface=self.INTERFACE, channel=self.channel(), bitrate=500_000,
@@ -139,7 +148,7 @@ class _LinkContract:
 
     def _contract(self, bus: can.BusABC, sched: Scheduler) -> None:
         vehicle = self.VEHICLE
-        drives = OdriveCanSimple(bus, vehicle.drive, vehicle.geometry)
+        drives = make_drive_protocol(vehicle, bus)
         adc = rider_adc(vehicle, self.LEAN, 0.6, self.END_S)
         c = Controller(vehicle, PROFILE, adc, drives)
         fb = (drives.feedback(DriveSide.LEFT), drives.feedback(DriveSide.RIGHT))
@@ -175,14 +184,13 @@ class _LinkContract:
             assert np.all(np.abs(meas - cmd) <= 0.05 * np.abs(cmd) + 0.3), (
                 f"feedback does not follow: max error {np.abs(meas - cmd).max():.3f} rad/s")
             assert np.abs(cmd).min() > 5.0  # really driving (~1.1 m/s: 7.4 rad/s)
-        assert np.all(arr[t > self.LEAN[1] + 1.0, 2] == 0.0)  # released: stopped
+        assert np.all(arr[t > self.LEAN[1] + self.STOP_S, 2] == 0.0)  # released: stopped
         # shutdown: zero velocity then IDLE; the drives' heartbeats report IDLE
         running["on"] = False
         now = sched.clock.now_ns()
         drives.stop(now)
         sched.run(now + round(self.SHUTDOWN_S * NS))
-        assert not fb[0].running and not fb[1].running
-        assert drives.axis_state(DriveSide.LEFT) == drives.axis_state(DriveSide.RIGHT) == IDLE
+        assert self.idle(drives, DriveSide.LEFT) and self.idle(drives, DriveSide.RIGHT)
         assert fb[0].heartbeat_t_ns is not None and fb[0].heartbeat_t_ns > now
         assert drives.counters.rx_bad_length == drives.counters.rx_unknown == 0
 
@@ -196,8 +204,8 @@ class TestVirtualLink(_LinkContract):
 
     def start_drives(self, can_cfg: CanConfig, sched: Scheduler) -> Callable[[], None]:
         sim_bus = open_bus(can_cfg)
-        pair = DriveSimPair(sim_bus, self.VEHICLE, rng=np.random.default_rng(0),
-                            tick_rate_hz=500)
+        pair = make_sim_pair(sim_bus, self.VEHICLE, rng=np.random.default_rng(0),
+                             tick_rate_hz=500)
         pair.add_to(sched, order=10)
         return sim_bus.shutdown
 
@@ -211,10 +219,11 @@ class _ProcessDrives(_LinkContract):
         folder = Path(tempfile.mkdtemp(prefix="link-vehicle-"))
         vehicle_file = folder / "qolo_relaxed.yaml"
         data = self.VEHICLE.model_dump(mode="json")
-        data["nominal_profile"] = str(nominal_profile_path("qolo"))
+        data["nominal_profile"] = str(nominal_profile_path(self.VEHICLE.name))
         vehicle_file.write_text(yaml.safe_dump(data, sort_keys=False))
         args = ["drive-sim", "--interface", self.INTERFACE, "--channel", str(can_cfg.channel),
-                "--vehicle", str(vehicle_file), "--duration", "60", "--status-period", "30"]
+                "--vehicle", str(vehicle_file), "--duration", "60", "--status-period", "30",
+                "--protocol", self.VEHICLE.drive.protocol]
         for key, value in can_cfg.options.items():
             args += ["--can-option", f"{key}={value}"]
         proc = None

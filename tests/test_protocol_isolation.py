@@ -25,6 +25,8 @@ ALLOWED = {
     "bench/codec_bench.py": "benchmarks the ODrive codec against cantools",
     "bench/bus_floor.py": "bus cost of one ODrive Set_Input_Vel frame",
     "bench/loop_fallback.py": "loop timing with one ODrive Set_Input_Vel frame",
+    "bench/cia402_bench.py": "benchmarks CiA 402 frames and decode (and canopen's own, "
+                             "the peer) beside ODrive's decode",
 }
 SCANNED = ("firmware_bridge", "hil", "bench", "scripts")
 

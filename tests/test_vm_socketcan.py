@@ -26,7 +26,6 @@ import json
 import math
 import os
 import re
-import select
 import shutil
 import signal
 import subprocess
