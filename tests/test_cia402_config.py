@@ -121,9 +121,13 @@ def test_node_id_out_of_range(tmp_path: Path) -> None:
 def test_bus_load_over_the_bound(tmp_path: Path) -> None:
     def mutate(d):  # type: ignore[no-untyped-def]
         d["can"]["bitrate"] = 250_000
-    text = _refused(tmp_path, mutate, r"can\.bitrate: worst-case bus load 63\.3% at 250000 "
-                    r"bit/s exceeds drive\.bus_load_max 35%")
-    assert ":" in text.split("can.bitrate")[0]  # file:line
+    # refused when the vehicle file is validated, by the budget that includes the
+    # controller's status frame (every PDO counted at DLC 8, the worst case: 78.8 %);
+    # the drive's own figure with the EDS's exact PDO lengths is pinned below
+    text = _refused(tmp_path, mutate, r"status\.period_ns: the bus load with the status frame "
+                    r"would be 78\.8% at 250000 bit/s \(worst-case stuffing\), over "
+                    r"status\.bus_load_max 35%")
+    assert ":" in text.split("status.period_ns")[0]  # file:line
 
 
 def test_velocity_unit_against_the_eds(tmp_path: Path) -> None:
@@ -164,7 +168,14 @@ def test_cyclic_sync_feedback_on_every_sync_is_over_the_bound(tmp_path: Path) ->
         d["drive"]["mode_of_operation"] = "cyclic_sync_velocity"
         d["drive"]["sync_period_s"] = 0.002
         d["drive"]["feedback_period_s"] = 0.002
-    _refused(tmp_path, mutate, r"worst-case bus load 35\.4% at 1000000")
+    _refused(tmp_path, mutate, r"bus load with the status frame would be 44\.1% at 1000000")
+    # the drive's own figure, exact PDO lengths, no status frame: 35.4 %, also over 35 %
+    v = load_vehicle("qolo_cia402")
+    d = v.drive.model_copy(update={"mode_of_operation": "cyclic_sync_velocity",
+                                   "sync_period_s": 0.002, "feedback_period_s": 0.002})
+    m = drive_model(v)
+    load = bus_load(v.model_copy(update={"drive": d}), m.rpdo1, m.tpdo1, m.tpdo2)
+    assert round(load.fraction * 100, 1) == 35.4
 
 
 def test_hil_run_exits_2_with_one_line(tmp_path: Path) -> None:

@@ -30,12 +30,23 @@ PROTOCOLS: dict[str, str] = {
 }
 
 
-def _protocol_module(vehicle: VehicleConfig) -> ModuleType:
+def protocol_module(vehicle: VehicleConfig) -> ModuleType:
+    """The package of the vehicle's ``drive.protocol``, imported now. Each has
+    ``make``, ``frame_ids(vehicle)`` (every id its drives may use, for the
+    controller's own frames to avoid) and ``cyclic_traffic(vehicle)`` (the drives'
+    cyclic frames, for the bus-load budget).
+
+    Raises:
+        ValueError: a protocol this build does not have.
+    """
     name = vehicle.drive.protocol
     module = PROTOCOLS.get(name)
     if module is None:
         raise ValueError(f"drive.protocol {name!r}: expected one of {', '.join(PROTOCOLS)}")
     return importlib.import_module(module)
+
+
+_protocol_module = protocol_module
 
 
 def make_drive_protocol(vehicle: VehicleConfig, bus: can.BusABC, *,
@@ -68,4 +79,4 @@ def check_drive_config(vehicle: VehicleConfig, vehicle_path: Path) -> VehicleCon
     return vehicle if check is None else check(vehicle, vehicle_path)
 
 
-__all__ = ["PROTOCOLS", "check_drive_config", "make_drive_protocol"]
+__all__ = ["PROTOCOLS", "check_drive_config", "make_drive_protocol", "protocol_module"]

@@ -55,16 +55,12 @@ def load_fraction(traffic: Iterable[CyclicFrame], bitrate: int, *,
 
 
 def drive_traffic(vehicle: VehicleConfig) -> list[CyclicFrame]:
-    """The drives' cyclic traffic: ODrive CAN Simple, two drives.
+    """The drives' cyclic traffic, as their protocol defines it (the protocol
+    package's ``cyclic_traffic``: ODrive CAN Simple or CiA 402)."""
+    from firmware_bridge.can import protocol_module
 
-    Set_Input_Vel at the motion rate, encoder estimates every ``encoder_period_s``
-    and heartbeats every ``heartbeat_period_s``, per drive (all DLC 8).
-    """
-    drives = 2
-    d = vehicle.drive
-    return [CyclicFrame("Set_Input_Vel", drives * vehicle.motion.rate_hz, 8),
-            CyclicFrame("Get_Encoder_Estimates", drives / d.encoder_period_s, 8),
-            CyclicFrame("Heartbeat", drives / d.heartbeat_period_s, 8)]
+    traffic: list[CyclicFrame] = protocol_module(vehicle).cyclic_traffic(vehicle)
+    return traffic
 
 
 __all__ = ["CyclicFrame", "bits_per_s", "drive_traffic", "frame_bits", "load_fraction"]

@@ -60,7 +60,6 @@ _V_MIN, _V_MAX = -2048, 2047          # 12-bit signed
 _COP_MIN, _COP_MAX = -512, 511        # 10-bit signed
 _P_MAX = (1 << 14) - 1                # 14-bit unsigned
 V_RANGE = (_V_MIN * V_SCALE, _V_MAX * V_SCALE)
-ODRIVE_NODE_SHIFT, ODRIVE_CMD_COUNT = 5, 32
 
 
 @dataclass(frozen=True, slots=True)
@@ -194,16 +193,12 @@ def status_of(controller: Any, counter: int) -> ControllerStatus:
 
 # -- configuration checks (run at vehicle load) ----------------------------------------------
 def drive_frame_ids(vehicle: VehicleConfig) -> dict[int, str]:
-    """Every arbitration id the configured drives may use, with what uses it.
+    """Every arbitration id the configured drives may use, with what uses it (their
+    protocol package's ``frame_ids``)."""
+    from firmware_bridge.can import protocol_module
 
-    ODrive CAN Simple: ``node_id << 5 | cmd`` for cmd 0..31, per drive.
-    """
-    out: dict[int, str] = {}
-    for side in ("left", "right"):
-        nid = getattr(vehicle.drive.node_ids, side)
-        for cmd in range(ODRIVE_CMD_COUNT):
-            out[nid << ODRIVE_NODE_SHIFT | cmd] = f"drive.node_ids.{side} (ODrive node {nid})"
-    return out
+    ids: dict[int, str] = protocol_module(vehicle).frame_ids(vehicle)
+    return ids
 
 
 def status_traffic(vehicle: VehicleConfig) -> list[CyclicFrame]:

@@ -67,6 +67,7 @@ calibration:
   min_active_fraction: 0.5    # fewer kept samples with P >= p_neutral: the posture is missing
 drive:
   protocol: odrive_can_simple
+  firmware: "0.6"            # ODrive firmware generation: "0.5" or "0.6" (docs/drives.md)
   node_ids: {left: 0, right: 1}
   wheel_signs: {left: 1, right: -1}
   heartbeat_timeout_s: 3.0    # emulation (qolo: 0.25)

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from firmware_bridge.can.busload import CyclicFrame
+from firmware_bridge.can.odrive.codec import CMD_MASK, NODE_SHIFT
 from firmware_bridge.can.odrive.link import FrameLog, OdriveCanSimple
 from firmware_bridge.config import DriveConfig
 
@@ -37,4 +39,26 @@ def make(vehicle: VehicleConfig, bus: can.BusABC, *, log: FrameLog | None = None
     return OdriveCanSimple(bus, vehicle.drive, vehicle.geometry, log=log)
 
 
-__all__ = ["OdriveCanSimple", "make"]
+def frame_ids(vehicle: VehicleConfig) -> dict[int, str]:
+    """Every arbitration id the two drives may use (``node_id << 5 | cmd`` for every
+    cmd), with what uses it."""
+    out: dict[int, str] = {}
+    for side in ("left", "right"):
+        nid = getattr(vehicle.drive.node_ids, side)
+        for cmd in range(CMD_MASK + 1):
+            out[nid << NODE_SHIFT | cmd] = f"drive.node_ids.{side} (ODrive node {nid})"
+    return out
+
+
+def cyclic_traffic(vehicle: VehicleConfig) -> list[CyclicFrame]:
+    """Two drives' cyclic frames (all DLC 8): Set_Input_Vel at the motion rate,
+    encoder estimates every ``encoder_period_s``, heartbeats every ``heartbeat_period_s``."""
+    d = vehicle.drive
+    assert isinstance(d, DriveConfig)
+    drives = 2
+    return [CyclicFrame("Set_Input_Vel", drives * vehicle.motion.rate_hz, 8),
+            CyclicFrame("Get_Encoder_Estimates", drives / d.encoder_period_s, 8),
+            CyclicFrame("Heartbeat", drives / d.heartbeat_period_s, 8)]
+
+
+__all__ = ["OdriveCanSimple", "cyclic_traffic", "frame_ids", "make"]
