@@ -42,7 +42,7 @@ import numpy as np
 import pytest
 from can_env import vcan0_unusable
 
-from firmware_bridge.can import odrive_codec as oc
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.can.protocol import DriveSide
 from firmware_bridge.config import load_vehicle
@@ -50,7 +50,7 @@ from firmware_bridge.config import load_vehicle
 ROOT = Path(__file__).resolve().parents[1]
 VM = ROOT / "tests" / "vm"
 VEHICLE = "qolo_vm"
-DBC = ROOT / "firmware_bridge" / "can" / "odrive_can_simple.dbc"
+DBC = ROOT / "firmware_bridge" / "can" / "odrive" / "odrive_cansimple_0.6.dbc"  # qolo_vm: "0.6"
 SCALE = 0.25                 # the bench's default limits scale, restated
 V_MAX_MPS = 1.5              # qolo_vm.yaml limits, restated
 V_BACK_MAX_MPS = 0.7
@@ -312,8 +312,8 @@ def assert_safe_stop_after_fault(scn: dict, side: str, stderr: str) -> None:
     c = checks(scn)
     assert c["bench.drive_fault"]["verdict"] == "fail", c["bench.drive_fault"]
     node = 1 if side == "right" else 0
-    assert f"drive {side} (node {node})" in c["bench.drive_fault"]["detail"], \
-        c["bench.drive_fault"]
+    assert f"{side}, " in c["bench.drive_fault"]["detail"], c["bench.drive_fault"]
+    assert f"node {node}" in c["bench.drive_fault"]["detail"], c["bench.drive_fault"]
     # stop.fault's bound is wall-clock (|v|/a_emergency + T): a late tick of the emulated
     # loop can break it while the ramp is right; the ramp is judged in motion ticks by
     # assert_stop_reached_zero, and this check must at least have seen the stop done
@@ -536,11 +536,12 @@ def test_canplayer_replay_is_read_by_our_link(tmp_path: Path) -> None:
     assert player.returncode == 0, player.stderr.read() if player.stderr else ""
     c = link.counters
     assert c.rx_frames == n, (c.as_dict(), n)
-    assert c.rx_heartbeat == c.rx_encoder == n // 2
+    assert c.rx_heartbeat == c.rx_feedback == n // 2
     assert c.rx_unknown == c.rx_bad_length == c.rx_bad_value == 0
     for side, node in ((DriveSide.LEFT, 0), (DriveSide.RIGHT, 1)):
         fb = link.feedback(side)
-        assert fb.axis_state == expect[node]["state"] and fb.axis_error == expect[node]["error"]
+        assert link.axis_state(side) == expect[node]["state"]
+        assert fb.error_code == expect[node]["error"]
         turns_per_wheel_rad = link.motor_turns_s(side, 1.0)
         assert fb.wheel_radps == pytest.approx(expect[node]["vel"] / turns_per_wheel_rad,
                                                rel=1e-6)
