@@ -322,7 +322,11 @@ def close_trace(trace: TraceWriter, rig: Rig, signals: Signals) -> None:
 
 def scenario_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals, sched: Scheduler,
                 opts: RunOptions) -> list[CheckResult]:
-    vehicle = scn.resolved.judge  # checks_vehicle when the scenario names one
+    """The always-on checks, course checks, expectations and golden check of a run.
+    ``vehicle`` is the one that ran (the bench's has scaled limits); the checks judge
+    against the scenario's ``checks_vehicle`` when it names one, else against it."""
+    if scn.resolved.checks_vehicle is not None:
+        vehicle = scn.resolved.checks_vehicle
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, vehicle))
               for f in scn.faults]
     jitter_p99 = jitter_bound = None

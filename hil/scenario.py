@@ -376,11 +376,6 @@ class Resolved:
     recording: Recording | None
     checks_vehicle: VehicleConfig | None = None
     checks_vehicle_path: Path | None = None
-
-    @property
-    def judge(self) -> VehicleConfig:
-        """The vehicle the always-on checks judge against (``checks_vehicle`` or ``vehicle``)."""
-        return self.checks_vehicle if self.checks_vehicle is not None else self.vehicle
     course: Course | None = None
     closed_loop: ControlParams | None = None
     interface: Literal["torso", "joystick"] = "torso"

@@ -21,6 +21,7 @@ SCENARIO = """\
 description: the live view test (a short drive, then a sensor fault)
 vehicle: qolo
 duration_s: 3
+golden: none
 input:
   - {t_s: 0, posture: neutral}
   - {t_s: 0.8, posture: turn_left, ramp_s: 0.3}
