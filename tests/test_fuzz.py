@@ -178,9 +178,10 @@ def test_checks_vehicle_must_share_channels_and_rates(tmp_path: Path) -> None:
     base = {"description": "judge", "vehicle": str(DOCTORED), "duration_s": 2.0,
             "input": [{"t_s": 0.0, "posture": "neutral"}]}
     scn = load_scenario(write_yaml({**base, "checks_vehicle": "qolo"}, tmp_path / "a.yaml"))
-    assert scn.resolved.judge.safety.standstill_v_mps < scn.resolved.vehicle.safety.standstill_v_mps
-    assert load_scenario(write_yaml(base, tmp_path / "b.yaml")).resolved.judge.safety \
-        .standstill_v_mps == scn.resolved.vehicle.safety.standstill_v_mps
+    judge = scn.resolved.checks_vehicle
+    assert judge is not None
+    assert judge.safety.standstill_v_mps < scn.resolved.vehicle.safety.standstill_v_mps
+    assert load_scenario(write_yaml(base, tmp_path / "b.yaml")).resolved.checks_vehicle is None
     with pytest.raises(ConfigError, match=r"checks_vehicle: .*same channels"):
         load_scenario(write_yaml({**base, "checks_vehicle": "qolo_row8"}, tmp_path / "c.yaml"))
     with pytest.raises(ConfigError, match="checks_vehicle"):
