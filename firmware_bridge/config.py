@@ -225,6 +225,10 @@ class StatusConfig(_Strict):
     """The controller's status frame on the bus (``firmware_bridge/can/status.py``)."""
 
     period_ns: PosInt = 20_000_000
+    #: besides the period, the frame is sent at once when state, fault cause or backward
+    #: gate change, at most once per this gap (a whole number of motion periods; the
+    #: bus-load budget counts these event frames at this worst-case rate)
+    event_min_gap_ns: PosInt = 40_000_000
     #: the bus-load budget (fraction of can.bitrate, worst-case stuffing) that the
     #: drives' cyclic traffic plus the status frames must stay within
     bus_load_max: Annotated[float, Field(gt=0, le=1)] = 0.35

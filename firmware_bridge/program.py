@@ -34,7 +34,12 @@ from firmware_bridge.adc import AdcSource
 from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.protocol import DriveProtocol, DriveSide
-from firmware_bridge.can.status import StatusPublisher, fault_kind_of, status_period_ticks
+from firmware_bridge.can.status import (
+    StatusPublisher,
+    fault_kind_of,
+    status_event_gap_ticks,
+    status_period_ticks,
+)
 from firmware_bridge.clock import NS_PER_S, WallClock
 from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
@@ -159,7 +164,8 @@ class Program:
         self.scheduler = sched = Scheduler(self.clock)
         try:
             drives = make_drive_protocol(v, bus)
-            status = StatusPublisher(bus, status_period_ticks(v))
+            status = StatusPublisher(bus, status_period_ticks(v),
+                                     event_gap_ticks=status_event_gap_ticks(v))
             now = self.clock.now_ns()
             c = self.controller = Controller(v, opts.profile, self.adc, drives, start_ns=now,
                                              on_transition=self._on_transition, status=status)

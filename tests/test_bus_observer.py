@@ -31,8 +31,9 @@ def test_observed_ticks_equal_the_recorded_ones(path: str) -> None:
     # bus order (the rig's frame tap), plus the status frames (their log callback)
     rig = Rig(vehicle, profile, adc, sched, sim_params=scn.drives, rng=rng, frame_stats=False,
               frame_tap=obs.on_frame)
-    rig.controller.status = sf.StatusPublisher(rig.bus, sf.status_period_ticks(vehicle),
-                                               log=obs.on_frame)
+    rig.controller.status = sf.StatusPublisher(
+        rig.bus, sf.status_period_ticks(vehicle), log=obs.on_frame,
+        event_gap_ticks=sf.status_event_gap_ticks(vehicle))
     rig.add_actions(drive_actions(rig, scn))
     rig.add_tasks()
     end = round(scn.duration_s * 1e9)
@@ -67,5 +68,19 @@ def test_observed_ticks_equal_the_recorded_ones(path: str) -> None:
         assert (o.status.fault_cause != 0) == bool(c["fault_latched"][r])
         assert o.status.intent_active == bool(c["intent_active"][r])
         assert o.status.pressure == pytest.approx(c["pressure"][r], abs=0.26)
+    # every change of state / gate is on the bus at once, or within the event gap
+    bound = min(sf.status_event_gap_ticks(vehicle), sf.status_period_ticks(vehicle))
+    seen = [(o.status.state, o.status.backward_gate) if o.status else None for o in ticks]
+    truth = list(zip(c["state"][rows].astype(int).tolist(),
+                     c["backward_gate"][rows].astype(bool).tolist(), strict=True))
+    changes = [i for i in range(1, len(truth)) if truth[i] != truth[i - 1]]
+    assert changes
+    at_once = 0
+    for i in changes:
+        window = range(i, min(i + bound + 1, len(truth)))
+        assert any(seen[j] == truth[i] for j in window) or any(
+            truth[j] != truth[i] for j in window), (i, truth[i])
+        at_once += seen[i] == truth[i]
+    assert at_once >= 1   # event frames, not only the period, carry a change
     assert obs.ignored > 0   # the drives' heartbeats and the like are not ours
     assert all(o.frames_left >= 1 and o.frames_right >= 1 for o in ticks)

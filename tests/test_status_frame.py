@@ -124,13 +124,17 @@ def test_a_drive_on_the_status_frames_node_is_refused_at_load(tmp_path: Path) ->
     assert "drive.node_ids.right" in text and "0x7E0" in text and str(p) in text
 
 
-@pytest.mark.parametrize(("period_ns", "ok"), [(20_000_000, True), (40_000_000, True),
-                                               (10_000_000, False), (4_000_000, False)])
-def test_the_bus_load_budget_limits_the_status_period(
-        tmp_path: Path, period_ns: int, ok: bool) -> None:
-    p = _vehicle_file(tmp_path, status__period_ns=period_ns)
+@pytest.mark.parametrize(("period_ns", "gap_ns", "ok"), [
+    (20_000_000, 40_000_000, True), (40_000_000, 40_000_000, True),
+    (40_000_000, 20_000_000, True), (20_000_000, 20_000_000, False),
+    (20_000_000, 30_000_000, False), (10_000_000, 40_000_000, False),
+    (4_000_000, 40_000_000, False)])
+def test_the_bus_load_budget_limits_the_status_period_and_event_gap(
+        tmp_path: Path, period_ns: int, gap_ns: int, ok: bool) -> None:
+    p = _vehicle_file(tmp_path, status__period_ns=period_ns, status__event_min_gap_ns=gap_ns)
     drives = load_fraction(drive_traffic(VEHICLE), 500_000)
-    with_status = drives + 1e9 / period_ns * frame_bits(8) / 500_000
+    # periodic frames plus event frames at their worst-case rate (one per gap)
+    with_status = drives + (1e9 / period_ns + 1e9 / gap_ns) * frame_bits(8) / 500_000
     assert (with_status <= 0.35) == ok  # the second specification of the budget
     if ok:
         assert load_vehicle(p).status.period_ns == period_ns
@@ -142,6 +146,17 @@ def test_the_bus_load_budget_limits_the_status_period(
 def test_a_period_that_is_not_whole_motion_ticks_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="whole number of motion periods"):
         load_vehicle(_vehicle_file(tmp_path, status__period_ns=21_000_001))
+    with pytest.raises(ConfigError, match="status.event_min_gap_ns: must be a whole number"):
+        load_vehicle(_vehicle_file(tmp_path, status__event_min_gap_ns=40_000_001))
+
+
+def test_the_shipped_vehicles_fit_the_budget_with_event_frames() -> None:
+    for name in ("qolo", "qolo_matrix", "qolo_row8"):
+        v = load_vehicle(name)
+        load = load_fraction([*drive_traffic(v), *sf.status_traffic(v)], v.can.bitrate)
+        assert load <= v.status.bus_load_max, name
+        assert [f.frames_per_s for f in sf.status_traffic(v)] == [
+            1e9 / v.status.period_ns, 1e9 / v.status.event_min_gap_ns]
 
 
 def test_frame_bits_has_one_home() -> None:
@@ -184,6 +199,111 @@ def test_the_publisher_sends_every_period_ticks_and_decodes_with_cantools() -> N
         assert dec[0]["VCmd"] == pytest.approx(0.4) and dec[0]["Cop"] == pytest.approx(0.25)
 
 
+def _run_publisher(pub: sf.StatusPublisher, changes: dict[int, tuple]) -> list[tuple]:
+    """Tick ``pub`` 60 times (2 ms apart); ``changes[k]`` = (state, cause, gate) from
+    tick k on; the (tick, state, cause, gate) of every frame sent."""
+    sent: list[tuple] = []
+    ctl = _Ctl()
+    k_now = [0]
+
+    def log(m: can.Message) -> None:
+        d = sf.decode_status(m.data)
+        sent.append((k_now[0], d.state, d.fault_cause, d.backward_gate))
+
+    pub._log = log
+    for k in range(60):
+        k_now[0] = k
+        if k in changes:
+            state, cause, gate = changes[k]
+            ctl.state, ctl.fault_cause, ctl.gate_open = state, cause, gate
+        pub.tick(ctl, k * 2_000_000)
+    return sent
+
+
+def test_a_change_is_sent_at_once_and_event_frames_keep_their_gap() -> None:
+    S = ControllerState
+    nan = FaultCause(FaultKind.SENSOR_NAN, "fsr3")
+    with can.Bus(interface="virtual", channel="status-ev") as tx:
+        pub = sf.StatusPublisher(tx, 10, event_gap_ticks=20)
+        sent = _run_publisher(pub, {3: (S.READY, None, False), 7: (S.READY, None, True),
+                                    33: (S.FAULT, nan, True), 35: (S.ESTOP, nan, True),
+                                    58: (S.ESTOP, nan, False)})
+    F, E = int(S.FAULT), int(S.ESTOP)
+    k_sn = int(FaultKind.SENSOR_NAN)
+    assert sent == [
+        (0, 3, 0, False),
+        (3, 2, 0, False),       # READY: an event frame at once
+        (10, 2, 0, True),       # the gate at 7 is inside the gap: the periodic frame has it
+        (20, 2, 0, True),
+        (30, 2, 0, True),
+        (33, F, k_sn, True),    # FAULT: at once (the last event frame was at 3)
+        (40, E, k_sn, True),    # ESTOP at 35 inside the gap: carried by the periodic frame
+        (50, E, k_sn, True),
+        (58, E, k_sn, False),   # gate closes, the gap since 33 has passed: at once
+    ]
+    assert (pub.tx_frames, pub.tx_events) == (9, 3)
+
+
+def test_a_pending_change_goes_out_when_the_gap_has_passed() -> None:
+    S = ControllerState
+    with can.Bus(interface="virtual", channel="status-ev2") as tx:
+        pub = sf.StatusPublisher(tx, 50, event_gap_ticks=5)
+        sent = _run_publisher(pub, {1: (S.READY, None, False), 2: (S.READY, None, True)})
+    assert [s[0] for s in sent] == [0, 1, 6, 50]   # the gate at 2 waits for tick 1 + 5
+    assert sent[2][3] is True and pub.tx_events == 2
+
+
+def test_without_an_event_gap_only_periodic_frames_are_sent() -> None:
+    with can.Bus(interface="virtual", channel="status-ev3") as tx:
+        pub = sf.StatusPublisher(tx, 10)
+        sent = _run_publisher(pub, {3: (ControllerState.READY, None, False)})
+    assert [s[0] for s in sent] == [0, 10, 20, 30, 40, 50] and pub.tx_events == 0
+
+
+@given(st.lists(st.tuples(st.integers(0, 199), st.sampled_from(list(ControllerState)),
+                          st.booleans()), max_size=30),
+       st.integers(1, 20), st.integers(1, 30))
+@settings(max_examples=150, deadline=None)
+def test_event_frames_never_exceed_their_rate_and_no_change_is_lost(
+        changes: list, period: int, gap: int) -> None:
+    """Safety of the observation: any two event frames at least ``gap`` ticks apart
+    (the bus-load figure's worst case), and every tick's state reaches the bus within
+    ``min(gap, period)`` ticks unless a later change replaced it."""
+    sent: list[tuple[int, tuple]] = []
+    ctl = _Ctl()
+    pub = sf.StatusPublisher(_Sink(sent), period, event_gap_ticks=gap)  # type: ignore[arg-type]
+    table = {k: (s, g) for k, s, g in changes}
+    truth = []
+    for k in range(200):
+        if k in table:
+            ctl.state, ctl.gate_open = table[k]
+        truth.append((int(ctl.state), bool(ctl.gate_open)))
+        _Sink.k = k
+        pub.tick(ctl, k * 2_000_000)
+    ticks = [k for k, _ in sent]
+    events = [k for k in ticks if k % period]
+    assert all(b - a >= gap for a, b in zip(events, events[1:], strict=False))
+    assert pub.tx_events == len(events)
+    bound = min(gap, period)
+    for k in range(200 - bound):
+        if k and truth[k] != truth[k - 1]:
+            # the new value is on the bus by k + bound, or replaced before it got there
+            later = [v for t, v in sent if k <= t <= k + bound]
+            replaced = any(truth[j] != truth[k] for j in range(k, k + bound + 1))
+            assert truth[k] in later or replaced
+
+
+class _Sink:
+    k = 0
+
+    def __init__(self, out: list) -> None:
+        self.out = out
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        d = sf.decode_status(msg.data)
+        self.out.append((_Sink.k, (d.state, d.backward_gate)))
+
+
 def test_a_failed_status_send_is_counted_never_raised() -> None:
     class Dead:
         def send(self, msg: can.Message, timeout: float | None = None) -> None:
@@ -220,7 +340,8 @@ def test_status_frames_over_a_scenario_match_the_controller_state() -> None:
         expected.append((int(c.state), int(sf.fault_kind_of(c.fault_cause)), c.gate_open,
                          c.intent.active, c.cmd.v_mps, c.cmd.omega_radps))
 
-    c.status = sf.StatusPublisher(rig.bus, sf.status_period_ticks(vehicle), log=log)
+    c.status = pub = sf.StatusPublisher(rig.bus, sf.status_period_ticks(vehicle), log=log,
+                                        event_gap_ticks=sf.status_event_gap_ticks(vehicle))
     rig.add_actions(drive_actions(rig, scn))
     rig.add_tasks()
     got = []
@@ -238,7 +359,9 @@ def test_status_frames_over_a_scenario_match_the_controller_state() -> None:
     finally:
         rig.shutdown(sched.clock.now_ns())
         spy.shutdown()
-    assert len(got) == len(expected) == scn.duration_s * 1e9 // vehicle.status.period_ns
+    periodic = scn.duration_s * 1e9 // vehicle.status.period_ns
+    assert len(got) == len(expected) == periodic + pub.tx_events
+    assert pub.tx_events >= 3   # READY, DRIVING, the gate: each sent as it happened
     seen = {d["State"] for d in got}
     assert {int(ControllerState.READY), int(ControllerState.DRIVING)} <= seen
     assert any(d["BackwardGate"] for d in got)         # the scenario opens the gate

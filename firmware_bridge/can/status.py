@@ -2,7 +2,10 @@
 
 One classic frame, ``Qolo_Status`` (id 0x7E0, DLC 8, little-endian signals),
 sent by the controller's motion task every ``status.period_ns`` (vehicle file,
-default 20 ms): state, the latched fault cause (:class:`FaultKind` codes, the
+default 20 ms) and, in between, at once when the state, the fault cause or the
+backward gate changes (event frames, at most one per ``status.event_min_gap_ns``,
+default 40 ms; a change inside the gap is sent when the gap has passed, unless a
+periodic frame carried it first): state, the latched fault cause (:class:`FaultKind` codes, the
 DBC's value table), backward gate, intent active, a 2-bit alive counter, the
 limited command (v, ω), COP δ and drive pressure P. Any CAN tool with the DBC
 (``cantools decode``, SavvyCAN, ``python -m can.viewer``) can watch the
@@ -18,8 +21,9 @@ Cop 40|10 signed 0.002                         Pressure 50|14 unsigned 0.5
 ======================  ====================  =================
 
 Only one frame: at 500 kbit/s the drives' cyclic traffic is already about a
-third of the bus, and the budget (``status.bus_load_max``) leaves room for one
-8-byte frame every 20 ms, not two (:func:`check_status_config`).
+third of the bus, and the budget (``status.bus_load_max``, 35 %) leaves room for
+one 8-byte frame every 20 ms plus event frames at most every 40 ms, counted at
+that worst-case rate (:func:`check_status_config`): 34.97 % for the shipped vehicle.
 
 The encoder here is plain ``struct`` (no cantools on the hot path); a test
 proves it byte-identical to cantools over the whole signal ranges. Physical
@@ -132,7 +136,8 @@ def fault_kind_of(cause: FaultCause | None) -> FaultKind:
 
 # -- the publisher -------------------------------------------------------------------------
 class StatusPublisher:
-    """Sends the controller's status frame every ``period_ticks`` motion ticks.
+    """Sends the controller's status frame every ``period_ticks`` motion ticks, and
+    at once when state, fault cause or backward gate change (``event_gap_ticks``).
 
     Called by :meth:`Controller.motion_task` after each tick with the controller
     itself (read-only). A failed send is counted (``tx_errors``) and never
@@ -143,42 +148,71 @@ class StatusPublisher:
         bus: the python-can bus the drives are on.
         period_ticks: motion ticks per status frame (``status_period_ticks``).
         log: called with each frame sent (e.g. the CAN log), as the drive protocol does.
+        event_gap_ticks: motion ticks at least between two event frames
+            (``status_event_gap_ticks``); None: periodic frames only.
     """
 
-    __slots__ = ("_bus", "_counter", "_log", "_n", "period_ticks", "tx_errors", "tx_frames")
+    __slots__ = ("_bus", "_counter", "_event_gap", "_last_event_n", "_log", "_n", "_sent_key",
+                 "period_ticks", "tx_errors", "tx_events", "tx_frames")
 
     def __init__(self, bus: can.BusABC, period_ticks: int, *,
-                 log: Callable[[can.Message], None] | None = None) -> None:
+                 log: Callable[[can.Message], None] | None = None,
+                 event_gap_ticks: int | None = None) -> None:
         if period_ticks < 1:
             raise ValueError(f"period_ticks must be >= 1 (got {period_ticks})")
+        if event_gap_ticks is not None and event_gap_ticks < 1:
+            raise ValueError(f"event_gap_ticks must be >= 1 (got {event_gap_ticks})")
         self._bus = bus
         self._log = log
         self.period_ticks = period_ticks
+        self._event_gap = event_gap_ticks
         self._n = 0
         self._counter = 0
+        self._last_event_n: int | None = None
+        self._sent_key: tuple[int, int, bool] | None = None
         self.tx_frames = 0
+        self.tx_events = 0   # of tx_frames, those sent for a change (not the period)
         self.tx_errors = 0
 
     def tick(self, controller: Any, t_ns: int) -> None:
-        """Count one motion tick; on every ``period_ticks``-th, send the status."""
+        """Count one motion tick; on every ``period_ticks``-th, send the status; in
+        between, send it when state, fault cause or gate differ from the last frame
+        sent and the last event frame is ``event_gap_ticks`` old or more."""
         n = self._n
         self._n = n + 1
-        if n % self.period_ticks:
+        if n % self.period_ticks == 0:
+            self.send_now(controller, t_ns)
             return
-        self.send_now(controller, t_ns)
+        if self._event_gap is None or _key_of(controller) == self._sent_key:
+            return
+        last = self._last_event_n
+        if last is not None and n - last < self._event_gap:
+            return   # pending: sent when the gap has passed (or by the next periodic frame)
+        self._last_event_n = n
+        if self.send_now(controller, t_ns):
+            self.tx_events += 1
 
-    def send_now(self, controller: Any, t_ns: int) -> None:
-        """Send the status at once (e.g. the last one before the program exits)."""
+    def send_now(self, controller: Any, t_ns: int) -> bool:
+        """Send the status at once (e.g. the last one before the program exits);
+        True when sent."""
         frame = build_status_frame(status_of(controller, self._counter), t_ns)
         self._counter = (self._counter + 1) & 0x3
+        self._sent_key = _key_of(controller)
         try:
             self._bus.send(frame)
         except (can.CanError, OSError):
             self.tx_errors += 1
-            return
+            return False
         self.tx_frames += 1
         if self._log is not None:
             self._log(frame)
+        return True
+
+
+def _key_of(controller: Any) -> tuple[int, int, bool]:
+    """What an event frame is sent for: state, fault cause code, backward gate."""
+    return (int(controller.state), int(fault_kind_of(controller.fault_cause)),
+            bool(controller.gate_open))
 
 
 def status_of(controller: Any, counter: int) -> ControllerStatus:
@@ -207,13 +241,21 @@ def drive_frame_ids(vehicle: VehicleConfig) -> dict[int, str]:
 
 
 def status_traffic(vehicle: VehicleConfig) -> list[CyclicFrame]:
-    """The controller's own cyclic frames."""
-    return [CyclicFrame(STATUS_MESSAGE, 1e9 / vehicle.status.period_ns, STATUS_DLC)]
+    """The controller's own frames: the periodic status, and the event frames at their
+    worst-case rate (one per ``status.event_min_gap_ns``)."""
+    st = vehicle.status
+    return [CyclicFrame(STATUS_MESSAGE, 1e9 / st.period_ns, STATUS_DLC),
+            CyclicFrame(f"{STATUS_MESSAGE} (events)", 1e9 / st.event_min_gap_ns, STATUS_DLC)]
 
 
 def status_period_ticks(vehicle: VehicleConfig) -> int:
     """Motion ticks per status frame (``status.period_ns`` × motion rate / 1e9)."""
     return vehicle.status.period_ns * vehicle.motion.rate_hz // 1_000_000_000
+
+
+def status_event_gap_ticks(vehicle: VehicleConfig) -> int:
+    """Motion ticks at least between two event frames (``status.event_min_gap_ns``)."""
+    return vehicle.status.event_min_gap_ns * vehicle.motion.rate_hz // 1_000_000_000
 
 
 def check_status_config(vehicle: VehicleConfig) -> None:
@@ -224,10 +266,11 @@ def check_status_config(vehicle: VehicleConfig) -> None:
             one-line ConfigError naming the file and line).
     """
     st = vehicle.status
-    ticks_x_1e9 = st.period_ns * vehicle.motion.rate_hz
-    if ticks_x_1e9 % 1_000_000_000 or ticks_x_1e9 < 1_000_000_000:
-        raise ValueError(f"status.period_ns: must be a whole number of motion periods "
-                         f"(motion.rate_hz {vehicle.motion.rate_hz}), got {st.period_ns}")
+    for key, val in (("period_ns", st.period_ns), ("event_min_gap_ns", st.event_min_gap_ns)):
+        ticks_x_1e9 = val * vehicle.motion.rate_hz
+        if ticks_x_1e9 % 1_000_000_000 or ticks_x_1e9 < 1_000_000_000:
+            raise ValueError(f"status.{key}: must be a whole number of motion periods "
+                             f"(motion.rate_hz {vehicle.motion.rate_hz}), got {val}")
     used = drive_frame_ids(vehicle)
     for fid in sorted(CONTROLLER_FRAME_IDS):
         if fid in used:
@@ -242,8 +285,9 @@ def check_status_config(vehicle: VehicleConfig) -> None:
     load = load_fraction([*drive_traffic(vehicle), *status_traffic(vehicle)],
                          vehicle.can.bitrate)
     if load > st.bus_load_max:
-        raise ValueError(f"status.period_ns: the bus load with the status frame would be "
-                         f"{load:.1%} at {vehicle.can.bitrate} bit/s (worst-case stuffing), "
+        raise ValueError(f"status.period_ns: the bus load with the status frames (period "
+                         f"{st.period_ns} ns, event frames at most every "
+                         f"{st.event_min_gap_ns} ns) would be {load:.1%} at {vehicle.can.bitrate} bit/s (worst-case stuffing), "
                          f"over status.bus_load_max {st.bus_load_max:.0%}")
 
 
@@ -257,4 +301,5 @@ def load_status_dbc() -> Any:
 __all__ = ["CONTROLLER_FRAME_IDS", "STATUS_DBC_PATH", "STATUS_DLC", "STATUS_FRAME_ID",
            "ControllerStatus", "StatusPublisher", "build_status_frame", "check_status_config",
            "decode_status", "drive_frame_ids", "encode_status", "fault_kind_of",
-           "load_status_dbc", "status_of", "status_period_ticks", "status_traffic"]
+           "load_status_dbc", "status_event_gap_ticks", "status_of", "status_period_ticks",
+           "status_traffic"]

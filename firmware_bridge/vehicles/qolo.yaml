@@ -80,6 +80,7 @@ can:
   options: {}
 status:
   period_ns: 20000000         # the controller's status frame (qolo_controller.dbc) every 20 ms
+  event_min_gap_ns: 40000000  # and at once on a state / fault cause / gate change, at most every 40 ms
   bus_load_max: 0.35          # drives' cyclic traffic + status, worst-case stuffing
 adc_driver:
   inject:
