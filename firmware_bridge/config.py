@@ -234,6 +234,15 @@ class StatusConfig(_Strict):
     bus_load_max: Annotated[float, Field(gt=0, le=1)] = 0.35
 
 
+class ObservationConfig(_Strict):
+    """How exactly the bench sees a controller running as its own process
+    (``hil run --dut process``, docs/observing.md); not used by the controller."""
+
+    #: frames are stamped when received and samples reach the controller over a
+    #: socket: an observed time may differ from the controller's own by this much (s)
+    delivery_tolerance_s: Annotated[float, Field(ge=0)] = 0.0
+
+
 class InjectConfig(_Strict):
     """The HIL injection port (``qolo-controller --adc inject``, docs/inject.md)."""
 
@@ -337,6 +346,7 @@ class VehicleConfig(_Strict):
     can: CanConfig
     nominal_profile: str = Field(min_length=1)
     status: StatusConfig = Field(default_factory=StatusConfig)
+    observation: ObservationConfig = Field(default_factory=ObservationConfig)
     adc_driver: AdcDriversConfig = Field(default_factory=AdcDriversConfig)
 
     @model_validator(mode="after")

@@ -35,7 +35,7 @@ import can
 from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.status import STATUS_FRAME_ID, ControllerStatus, decode_status
 from firmware_bridge.config import VehicleConfig
-from firmware_bridge.kinematics import body_speeds
+from firmware_bridge.kinematics import body_speeds, wheel_speeds
 
 TWO_PI = 2.0 * math.pi
 
@@ -69,12 +69,26 @@ class BusObserver:
     when it is within ``tick_gap_s`` of it (``status_fresh``). Frames not of this
     vehicle (other ids, wrong lengths, error frames) are counted in
     :attr:`ignored`, never raised on.
+
+    ``split_on_repeat`` (process mode): a second Set_Input_Vel to the same drive
+    also starts a new tick. Between processes a tick that started late and the
+    next one on time can reach the bus less than ``tick_gap_s`` apart; the
+    controller sends one command per drive per tick, so a repeat is the next tick.
+    (Then a duplicated command cannot be told from such a pair; a missing one still
+    shows as a tick with 0 frames to that drive.)
+
+    ``status_rows`` (process mode): a status frame outside any tick (the controller
+    sends no commands: drives IDLE after a stop, or before start-up) is a row of its
+    own, with 0 command frames and v/ω from the status frame (1 mm/s resolution).
     """
 
-    def __init__(self, vehicle: VehicleConfig, tick_gap_s: float | None = None) -> None:
+    def __init__(self, vehicle: VehicleConfig, tick_gap_s: float | None = None, *,
+                 split_on_repeat: bool = False, status_rows: bool = False) -> None:
         d, g = vehicle.drive, vehicle.geometry
         self._geometry = g
         self._gap = 0.5 / vehicle.motion.rate_hz if tick_gap_s is None else tick_gap_s
+        self._split = split_on_repeat
+        self._status_rows = status_rows
         nodes = (d.node_ids.left, d.node_ids.right)
         self._k = (TWO_PI / (g.gear_ratio * d.wheel_signs.left),
                    TWO_PI / (g.gear_ratio * d.wheel_signs.right))
@@ -102,12 +116,18 @@ class BusObserver:
             self.status_frames += 1
             if self._open_t is not None and t - self._open_t > self._gap:
                 self._close()
-            self.status = decode_status(msg.data)
+            self.status = st = decode_status(msg.data)
             self._fresh = self._open_t is not None
+            if self._status_rows and self._open_t is None:
+                wl, wr = wheel_speeds(st.v_cmd_mps, st.omega_cmd_radps, self._geometry)
+                self.ticks.append(Observation(t, wl, wr, st.v_cmd_mps, st.omega_cmd_radps, 0, 0,
+                                              st, self._meas[0], self._meas[1], True))
+                self._fresh = False
             return
         side = self._vel_ids.get(aid)
         if side is not None and msg.dlc == 8:
-            if self._open_t is not None and t - self._open_t > self._gap:
+            if self._open_t is not None and (t - self._open_t > self._gap
+                                             or (self._split and self._count[side])):
                 self._close()
             if self._open_t is None:
                 self._open_t = t

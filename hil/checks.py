@@ -140,6 +140,12 @@ class CheckContext:
     jitter_bound_ns: float | None = None
     #: whether ``faults`` lists every injected fault (False for a captured log)
     faults_known: bool = True
+    #: how far (s) an observed time may be from the controller's own: 0 in process
+    #: (the rows are the controller's ticks); in process mode (``hil run --dut
+    #: process``) the vehicle file's ``observation.delivery_tolerance_s`` (frames
+    #: stamped on receipt, samples delivered over a socket). Widens the time
+    #: interval a change is judged over, never a limit.
+    time_tolerance_s: float = 0.0
 
     @classmethod
     def from_vehicle(
@@ -150,6 +156,7 @@ class CheckContext:
         realtime: bool = False,
         jitter_p99_ns: float | None = None,
         jitter_bound_ns: float | None = None,
+        time_tolerance_s: float = 0.0,
     ) -> CheckContext:
         """A context with p_neutral and periods taken from the vehicle file."""
         fs = tuple(f if isinstance(f, InjectedFault) else InjectedFault(*f) for f in faults)
@@ -162,6 +169,7 @@ class CheckContext:
             realtime=realtime,
             jitter_p99_ns=jitter_p99_ns,
             jitter_bound_ns=jitter_bound_ns,
+            time_tolerance_s=time_tolerance_s,
         )
 
 
@@ -429,13 +437,15 @@ def check_stops(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
     rel = rel[_col(sig, "backward_gate")[rel] < 0.5]
     v0, w0 = np.abs(_prev(v, rel)), np.abs(_prev(w, rel))
     allow = np.maximum(v0 / lim.a_max_mps2, w0 / lim.alpha_max_radps2)
-    allow = allow + ctx.intent_period_ns / NS_PER_S + T
+    # both ends of a latency are observed times: each may be off by the tolerance
+    tol2 = 2.0 * ctx.time_tolerance_s
+    allow = allow + ctx.intent_period_ns / NS_PER_S + T + tol2
     release = _latency("stop.release", t, rel, zero | (active > 0.5), allow, "release")
     flt = _rises(latched)
     if latched.size and latched[0] > 0.5:
         flt = np.concatenate(([0], flt))
     v0, w0 = np.abs(_prev(v, flt)), np.abs(_prev(w, flt))
-    allow = np.maximum(v0 / lim.a_emergency_mps2, w0 / lim.alpha_emergency_radps2) + T
+    allow = np.maximum(v0 / lim.a_emergency_mps2, w0 / lim.alpha_emergency_radps2) + T + tol2
     fault = _latency("stop.fault", t, flt, zero, allow, "fault latch")
     if fault.passed and flt.size:
         resets = np.concatenate((_falls(latched), [t.size]))  # sentinel: latched to the end
@@ -509,7 +519,7 @@ def check_watchdogs(sig: Signals, ctx: CheckContext) -> CheckResult:
     starts, t_f = starts[ok], t_f[ok]
     react = np.array([f.reaction_s for f in faults], dtype=np.float64)[ok]
     # _latency measures from the first row at or after the injection
-    allow = t_f + react + ctx.motion_period_ns / NS_PER_S - t[starts]
+    allow = t_f + react + ctx.motion_period_ns / NS_PER_S + ctx.time_tolerance_s - t[starts]
     r = _latency(name, t, starts, latched, allow, "injected fault")
     kinds = ", ".join(sorted({f.kind for f in faults}))
     return CheckResult(r.name, r.verdict, f"{r.detail} [{kinds}]", r.t_s, r.value, r.bound)

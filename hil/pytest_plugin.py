@@ -31,7 +31,9 @@ def pytest_collect_file(file_path: Path, parent: pytest.Collector) -> pytest.Col
     parts = file_path.parts
     if file_path.suffix in (".yaml", ".yml") and "scenarios" in parts:
         below = parts[len(parts) - parts[::-1].index("scenarios"):-1]
-        if not any(d in _SUPPORT_DIRS for d in below):
+        # scenarios/process/: written for ``hil run --dut process`` (wall clock, the
+        # program as its own process; tests/test_process_dut.py runs them)
+        if not any(d in _SUPPORT_DIRS for d in below) and "process" not in below:
             return ScenarioFile.from_parent(parent, path=file_path)
     return None
 

@@ -9,9 +9,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import traceback
 from pathlib import Path
 from typing import Any
 
+from firmware_bridge.errors import QoloError
 from hil.cli.common import make_output_dir
 from hil.console import SuiteProgress, print_summary
 from hil.executors import add_executor_args, make_executor
@@ -43,6 +45,9 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--can-log", choices=["blf", "asc", "none"], default="blf",
                    help="CAN log format (default blf); none writes no CAN log")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--dut", choices=["in-process", "process"], default="in-process",
+                   help="the controller in the bench's process (default, simulated time) or "
+                   "qolo-controller as its own process, observed on the bus (wall clock)")
     add_live_arguments(p)
     p.set_defaults(func=_do_run)
 
@@ -58,6 +63,8 @@ def _do_run(args: argparse.Namespace) -> int:
     if args.live is not None and args.no_trace:
         print("hil run: error: --live: needs the trace (drop --no-trace)", file=sys.stderr)
         return 2
+    if args.dut == "process":
+        return _do_run_process(args, entries)
     live_url = resolve_live(args.live, optional=args.live_optional)
     executor = make_executor(args.executor, args.jobs, args.address)  # before any output
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
@@ -81,3 +88,65 @@ def _do_run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 130
     return 0 if suite_meets_expectations(outcome.results) else 1
+
+
+#: options ``--dut process`` cannot honour: (flag, is it given, why)
+def _process_refusals(args: argparse.Namespace) -> list[tuple[str, bool, str]]:
+    return [("--live", args.live is not None, "no trace is written in process mode"),
+            ("--update-golden", args.update_golden,
+             "a wall-clock run is not repeatable (no golden stream)"),
+            ("-j", args.jobs != 1, "process runs are wall-clock: one at a time"),
+            ("--executor", args.executor != "local", "process runs are local")]
+
+
+def _do_run_process(args: argparse.Namespace, entries: list[Any]) -> int:
+    """``hil run --dut process``: each scenario against ``qolo-controller`` as its own
+    process (hil/process_dut.py), one after the other."""
+    from hil.process_dut import process_unsupported, run_scenario_process  # noqa: PLC0415
+    from hil.report import ScenarioResult  # noqa: PLC0415
+
+    for flag, given, why in _process_refusals(args):
+        if given:
+            print(f"hil run: error: {flag}: not with --dut process ({why})", file=sys.stderr)
+            return 2
+    for e in entries:
+        why = process_unsupported(e.scenario)
+        if why is not None:
+            print(f"hil run: error: {e.path}: {why}; not with --dut process", file=sys.stderr)
+            return 2
+    out = args.out if args.out is not None else timestamp_dir(Path("runs"))
+    make_output_dir(out)
+    suffix = None if args.can_log == "none" else "." + args.can_log
+    results: list[ScenarioResult] = []
+    interrupted = False
+    t0 = time.monotonic()
+    with SuiteProgress(len(entries), quiet=args.quiet) as progress:
+        for e in entries:
+            try:
+                res = run_scenario_process(e.scenario, out / e.out_name, seed=args.seed,
+                                           can_log_suffix=suffix)
+            except KeyboardInterrupt:
+                interrupted = True
+                break
+            except QoloError as err:
+                res = ScenarioResult(name=e.scenario.name or e.path.stem, file=str(e.path),
+                                     verdict="error", expected_verdict=e.scenario.expected_verdict,
+                                     error=str(err))
+            except Exception:  # noqa: BLE001 - a crashing scenario must not stop the suite
+                res = ScenarioResult(name=e.scenario.name or e.path.stem, file=str(e.path),
+                                     verdict="error", expected_verdict=e.scenario.expected_verdict,
+                                     error=traceback.format_exc())
+            results.append(res)
+            progress(len(results), len(entries), res)
+    meta = {"paths": [str(p) for p in args.paths], "out": str(out), "jobs": 1, "dut": "process",
+            "realtime": True, "seed": args.seed, "interrupted": interrupted,
+            "wall_s": round(time.monotonic() - t0, 3)}
+    write_report_json(out / "report.json", results, meta)
+    write_junit_xml(out / "junit.xml", results)
+    print_summary(results)
+    print(f"outputs: {out}/ (report.json, junit.xml, one folder per scenario)")
+    if interrupted:
+        print(f"hil run: interrupted after {len(results)} of {len(entries)} scenarios",
+              file=sys.stderr)
+        return 130
+    return 0 if suite_meets_expectations(results) else 1

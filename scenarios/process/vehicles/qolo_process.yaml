@@ -86,6 +86,8 @@ status:
   period_ns: 20000000         # the controller's status frame (qolo_controller.dbc) every 20 ms
   event_min_gap_ns: 40000000  # and at once on a state / fault cause / gate change, at most every 40 ms
   bus_load_max: 0.35          # drives' cyclic traffic + status, worst-case stuffing
+observation:
+  delivery_tolerance_s: 0.004 # bench process mode: receive-time stamps and socket delivery
 adc_driver:
   inject:
     address: "127.0.0.1:47111"  # qolo-controller --adc inject: UDP port on loopback (docs/inject.md)

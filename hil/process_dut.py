@@ -1,0 +1,427 @@
+"""``hil run --dut process``: the controller as its own process, observed on the bus.
+
+For one scenario: ``qolo-controller --adc inject`` is started as a subprocess on a
+``udp_multicast`` bus of its own (a fresh group and port), the two drives are
+simulated here (:class:`~hil.drive_sim.DriveSimPair`, wall clock), the scenario's
+ADC samples (the same stimulus as the in-process rig, :func:`hil.stimulus.build_stimulus`)
+are sent to the controller's injection port at their wall-clock times, and the
+controller is observed only through the bus (:class:`~hil.bus_observer.BusObserver`).
+The observations become the run's signal table (docs/observing.md says which
+columns are observed and which are the bench's own); the always-on checks and the
+scenario's expectations judge it as in-process runs are judged.
+
+Scenario time 0 is the controller's first frame on the bus (its first motion
+tick); until then the stimulus' first sample is sent. Times are the kernel's
+receive timestamps of the frames (``SO_TIMESTAMPNS``), so the bench's own
+scheduling does not blur the controller's tick boundaries.
+
+Not observable, so not judged here: ``v_ref``/``ω_ref`` (``gate.v_ref`` is
+``not_run``) and the golden command stream (wall clock is not repeatable).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from firmware_bridge.calibration import write_profile
+from firmware_bridge.can.bus import open_bus
+from firmware_bridge.can.log import CanLog
+from firmware_bridge.config import CanConfig, VehicleConfig
+from firmware_bridge.errors import ConfigError
+from firmware_bridge.faults import FaultCause, FaultKind
+from firmware_bridge.inject import encode_datagram
+from firmware_bridge.states import ControllerState
+from hil import scenario as sc
+from hil.bus_observer import BusObserver, Observation
+from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
+from hil.drive_sim import DriveSimPair
+from hil.expectations import evaluate
+from hil.metrics import metrics_from_columns
+from hil.plant import Plant
+from hil.report import ScenarioResult
+from hil.runner import _profile_for, reaction_bound_s
+from hil.signals import BASE_COLUMNS, Event, Signals
+from hil.stimulus import build_stimulus
+
+NS_PER_S = 1_000_000_000
+#: columns the bus cannot show (the reference before limiting): NaN in signals.csv,
+#: left out of the checks (``gate.v_ref`` is ``not_run``)
+NOT_OBSERVABLE = ("v_ref_mps", "omega_ref_radps")
+#: sanity bounds on the program's start and stop (not timing checks)
+START_WITHIN_S = 30.0
+STOP_WITHIN_S = 10.0
+_UDP_PORTS = (20_000, 60_000)
+#: SCHED_FIFO priority for the bench's loop (and above it the controller), where
+#: permitted (``--rt-priority``): on a shared machine a starved process is a
+#: (correctly) detected link loss, not what the scenario tests
+RT_PRIORITY = 20
+#: the controller above the bench: the bench's loop must never delay a controller tick
+DUT_RT_PRIORITY = 30
+
+
+def process_unsupported(scn: sc.Scenario) -> str | None:
+    """Why a scenario cannot run with ``--dut process``, or None."""
+    for f in scn.faults:
+        if isinstance(f, sc.SensorNan):
+            return (f"faults: {f.kind} cannot be injected: the injection port drops a "
+                    "non-finite datagram by design (docs/inject.md); in-process only")
+        if isinstance(f, sc.CanSendFailure):
+            return (f"faults: {f.kind} needs the controller's own bus object "
+                    "(in-process only)")
+    if scn.calibrate is not None:
+        return "calibrate: runs the calibration in the bench's process (in-process only)"
+    return None
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _group() -> str:
+    return f"ff15::71:{os.getpid() & 0xFFFF:x}:{uuid.uuid4().int & 0xFFFF:x}"
+
+
+def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = None,
+                         can_log_suffix: str | None = ".blf") -> ScenarioResult:
+    """Run ``scn`` against ``qolo-controller`` as a subprocess; outputs under ``out_dir``.
+
+    Raises:
+        ConfigError: the scenario cannot run in process mode (one line).
+    """
+    why = process_unsupported(scn)
+    if why is not None:
+        raise ConfigError(f"{scn.resolved.file}: {why}")
+    res = scn.resolved
+    vehicle = res.vehicle
+    name = scn.name or res.file.stem
+    seed = scn.seed if seed is None else seed
+    rng = np.random.default_rng(seed)
+    rng_cal, rng_stim, rng_sim = rng.spawn(3)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    profile = _profile_for(scn, out_dir, rng_cal)
+    profile_path = out_dir / "dut_profile.yaml"
+    write_profile(profile, profile_path)
+    stim = build_stimulus(scn, vehicle, profile, rng_stim)
+    group, can_port, inject_port = _group(), np.random.default_rng().integers(*_UDP_PORTS), \
+        _free_udp_port()
+    cfg = CanConfig(interface="udp_multicast", channel=group, bitrate=vehicle.can.bitrate,
+                    options={"port": int(can_port)})
+    can_log_path = None if can_log_suffix is None else out_dir / f"can{can_log_suffix}"
+    cmd = [sys.executable, "-m", "firmware_bridge", "--vehicle", str(res.vehicle_path),
+           "--profile", str(profile_path), "--adc", "inject",
+           "--adc-address", f"127.0.0.1:{inject_port}", "--interface", "udp_multicast",
+           "--channel", group, "--can-option", f"port={int(can_port)}",
+           "--rt-priority", str(DUT_RT_PRIORITY), "--log-format", "json"]
+    wall0 = time.perf_counter()
+    run = _Run(vehicle, scn, cfg, stim, rng_sim, inject_port, can_log_path)
+    try:
+        with _realtime(RT_PRIORITY):
+            run.execute(cmd, out_dir / "controller.log")
+    finally:
+        run.close()
+    wall_s = time.perf_counter() - wall0
+    signals, full = run.signals()
+    full.write_csv(out_dir / "signals.csv")
+    checks = _checks(scn, signals)
+    signals.events.extend(Event(float(c.t_s or 0.0), "violation", "ERROR",
+                                f"{c.name}: {c.detail}") for c in checks
+                          if not c.passed and c.t_s is not None)
+    metrics: dict[str, Any] = dict(metrics_from_columns(full.columns,
+                                                        p_max=profile.p_max).as_dict())
+    metrics["real_time_factor"] = round(scn.duration_s / wall_s, 2) if wall_s > 0 else None
+    metrics["dut"] = run.dut_record()
+    outputs = {"signals": str(out_dir / "signals.csv"),
+               "controller_log": str(out_dir / "controller.log")}
+    if can_log_path is not None:
+        outputs["can_log"] = str(can_log_path)
+    return ScenarioResult.from_checks(
+        name, str(res.file), checks, expected_verdict=scn.expected_verdict, metrics=metrics,
+        outputs=outputs, duration_s=scn.duration_s, wall_time_s=round(wall_s, 3),
+        faults=[{"t_s": e.t_s, "cause": e.fault.as_dict()} for e in signals.events
+                if e.fault is not None])
+
+
+@contextlib.contextmanager
+def _realtime(priority: int) -> Any:
+    """SCHED_FIFO ``priority`` for this process while the run lasts, where permitted."""
+    try:
+        before = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError):
+        yield
+        return
+    try:
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, before[0], before[1])
+
+
+def _checks(scn: sc.Scenario, signals: Signals) -> list[CheckResult]:
+    judge = scn.resolved.judge
+    faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
+              for f in scn.faults]
+    ctx = CheckContext.from_vehicle(
+        judge, faults, time_tolerance_s=scn.resolved.vehicle.observation.delivery_tolerance_s)
+    return run_checks(signals, ctx) + evaluate(scn.expect, signals)
+
+
+class _Run:
+    """The bench side of one process run: drives, injection, observation."""
+
+    def __init__(self, vehicle: VehicleConfig, scn: sc.Scenario, cfg: CanConfig, stim: Any,
+                 rng: np.random.Generator, inject_port: int, can_log_path: Path | None) -> None:
+        self.vehicle, self.scn = vehicle, scn
+        self.stim = stim
+        self.sim_bus = open_bus(cfg)
+        self.spy = open_bus(cfg)
+        self.sims = DriveSimPair(self.sim_bus, vehicle, rng=rng,
+                                 tick_rate_hz=vehicle.motion.rate_hz, params=scn.drives)
+        self.can_log = CanLog(can_log_path) if can_log_path is not None else None
+        self.tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.addr = ("127.0.0.1", inject_port)
+        self.frames: list[can.Message] = []
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.t0_real: float | None = None
+        self.exit_code: int | None = None
+        self.events: list[tuple[float, str]] = []
+        self.seq = 0
+        self.sent_t_s: list[float] = []
+        self.sent_idx: list[int] = []
+        self._actions = self._drive_actions()
+
+    def _drive_actions(self) -> list[tuple[float, str, Any]]:
+        acts: list[tuple[float, str, Any]] = []
+        fw = self.vehicle.drive.firmware
+        for f in self.scn.faults:
+            if isinstance(f, sc.SENSOR_FAULTS):
+                continue
+            kind, side, params = sc.drive_sim_fault(f, fw)
+            acts.append((f.t_s, f"{f.kind} injected ({side})",
+                         lambda k=kind, s=side, p=params: self.sims.set_fault(k, s, **p)))
+            if f.until_s is not None:
+                acts.append((f.until_s, f"{f.kind} cleared ({side})",
+                             lambda k=kind, s=side: self.sims.clear_fault(k, s)))
+        return sorted(acts, key=lambda a: a[0])
+
+    def _send_sample(self, i: int, t_mono_ns: int) -> None:
+        vals = self.stim.values[i]
+        self.tx.sendto(encode_datagram(self.seq, t_mono_ns, vals.tolist()), self.addr)
+        self.seq = (self.seq + 1) & 0xFFFFFFFF
+
+    def _drain(self) -> None:
+        msg = self.spy.recv(0.0)
+        while msg is not None:
+            self.frames.append(msg)
+            if self.can_log is not None:
+                self.can_log(msg)
+            if self.t0_real is None and self._is_controller(msg):
+                self.t0_real = msg.timestamp
+            msg = self.spy.recv(0.0)
+
+    def _is_controller(self, msg: can.Message) -> bool:
+        from firmware_bridge.can.status import STATUS_FRAME_ID  # noqa: PLC0415
+
+        return msg.arbitration_id == STATUS_FRAME_ID
+
+    def execute(self, cmd: list[str], log_path: Path) -> None:
+        period_ns = NS_PER_S // self.vehicle.motion.rate_hz
+        mono0 = time.monotonic_ns()
+        with log_path.open("wb") as log_file:
+            self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log_file)
+            stim_t = self.stim.t_ns
+            frozen = self.stim.frozen
+            n = len(stim_t)
+            i = 0
+            end_ns = round(self.scn.duration_s * NS_PER_S)
+            t0_mono: int | None = None
+            next_tick = mono0
+            last_neutral = 0
+            acts, a = self._actions, 0
+            while True:
+                now = time.monotonic_ns()
+                self.sims.tick(now - mono0)
+                self._drain()
+                if t0_mono is None:
+                    if self.t0_real is not None:   # the controller's first frame
+                        t0_mono = now - round((time.time() - self.t0_real) * NS_PER_S)
+                    elif now - last_neutral >= NS_PER_S // 200:
+                        self._send_sample(0, now)
+                        last_neutral = now
+                    if self.proc.poll() is not None:
+                        self.exit_code = self.proc.returncode
+                        self.events.append((0.0, f"controller exited with code "
+                                                 f"{self.exit_code} before its first frame"))
+                        return
+                    if now - mono0 > START_WITHIN_S * NS_PER_S:
+                        self.events.append((0.0, "controller sent no frame within "
+                                                 f"{START_WITHIN_S:g} s"))
+                        return
+                else:
+                    rel = now - t0_mono
+                    while i < n and stim_t[i] <= rel:
+                        if frozen is None or not frozen[i]:
+                            self._send_sample(i, now)
+                            self.sent_t_s.append(rel / NS_PER_S)
+                            self.sent_idx.append(i)
+                        i += 1
+                    while a < len(acts) and acts[a][0] * NS_PER_S <= rel:
+                        acts[a][2]()
+                        self.events.append((rel / NS_PER_S, acts[a][1]))
+                        a += 1
+                    if rel >= end_ns:
+                        break
+                    if self.proc.poll() is not None and self.exit_code is None:
+                        self.exit_code = self.proc.returncode
+                        self.events.append((rel / NS_PER_S, f"controller exited with code "
+                                                            f"{self.exit_code}"))
+                next_tick += period_ns
+                delay = next_tick - time.monotonic_ns()
+                if delay > 0:
+                    time.sleep(delay / NS_PER_S)
+                else:
+                    next_tick = time.monotonic_ns()
+            self._stop(mono0)
+
+    def _stop(self, mono0: int) -> None:
+        """SIGTERM (the program's controlled stop); keep the drives and the observer
+        running until it exits."""
+        assert self.proc is not None
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + STOP_WITHIN_S
+        while self.proc.poll() is None and time.monotonic() < deadline:
+            self.sims.tick(time.monotonic_ns() - mono0)
+            self._drain()
+            time.sleep(0.002)
+        if self.proc.poll() is None:
+            self.proc.kill()
+        code = self.proc.wait()
+        if self.exit_code is None:
+            self.exit_code = code
+        for _ in range(20):
+            self._drain()
+            time.sleep(0.005)
+
+    def close(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        with contextlib.suppress(Exception):
+            self.tx.close()
+        for bus in (self.sim_bus, self.spy):
+            with contextlib.suppress(Exception):
+                bus.shutdown()
+        if self.can_log is not None:
+            self.can_log.stop()
+
+    def dut_record(self) -> dict[str, Any]:
+        return {"mode": "process", "exit_code": self.exit_code,
+                "samples_sent": len(self.sent_idx), "frames_observed": len(self.frames),
+                "events": [{"t_s": round(t, 4), "text": x} for t, x in self.events]}
+
+    # -- the signal table ---------------------------------------------------------------
+    def signals(self) -> tuple[Signals, Signals]:
+        """(the signals the checks judge, the full table for signals.csv)."""
+        v = self.vehicle
+        # a tick's two commands may reach the bus up to the delivery tolerance apart
+        gap_s = 0.5 / v.motion.rate_hz + v.observation.delivery_tolerance_s
+        obs = BusObserver(v, gap_s, split_on_repeat=True, status_rows=True)
+        t0 = self.t0_real if self.t0_real is not None else 0.0
+        for m in self.frames:
+            obs.on_frame(m)
+        ticks = [o for o in obs.finish() if 0.0 <= o.t_s - t0 <= self.scn.duration_s]
+        cols = _columns(v, ticks, t0, self.stim, self.sent_t_s, self.sent_idx)
+        events = _state_events(ticks, cols["t_s"])
+        events += [Event(t, "bench", "WARN", text) for t, text in self.events]
+        events.sort(key=lambda e: e.t_s)
+        full = Signals(columns=cols, adc_channels=tuple(v.channels), events=events)
+        judged = {k: x for k, x in cols.items() if k not in NOT_OBSERVABLE}
+        return Signals(columns=judged, adc_channels=tuple(v.channels), events=events), full
+
+
+def _columns(v: VehicleConfig, ticks: list[Observation], t0: float, stim: Any,
+             sent_t_s: list[float], sent_idx: list[int]) -> dict[str, np.ndarray]:
+    n = len(ticks)
+    t = np.array([o.t_s - t0 for o in ticks], dtype=np.float64)
+    cols: dict[str, np.ndarray] = {c: np.zeros(n) for c in BASE_COLUMNS}
+    cols["t_s"] = t
+    for name in NOT_OBSERVABLE:
+        cols[name] = np.full(n, np.nan)
+    for k, o in enumerate(ticks):
+        st = o.status
+        cols["v_cmd_mps"][k] = o.v_cmd_mps
+        cols["omega_cmd_radps"][k] = o.omega_cmd_radps
+        cols["wheel_left_cmd_radps"][k] = o.left_radps
+        cols["wheel_right_cmd_radps"][k] = o.right_radps
+        cols["wheel_left_meas_radps"][k] = o.left_meas_radps
+        cols["wheel_right_meas_radps"][k] = o.right_meas_radps
+        cols["cmd_frames_left"][k] = o.frames_left
+        cols["cmd_frames_right"][k] = o.frames_right
+        if st is None:
+            cols["state"][k] = int(ControllerState.BOOT)
+            continue
+        cols["state"][k] = st.state
+        cols["fault_latched"][k] = float(st.fault_cause != int(FaultKind.NONE))
+        cols["backward_gate"][k] = float(st.backward_gate)
+        cols["intent_active"][k] = float(st.intent_active)
+        cols["cop"][k] = st.cop
+        cols["pressure"][k] = st.pressure
+    plant = Plant(v.geometry)
+    for k in range(n):
+        x, y, h = plant.advance_xyh(round(t[k] * NS_PER_S), cols["wheel_left_meas_radps"][k],
+                                    cols["wheel_right_meas_radps"][k])
+        cols["x_m"][k], cols["y_m"][k], cols["heading_rad"][k] = x, y, h
+    # the bench's own: the values injected last before each tick
+    sent_t = np.asarray(sent_t_s, dtype=np.float64)
+    pick = np.searchsorted(sent_t, t, side="right") - 1
+    idx = np.asarray(sent_idx, dtype=np.int64)
+    vals = np.asarray(stim.values, dtype=np.float64)
+    for j, ch in enumerate(v.channels):
+        col = np.zeros(n)
+        ok = pick >= 0
+        if idx.size:
+            col[ok] = vals[idx[pick[ok]], j]
+        cols[f"adc_{ch}"] = col
+    thumbs = v.sensors.thumbs
+    chans = list(v.channels)
+    cols["thumb_left"] = cols[f"adc_{thumbs.left}"].copy() if thumbs.left in chans else cols["thumb_left"]
+    cols["thumb_right"] = (cols[f"adc_{thumbs.right}"].copy() if thumbs.right in chans
+                           else cols["thumb_right"])
+    return cols
+
+
+def _state_events(ticks: list[Observation], t: np.ndarray) -> list[Event]:
+    """A state event at each observed state change; FAULT/ESTOP with the cause's kind."""
+    out: list[Event] = []
+    prev: tuple[int, int] | None = None
+    for k, o in enumerate(ticks):
+        if o.status is None:
+            continue
+        cur = (o.status.state, o.status.fault_cause)
+        if prev is not None and cur[0] != prev[0]:
+            src, dst = ControllerState(prev[0]), ControllerState(cur[0])
+            fault = None
+            if dst in (ControllerState.FAULT, ControllerState.ESTOP) and cur[1]:
+                fault = FaultCause(FaultKind(cur[1]), "", detail="from the status frame")
+            level = "WARN" if fault is not None else "INFO"
+            out.append(Event(float(t[k]), "state", level, f"{src.name} -> {dst.name}", fault))
+        prev = cur
+    return out
+
+
+__all__ = ["NOT_OBSERVABLE", "process_unsupported", "run_scenario_process"]

@@ -1,0 +1,139 @@
+"""``hil run --dut process``: the scenarios of scenarios/process/ against
+``qolo-controller`` as its own process on udp_multicast, observed on the bus
+(hil/process_dut.py), meet their expectations; options and scenarios process mode
+cannot honour are refused (exit 2, one line)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.can_env import udp_multicast_unusable, unique_udp_group
+
+REPO = Path(__file__).resolve().parent.parent
+PROCESS_DIR = REPO / "scenarios" / "process"
+
+
+def _hil(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "hil.cli.main", "run", *args], cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture
+def multicast() -> None:
+    why = udp_multicast_unusable(unique_udp_group(0x13))
+    if why is not None:
+        pytest.skip(f"udp_multicast unusable: {why}")
+
+
+@pytest.mark.slow
+def test_process_scenarios_meet_their_expectations(multicast: None, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    r = _hil("--dut", "process", str(PROCESS_DIR), "--out", str(out), "-q")
+    report = json.loads((out / "report.json").read_text())
+    results = {s["name"]: s for s in report["scenarios"]}
+    failed = {n: [(c["name"], c["detail"]) for c in s["checks"] if c["verdict"] == "fail"]
+              or s.get("error") for n, s in results.items() if s["verdict"] != "pass"}
+    assert r.returncode == 0, (failed, r.stderr[-2000:])
+    assert {"forward"} <= set(results)
+    assert report["meta"]["dut"] == "process"
+    for name, s in results.items():
+        folder = out / name
+        assert (folder / "signals.csv").is_file() and (folder / "can.blf").is_file()
+        assert s["metrics"]["dut"]["exit_code"] == 0   # SIGTERM at the end: a clean stop
+        checks = {c["name"]: c["verdict"] for c in s["checks"]}
+        # every always-on check ran, except the one the bus cannot feed
+        assert checks["gate.v_ref"] == "not_run"
+        assert all(v == "pass" for k, v in checks.items() if k != "gate.v_ref"), checks
+    assert (out / "junit.xml").is_file()
+
+
+def test_process_mode_refuses_what_it_cannot_honour(tmp_path: Path) -> None:
+    for extra, flag in ((["--update-golden"], "--update-golden"), (["-j", "2"], "-j"),
+                        (["--live", "rerun+http://127.0.0.1:1/proxy"], "--live")):
+        r = _hil("--dut", "process", *extra, str(PROCESS_DIR), "--out", str(tmp_path / "x"))
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and flag in lines[0] and "--dut process" in lines[0]
+        assert "Traceback" not in r.stderr
+    assert not (tmp_path / "x").exists()   # nothing written
+
+
+def test_a_scenario_with_a_bench_side_bus_fault_is_refused(tmp_path: Path) -> None:
+    r = _hil("--dut", "process", "scenarios/faults/can_send_failure.yaml",
+             "--out", str(tmp_path / "x"))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "can_send_failure" in lines[0] and "in-process only" in lines[0]
+    assert not (tmp_path / "x").exists()
+
+
+def test_process_scenarios_are_not_collected_in_process() -> None:
+    from hil.suite import discover
+
+    assert not [p for p in discover([REPO / "scenarios"]) if "process" in p.parts]
+    assert discover([PROCESS_DIR])   # named directly, they are found
+
+
+def _vel(node: int, turns_s: float, t: float) -> "can.Message":
+    import can
+
+    from firmware_bridge.can.odrive import codec as oc
+
+    return can.Message(arbitration_id=oc.arbitration_id(node, oc.CMD_SET_INPUT_VEL),
+                       is_extended_id=False, data=oc.pack_set_input_vel(turns_s), timestamp=t)
+
+
+def test_the_observer_in_process_mode_splits_on_a_repeat_and_keeps_status_rows() -> None:
+    import can
+
+    from firmware_bridge.can import status as sf
+    from firmware_bridge.config import load_vehicle
+    from hil.bus_observer import BusObserver
+
+    v = load_vehicle("qolo")
+    st = sf.ControllerStatus(4, 3, False, False, 0, 0.0, 0.0, 0.0, 0.0)
+    status = can.Message(arbitration_id=sf.STATUS_FRAME_ID, is_extended_id=False,
+                         data=sf.encode_status(st), timestamp=0.050)
+    # a late tick (0.0031) and the next on time (0.0035): back to back on the bus
+    frames = [_vel(0, 1.0, 0.0010), _vel(1, -1.0, 0.0011), _vel(0, 1.0, 0.0031),
+              _vel(1, -1.0, 0.0032), _vel(0, 1.0, 0.0035), _vel(1, -1.0, 0.0036), status]
+    plain, proc = BusObserver(v), BusObserver(v, split_on_repeat=True, status_rows=True)
+    for m in frames:
+        plain.on_frame(m)
+        proc.on_frame(m)
+    a, b = plain.finish(), proc.finish()
+    assert [(o.frames_left, o.frames_right) for o in a] == [(1, 1), (2, 2)]
+    assert [(o.frames_left, o.frames_right) for o in b] == [(1, 1), (1, 1), (1, 1), (0, 0)]
+    assert b[-1].status is not None and b[-1].status.state == 4 and b[-1].v_cmd_mps == 0.0
+    # a missing command still shows: left, left (no right in between)
+    miss = BusObserver(v, split_on_repeat=True)
+    for m in (_vel(0, 1.0, 0.0), _vel(0, 1.0, 0.002), _vel(1, -1.0, 0.0021)):
+        miss.on_frame(m)
+    assert [(o.frames_left, o.frames_right) for o in miss.finish()] == [(1, 0), (1, 1)]
+
+
+def test_the_time_tolerance_widens_the_interval_never_the_limit() -> None:
+    import numpy as np
+
+    from firmware_bridge.config import load_vehicle
+    from hil.checks import CheckContext, InjectedFault, check_watchdogs
+    from hil.signals import BASE_COLUMNS, Signals
+
+    v = load_vehicle("qolo")
+    t = np.round(np.arange(0.0, 1.1, 0.0005), 6)
+    fault = [InjectedFault(1.0, None, "sensor_stale", 0.010)]  # allow 0.010 + one tick
+
+    def judged(latched_at: float, tol: float) -> bool:
+        cols = {c: np.zeros(t.size) for c in BASE_COLUMNS}
+        cols.update(t_s=t, fault_latched=(t >= latched_at).astype(float))
+        ctx = CheckContext.from_vehicle(v, fault, time_tolerance_s=tol)
+        return check_watchdogs(Signals(columns=cols, adc_channels=()), ctx).passed
+
+    assert judged(1.0115, 0.0) and not judged(1.0135, 0.0)
+    assert judged(1.0135, 0.004)                 # observed up to 4 ms late
+    assert not judged(1.0175, 0.004)             # later than that: still a failure
