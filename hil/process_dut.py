@@ -46,7 +46,7 @@ from firmware_bridge.states import ControllerState
 from hil import scenario as sc
 from hil.bus_observer import BusObserver, Observation
 from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
-from hil.drive_sim import DriveSimPair
+from hil.drive_sim import _IDLE, DriveSimPair
 from hil.expectations import evaluate
 from hil.metrics import metrics_from_columns
 from hil.plant import Plant
@@ -104,7 +104,7 @@ def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = 
     """
     why = process_unsupported(scn)
     if why is not None:
-        raise ConfigError(f"{scn.resolved.file}: {why}")
+        raise ConfigError(str(scn.resolved.file), "", why)
     res = scn.resolved
     vehicle = res.vehicle
     name = scn.name or res.file.stem
@@ -137,6 +137,8 @@ def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = 
     signals, full = run.signals()
     full.write_csv(out_dir / "signals.csv")
     checks = _checks(scn, signals)
+    if scn.dut_kill_s is not None:
+        checks.append(_drive_watchdog_check(run, vehicle))
     signals.events.extend(Event(float(c.t_s or 0.0), "violation", "ERROR",
                                 f"{c.name}: {c.detail}") for c in checks
                           if not c.passed and c.t_s is not None)
@@ -153,6 +155,26 @@ def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = 
         outputs=outputs, duration_s=scn.duration_s, wall_time_s=round(wall_s, 3),
         faults=[{"t_s": e.t_s, "cause": e.fault.as_dict()} for e in signals.events
                 if e.fault is not None])
+
+
+def _drive_watchdog_check(run: _Run, vehicle: VehicleConfig) -> CheckResult:
+    """``dut.drive_watchdog``: after SIGKILL, both drives IDLE by their own command
+    watchdog within ``drive.command_watchdog_s`` + two motion ticks (the command in
+    flight, the drive tick that sees its absence) + the delivery tolerance."""
+    name = "dut.drive_watchdog"
+    bound = (vehicle.drive.command_watchdog_s + 2.0 / vehicle.motion.rate_hz
+             + vehicle.observation.delivery_tolerance_s)
+    if run.killed_t_s is None:
+        return CheckResult(name, "fail", "the controller was not killed (it ended first)")
+    if run.drives_idle_t_s is None:
+        return CheckResult(name, "fail", f"controller killed at t = {run.killed_t_s:.4f} s: "
+                           "the drives were not IDLE by the end", run.killed_t_s, None, bound)
+    lat = run.drives_idle_t_s - run.killed_t_s
+    ok = lat <= bound
+    return CheckResult(name, "pass" if ok else "fail",
+                       f"controller killed at t = {run.killed_t_s:.4f} s, both drives IDLE "
+                       f"{lat:.4f} s later ({'<=' if ok else '>'} {bound:.4f} s)",
+                       run.killed_t_s, lat, bound)
 
 
 @contextlib.contextmanager
@@ -200,6 +222,9 @@ class _Run:
         self.exit_code: int | None = None
         self.events: list[tuple[float, str]] = []
         self.seq = 0
+        self.killed_t_s: float | None = None      # when the bench sent SIGKILL
+        self.died_t_s: float | None = None        # when the bench saw the process gone
+        self.drives_idle_t_s: float | None = None  # both simulated drives IDLE after the kill
         self.sent_t_s: list[float] = []
         self.sent_idx: list[int] = []
         self._actions = self._drive_actions()
@@ -283,12 +308,24 @@ class _Run:
                         acts[a][2]()
                         self.events.append((rel / NS_PER_S, acts[a][1]))
                         a += 1
+                    kill = self.scn.dut_kill_s
+                    if (kill is not None and self.killed_t_s is None
+                            and rel >= kill * NS_PER_S):
+                        self.proc.send_signal(signal.SIGKILL)
+                        self.killed_t_s = rel / NS_PER_S
+                        self.events.append((self.killed_t_s, "controller killed (SIGKILL)"))
+                    if (self.killed_t_s is not None and self.drives_idle_t_s is None
+                            and all(d.axis_state == _IDLE for d in self.sims.drives)):
+                        self.drives_idle_t_s = rel / NS_PER_S
+                        self.events.append((self.drives_idle_t_s, "both drives IDLE "
+                                                                  "(their command watchdog)"))
                     if rel >= end_ns:
                         break
                     if self.proc.poll() is not None and self.exit_code is None:
                         self.exit_code = self.proc.returncode
-                        self.events.append((rel / NS_PER_S, f"controller exited with code "
-                                                            f"{self.exit_code}"))
+                        self.died_t_s = rel / NS_PER_S
+                        self.events.append((self.died_t_s, f"controller died (exit code "
+                                                           f"{self.exit_code})"))
                 next_tick += period_ns
                 delay = next_tick - time.monotonic_ns()
                 if delay > 0:
@@ -330,7 +367,12 @@ class _Run:
             self.can_log.stop()
 
     def dut_record(self) -> dict[str, Any]:
-        return {"mode": "process", "exit_code": self.exit_code,
+        died = self.died_t_s is not None
+        return {"mode": "process", "exit_code": self.exit_code, "died": died,
+                "died_t_s": None if not died else round(self.died_t_s, 4),
+                "killed_t_s": None if self.killed_t_s is None else round(self.killed_t_s, 4),
+                "drives_idle_t_s": (None if self.drives_idle_t_s is None
+                                    else round(self.drives_idle_t_s, 4)),
                 "samples_sent": len(self.sent_idx), "frames_observed": len(self.frames),
                 "events": [{"t_s": round(t, 4), "text": x} for t, x in self.events]}
 

@@ -23,7 +23,7 @@ import numpy as np
 from firmware_bridge.calibration import calibrate, write_profile
 from firmware_bridge.clock import SimClock, WallClock
 from firmware_bridge.config import RiderProfile, VehicleConfig, load_profile, nominal_profile_path
-from firmware_bridge.errors import QoloError
+from firmware_bridge.errors import ConfigError, QoloError
 from firmware_bridge.scheduler import Scheduler
 from hil import scenario as sc
 from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
@@ -165,6 +165,9 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
         KeyboardInterrupt: after the outputs recorded so far are written.
     """
     res = scn.resolved
+    if scn.dut_kill_s is not None:
+        raise ConfigError(str(res.file), "dut_kill_s", "only with hil run --dut process "
+                          "(kills the controller's own process)")
     vehicle = res.vehicle
     name = scn.name or res.file.stem
     seed = scn.seed if opts.seed is None else opts.seed

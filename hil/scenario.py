@@ -230,6 +230,9 @@ class Scenario(_Strict):
     calibrate: Calibrate | None = None
     duration_s: PosFloat
     seed: Annotated[StrictInt, Field(ge=0)] = 0
+    dut_kill_s: PosFloat | None = Field(
+        None, description="hil run --dut process only: SIGKILL the controller's process at "
+        "this time (s); the drives must stop by their own command watchdog")
     rider: Name | dict[str, Any] = Field(DEFAULT_RIDER, description="named rider or parameters")
     input: list[Segment] | None = None
     thumbs: list[ThumbPress] = Field(default_factory=list)
@@ -356,6 +359,8 @@ def _window(loc: tuple[int | str, ...], t_s: float, until_s: float | None, dur: 
 def _check_times(scn: Scenario) -> None:
     """Times increasing and inside ``duration_s``; input, replay and thumbs compatible."""
     dur = scn.duration_s
+    if scn.dut_kill_s is not None and scn.dut_kill_s >= dur:
+        raise _Bad(("dut_kill_s",), f"must be before duration_s ({dur:g} s)", scn.dut_kill_s)
     if scn.input is not None and scn.replay is not None:
         raise _Bad(("replay",), "give either input or replay, not both", scn.replay)
     if scn.replay is not None and scn.thumbs:

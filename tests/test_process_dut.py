@@ -39,12 +39,20 @@ def test_process_scenarios_meet_their_expectations(multicast: None, tmp_path: Pa
     failed = {n: [(c["name"], c["detail"]) for c in s["checks"] if c["verdict"] == "fail"]
               or s.get("error") for n, s in results.items() if s["verdict"] != "pass"}
     assert r.returncode == 0, (failed, r.stderr[-2000:])
-    assert {"forward"} <= set(results)
+    assert set(results) == {"forward", "backward_one_thumb", "lean_at_power_up",
+                            "sensor_out_of_range", "drive_error", "sigkill_driving"}
     assert report["meta"]["dut"] == "process"
     for name, s in results.items():
         folder = out / name
         assert (folder / "signals.csv").is_file() and (folder / "can.blf").is_file()
-        assert s["metrics"]["dut"]["exit_code"] == 0   # SIGTERM at the end: a clean stop
+        dut = s["metrics"]["dut"]
+        if name == "sigkill_driving":   # killed: died, and when; the drives stopped
+            assert dut["exit_code"] == -9 and dut["died"] is True
+            assert 3.5 <= dut["killed_t_s"] <= dut["died_t_s"]
+            assert dut["drives_idle_t_s"] > dut["killed_t_s"]
+            assert {c["name"]: c["verdict"] for c in s["checks"]}["dut.drive_watchdog"] == "pass"
+        else:
+            assert dut["exit_code"] == 0 and dut["died"] is False   # SIGTERM at the end
         checks = {c["name"]: c["verdict"] for c in s["checks"]}
         # every always-on check ran, except the one the bus cannot feed
         assert checks["gate.v_ref"] == "not_run"
@@ -70,6 +78,27 @@ def test_a_scenario_with_a_bench_side_bus_fault_is_refused(tmp_path: Path) -> No
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "can_send_failure" in lines[0] and "in-process only" in lines[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_dut_kill_s_is_validated_and_refused_in_process(tmp_path: Path) -> None:
+    import yaml
+
+    from firmware_bridge.errors import ConfigError
+    from hil.runner import RunOptions, run_scenario_file
+    from hil.scenario import load_scenario
+
+    src = PROCESS_DIR / "sigkill_driving.yaml"
+    data = yaml.safe_load(src.read_text())
+    data["dut_kill_s"] = 5.0
+    bad = PROCESS_DIR / "vehicles" / ".." / f".bad_kill_{tmp_path.name}.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    try:
+        with pytest.raises(ConfigError, match=r"dut_kill_s: must be before duration_s"):
+            load_scenario(bad)
+    finally:
+        bad.unlink()
+    res = run_scenario_file(src, tmp_path / "o", RunOptions(trace=False))
+    assert res.verdict == "error" and "dut_kill_s: only with hil run --dut process" in res.error
 
 
 def test_process_scenarios_are_not_collected_in_process() -> None:
