@@ -441,9 +441,9 @@ def _columns(v: VehicleConfig, ticks: list[Observation], t0: float, stim: Any,
         cols[f"adc_{ch}"] = col
     thumbs = v.sensors.thumbs
     chans = list(v.channels)
-    cols["thumb_left"] = cols[f"adc_{thumbs.left}"].copy() if thumbs.left in chans else cols["thumb_left"]
-    cols["thumb_right"] = (cols[f"adc_{thumbs.right}"].copy() if thumbs.right in chans
-                           else cols["thumb_right"])
+    for side, ch in (("left", thumbs.left), ("right", thumbs.right)):
+        if ch in chans:
+            cols[f"thumb_{side}"] = cols[f"adc_{ch}"].copy()
     return cols
 
 

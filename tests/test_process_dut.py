@@ -166,3 +166,11 @@ def test_the_time_tolerance_widens_the_interval_never_the_limit() -> None:
     assert judged(1.0115, 0.0) and not judged(1.0135, 0.0)
     assert judged(1.0135, 0.004)                 # observed up to 4 ms late
     assert not judged(1.0175, 0.004)             # later than that: still a failure
+
+
+def test_the_pytest_plugin_does_not_collect_process_scenarios() -> None:
+    r = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
+                        "-p", "no:cacheprovider", "scenarios/process", "scenarios/postures"],
+                       cwd=REPO, capture_output=True, text=True, timeout=300)
+    items = [ln for ln in r.stdout.splitlines() if "::" in ln]
+    assert items and not [ln for ln in items if "scenarios/process" in ln], r.stdout[-2000:]

@@ -287,7 +287,8 @@ def check_status_config(vehicle: VehicleConfig) -> None:
     if load > st.bus_load_max:
         raise ValueError(f"status.period_ns: the bus load with the status frames (period "
                          f"{st.period_ns} ns, event frames at most every "
-                         f"{st.event_min_gap_ns} ns) would be {load:.1%} at {vehicle.can.bitrate} bit/s (worst-case stuffing), "
+                         f"{st.event_min_gap_ns} ns) would be {load:.1%} at "
+                         f"{vehicle.can.bitrate} bit/s (worst-case stuffing), "
                          f"over status.bus_load_max {st.bus_load_max:.0%}")
 
 
