@@ -362,9 +362,22 @@ class StatusConfig(_Strict):
     """The controller's status frame on the bus (``firmware_bridge/can/status.py``)."""
 
     period_ns: PosInt = 20_000_000
+    #: besides the period, the frame is sent at once when state, fault cause or backward
+    #: gate change, at most once per this gap (a whole number of motion periods; the
+    #: bus-load budget counts these event frames at this worst-case rate)
+    event_min_gap_ns: PosInt = 40_000_000
     #: the bus-load budget (fraction of can.bitrate, worst-case stuffing) that the
     #: drives' cyclic traffic plus the status frames must stay within
     bus_load_max: Annotated[float, Field(gt=0, le=1)] = 0.35
+
+
+class ObservationConfig(_Strict):
+    """How exactly the bench sees a controller running as its own process
+    (``hil run --dut process``, docs/observing.md); not used by the controller."""
+
+    #: frames are stamped when received and samples reach the controller over a
+    #: socket: an observed time may differ from the controller's own by this much (s)
+    delivery_tolerance_s: Annotated[float, Field(ge=0)] = 0.0
 
 
 class InjectConfig(_Strict):
@@ -470,6 +483,7 @@ class VehicleConfig(_Strict):
     can: CanConfig
     nominal_profile: str = Field(min_length=1, max_length=1000)
     status: StatusConfig = Field(default_factory=StatusConfig)
+    observation: ObservationConfig = Field(default_factory=ObservationConfig)
     adc_driver: AdcDriversConfig = Field(default_factory=AdcDriversConfig)
     #: optional: a joystick instead of the torso bar (firmware_bridge/joystick.py)
     joystick: JoystickConfig | None = None

@@ -298,6 +298,9 @@ class Scenario(_Strict):
     calibrate: Calibrate | None = None
     duration_s: Duration
     seed: Annotated[StrictInt, Field(ge=0, le=MAX_SEED)] = 0
+    dut_kill_s: Duration | None = Field(
+        None, description="hil run --dut process only: SIGKILL the controller's "
+        "process at this time (s); the drives must stop by their own command watchdog")
     rider: Name | dict[str, Any] = Field(
         DEFAULT_RIDER, description="named rider, parameters, or {closed_loop: {body, control, "
         "interface}}: a rider who drives the named course (hil/closed_loop.py)")
@@ -478,6 +481,8 @@ def _window(loc: tuple[int | str, ...], t_s: float, until_s: float | None, dur: 
 def _check_times(scn: Scenario) -> None:
     """Times increasing and inside ``duration_s``; input, replay and thumbs compatible."""
     dur = scn.duration_s
+    if scn.dut_kill_s is not None and scn.dut_kill_s >= dur:
+        raise _Bad(("dut_kill_s",), f"must be before duration_s ({dur:g} s)", scn.dut_kill_s)
     if scn.input is not None and scn.replay is not None:
         raise _Bad(("replay",), "give either input or replay, not both", scn.replay)
     if scn.replay is not None and scn.thumbs:
