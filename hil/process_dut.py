@@ -194,7 +194,7 @@ def _realtime(priority: int) -> Any:
 
 
 def _checks(scn: sc.Scenario, signals: Signals) -> list[CheckResult]:
-    judge = scn.resolved.judge
+    judge = scn.resolved.checks_vehicle or scn.resolved.vehicle  # checks_vehicle if named
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
               for f in scn.faults]
     ctx = CheckContext.from_vehicle(
