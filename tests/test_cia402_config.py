@@ -122,11 +122,11 @@ def test_bus_load_over_the_bound(tmp_path: Path) -> None:
     def mutate(d):  # type: ignore[no-untyped-def]
         d["can"]["bitrate"] = 250_000
     # refused when the vehicle file is validated, by the budget that includes the
-    # controller's status frame (every PDO counted at DLC 8, the worst case: 78.8 %);
+    # controller's status frames (every PDO counted at DLC 8, the worst case: 80.2 %);
     # the drive's own figure with the EDS's exact PDO lengths is pinned below
-    text = _refused(tmp_path, mutate, r"status\.period_ns: the bus load with the status frame "
-                    r"would be 78\.8% at 250000 bit/s \(worst-case stuffing\), over "
-                    r"status\.bus_load_max 35%")
+    text = _refused(tmp_path, mutate, r"status\.period_ns: the bus load with the status frames "
+                    r"\(period 20000000 ns, event frames at most every 40000000 ns\) would be "
+                    r"80\.2% at 250000 bit/s \(worst-case stuffing\), over status\.bus_load_max 35%")
     assert ":" in text.split("status.period_ns")[0]  # file:line
 
 
@@ -168,7 +168,7 @@ def test_cyclic_sync_feedback_on_every_sync_is_over_the_bound(tmp_path: Path) ->
         d["drive"]["mode_of_operation"] = "cyclic_sync_velocity"
         d["drive"]["sync_period_s"] = 0.002
         d["drive"]["feedback_period_s"] = 0.002
-    _refused(tmp_path, mutate, r"bus load with the status frame would be 44\.1% at 1000000")
+    _refused(tmp_path, mutate, r"bus load with the status frames .* would be 44\.4% at 1000000")
     # the drive's own figure, exact PDO lengths, no status frame: 35.4 %, also over 35 %
     v = load_vehicle("qolo_cia402")
     d = v.drive.model_copy(update={"mode_of_operation": "cyclic_sync_velocity",

@@ -475,8 +475,12 @@ def check_fault_stop(tr: Trace) -> None:
             continue
         assert trn.fault is not None and trn.reason == str(trn.fault), "a fault without a cause"
         j = int(np.searchsorted(t, trn.t_ns))
+        if j < t.size and t[j] == trn.t_ns and lat[j] == 0.0:
+            j += 1  # latched between ticks (an estop request) after the row of that time was taken
         if j >= t.size:
             continue
+        if lat[j] == 0.0 and any(trn.t_ns <= q <= t[j] for q in accepted_resets(tr)):
+            continue  # cleared again before the next row by an accepted reset (legitimate)
         assert lat[j] == 1.0 and st_[j] in STOPPING
         end = j
         while end < t.size and st_[end] in STOPPING:

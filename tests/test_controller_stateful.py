@@ -75,6 +75,8 @@ from firmware_bridge.states import ControllerState as S
 from hil.rig import Rig
 
 MS = 1_000_000
+#: simulated ms the teardown runs on (x2, see advance) before judging the sequence
+TEARDOWN_MS = 60
 STOPPING = (int(S.FAULT), int(S.ESTOP))
 ROW_NAMES = ("t", "state", "vref", "wref", "v", "w", "wl", "wr", "gate", "latched",
              "simvl", "simvr", "siml", "simr")
@@ -268,6 +270,9 @@ class ControllerMachine(RuleBasedStateMachine):
     def teardown(self) -> None:
         """Every invariant of the design on the whole sequence (check_all)."""
         try:
+            # let every detection and stop window that opened near the end close inside
+            # the trace (a fault injected on the last tick is judged like any other)
+            self.advance(TEARDOWN_MS)
             if len(self.rows) >= 2:
                 check_all(self._trace())
         finally:

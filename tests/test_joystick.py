@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from firmware_bridge.clock import SimClock
@@ -184,6 +184,9 @@ def test_no_motion_at_power_up_with_the_stick_deflected(
     t, v, w, st_ = c["t_s"], c["v_cmd_mps"], c["omega_cmd_radps"], c["state"]
     up = float(c["_drives_up_s"][0])
     arm_s = max(release_s, up) + NEUTRAL_HOLD_S  # centred this long after the drives are up
+    # re-deflected within an intent tick or two of arming: whether it armed first is the
+    # sample grid's call, so the property says nothing about that band
+    assume(abs(release_s + centred_s - arm_s) > 2.0 / INTENT_HZ)
     armed = (release_s + centred_s) >= arm_s + 1.0 / INTENT_HZ
     quiet = t < (arm_s if armed else math.inf)
     assert (v[quiet] == 0.0).all() and (w[quiet] == 0.0).all()
