@@ -531,6 +531,8 @@ def check_detection(tr: Trace, sn: Seen) -> None:
         watched = lat[i0] == 0.0 and st_[i0] != int(S.BOOT)
     if watched:
         hit = np.flatnonzero(lat[i0 + 1 : i1] == 1.0)
+        if not hit.size and any(t0 <= q <= due for q in accepted_resets(tr)):
+            return  # latched and cleared again by an accepted reset between two rows
         assert hit.size, f"{f.kind} at {t0} ns not latched by {due} ns"
         if lat[i1 - 1] != 1.0:
             # latched in time, then cleared within the window: only an accepted reset
