@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from firmware_bridge.can.cia402.od import bus_load, drive_model, frame_bits_worst
+from firmware_bridge.can.busload import frame_bits
+from firmware_bridge.can.cia402.od import bus_load, drive_model
 from firmware_bridge.config import VEHICLE_DIR, load_vehicle
 from firmware_bridge.errors import ConfigError
 
@@ -53,7 +54,7 @@ def test_shipped_vehicle_loads_and_fits_the_bus() -> None:
 
 def test_worst_case_frame_bits() -> None:
     # Davis et al.: 8-byte standard frame with worst-case stuffing = 135 bits
-    assert frame_bits_worst(8) == 135 and frame_bits_worst(0) == 55
+    assert frame_bits(8) == 135 and frame_bits(0) == 55
 
 
 def _refused(tmp: Path, mutate, pattern: str) -> str:  # type: ignore[no-untyped-def]

@@ -19,6 +19,7 @@ from pathlib import Path
 import canopen
 from canopen.objectdictionary import ODArray, ODRecord, ODVariable
 
+from firmware_bridge.can.busload import frame_bits
 from firmware_bridge.config import Cia402DriveConfig, VehicleConfig
 from firmware_bridge.errors import ConfigError
 
@@ -151,12 +152,6 @@ def velocity_per_wheel_radps(drive: Cia402DriveConfig, gear_ratio: float) -> dic
 
 
 # -- bus load ---------------------------------------------------------------------------
-def frame_bits_worst(dlc: int) -> int:
-    """Bits of a standard-id data frame with worst-case bit stuffing (incl. the 3-bit
-    interframe space): ``47 + 8n + floor((34 + 8n - 1) / 4)`` (Davis et al. 2007)."""
-    return 47 + 8 * dlc + (34 + 8 * dlc - 1) // 4
-
-
 @dataclass(frozen=True, slots=True)
 class BusLoad:
     """The cyclic traffic of two drives and its share of the bus (worst-case stuffing)."""
@@ -187,7 +182,7 @@ def bus_load(vehicle: VehicleConfig, rpdo: PdoLayout, tpdo1: PdoLayout,
         rows.append(("TPDO2", 2 * fb_hz, tpdo2.length))
     if csv and d.sync_period_s:
         rows.append(("SYNC", 1.0 / d.sync_period_s, 0))
-    bits = sum(rate * frame_bits_worst(dlc) for _, rate, dlc in rows)
+    bits = sum(rate * frame_bits(dlc) for _, rate, dlc in rows)
     return BusLoad(bits, vehicle.can.bitrate, tuple(rows))
 
 
@@ -251,5 +246,5 @@ def check_vehicle(vehicle: VehicleConfig, vehicle_path: Path) -> VehicleConfig:
 
 
 __all__ = ["MANDATORY", "BusLoad", "DriveModel", "PdoLayout", "bus_load", "check_vehicle",
-           "drive_model", "frame_bits_worst", "load_drive_od", "pdo_layout", "resolve_eds",
+           "drive_model", "load_drive_od", "pdo_layout", "resolve_eds",
            "velocity_per_wheel_radps"]
