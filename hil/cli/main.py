@@ -29,19 +29,33 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {text} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _wanted(argv: Sequence[str] | None) -> list[str]:
+    """The subcommand modules to import for ``argv``: only the one it names (a
+    command's start-up then skips the others' imports, e.g. the Rerun SDK for
+    ``hil drive-sim``), every one for ``--help``, no command or an unknown one."""
+    words = sys.argv[1:] if argv is None else list(argv)
+    first = next((w for w in words if not w.startswith("-")), None)
+    if first is None or words.index(first) != 0:
+        return SUBCOMMANDS
+    name = first.replace("-", "_")
+    return [name] if name in SUBCOMMANDS else SUBCOMMANDS
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The ``hil`` parser with the subcommands ``argv`` needs (all when None is
+    given and the process has no arguments, or for ``--help``)."""
     parser = OneLineParser(
         prog="hil",
         description="qolo-hil: torso-controlled vehicle controller and its CAN HIL bench.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
-    for name in SUBCOMMANDS:
+    for name in _wanted(argv):
         importlib.import_module(f"hil.cli.{name}").add_subparser(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
