@@ -29,8 +29,10 @@ import subprocess
 import sys
 import time
 import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import can
 import numpy as np
@@ -38,7 +40,7 @@ import numpy as np
 from firmware_bridge.calibration import write_profile
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.log import CanLog
-from firmware_bridge.config import CanConfig, VehicleConfig
+from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.errors import ConfigError
 from firmware_bridge.faults import FaultCause, FaultKind
 from firmware_bridge.inject import encode_datagram
@@ -85,28 +87,140 @@ def process_unsupported(scn: sc.Scenario) -> str | None:
     return None
 
 
+def external_unsupported(scn: sc.Scenario) -> str | None:
+    """Why a scenario cannot run with external drives (``hil bench --dut process``), or
+    None: drive faults need simulated drives, and the SIGKILL scenario judges the drives'
+    own stop at the instant it happens (external drives show it only in a heartbeat)."""
+    for i, f in enumerate(scn.faults):
+        if not isinstance(f, sc.SENSOR_FAULTS):
+            return f"faults[{i}]: {f.kind} needs the drives simulated in the bench"
+    if scn.dut_kill_s is not None:
+        return ("dut_kill_s: needs the drives simulated in the bench (external drives show "
+                "their state only in their heartbeats)")
+    return None
+
+
 def _free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
 
+#: receive buffer asked for the bench's sockets on the bus (bytes; the kernel caps it at
+#: net.core.rmem_max): a starved bench must not lose frames it has not read yet
+RECEIVE_BUFFER_BYTES = 4 << 20
+
+
+def _bus_socket(bus: can.BusABC) -> socket.socket | None:
+    """The socket under a python-can udp_multicast or socketcan bus, else None."""
+    sock = getattr(getattr(bus, "_multicast", None), "_socket", None) or getattr(
+        bus, "socket", None)
+    return sock if isinstance(sock, socket.socket) else None
+
+
+def _widen_receive_buffer(bus: can.BusABC) -> socket.socket | None:
+    """Ask for :data:`RECEIVE_BUFFER_BYTES` of receive buffer on ``bus``'s socket (where
+    it has one and the kernel allows it); returns the socket."""
+    sock = _bus_socket(bus)
+    if sock is not None:
+        with contextlib.suppress(OSError):
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
+    return sock
+
+
+def socket_drops(sock: socket.socket | None) -> int | None:
+    """Datagrams the kernel dropped for ``sock`` (receive buffer full), from
+    ``/proc/net/udp6`` / ``udp`` by the socket's inode; None where not known."""
+    if sock is None or sock.type != socket.SOCK_DGRAM:
+        return None
+    try:
+        inode = str(os.fstat(sock.fileno()).st_ino)
+    except OSError:
+        return None
+    for table in ("/proc/net/udp6", "/proc/net/udp"):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for ln in lines:
+            f = ln.split()
+            if len(f) >= 13 and f[9] == inode:
+                return int(f[-1])
+    return None
+
+
 def _group() -> str:
     return f"ff15::71:{os.getpid() & 0xFFFF:x}:{uuid.uuid4().int & 0xFFFF:x}"
 
 
-def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = None,
-                         can_log_suffix: str | None = ".blf") -> ScenarioResult:
-    """Run ``scn`` against ``qolo-controller`` as a subprocess; outputs under ``out_dir``.
+@dataclass(frozen=True)
+class DutSetup:
+    """Where ``qolo-controller`` runs and what the bench provides around it.
+
+    ``bus``: the CAN bus the program, the drives and the bench share (None: a
+    ``udp_multicast`` group and port of its own per scenario, as ``hil run`` uses);
+    ``simulate_drives``: the two drives simulated in the bench (``hil run``), or
+    external (``hil bench``: real drives, or ``hil drive-sim`` processes);
+    ``vehicle`` / ``vehicle_path``: the vehicle the program runs and its file (default
+    the scenario's; ``hil bench`` writes its scaled vehicle); ``judge``: the vehicle
+    the checks judge against (default the scenario's ``checks_vehicle`` or the vehicle
+    that ran); ``should_stop``: polled every bench tick, True ends the run early
+    (a stop signal); ``linger_s``: after the program exited, keep reading the bus this
+    long (s) so the drives' heartbeats after its stop are seen.
+    """
+
+    bus: CanConfig | None = None
+    simulate_drives: bool = True
+    vehicle: VehicleConfig | None = None
+    vehicle_path: Path | None = None
+    judge: VehicleConfig | None = None
+    should_stop: Callable[[], bool] | None = None
+    linger_s: float = 0.1
+
+
+@dataclass
+class ObservedRun:
+    """One finished process run: what was observed, and the program's record."""
+
+    name: str
+    vehicle: VehicleConfig
+    profile: RiderProfile
+    signals: Signals          # the table the checks judge (no unobservable columns)
+    full: Signals             # the table of signals.csv and the trace
+    run: _Run
+    wall_s: float
+    cfg: CanConfig
+    can_log_path: Path | None
+
+    @property
+    def frames(self) -> list[can.Message]:
+        """Every frame the bench received on the bus (receive timestamps)."""
+        return self.run.frames
+
+    @property
+    def t0_real(self) -> float | None:
+        """The receive time of the controller's first frame (run time 0), or None."""
+        return self.run.t0_real
+
+
+def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = None, *,
+                    seed: int | None = None,
+                    can_log_suffix: str | None = ".blf") -> ObservedRun:
+    """Run ``scn`` against ``qolo-controller`` as a subprocess on ``setup``'s bus;
+    writes ``signals.csv``, ``controller.log`` and the CAN log under ``out_dir``.
 
     Raises:
         ConfigError: the scenario cannot run in process mode (one line).
     """
+    setup = setup or DutSetup()
     why = process_unsupported(scn)
+    if why is None and not setup.simulate_drives:
+        why = external_unsupported(scn)
     if why is not None:
         raise ConfigError(str(scn.resolved.file), "", why)
     res = scn.resolved
-    vehicle = res.vehicle
+    vehicle = setup.vehicle or res.vehicle
+    vehicle_path = setup.vehicle_path or res.vehicle_path
     name = scn.name or res.file.stem
     seed = scn.seed if seed is None else seed
     rng = np.random.default_rng(seed)
@@ -116,18 +230,22 @@ def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = 
     profile_path = out_dir / "dut_profile.yaml"
     write_profile(profile, profile_path)
     stim = build_stimulus(scn, vehicle, profile, rng_stim)
-    group, can_port, inject_port = _group(), np.random.default_rng().integers(*_UDP_PORTS), \
-        _free_udp_port()
-    cfg = CanConfig(interface="udp_multicast", channel=group, bitrate=vehicle.can.bitrate,
-                    options={"port": int(can_port)})
+    inject_port = _free_udp_port()
+    cfg = setup.bus
+    if cfg is None:
+        cfg = CanConfig(interface="udp_multicast", channel=_group(), bitrate=vehicle.can.bitrate,
+                        options={"port": int(np.random.default_rng().integers(*_UDP_PORTS))})
     can_log_path = None if can_log_suffix is None else out_dir / f"can{can_log_suffix}"
-    cmd = [sys.executable, "-m", "firmware_bridge", "--vehicle", str(res.vehicle_path),
+    cmd = [sys.executable, "-m", "firmware_bridge", "--vehicle", str(vehicle_path),
            "--profile", str(profile_path), "--adc", "inject",
-           "--adc-address", f"127.0.0.1:{inject_port}", "--interface", "udp_multicast",
-           "--channel", group, "--can-option", f"port={int(can_port)}",
+           "--adc-address", f"127.0.0.1:{inject_port}", "--interface", cfg.interface,
+           "--channel", str(cfg.channel), "--bitrate", str(cfg.bitrate),
+           *[a for k, x in cfg.options.items() for a in ("--can-option", f"{k}={x}")],
            "--rt-priority", str(DUT_RT_PRIORITY), "--log-format", "json"]
     wall0 = time.perf_counter()
-    run = _Run(vehicle, scn, cfg, stim, rng_sim, inject_port, can_log_path)
+    run = _Run(vehicle, scn, cfg, stim, rng_sim, inject_port, can_log_path,
+               simulate_drives=setup.simulate_drives, should_stop=setup.should_stop,
+               linger_s=setup.linger_s)
     try:
         with _realtime(RT_PRIORITY):
             run.execute(cmd, out_dir / "controller.log")
@@ -136,25 +254,100 @@ def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = 
     wall_s = time.perf_counter() - wall0
     signals, full = run.signals()
     full.write_csv(out_dir / "signals.csv")
-    checks = _checks(scn, signals)
+    return ObservedRun(name, vehicle, profile, signals, full, run, wall_s, cfg, can_log_path)
+
+
+def process_checks(scn: sc.Scenario, obs: ObservedRun,
+                   judge: VehicleConfig | None = None) -> list[CheckResult]:
+    """The always-on checks and the scenario's expectations over the observed table,
+    judged against ``judge`` (default: the scenario's ``checks_vehicle`` or the vehicle
+    that ran), with the delivery tolerance of the vehicle that ran; the SIGKILL
+    scenario's ``dut.drive_watchdog``."""
+    judge = judge or scn.resolved.checks_vehicle or obs.vehicle
+    faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
+              for f in scn.faults]
+    ctx = CheckContext.from_vehicle(
+        judge, faults, time_tolerance_s=obs.vehicle.observation.delivery_tolerance_s)
+    checks = run_checks(obs.signals, ctx) + evaluate(scn.expect, obs.signals)
     if scn.dut_kill_s is not None:
-        checks.append(_drive_watchdog_check(run, vehicle))
-    signals.events.extend(Event(float(c.t_s or 0.0), "violation", "ERROR",
-                                f"{c.name}: {c.detail}") for c in checks
-                          if not c.passed and c.t_s is not None)
-    metrics: dict[str, Any] = dict(metrics_from_columns(full.columns,
-                                                        p_max=profile.p_max).as_dict())
+        checks.append(_drive_watchdog_check(obs.run, obs.vehicle))
+    return checks
+
+
+def finish_process_result(scn: sc.Scenario, obs: ObservedRun, out_dir: Path,
+                          checks: list[CheckResult], *, trace: bool = True) -> ScenarioResult:
+    """The result of an observed run: failed checks become violation events, the trace
+    (``trace``) is written with them, then metrics (``metrics.dut``: the program's
+    record) and outputs."""
+    obs.signals.events.extend(Event(float(c.t_s or 0.0), "violation", "ERROR",
+                                    f"{c.name}: {c.detail}") for c in checks
+                              if not c.passed and c.t_s is not None)
+    metrics: dict[str, Any] = dict(metrics_from_columns(obs.full.columns,
+                                                        p_max=obs.profile.p_max).as_dict())
+    wall_s = obs.wall_s
     metrics["real_time_factor"] = round(scn.duration_s / wall_s, 2) if wall_s > 0 else None
-    metrics["dut"] = run.dut_record()
+    metrics["dut"] = obs.run.dut_record()
     outputs = {"signals": str(out_dir / "signals.csv"),
                "controller_log": str(out_dir / "controller.log")}
-    if can_log_path is not None:
-        outputs["can_log"] = str(can_log_path)
+    if obs.can_log_path is not None:
+        outputs["can_log"] = str(obs.can_log_path)
+    if trace:
+        outputs["trace"] = str(write_observed_trace(
+            out_dir / "trace.rrd", obs.full, obs.frames, obs.t0_real, scn=scn, name=obs.name,
+            vehicle=obs.vehicle, profile=obs.profile))
     return ScenarioResult.from_checks(
-        name, str(res.file), checks, expected_verdict=scn.expected_verdict, metrics=metrics,
-        outputs=outputs, duration_s=scn.duration_s, wall_time_s=round(wall_s, 3),
-        faults=[{"t_s": e.t_s, "cause": e.fault.as_dict()} for e in signals.events
+        obs.name, str(scn.resolved.file), checks, expected_verdict=scn.expected_verdict,
+        expected_failures=scn.expected_failure_checks, metrics=metrics, outputs=outputs,
+        duration_s=scn.duration_s, wall_time_s=round(wall_s, 3),
+        faults=[{"t_s": e.t_s, "cause": e.fault.as_dict()} for e in obs.signals.events
                 if e.fault is not None])
+
+
+def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = None,
+                         can_log_suffix: str | None = ".blf",
+                         trace: bool = True) -> ScenarioResult:
+    """``hil run --dut process``: ``scn`` against ``qolo-controller`` as a subprocess on a
+    bus of its own, the drives simulated here; outputs under ``out_dir`` (``trace``: also
+    ``trace.rrd``, written after the run from the observed table).
+
+    Raises:
+        ConfigError: the scenario cannot run in process mode (one line).
+    """
+    obs = observe_process(scn, out_dir, DutSetup(), seed=seed, can_log_suffix=can_log_suffix)
+    return finish_process_result(scn, obs, out_dir, process_checks(scn, obs), trace=trace)
+
+
+def write_observed_trace(path: Path, full: Signals, frames: list[can.Message],
+                         t0_real: float | None, *, scn: sc.Scenario, name: str,
+                         vehicle: VehicleConfig, profile: RiderProfile) -> Path:
+    """The Rerun trace of a process run (:mod:`hil.trace_rerun`, the in-process layout and
+    blueprint), written after the run from the observed table ``full``: the columns the bus
+    cannot show (:data:`NOT_OBSERVABLE`) are NaN (drawn as gaps), the events, and the CAN
+    statistics from the frames seen on the bus (receive times, ``t0_real`` = run time 0).
+    Closed (footer written) also when a write fails.
+
+    Raises:
+        OSError: the file cannot be written.
+    """
+    from hil.can_stats import frame_bits
+    from hil.trace_rerun import CourseMarker, TraceWriter  # the Rerun SDK only when tracing
+
+    with TraceWriter(path, scenario_name=name, vehicle=vehicle, profile=profile,
+                     adc_channels=full.adc_channels,
+                     course_markers=[CourseMarker(m.x_m, m.y_m, m.name)
+                                     for m in scn.markers]) as tw:
+        tw.write_chunk(full.columns)
+        tw.write_events(full.events)
+        kept = [m for m in frames if not m.is_error_frame]
+        if kept:
+            t0 = t0_real if t0_real is not None else kept[0].timestamp
+            tw.write_can_frames(
+                np.array([m.timestamp - t0 for m in kept], dtype=np.float64),
+                np.array([m.arbitration_id for m in kept], dtype=np.int64),
+                np.array([frame_bits(m.dlc, extended=m.is_extended_id,
+                                     remote=m.is_remote_frame) for m in kept],
+                         dtype=np.float64))
+    return path
 
 
 def _drive_watchdog_check(run: _Run, vehicle: VehicleConfig) -> CheckResult:
@@ -193,26 +386,27 @@ def _realtime(priority: int) -> Any:
             os.sched_setscheduler(0, before[0], before[1])
 
 
-def _checks(scn: sc.Scenario, signals: Signals) -> list[CheckResult]:
-    judge = scn.resolved.checks_vehicle or scn.resolved.vehicle  # checks_vehicle if named
-    faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
-              for f in scn.faults]
-    ctx = CheckContext.from_vehicle(
-        judge, faults, time_tolerance_s=scn.resolved.vehicle.observation.delivery_tolerance_s)
-    return run_checks(signals, ctx) + evaluate(scn.expect, signals)
-
-
 class _Run:
     """The bench side of one process run: drives, injection, observation."""
 
     def __init__(self, vehicle: VehicleConfig, scn: sc.Scenario, cfg: CanConfig, stim: Any,
-                 rng: np.random.Generator, inject_port: int, can_log_path: Path | None) -> None:
+                 rng: np.random.Generator, inject_port: int, can_log_path: Path | None, *,
+                 simulate_drives: bool = True, should_stop: Callable[[], bool] | None = None,
+                 linger_s: float = 0.1) -> None:
         self.vehicle, self.scn = vehicle, scn
         self.stim = stim
-        self.sim_bus = open_bus(cfg)
+        self._should_stop = should_stop
+        self._linger_s = linger_s
+        self.stopped_early_t_s: float | None = None   # should_stop ended the run (s)
         self.spy = open_bus(cfg)
-        self.sims = DriveSimPair(self.sim_bus, vehicle, rng=rng,
-                                 tick_rate_hz=vehicle.motion.rate_hz, params=scn.drives)
+        self._spy_socket = _widen_receive_buffer(self.spy)
+        self.sim_bus: can.BusABC | None = None
+        self.sims: DriveSimPair | None = None
+        if simulate_drives:
+            self.sim_bus = open_bus(cfg)
+            _widen_receive_buffer(self.sim_bus)
+            self.sims = DriveSimPair(self.sim_bus, vehicle, rng=rng,
+                                     tick_rate_hz=vehicle.motion.rate_hz, params=scn.drives)
         self.can_log = CanLog(can_log_path) if can_log_path is not None else None
         self.tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.addr = ("127.0.0.1", inject_port)
@@ -227,20 +421,24 @@ class _Run:
         self.drives_idle_t_s: float | None = None  # both simulated drives IDLE after the kill
         self.sent_t_s: list[float] = []
         self.sent_idx: list[int] = []
+        self.observer_drops: int | None = None
         self._actions = self._drive_actions()
 
     def _drive_actions(self) -> list[tuple[float, str, Any]]:
         acts: list[tuple[float, str, Any]] = []
-        fw = self.vehicle.drive.firmware
+        if self.sims is None:
+            return acts   # external drives: drive faults are refused at start
+        sims = self.sims
+        fw = getattr(self.vehicle.drive, "firmware", None)   # None: a CiA 402 vehicle
         for f in self.scn.faults:
-            if isinstance(f, sc.SENSOR_FAULTS):
-                continue
+            if isinstance(f, (*sc.SENSOR_FAULTS, sc.CanSendFailure)):
+                continue   # sensor faults are in the stimulus; a send failure is refused
             kind, side, params = sc.drive_sim_fault(f, fw)
             acts.append((f.t_s, f"{f.kind} injected ({side})",
-                         lambda k=kind, s=side, p=params: self.sims.set_fault(k, s, **p)))
+                         lambda k=kind, s=side, p=params: sims.set_fault(k, s, **p)))
             if f.until_s is not None:
                 acts.append((f.until_s, f"{f.kind} cleared ({side})",
-                             lambda k=kind, s=side: self.sims.clear_fault(k, s)))
+                             lambda k=kind, s=side: sims.clear_fault(k, s)))
         return sorted(acts, key=lambda a: a[0])
 
     def _send_sample(self, i: int, t_mono_ns: int) -> None:
@@ -279,7 +477,8 @@ class _Run:
             acts, a = self._actions, 0
             while True:
                 now = time.monotonic_ns()
-                self.sims.tick(now - mono0)
+                if self.sims is not None:
+                    self.sims.tick(now - mono0)
                 self._drain()
                 if t0_mono is None:
                     if self.t0_real is not None:   # the controller's first frame
@@ -315,11 +514,17 @@ class _Run:
                         self.killed_t_s = rel / NS_PER_S
                         self.events.append((self.killed_t_s, "controller killed (SIGKILL)"))
                     if (self.killed_t_s is not None and self.drives_idle_t_s is None
+                            and self.sims is not None
                             and all(d.axis_state == _IDLE for d in self.sims.drives)):
                         self.drives_idle_t_s = rel / NS_PER_S
                         self.events.append((self.drives_idle_t_s, "both drives IDLE "
                                                                   "(their command watchdog)"))
                     if rel >= end_ns:
+                        break
+                    if self._should_stop is not None and self._should_stop():
+                        self.stopped_early_t_s = rel / NS_PER_S
+                        self.events.append((self.stopped_early_t_s,
+                                            "bench stop requested: SIGTERM to the controller"))
                         break
                     if self.proc.poll() is not None and self.exit_code is None:
                         self.exit_code = self.proc.returncode
@@ -342,7 +547,8 @@ class _Run:
             self.proc.send_signal(signal.SIGTERM)
         deadline = time.monotonic() + STOP_WITHIN_S
         while self.proc.poll() is None and time.monotonic() < deadline:
-            self.sims.tick(time.monotonic_ns() - mono0)
+            if self.sims is not None:
+                self.sims.tick(time.monotonic_ns() - mono0)
             self._drain()
             time.sleep(0.002)
         if self.proc.poll() is None:
@@ -350,30 +556,37 @@ class _Run:
         code = self.proc.wait()
         if self.exit_code is None:
             self.exit_code = code
-        for _ in range(20):
+        linger_end = time.monotonic() + self._linger_s
+        while time.monotonic() < linger_end:
+            if self.sims is not None:
+                self.sims.tick(time.monotonic_ns() - mono0)
             self._drain()
             time.sleep(0.005)
 
     def close(self) -> None:
+        self.observer_drops = socket_drops(self._spy_socket)
         if self.proc is not None and self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait()
         with contextlib.suppress(Exception):
             self.tx.close()
         for bus in (self.sim_bus, self.spy):
-            with contextlib.suppress(Exception):
-                bus.shutdown()
+            if bus is not None:
+                with contextlib.suppress(Exception):
+                    bus.shutdown()
         if self.can_log is not None:
             self.can_log.stop()
 
     def dut_record(self) -> dict[str, Any]:
         died = self.died_t_s is not None
         return {"mode": "process", "exit_code": self.exit_code, "died": died,
-                "died_t_s": None if not died else round(self.died_t_s, 4),
+                "died_t_s": None if self.died_t_s is None else round(self.died_t_s, 4),
                 "killed_t_s": None if self.killed_t_s is None else round(self.killed_t_s, 4),
                 "drives_idle_t_s": (None if self.drives_idle_t_s is None
                                     else round(self.drives_idle_t_s, 4)),
                 "samples_sent": len(self.sent_idx), "frames_observed": len(self.frames),
+                # frames the kernel dropped before the bench read them (None: not known)
+                "frames_dropped_by_observer": self.observer_drops,
                 "events": [{"t_s": round(t, 4), "text": x} for t, x in self.events]}
 
     # -- the signal table ---------------------------------------------------------------
@@ -460,7 +673,7 @@ def _state_events(ticks: list[Observation], t: np.ndarray) -> list[Event]:
             fault = None
             if dst in (ControllerState.FAULT, ControllerState.ESTOP) and cur[1]:
                 fault = FaultCause(FaultKind(cur[1]), "", detail="from the status frame")
-            level = "WARN" if fault is not None else "INFO"
+            level: Literal["INFO", "WARN"] = "WARN" if fault is not None else "INFO"
             out.append(Event(float(t[k]), "state", level, f"{src.name} -> {dst.name}", fault))
         prev = cur
     return out

@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.can_env import udp_multicast_unusable, unique_udp_group
@@ -23,28 +24,33 @@ def _hil(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
                           capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.fixture
-def multicast() -> None:
+@pytest.fixture(scope="module")
+def process_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, Path, dict]:
+    """All six scenarios of scenarios/process/ run once for the module (the slow part):
+    (exit code, stderr, out folder, report.json)."""
     why = udp_multicast_unusable(unique_udp_group(0x13))
     if why is not None:
         pytest.skip(f"udp_multicast unusable: {why}")
+    out = tmp_path_factory.mktemp("process") / "out"
+    r = _hil("--dut", "process", str(PROCESS_DIR), "--out", str(out), "-q")
+    return r.returncode, r.stderr, out, json.loads((out / "report.json").read_text())
 
 
 @pytest.mark.slow
-def test_process_scenarios_meet_their_expectations(multicast: None, tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    r = _hil("--dut", "process", str(PROCESS_DIR), "--out", str(out), "-q")
-    report = json.loads((out / "report.json").read_text())
+def test_process_scenarios_meet_their_expectations(
+        process_run: tuple[int, str, Path, dict]) -> None:
+    code, stderr, out, report = process_run
     results = {s["name"]: s for s in report["scenarios"]}
     failed = {n: [(c["name"], c["detail"]) for c in s["checks"] if c["verdict"] == "fail"]
               or s.get("error") for n, s in results.items() if s["verdict"] != "pass"}
-    assert r.returncode == 0, (failed, r.stderr[-2000:])
+    assert code == 0, (failed, stderr[-2000:])
     assert set(results) == {"forward", "backward_one_thumb", "lean_at_power_up",
                             "sensor_out_of_range", "drive_error", "sigkill_driving"}
     assert report["meta"]["dut"] == "process"
     for name, s in results.items():
         folder = out / name
         assert (folder / "signals.csv").is_file() and (folder / "can.blf").is_file()
+        assert s["outputs"]["trace"] == str(folder / "trace.rrd")
         dut = s["metrics"]["dut"]
         if name == "sigkill_driving":   # killed: died, and when; the drives stopped
             assert dut["exit_code"] == -9 and dut["died"] is True
@@ -58,6 +64,56 @@ def test_process_scenarios_meet_their_expectations(multicast: None, tmp_path: Pa
         assert checks["gate.v_ref"] == "not_run"
         assert all(v == "pass" for k, v in checks.items() if k != "gate.v_ref"), checks
     assert (out / "junit.xml").is_file()
+
+
+def _entities(path: Path) -> dict[str, list]:
+    from rerun.chunk import RrdReader   # the SDK's own reader
+
+    out: dict[str, list] = {}
+    for ch in RrdReader(path).stream():
+        out.setdefault(ch.entity_path.lstrip("/"), []).append(ch)
+    return out
+
+
+def _series(chunks: list) -> tuple[np.ndarray, np.ndarray]:
+    """(tick, values rows x k) of a scalar series entity, by tick."""
+    ticks: list[int] = []
+    rows: list = []
+    for ch in chunks:
+        if ch.is_static:
+            continue   # the series' style
+        rb = ch.to_record_batch()
+        ticks.extend(rb.column("tick").to_pylist())
+        rows.extend(rb.column("Scalars:scalars").to_pylist())
+    order = np.argsort(ticks, kind="stable")
+    return np.asarray(ticks)[order], np.asarray([rows[i] for i in order], dtype=np.float64)
+
+
+@pytest.mark.slow
+def test_process_runs_write_the_rerun_trace_of_the_observed_table(
+        process_run: tuple[int, str, Path, dict]) -> None:
+    from rerun.chunk import RrdReader
+
+    from hil.signals import Signals
+    from hil.trace_rerun import recording_id_for
+
+    _, _, out, _ = process_run
+    path = out / "drive_error" / "trace.rrd"
+    reader = RrdReader(path)
+    assert [r.recording_id for r in reader.recordings()] == [recording_id_for("drive_error")]
+    assert reader.blueprints()          # the in-process layout
+    reader.store()                      # raises on a file without its footer (clean close)
+    ents = _entities(path)
+    assert {"velocity/v", "velocity/omega", "wheels/left", "wheels/right", "state/controller",
+            "state/fault_latched", "pressure/cop/value", "input/adc", "path/world/trail",
+            "events/state", "events/fault_cause", "can/bus_load", "can/frames/0x7E0"} <= set(ents)
+    sig = Signals.read_csv(out / "drive_error" / "signals.csv")
+    ticks, v = _series(ents["velocity/v"])          # ref (not on the bus), cmd, meas
+    np.testing.assert_array_equal(ticks, np.arange(len(sig)))
+    assert np.isnan(v[:, 0]).all()
+    np.testing.assert_allclose(v[:, 1], sig["v_cmd_mps"], rtol=1e-8, atol=1e-8)
+    _, state = _series(ents["state/controller"])     # observed states, at their changes
+    assert 4.0 in state.ravel()                      # FAULT, from the status frame
 
 
 def test_process_mode_refuses_what_it_cannot_honour(tmp_path: Path) -> None:

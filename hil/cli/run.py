@@ -126,7 +126,9 @@ def _do_run(args: argparse.Namespace) -> int:
 
 #: options ``--dut process`` cannot honour: (flag, is it given, why)
 def _process_refusals(args: argparse.Namespace) -> list[tuple[str, bool, str]]:
-    return [("--live", args.live is not None, "no trace is written in process mode"),
+    return [("--live", args.live is not None,
+             ("the trace is written after the wall-clock run, from the frames observed "
+              "on the bus; nothing is streamed while it runs")),
             ("--update-golden", args.update_golden,
              "a wall-clock run is not repeatable (no golden stream)"),
             ("-j", args.jobs != 1, "process runs are wall-clock: one at a time"),
@@ -159,7 +161,7 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any]) -> int:
         for e in entries:
             try:
                 res = run_scenario_process(e.scenario, out / e.out_name, seed=args.seed,
-                                           can_log_suffix=suffix)
+                                           can_log_suffix=suffix, trace=not args.no_trace)
             except KeyboardInterrupt as exc:
                 interrupted, signame = True, signal_name(exc)
                 break
