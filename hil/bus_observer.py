@@ -160,4 +160,58 @@ class BusObserver:
         self._fresh = False
 
 
-__all__ = ["BusObserver", "Observation"]
+@dataclass
+class DriveTraffic:
+    """What went over the bus to and from one drive (ODrive CAN Simple), run times in s.
+
+    ``heartbeats``: (t, axis state) of each Heartbeat; ``encoders``: t of each encoder
+    estimate; ``commands``: (t, name, value) of each command the host sent the drive,
+    ``("vel", turns/s)`` for Set_Input_Vel, ``("state", requested axis state)`` for
+    Set_Axis_State. ``idle`` / ``closed_loop``: the generation's axis state codes.
+    """
+
+    node_id: int
+    idle: int
+    closed_loop: int
+    heartbeats: list[tuple[float, int]]
+    encoders: list[float]
+    commands: list[tuple[float, str, float]]
+
+
+def drive_traffic(frames: list[can.Message], vehicle: VehicleConfig,
+                  t0: float) -> dict[str, DriveTraffic]:
+    """Per side (``left``, ``right``): the drive's traffic among ``frames`` (receive
+    timestamps; ``t0`` is run time 0), decoded for the vehicle's ODrive firmware
+    generation. A frame that does not decode is left out (never raised on)."""
+    d = vehicle.drive
+    gen = oc.GENERATIONS[d.firmware]  # type: ignore[union-attr]
+    idle = int(gen.axis_state["IDLE"])  # type: ignore[misc]
+    closed = int(gen.axis_state["CLOSED_LOOP_CONTROL"])  # type: ignore[misc]
+    out = {side: DriveTraffic(node, idle, closed, [], [], [])
+           for side, node in (("left", d.node_ids.left), ("right", d.node_ids.right))}
+    by_node = {x.node_id: x for x in out.values()}
+    for m in frames:
+        if m.is_error_frame or m.is_extended_id or m.is_remote_frame:
+            continue
+        node, cmd = oc.split_id(m.arbitration_id)
+        tr = by_node.get(node)
+        if tr is None or cmd not in (oc.CMD_HEARTBEAT, oc.CMD_GET_ENCODER_ESTIMATES,
+                                     oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE):
+            continue
+        t = m.timestamp - t0
+        try:
+            msg = gen.decode(cmd, bytes(m.data))
+        except oc.FrameError:
+            continue
+        if isinstance(msg, oc.Heartbeat):
+            tr.heartbeats.append((t, msg.axis_state))
+        elif isinstance(msg, oc.EncoderEstimates):
+            tr.encoders.append(t)
+        elif isinstance(msg, oc.SetInputVel):
+            tr.commands.append((t, "vel", msg.vel_turns_s))
+        elif isinstance(msg, oc.SetAxisState):
+            tr.commands.append((t, "state", float(msg.requested_state)))
+    return out
+
+
+__all__ = ["BusObserver", "DriveTraffic", "Observation", "drive_traffic"]

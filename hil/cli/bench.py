@@ -86,7 +86,33 @@ def add_subparser(sub: Any) -> None:
     add_live_arguments(p)
     p.add_argument("--can-log", choices=["blf", "asc"], default="blf",
                    help="CAN log format (default blf)")
+    p.add_argument("--dut", choices=["in-process", "process"], default="in-process",
+                   help="the controller in the bench's process (default) or qolo-controller "
+                   "as its own process on this bus, observed on the bus (docs/observing.md)")
     p.set_defaults(func=_do_bench)
+
+
+def process_refusals(args: argparse.Namespace, entries: list[SuiteEntry]) -> None:
+    """What ``--dut process`` cannot honour, before anything is sent or written.
+
+    Raises:
+        ConfigError: naming the option or the scenario file and why.
+    """
+    from hil.process_dut import external_unsupported, process_unsupported
+
+    live_why = ("the trace is written after the wall-clock run, from the frames observed "
+                "on the bus; nothing is streamed while it runs")
+    rt_why = "the program runs at SCHED_FIFO 30 and the bench's observer at 20, where permitted"
+    for flag, given, why in (("--live", args.live is not None, live_why),
+                             ("--rt-priority", args.rt_priority is not None, rt_why),
+                             ("--cpu", args.cpu is not None,
+                              "the program and the bench are not pinned")):
+        if given:
+            raise ConfigError(flag, "", f"not with --dut process ({why})")
+    for e in entries:
+        refused = process_unsupported(e.scenario) or external_unsupported(e.scenario)
+        if refused is not None:
+            raise ConfigError(str(e.path), "", f"{refused}; not with hil bench --dut process")
 
 
 def refuse_simulator_faults(entries: list[SuiteEntry]) -> None:
@@ -156,6 +182,8 @@ def _do_bench(args: argparse.Namespace) -> int:
             raise ConfigError(str(e.path), "vehicle", f"scenario is for vehicle "
                               f"{e.scenario.resolved.vehicle.name!r}, not {vehicle.name!r}")
     refuse_simulator_faults(entries)
+    if args.dut == "process":
+        process_refusals(args, entries)
     if args.live is not None and args.no_trace:
         return _fail("--live: needs the trace (drop --no-trace)")
     live_url = resolve_live(args.live, optional=args.live_optional)  # before anything is sent
@@ -180,8 +208,14 @@ def _do_bench(args: argparse.Namespace) -> int:
           f"limits x{scale:g}; {realtime['sched_fifo']}; {realtime['affinity']}",
           file=sys.stderr, flush=True)
     t0 = time.monotonic()
-    outcome = run_bench(entries, out, opts)
-    meta = {"command": "bench", "paths": [str(p) for p in args.paths], "out": str(out),
+    if args.dut == "process":
+        from hil.bench_process import run_bench_process
+
+        outcome = run_bench_process(entries, out, opts)
+    else:
+        outcome = run_bench(entries, out, opts)
+    meta = {"command": "bench", "dut": args.dut, "paths": [str(p) for p in args.paths],
+            "out": str(out),
             "vehicle": vehicle.name, "limits_scale": scale, "interface": can_cfg.interface,
             "channel": str(can_cfg.channel), "bitrate": can_cfg.bitrate,
             "realtime": realtime, "interrupted": outcome.interrupted,

@@ -1,0 +1,195 @@
+"""``hil bench --dut process``: ``qolo-controller`` as its own process on the bench's bus
+(udp_multicast, a group and port of this test), the drives external (``hil drive-sim``
+processes), observed only on the bus. One short forward scenario: exit code, verdict,
+the last frames each drive got (an independent listener), the bench's own checks and
+the outputs; options process mode cannot honour are refused before anything is sent."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import can
+import pytest
+
+from firmware_bridge.can.odrive import codec as oc
+
+ROOT = Path(__file__).resolve().parents[1]
+VEHICLE = ROOT / "scenarios" / "process" / "vehicles" / "qolo_process.yaml"
+V_MAX_MPS, SCALE = 1.5, 0.25     # qolo limits.v_max_mps and the bench's default scale, restated
+HOST_CMDS = (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE)
+RT_PRIORITY = 20                 # the simulators, where permitted (as tests/test_bench.py)
+# hil drive-sim has no port option: a launcher sets the udp_multicast bus's default port
+_LAUNCH = ("import sys, can.interfaces.udp_multicast.bus as b; "
+           "f = b.UdpMulticastBus.__init__; "
+           "f.__defaults__ = (f.__defaults__[0], int(sys.argv[1]), *f.__defaults__[2:]); "
+           "from hil.cli.drive_sim import main; sys.exit(main(sys.argv[2:]))")
+TIMING = {"cycle.jitter", "cycle.period"}   # machine-dependent; reported, not pass criteria
+
+
+@pytest.fixture
+def bus() -> tuple[str, int]:
+    group = f"ff15::5148:{os.getpid() & 0xFFFF:x}:{random.getrandbits(16):x}"
+    port = random.randint(20_000, 60_000)
+    try:
+        with can.Bus(interface="udp_multicast", channel=group, port=port) as a, \
+                can.Bus(interface="udp_multicast", channel=group, port=port) as b:
+            a.send(can.Message(arbitration_id=0x7FF, is_extended_id=False, data=b"\x01"))
+            if b.recv(2.0) is None:
+                pytest.skip("udp_multicast: no frame looped back")
+    except (can.CanError, OSError) as err:
+        pytest.skip(f"udp_multicast unusable here: {err}")
+    return group, port
+
+
+class Listener:
+    """Every frame on the group, in a thread (the witness beside the bench's CAN log)."""
+
+    def __init__(self, group: str, port: int) -> None:
+        self.bus = can.Bus(interface="udp_multicast", channel=group, port=port)
+        self.frames: list[can.Message] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            m = self.bus.recv(0.05)
+            if m is not None:
+                self.frames.append(m)
+
+    def last_two(self, node: int) -> list[object]:
+        sent = []
+        for m in self.frames:
+            n, cmd = oc.split_id(m.arbitration_id)
+            if n == node and cmd in HOST_CMDS and not m.is_remote_frame:
+                sent.append(oc.decode(cmd, bytes(m.data)))
+        return sent[-2:]
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2)
+        self.bus.shutdown()
+
+
+@pytest.fixture
+def procs() -> Iterator[list[subprocess.Popen[str]]]:
+    started: list[subprocess.Popen[str]] = []
+    yield started
+    for p in started:
+        if p.poll() is None:
+            p.kill()
+            p.wait(10)
+
+
+def _drive_sim(group: str, port: int) -> subprocess.Popen[str]:
+    p = subprocess.Popen([sys.executable, "-c", _LAUNCH, str(port), "drive-sim",
+                          "--interface", "udp_multicast", "--channel", group, "--vehicle",
+                          "qolo", "--duration", "60", "--status-period", "100"], cwd=ROOT,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        os.sched_setscheduler(p.pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+    except (OSError, AttributeError):
+        pass
+    return p
+
+
+def _scenario(tmp: Path) -> Path:
+    p = tmp / "bench_forward.yaml"
+    p.write_text(f"""name: bench_forward
+description: process mode on the bench; neutral until READY, forward lean, release
+vehicle: {VEHICLE}
+golden: none
+duration_s: 4.6
+input:
+  - {{t_s: 0.0, posture: neutral}}
+  - {{t_s: 1.2, posture: forward, pressure: 0.9}}
+  - {{t_s: 3.0, posture: neutral}}
+expect:
+  - {{name: ready before the lean, check: state_at, t_s: 1.1, state: READY}}
+  - {{name: drives forward, check: bounds, signal: v_cmd_mps, min: 0.2, from_s: 2.6, until_s: 3.0}}
+  - {{name: stops after release, check: reaches, signal: v_cmd_mps, value: 0, within_s: 1.4,
+     from_s: 3.0}}
+""")
+    return p
+
+
+def _bench(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "hil.cli.main", "bench", *args], cwd=ROOT,
+                          stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                          timeout=timeout, check=False)
+
+
+def test_bench_drives_the_program_against_external_drives(
+        bus: tuple[str, int], tmp_path: Path, procs: list[subprocess.Popen[str]]) -> None:
+    group, port = bus
+    procs.append(_drive_sim(group, port))
+    lis = Listener(group, port)
+    out = tmp_path / "out"
+    try:
+        r = _bench(str(_scenario(tmp_path)), "--dut", "process", "--vehicle", str(VEHICLE),
+                   "--interface", "udp_multicast", "--channel", group,
+                   "--can-option", f"port={port}", "--wheels-lifted", "--out", str(out))
+    finally:
+        lis.close()
+    report = json.loads((out / "report.json").read_text())
+    (scn,) = report["scenarios"]
+    checks = {c["name"]: c for c in scn["checks"]}
+    bad = {n: c["detail"] for n, c in checks.items()
+           if c["verdict"] == "fail" and n not in TIMING}
+    assert not bad, (bad, r.stderr[-2000:])
+    assert r.returncode in (0, 1) and (r.returncode == 0) == (scn["verdict"] == "pass")
+    assert report["meta"]["dut"] == "process"
+    assert scn["metrics"]["dut"]["exit_code"] == 0           # SIGTERM: its controlled stop
+    # the bench's own checks, judged from the bus
+    for side in ("left", "right"):
+        for name in ("bench.startup", "bench.stop_sequence", "bench.stop", "bench.alive",
+                     "bench.tracking", "bench.heartbeat_rate"):
+            assert checks[f"{name}.{side}"]["verdict"] == "pass", checks.get(f"{name}.{side}")
+    assert checks["bench.completed"]["verdict"] == "pass"
+    assert checks["gate.v_ref"]["verdict"] == "not_run"
+    assert scn["bench"]["dut"] == "process" and "fallback_stop" not in scn["bench"]
+    # the last frames each drive got, seen by an independent listener: zero, then IDLE
+    for node in (0, 1):
+        vel, state = lis.last_two(node)
+        assert isinstance(vel, oc.SetInputVel) and vel.vel_turns_s == 0.0
+        assert isinstance(state, oc.SetAxisState) and state.requested_state == oc.AxisState.IDLE
+    # the program ran the bench's scaled vehicle
+    folder = out / "bench_forward"
+    from hil.signals import Signals
+
+    sig = Signals.read_csv(folder / "signals.csv")
+    assert 0.2 < float(sig["v_cmd_mps"].max()) <= SCALE * V_MAX_MPS + 1e-6
+    for key in ("signals", "can_log", "trace", "controller_log"):
+        assert Path(scn["outputs"][key]).is_file(), key
+    assert (out / "junit.xml").is_file()
+
+
+def test_bench_process_refuses_what_it_cannot_honour(tmp_path: Path) -> None:
+    import argparse
+
+    from firmware_bridge.errors import ConfigError
+    from hil.cli.bench import process_refusals
+    from hil.suite import load_suite
+
+    entries = load_suite([ROOT / "scenarios" / "process" / "forward.yaml"], [])
+    base = {"live": None, "rt_priority": None, "cpu": None}
+    process_refusals(argparse.Namespace(**base), entries)   # nothing to refuse
+    for key, value, flag in (("rt_priority", 10, "--rt-priority"), ("cpu", 0, "--cpu"),
+                             ("live", "rerun+http://127.0.0.1:1/proxy", "--live")):
+        with pytest.raises(ConfigError, match=f"^{flag}: not with --dut process"):
+            process_refusals(argparse.Namespace(**{**base, key: value}), entries)
+    # on the command line: exit 2, one line, nothing written
+    r = _bench(str(ROOT / "scenarios" / "process" / "sigkill_driving.yaml"), "--dut",
+               "process", "--vehicle", str(VEHICLE), "--interface", "udp_multicast",
+               "--channel", "ff15::1", "--wheels-lifted", "--out", str(tmp_path / "x"))
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "dut_kill_s" in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "x").exists()
