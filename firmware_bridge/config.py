@@ -378,6 +378,11 @@ class ObservationConfig(_Strict):
     #: frames are stamped when received and samples reach the controller over a
     #: socket: an observed time may differ from the controller's own by this much (s)
     delivery_tolerance_s: Annotated[float, Field(ge=0)] = 0.0
+    #: a motion tick is seen when its first command frame is received: after the tick's
+    #: start come the controller's computation before the send and the delivery, which
+    #: vary by up to this much (ns); added to motion.jitter_bound_ns for cycle.jitter
+    #: judged from the bus (hil/observed_cycle.py)
+    send_spread_ns: Annotated[int, Field(ge=0, le=1_000_000_000)] = 0
 
 
 class InjectConfig(_Strict):

@@ -17,6 +17,10 @@ scheduling does not blur the controller's tick boundaries.
 
 Not observable, so not judged here: ``v_ref``/``ω_ref`` (``gate.v_ref`` is
 ``not_run``) and the golden command stream (wall clock is not repeatable).
+``cycle.jitter`` is judged from the receive times of the command frames
+(:mod:`hil.observed_cycle`). :class:`DutSetup` says which bus and whether the
+drives are simulated here (``hil run``) or external (``hil bench --dut process``,
+:mod:`hil.bench_process`).
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
 from hil.drive_sim import _IDLE, DriveSimPair
 from hil.expectations import evaluate
 from hil.metrics import metrics_from_columns
+from hil.observed_cycle import observed_cycle_check
 from hil.plant import Plant
 from hil.report import ScenarioResult
 from hil.runner import _profile_for, reaction_bound_s
@@ -191,6 +196,7 @@ class ObservedRun:
     wall_s: float
     cfg: CanConfig
     can_log_path: Path | None
+    controller_log: Path
 
     @property
     def frames(self) -> list[can.Message]:
@@ -254,21 +260,26 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     wall_s = time.perf_counter() - wall0
     signals, full = run.signals()
     full.write_csv(out_dir / "signals.csv")
-    return ObservedRun(name, vehicle, profile, signals, full, run, wall_s, cfg, can_log_path)
+    return ObservedRun(name, vehicle, profile, signals, full, run, wall_s, cfg, can_log_path,
+                       out_dir / "controller.log")
 
 
 def process_checks(scn: sc.Scenario, obs: ObservedRun,
                    judge: VehicleConfig | None = None) -> list[CheckResult]:
     """The always-on checks and the scenario's expectations over the observed table,
     judged against ``judge`` (default: the scenario's ``checks_vehicle`` or the vehicle
-    that ran), with the delivery tolerance of the vehicle that ran; the SIGKILL
-    scenario's ``dut.drive_watchdog``."""
+    that ran), with the delivery tolerance of the vehicle that ran; ``cycle.jitter`` from
+    the command frames' receive times (:mod:`hil.observed_cycle`, the vehicle that ran);
+    the SIGKILL scenario's ``dut.drive_watchdog``."""
     judge = judge or scn.resolved.checks_vehicle or obs.vehicle
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
               for f in scn.faults]
     ctx = CheckContext.from_vehicle(
         judge, faults, time_tolerance_s=obs.vehicle.observation.delivery_tolerance_s)
-    checks = run_checks(obs.signals, ctx) + evaluate(scn.expect, obs.signals)
+    checks = run_checks(obs.signals, ctx)
+    # the period as the bus shows it (the program's loop statistics are not on the bus)
+    checks.append(observed_cycle_check(obs.signals, obs.vehicle, obs.controller_log))
+    checks += evaluate(scn.expect, obs.signals)
     if scn.dut_kill_s is not None:
         checks.append(_drive_watchdog_check(obs.run, obs.vehicle))
     return checks
@@ -488,12 +499,12 @@ class _Run:
                         last_neutral = now
                     if self.proc.poll() is not None:
                         self.exit_code = self.proc.returncode
-                        self.events.append((0.0, f"controller exited with code "
-                                                 f"{self.exit_code} before its first frame"))
+                        self.events.append((0.0, (f"controller exited with code "
+                                                 f"{self.exit_code} before its first frame")))
                         return
                     if now - mono0 > START_WITHIN_S * NS_PER_S:
-                        self.events.append((0.0, "controller sent no frame within "
-                                                 f"{START_WITHIN_S:g} s"))
+                        self.events.append((0.0, ("controller sent no frame within "
+                                                 f"{START_WITHIN_S:g} s")))
                         return
                 else:
                     rel = now - t0_mono
@@ -517,8 +528,8 @@ class _Run:
                             and self.sims is not None
                             and all(d.axis_state == _IDLE for d in self.sims.drives)):
                         self.drives_idle_t_s = rel / NS_PER_S
-                        self.events.append((self.drives_idle_t_s, "both drives IDLE "
-                                                                  "(their command watchdog)"))
+                        self.events.append((self.drives_idle_t_s, ("both drives IDLE "
+                                                                  "(their command watchdog)")))
                     if rel >= end_ns:
                         break
                     if self._should_stop is not None and self._should_stop():
@@ -529,8 +540,8 @@ class _Run:
                     if self.proc.poll() is not None and self.exit_code is None:
                         self.exit_code = self.proc.returncode
                         self.died_t_s = rel / NS_PER_S
-                        self.events.append((self.died_t_s, f"controller died (exit code "
-                                                           f"{self.exit_code})"))
+                        self.events.append((self.died_t_s, (f"controller died (exit code "
+                                                           f"{self.exit_code})")))
                 next_tick += period_ns
                 delay = next_tick - time.monotonic_ns()
                 if delay > 0:

@@ -30,7 +30,7 @@ _LAUNCH = ("import sys, can.interfaces.udp_multicast.bus as b; "
            "f = b.UdpMulticastBus.__init__; "
            "f.__defaults__ = (f.__defaults__[0], int(sys.argv[1]), *f.__defaults__[2:]); "
            "from hil.cli.drive_sim import main; sys.exit(main(sys.argv[2:]))")
-TIMING = {"cycle.jitter", "cycle.period"}   # machine-dependent; reported, not pass criteria
+TIMING = {"cycle.jitter"}   # judged from the bus, machine-dependent: reported, not required
 
 
 @pytest.fixture

@@ -5,11 +5,13 @@ cannot honour are refused (exit 2, one line)."""
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 import sys
 from pathlib import Path
 
+import can
 import numpy as np
 import pytest
 
@@ -17,11 +19,13 @@ from tests.can_env import udp_multicast_unusable, unique_udp_group
 
 REPO = Path(__file__).resolve().parent.parent
 PROCESS_DIR = REPO / "scenarios" / "process"
+#: judged from the bus, machine-dependent (hil/observed_cycle.py): reported, not required
+TIMING = {"cycle.jitter"}
 
 
 def _hil(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "hil.cli.main", "run", *args], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout)
+                          capture_output=True, text=True, timeout=timeout, check=False)
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +47,11 @@ def test_process_scenarios_meet_their_expectations(
     results = {s["name"]: s for s in report["scenarios"]}
     failed = {n: [(c["name"], c["detail"]) for c in s["checks"] if c["verdict"] == "fail"]
               or s.get("error") for n, s in results.items() if s["verdict"] != "pass"}
-    assert code == 0, (failed, stderr[-2000:])
+    # the loop's timing as the bus shows it depends on this machine's load: judged and
+    # reported, not a pass criterion here (as tests/test_bench.py)
+    timing_only = all(isinstance(f, list) and {c for c, _ in f} <= TIMING
+                      for f in failed.values())
+    assert code == 0 or (code == 1 and timing_only), (failed, stderr[-2000:])
     assert set(results) == {"forward", "backward_one_thumb", "lean_at_power_up",
                             "sensor_out_of_range", "drive_error", "sigkill_driving"}
     assert report["meta"]["dut"] == "process"
@@ -62,12 +70,17 @@ def test_process_scenarios_meet_their_expectations(
         checks = {c["name"]: c["verdict"] for c in s["checks"]}
         # every always-on check ran, except the one the bus cannot feed
         assert checks["gate.v_ref"] == "not_run"
-        assert all(v == "pass" for k, v in checks.items() if k != "gate.v_ref"), checks
+        assert all(v == "pass" for k, v in checks.items()
+                   if k != "gate.v_ref" and k not in TIMING), checks
+        jitter = next(c for c in s["checks"] if c["name"] == "cycle.jitter")
+        assert jitter["verdict"] in ("pass", "fail") and jitter["bound"] == 1_000_000
+        assert (jitter["verdict"] == "pass") == (jitter["value"] <= jitter["bound"])
+        assert "seen on the bus" in jitter["detail"]
     assert (out / "junit.xml").is_file()
 
 
 def _entities(path: Path) -> dict[str, list]:
-    from rerun.chunk import RrdReader   # the SDK's own reader
+    from rerun.chunk import RrdReader  # the SDK's own reader
 
     out: dict[str, list] = {}
     for ch in RrdReader(path).stream():
@@ -114,6 +127,36 @@ def test_process_runs_write_the_rerun_trace_of_the_observed_table(
     np.testing.assert_allclose(v[:, 1], sig["v_cmd_mps"], rtol=1e-8, atol=1e-8)
     _, state = _series(ents["state/controller"])     # observed states, at their changes
     assert 4.0 in state.ravel()                      # FAULT, from the status frame
+
+
+#: the checks the status frames feed in a capture (tests/test_check_log_status.py)
+STATUS_CHECKS = ("accel.v", "accel.omega", "gate.reverse_stop", "interlock.start",
+                 "stop.release", "stop.fault", "cycle.frames")
+
+
+@pytest.mark.slow
+def test_check_log_judges_a_capture_of_the_program_with_its_status_frames(
+        process_run: tuple[int, str, Path, dict], tmp_path: Path) -> None:
+    from firmware_bridge.states import ControllerState as S
+    from hil.cli.main import main
+
+    _, _, out, _ = process_run
+    capture = out / "drive_error" / "can.blf"     # the program's own frames, as received
+    code = main(["check-log", str(capture), "--vehicle", str(PROCESS_DIR / "vehicles" /
+                 "qolo_process.yaml"), "--out", str(tmp_path / "cl"), "--no-trace"])
+    report = json.loads((tmp_path / "cl" / "report.json").read_text())
+    (res,) = report["scenarios"]
+    assert code in (0, 1) and report["meta"]["status_dbc"].endswith("qolo_controller.dbc")
+    m = res["metrics"]
+    assert m["status_frames_decoded"] is True and m["frames_status_frames"] > 100
+    checks = {c["name"]: c["verdict"] for c in res["checks"]}
+    judged = {n: checks[n] for n in STATUS_CHECKS}
+    assert "not_run" not in judged.values(), judged      # the status frames feed them
+    assert checks["gate.v_ref"] == "not_run"           # v_ref is not on the bus
+    with (tmp_path / "cl" / "drive_error" / "signals.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))      # the capture's own columns (no v_ref, no ADC)
+    assert {S.READY.name, S.DRIVING.name, S.FAULT.name} <= {r["state"] for r in rows}
+    assert any(float(r["fault_cause"]) > 0 for r in rows)   # decoded, as observed
 
 
 def test_process_mode_refuses_what_it_cannot_honour(tmp_path: Path) -> None:
@@ -164,9 +207,7 @@ def test_process_scenarios_are_not_collected_in_process() -> None:
     assert discover([PROCESS_DIR])   # named directly, they are found
 
 
-def _vel(node: int, turns_s: float, t: float) -> "can.Message":
-    import can
-
+def _vel(node: int, turns_s: float, t: float) -> can.Message:
     from firmware_bridge.can.odrive import codec as oc
 
     return can.Message(arbitration_id=oc.arbitration_id(node, oc.CMD_SET_INPUT_VEL),
@@ -227,6 +268,6 @@ def test_the_time_tolerance_widens_the_interval_never_the_limit() -> None:
 def test_the_pytest_plugin_does_not_collect_process_scenarios() -> None:
     r = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
                         "-p", "no:cacheprovider", "scenarios/process", "scenarios/postures"],
-                       cwd=REPO, capture_output=True, text=True, timeout=300)
+                       cwd=REPO, capture_output=True, text=True, timeout=300, check=False)
     items = [ln for ln in r.stdout.splitlines() if "::" in ln]
     assert items and not [ln for ln in items if "scenarios/process" in ln], r.stdout[-2000:]

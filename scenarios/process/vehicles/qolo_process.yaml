@@ -88,6 +88,7 @@ status:
   bus_load_max: 0.35          # drives' cyclic traffic + status, worst-case stuffing
 observation:
   delivery_tolerance_s: 0.004 # bench process mode: receive-time stamps and socket delivery
+  send_spread_ns: 500000      # a tick's compute before its send + delivery vary by up to 0.5 ms
 adc_driver:
   inject:
     address: "127.0.0.1:47111"  # qolo-controller --adc inject: UDP port on loopback (docs/inject.md)
