@@ -19,6 +19,7 @@ import can
 import pytest
 
 from firmware_bridge.can.odrive import codec as oc
+from hil.bus_observer import DriveTraffic
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / "scenarios" / "process" / "vehicles" / "qolo_process.yaml"
@@ -193,3 +194,54 @@ def test_bench_process_refuses_what_it_cannot_honour(tmp_path: Path) -> None:
     assert r.returncode == 2 and len(lines) == 1 and "dut_kill_s" in lines[0], r.stderr
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def _traffic(commands: list[tuple[float, str, float]],
+             heartbeats: list[tuple[float, int]]) -> DriveTraffic:
+    from hil.bus_observer import DriveTraffic
+
+    idle, closed = int(oc.AxisState.IDLE), int(oc.AxisState.CLOSED_LOOP_CONTROL)
+    return DriveTraffic(0, idle, closed, heartbeats, [], commands)
+
+
+def test_the_stop_sequence_must_end_in_zero_then_idle() -> None:
+    from hil.bench_checks import BenchParams
+    from hil.bench_process import startup_checks, stop_checks, stop_sequence
+
+    idle, closed = float(oc.AxisState.IDLE), float(oc.AxisState.CLOSED_LOOP_CONTROL)
+    up = [(0.0, "state", closed), (1.0, "vel", 3.0)]
+    good = _traffic([*up, (5.0, "vel", 0.0), (5.001, "state", idle)],
+                    [(0.05, 8), (5.05, 1)])
+    assert stop_sequence(good)[:2] == (True, 5.001)
+    for cmds in ([*up, (5.0, "vel", 0.5), (5.001, "state", idle)],   # not zero before IDLE
+                 [*up, (5.0, "vel", 0.0)],                           # never IDLE
+                 [*up, (5.0, "state", idle), (5.1, "vel", 0.0)],     # a command after IDLE
+                 []):
+        assert not stop_sequence(_traffic(cmds, []))[0], cmds
+    late = _traffic(good.commands, [(0.05, 8), (5.9, 1)])             # IDLE reported too late
+    checks, confirm, ok = stop_checks({"left": good, "right": late}, BenchParams())
+    verdicts = {c.name: c.verdict for c in checks}
+    assert ok and confirm["right"] is None and abs(confirm["left"] - 0.049) < 1e-9
+    assert verdicts == {"bench.stop_sequence.left": "pass", "bench.stop_sequence.right": "pass",
+                        "bench.stop.left": "pass", "bench.stop.right": "fail"}
+    never = _traffic([(0.0, "state", closed)], [(0.01, 1)])            # asked, never reported
+    v = {c.name: c.verdict for c in startup_checks({"left": good, "right": never})}
+    assert v == {"bench.startup.left": "pass", "bench.startup.right": "fail"}
+
+
+def test_the_fallback_stop_sends_zero_then_idle_to_both_drives() -> None:
+    from firmware_bridge.config import CanConfig, load_vehicle
+    from hil.bench_process import _fallback_stop
+
+    cfg = CanConfig(interface="virtual", channel=f"fallback-{random.getrandbits(32)}",
+                    bitrate=500_000)
+    obs = type("Obs", (), {"cfg": cfg, "vehicle": load_vehicle("qolo")})()
+    with can.Bus(interface="virtual", channel=cfg.channel) as spy:
+        text = _fallback_stop(obs)   # type: ignore[arg-type]
+        got = []
+        while (m := spy.recv(0.2)) is not None:
+            got.append(oc.split_id(m.arbitration_id) + (bytes(m.data),))
+    assert text == "zero velocity and IDLE sent to both drives by the bench"
+    for node in (0, 1):
+        mine = [oc.decode(cmd, data) for n, cmd, data in got if n == node]
+        assert mine[-2:] == [oc.SetInputVel(0.0, 0.0), oc.SetAxisState(int(oc.AxisState.IDLE))]

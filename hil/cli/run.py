@@ -146,9 +146,10 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any]) -> int:
             print(f"hil run: error: {flag}: not with --dut process ({why})", file=sys.stderr)
             return 2
     for e in entries:
-        why = process_unsupported(e.scenario)
-        if why is not None:
-            print(f"hil run: error: {e.path}: {why}; not with --dut process", file=sys.stderr)
+        refused = process_unsupported(e.scenario)
+        if refused is not None:
+            print(f"hil run: error: {e.path}: {refused}; not with --dut process",
+                  file=sys.stderr)
             return 2
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
     claim_output_dir(out, force=args.force)
