@@ -5,46 +5,60 @@ cannot honour are refused (exit 2, one line)."""
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 import sys
 from pathlib import Path
 
+import can
+import numpy as np
 import pytest
 
 from tests.can_env import udp_multicast_unusable, unique_udp_group
 
 REPO = Path(__file__).resolve().parent.parent
 PROCESS_DIR = REPO / "scenarios" / "process"
+#: judged from the bus, machine-dependent (hil/observed_cycle.py): reported, not required
+TIMING = {"cycle.jitter"}
 
 
 def _hil(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "hil.cli.main", "run", *args], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout)
+                          capture_output=True, text=True, timeout=timeout, check=False)
 
 
-@pytest.fixture
-def multicast() -> None:
+@pytest.fixture(scope="module")
+def process_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, Path, dict]:
+    """All six scenarios of scenarios/process/ run once for the module (the slow part):
+    (exit code, stderr, out folder, report.json)."""
     why = udp_multicast_unusable(unique_udp_group(0x13))
     if why is not None:
         pytest.skip(f"udp_multicast unusable: {why}")
+    out = tmp_path_factory.mktemp("process") / "out"
+    r = _hil("--dut", "process", str(PROCESS_DIR), "--out", str(out), "-q")
+    return r.returncode, r.stderr, out, json.loads((out / "report.json").read_text())
 
 
 @pytest.mark.slow
-def test_process_scenarios_meet_their_expectations(multicast: None, tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    r = _hil("--dut", "process", str(PROCESS_DIR), "--out", str(out), "-q")
-    report = json.loads((out / "report.json").read_text())
+def test_process_scenarios_meet_their_expectations(
+        process_run: tuple[int, str, Path, dict]) -> None:
+    code, stderr, out, report = process_run
     results = {s["name"]: s for s in report["scenarios"]}
     failed = {n: [(c["name"], c["detail"]) for c in s["checks"] if c["verdict"] == "fail"]
               or s.get("error") for n, s in results.items() if s["verdict"] != "pass"}
-    assert r.returncode == 0, (failed, r.stderr[-2000:])
+    # the loop's timing as the bus shows it depends on this machine's load: judged and
+    # reported, not a pass criterion here (as tests/test_bench.py)
+    timing_only = all(isinstance(f, list) and {c for c, _ in f} <= TIMING
+                      for f in failed.values())
+    assert code == 0 or (code == 1 and timing_only), (failed, stderr[-2000:])
     assert set(results) == {"forward", "backward_one_thumb", "lean_at_power_up",
                             "sensor_out_of_range", "drive_error", "sigkill_driving"}
     assert report["meta"]["dut"] == "process"
     for name, s in results.items():
         folder = out / name
         assert (folder / "signals.csv").is_file() and (folder / "can.blf").is_file()
+        assert s["outputs"]["trace"] == str(folder / "trace.rrd")
         dut = s["metrics"]["dut"]
         if name == "sigkill_driving":   # killed: died, and when; the drives stopped
             assert dut["exit_code"] == -9 and dut["died"] is True
@@ -56,8 +70,93 @@ def test_process_scenarios_meet_their_expectations(multicast: None, tmp_path: Pa
         checks = {c["name"]: c["verdict"] for c in s["checks"]}
         # every always-on check ran, except the one the bus cannot feed
         assert checks["gate.v_ref"] == "not_run"
-        assert all(v == "pass" for k, v in checks.items() if k != "gate.v_ref"), checks
+        assert all(v == "pass" for k, v in checks.items()
+                   if k != "gate.v_ref" and k not in TIMING), checks
+        jitter = next(c for c in s["checks"] if c["name"] == "cycle.jitter")
+        assert jitter["verdict"] in ("pass", "fail") and jitter["bound"] == 1_000_000
+        assert (jitter["verdict"] == "pass") == (jitter["value"] <= jitter["bound"])
+        assert "seen on the bus" in jitter["detail"]
     assert (out / "junit.xml").is_file()
+
+
+def _entities(path: Path) -> dict[str, list]:
+    from rerun.chunk import RrdReader  # the SDK's own reader
+
+    out: dict[str, list] = {}
+    for ch in RrdReader(path).stream():
+        out.setdefault(ch.entity_path.lstrip("/"), []).append(ch)
+    return out
+
+
+def _series(chunks: list) -> tuple[np.ndarray, np.ndarray]:
+    """(tick, values rows x k) of a scalar series entity, by tick."""
+    ticks: list[int] = []
+    rows: list = []
+    for ch in chunks:
+        if ch.is_static:
+            continue   # the series' style
+        rb = ch.to_record_batch()
+        ticks.extend(rb.column("tick").to_pylist())
+        rows.extend(rb.column("Scalars:scalars").to_pylist())
+    order = np.argsort(ticks, kind="stable")
+    return np.asarray(ticks)[order], np.asarray([rows[i] for i in order], dtype=np.float64)
+
+
+@pytest.mark.slow
+def test_process_runs_write_the_rerun_trace_of_the_observed_table(
+        process_run: tuple[int, str, Path, dict]) -> None:
+    from rerun.chunk import RrdReader
+
+    from hil.signals import Signals
+    from hil.trace_rerun import recording_id_for
+
+    _, _, out, _ = process_run
+    path = out / "drive_error" / "trace.rrd"
+    reader = RrdReader(path)
+    assert [r.recording_id for r in reader.recordings()] == [recording_id_for("drive_error")]
+    assert reader.blueprints()          # the in-process layout
+    reader.store()                      # raises on a file without its footer (clean close)
+    ents = _entities(path)
+    assert {"velocity/v", "velocity/omega", "wheels/left", "wheels/right", "state/controller",
+            "state/fault_latched", "pressure/cop/value", "input/adc", "path/world/trail",
+            "events/state", "events/fault_cause", "can/bus_load", "can/frames/0x7E0"} <= set(ents)
+    sig = Signals.read_csv(out / "drive_error" / "signals.csv")
+    ticks, v = _series(ents["velocity/v"])          # ref (not on the bus), cmd, meas
+    np.testing.assert_array_equal(ticks, np.arange(len(sig)))
+    assert np.isnan(v[:, 0]).all()
+    np.testing.assert_allclose(v[:, 1], sig["v_cmd_mps"], rtol=1e-8, atol=1e-8)
+    _, state = _series(ents["state/controller"])     # observed states, at their changes
+    assert 4.0 in state.ravel()                      # FAULT, from the status frame
+
+
+#: the checks the status frames feed in a capture (tests/test_check_log_status.py)
+STATUS_CHECKS = ("accel.v", "accel.omega", "gate.reverse_stop", "interlock.start",
+                 "stop.release", "stop.fault", "cycle.frames")
+
+
+@pytest.mark.slow
+def test_check_log_judges_a_capture_of_the_program_with_its_status_frames(
+        process_run: tuple[int, str, Path, dict], tmp_path: Path) -> None:
+    from firmware_bridge.states import ControllerState as S
+    from hil.cli.main import main
+
+    _, _, out, _ = process_run
+    capture = out / "drive_error" / "can.blf"     # the program's own frames, as received
+    code = main(["check-log", str(capture), "--vehicle", str(PROCESS_DIR / "vehicles" /
+                 "qolo_process.yaml"), "--out", str(tmp_path / "cl"), "--no-trace"])
+    report = json.loads((tmp_path / "cl" / "report.json").read_text())
+    (res,) = report["scenarios"]
+    assert code in (0, 1) and report["meta"]["status_dbc"].endswith("qolo_controller.dbc")
+    m = res["metrics"]
+    assert m["status_frames_decoded"] is True and m["frames_status_frames"] > 100
+    checks = {c["name"]: c["verdict"] for c in res["checks"]}
+    judged = {n: checks[n] for n in STATUS_CHECKS}
+    assert "not_run" not in judged.values(), judged      # the status frames feed them
+    assert checks["gate.v_ref"] == "not_run"           # v_ref is not on the bus
+    with (tmp_path / "cl" / "drive_error" / "signals.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))      # the capture's own columns (no v_ref, no ADC)
+    assert {S.READY.name, S.DRIVING.name, S.FAULT.name} <= {r["state"] for r in rows}
+    assert any(float(r["fault_cause"]) > 0 for r in rows)   # decoded, as observed
 
 
 def test_process_mode_refuses_what_it_cannot_honour(tmp_path: Path) -> None:
@@ -108,9 +207,7 @@ def test_process_scenarios_are_not_collected_in_process() -> None:
     assert discover([PROCESS_DIR])   # named directly, they are found
 
 
-def _vel(node: int, turns_s: float, t: float) -> "can.Message":
-    import can
-
+def _vel(node: int, turns_s: float, t: float) -> can.Message:
     from firmware_bridge.can.odrive import codec as oc
 
     return can.Message(arbitration_id=oc.arbitration_id(node, oc.CMD_SET_INPUT_VEL),
@@ -171,6 +268,6 @@ def test_the_time_tolerance_widens_the_interval_never_the_limit() -> None:
 def test_the_pytest_plugin_does_not_collect_process_scenarios() -> None:
     r = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
                         "-p", "no:cacheprovider", "scenarios/process", "scenarios/postures"],
-                       cwd=REPO, capture_output=True, text=True, timeout=300)
+                       cwd=REPO, capture_output=True, text=True, timeout=300, check=False)
     items = [ln for ln in r.stdout.splitlines() if "::" in ln]
     assert items and not [ln for ln in items if "scenarios/process" in ln], r.stdout[-2000:]

@@ -126,7 +126,9 @@ def _do_run(args: argparse.Namespace) -> int:
 
 #: options ``--dut process`` cannot honour: (flag, is it given, why)
 def _process_refusals(args: argparse.Namespace) -> list[tuple[str, bool, str]]:
-    return [("--live", args.live is not None, "no trace is written in process mode"),
+    return [("--live", args.live is not None,
+             ("the trace is written after the wall-clock run, from the frames observed "
+              "on the bus; nothing is streamed while it runs")),
             ("--update-golden", args.update_golden,
              "a wall-clock run is not repeatable (no golden stream)"),
             ("-j", args.jobs != 1, "process runs are wall-clock: one at a time"),
@@ -144,9 +146,10 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any]) -> int:
             print(f"hil run: error: {flag}: not with --dut process ({why})", file=sys.stderr)
             return 2
     for e in entries:
-        why = process_unsupported(e.scenario)
-        if why is not None:
-            print(f"hil run: error: {e.path}: {why}; not with --dut process", file=sys.stderr)
+        refused = process_unsupported(e.scenario)
+        if refused is not None:
+            print(f"hil run: error: {e.path}: {refused}; not with --dut process",
+                  file=sys.stderr)
             return 2
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
     claim_output_dir(out, force=args.force)
@@ -159,7 +162,7 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any]) -> int:
         for e in entries:
             try:
                 res = run_scenario_process(e.scenario, out / e.out_name, seed=args.seed,
-                                           can_log_suffix=suffix)
+                                           can_log_suffix=suffix, trace=not args.no_trace)
             except KeyboardInterrupt as exc:
                 interrupted, signame = True, signal_name(exc)
                 break
