@@ -31,6 +31,7 @@ from firmware_bridge.can.frame import Frame
 from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.config import DriveConfig, VehicleConfig
 from firmware_bridge.errors import ConfigError
+from hil.drive_sim_fused import tick_pair
 
 _IDLE = int(oc.AxisState.IDLE)
 _CLOSED_LOOP = int(oc.AxisState.CLOSED_LOOP_CONTROL)
@@ -183,6 +184,7 @@ class SimulatedDrive:
         #: the firmware generation this drive speaks (vehicle ``drive.firmware``)
         self.generation = gen = oc.GENERATIONS[d.firmware]
         self._dlc_get = gen.dlc.get
+        self._vel_dlc = gen.dlc.get(_CMD_SET_INPUT_VEL, -1)
         self._watchdog_bit, self._estop_bit = gen.watchdog_bit, gen.estop_bit
         self.node_id = node_id
         self.params = p
@@ -205,6 +207,7 @@ class SimulatedDrive:
         self._drop_p = self._corrupt_p = 0.0
         self._corrupt_mode = "both"
         self._fault_error = 0
+        self._rx_fast = self._tx_fast = True  # no receive / send fault (drive_sim_fused)
         self._ubuf = rng.random(_UBUF)
         self._ui = 0
         # drive state
@@ -256,6 +259,8 @@ class SimulatedDrive:
         self._corrupt_p = corrupt.p if isinstance(corrupt, _CorruptParams) else 0.0
         self._corrupt_mode = corrupt.mode if isinstance(corrupt, _CorruptParams) else "both"
         self._fault_error = err.axis_error if isinstance(err, _ErrorParams) else 0
+        self._rx_fast = not self._silent and not self._drop_p
+        self._tx_fast = self._rx_fast and not self._corrupt_p
 
     def _uniform(self) -> float:
         if self._ui >= _UBUF:
@@ -468,7 +473,13 @@ class DriveSimPair:
         return {"left": self.left, "right": self.right}[side]
 
     def tick(self, now_ns: int) -> None:
-        """Drain the bus, route frames to their drive, then step both drives (ns)."""
+        """Drain the bus, route frames to their drive, then step both drives (ns):
+        :meth:`tick_staged` in one call (:func:`hil.drive_sim_fused.tick_pair`)."""
+        tick_pair(self.left, self.right, self.bus.recv, now_ns)
+
+    def tick_staged(self, now_ns: int) -> None:
+        """The reference form of :meth:`tick`: each frame to its drive's
+        :meth:`SimulatedDrive.handle`, then each drive's :meth:`SimulatedDrive.step`."""
         recv, route, left = self.bus.recv, self._handle_by_node.get, self.left
         other = left.handle  # frames of other nodes: the left drive counts them
         msg = recv(0.0)
