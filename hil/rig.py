@@ -206,7 +206,11 @@ class Rig:
     def sim_motion_task(self, t_ns: int) -> None:
         """The simulated drives' tick, then :meth:`motion_task` (one scheduler task)."""
         self.sims.tick(t_ns)  # type: ignore[union-attr]  # only scheduled with simulators
-        self.motion_task(t_ns)
+        # motion_task(t_ns), inlined (one call less per tick)
+        self.controller.motion_task(t_ns)
+        if self.after_motion is not None:
+            self.after_motion(t_ns)
+        self.record_task(t_ns)
 
     def motion_task(self, t_ns: int) -> None:
         """One motion tick: the controller's, :attr:`after_motion`, then its signal row."""

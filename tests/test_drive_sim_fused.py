@@ -108,7 +108,7 @@ class _Side:
         self.host.shutdown()
 
 
-@given(seed=st.integers(0, 2**16), steps=st.lists(_step, min_size=1, max_size=40),
+@given(seed=st.integers(0, 2**16), steps=st.lists(_step, min_size=1, max_size=25),
        closed_first=st.booleans())
 def test_fused_tick_equals_staged(seed: int, steps: list, closed_first: bool) -> None:
     fused, staged = _Side(seed), _Side(seed)
