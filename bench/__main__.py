@@ -1,7 +1,8 @@
 """``python -m bench [--quick] [--json out.json] [--only a,b]``: the performance suite.
 
 Sections (``--only`` takes these names): tick, codec, bus, rtf, scaling, suite,
-loop, busload, profile, cia402 (bench/cia402_bench.py). Each figure is printed beside its peer or budget from
+loop, busload, profile, cia402 (bench/cia402_bench.py), fused (bench/fused_bench.py: the
+fused per-tick paths against their staged references). Each figure is printed beside its peer or budget from
 the same run, with the ratio; the JSON carries every raw number and the
 machine. Benchmarks, not tests: nothing here asserts a bound.
 """
@@ -23,7 +24,7 @@ from bench.report import ISSUE_STACK, rows_for, table
 from bench.scenario_gen import DRIVE_60S, LAP_S
 
 SECTIONS = ("tick", "codec", "bus", "rtf", "scaling", "suite", "loop", "busload", "profile",
-            "cia402")
+            "cia402", "fused")
 
 
 def _owned(module: str) -> Any | None:
@@ -158,10 +159,15 @@ def _cia402(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:
     return {"source": "bench/cia402_bench.py", **cia402_bench.run(quick)}
 
 
+def _fused(quick: bool, ctx: dict[str, Any]) -> dict[str, Any]:
+    from bench import fused_bench
+    return {"source": "bench/fused_bench.py", **fused_bench.run(quick)}
+
+
 RUNNERS: dict[str, Callable[[bool, dict[str, Any]], dict[str, Any]]] = {
     "tick": _tick, "codec": _codec, "bus": _bus, "rtf": _rtf, "scaling": _scaling,
     "suite": _suite, "loop": _loop, "busload": _busload, "profile": _profile,
-    "cia402": _cia402,
+    "cia402": _cia402, "fused": _fused,
 }
 
 

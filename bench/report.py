@@ -9,6 +9,8 @@ Row = tuple[str, str, str, str, str, str]
 #: the rtf variant that is the stack issue 5 names (controller, codec over virtual,
 #: two simulated drives, plant, checks, CSV): no Rerun trace, no CAN log
 ISSUE_STACK = "no trace, no CAN log"
+#: issue 18's real-time goals (60 s scenario): hil run defaults and the bare stack
+RTF_GOALS = {"full (trace + CAN log)": 80.0, ISSUE_STACK: 120.0}
 HEADER: Row = ("figure", "value", "peer / budget (same run)", "ratio", "goal", "met")
 
 
@@ -53,8 +55,9 @@ def _rtf(r: dict[str, Any]) -> list[Row]:
     v = r["variants"]
     rows: list[Row] = []
     for name, x in v.items():
-        goal = "≥ 50×" if name == ISSUE_STACK else "-"
-        ok = x["rtf"] >= 50 if name == ISSUE_STACK else None
+        want = RTF_GOALS.get(name)
+        goal = f"≥ {want:g}×" if want is not None else "-"
+        ok = x["rtf"] >= want if want is not None else None
         best = f", best {x['rtf_best']:.1f}×" if "rtf_best" in x else ""
         rows.append((f"real-time factor, {name}", f"{x['rtf']:.1f}×",
                      f"{r['duration_s']:g} s sim / {x['wall_s_median']:.2f} s wall{best}",
@@ -65,14 +68,23 @@ def _rtf(r: dict[str, Any]) -> list[Row]:
                      f"of {sp['stack'] / 1e3:.1f} ms/sim s", f"{sp['bus_frame'] / sp['stack']:.1%}",
                      "-", "-"))
         rows.append(("our code in that run", f"{sp['ours'] / 1e3:.1f} ms/sim s",
-                     f"bus with stock can.Message {sp['bus_stock_message'] / 1e3:.1f} ms",
-                     f"{sp['ours'] / sp['bus_stock_message']:.2f}", "our code ≤ bus",
-                     _yn(sp["ours"] <= sp["bus_stock_message"])))
+                     (f"bus {sp['bus_frame'] / 1e3:.1f} ms (stock can.Message "
+                      f"{sp['bus_stock_message'] / 1e3:.1f} ms)"),
+                     f"{sp['ours'] / sp['bus_frame']:.2f}", "our code ≤ bus",
+                     _yn(sp["ours"] <= sp["bus_frame"])))
     rows.append(("tracing overhead", f"{r['trace_overhead']:+.1%}", "vs no trace",
                  f"{1 + r['trace_overhead']:.3f}", "≤ 15 %", _yn(r["trace_overhead"] <= 0.15)))
     rows.append(("CAN log overhead", f"{r['can_log_overhead']:+.1%}", "vs no CAN log",
                  f"{1 + r['can_log_overhead']:.3f}", "-", "-"))
     return rows
+
+
+def _fused(r: dict[str, Any]) -> list[Row]:
+    names = {"drive_pair": "drive pair tick", "motion_chain": "watchdog + limiter"}
+    return [(f"fused {names.get(k, k)} (µs per tick, best batch)",
+             f"{x['fused_us_per_tick']:.2f} µs", f"staged {x['staged_us_per_tick']:.2f} µs",
+             f"{x['ratio']:.2f}", "< 1", _yn(x["ratio"] < 1.0))
+            for k, x in r.items() if isinstance(x, dict) and "ratio" in x]
 
 
 def _scaling(r: dict[str, Any]) -> list[Row]:
@@ -164,7 +176,7 @@ def _cia402(r: dict[str, Any]) -> list[Row]:
 
 BUILDERS = {"tick": _tick, "codec": _codec, "bus": _bus, "rtf": _rtf, "scaling": _scaling,
             "suite": _suite, "loop": _loop, "busload": _busload, "profile": _profile,
-            "cia402": _cia402}
+            "cia402": _cia402, "fused": _fused}
 
 
 def rows_for(results: dict[str, Any]) -> list[Row]:
