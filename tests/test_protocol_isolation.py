@@ -18,6 +18,8 @@ PROTOCOL_PACKAGES = ("firmware_bridge.can.odrive", "firmware_bridge.can.cia402")
 #: own peers and benchmarks of its frames)
 ALLOWED = {
     "hil/drive_sim.py": "the ODrive drive simulator: speaks the protocol as the drive",
+    "hil/drive_sim_fused.py": "the ODrive drive simulator's fused per-tick form",
+    "bench/fused_bench.py": "the fused simulator tick against the staged one, fed ODrive frames",
     "hil/cia402_sim.py": "the CiA 402 drive simulator: speaks the protocol as the drive",
     "hil/bus_observer.py": "rebuilds the controller's ticks from the ODrive frames it sees on the bus",
     "bench/process_bench.py": "latency to the first ODrive Set_Input_Vel of the process controller",
