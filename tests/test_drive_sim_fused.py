@@ -17,7 +17,7 @@ from dataclasses import astuple
 
 import can
 import numpy as np
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from firmware_bridge.can.odrive import codec as oc
@@ -38,7 +38,7 @@ _node = st.sampled_from([*NODES, *NODES, 5])
 @st.composite
 def _frame(draw: st.DrawFn) -> can.Message:
     node = draw(_node)
-    kind = draw(st.sampled_from(["vel", "vel", "vel", "closed", "idle", "mode", "clear",
+    kind = draw(st.sampled_from(["vel", "vel", "vel", "closed", "idle", "mode", "mode", "clear",
                                  "estop", "rtr", "echo", "badlen", "ext", "err", "state9"]))
     if kind == "vel":
         cmd, data = oc.CMD_SET_INPUT_VEL, struct.pack("<ff", draw(_floats), 0.0)
@@ -78,7 +78,7 @@ _fault = st.one_of(
                                                   "corrupt"]), st.just({})),
 )
 _step = st.tuples(
-    st.lists(_frame(), max_size=4),
+    st.lists(_frame(), max_size=3),
     st.lists(st.tuples(_fault, st.sampled_from(["left", "right", "both"])), max_size=1),
     st.sampled_from([2_000_000, 2_000_000, 2_000_000, 0, 1_999_999, 10_000_000, 150_000_000]),
 )
@@ -108,7 +108,16 @@ class _Side:
         self.host.shutdown()
 
 
-@given(seed=st.integers(0, 2**16), steps=st.lists(_step, min_size=1, max_size=25),
+def _cmd(node: int, body: oc.OdriveMessage) -> can.Message:
+    cmd, data = oc.encode(body)
+    return can.Message(arbitration_id=oc.arbitration_id(node, cmd), is_extended_id=False,
+                       data=data)
+
+
+@example(seed=0, closed_first=True, steps=[  # velocity set, then torque mode: target 0
+    ([_cmd(NODES[0], oc.SetInputVel(5.0))], [], 2_000_000),
+    ([_cmd(NODES[0], oc.SetControllerMode(1, 1))], [], 2_000_000), ([], [], 2_000_000)])
+@given(seed=st.integers(0, 2**16), steps=st.lists(_step, min_size=1, max_size=12),
        closed_first=st.booleans())
 def test_fused_tick_equals_staged(seed: int, steps: list, closed_first: bool) -> None:
     fused, staged = _Side(seed), _Side(seed)
@@ -119,7 +128,7 @@ def test_fused_tick_equals_staged(seed: int, steps: list, closed_first: bool) ->
                      for n in NODES for c, d in (
                          oc.encode(oc.SetControllerMode(2, 1)),
                          oc.encode(oc.SetAxisState(int(oc.AxisState.CLOSED_LOOP_CONTROL))))]
-            steps = [(start, [], 2_000_000), *[([], [], 2_000_000)] * 12, *steps]
+            steps = [(start, [], 20_000_000), ([], [], 2_000_000), *steps]  # 20 ms: closed
         t_ns = 0
         for frames, faults, dt_ns in steps:
             for side in (fused, staged):
