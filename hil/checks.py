@@ -1,7 +1,9 @@
 """The always-on checks of every run (DESIGN.md sections 4 and 7), over a Signals table.
 
-Every check is vectorised numpy over the per-motion-tick table
-(:mod:`hil.signals`) and yields a :class:`CheckResult` with its evidence:
+Every check is a streaming rule (docs/memory.md): fed the per-motion-tick table
+(:mod:`hil.signals`) in chunks of rows, vectorised numpy within a chunk, O(1)
+state carried across chunk boundaries, and it yields a :class:`CheckResult` with
+its evidence:
 the worst (or first) violation on a fail, the smallest margin on a pass.
 Limits come from the vehicle file through :class:`CheckContext`; the only
 constants here are float tolerances, named below. ``T`` is one motion tick
@@ -60,124 +62,35 @@ needs the injection times (``CheckContext.faults_known``).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import Literal
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
-from firmware_bridge.config import VehicleConfig
 from firmware_bridge.faults import FaultKind
 from firmware_bridge.states import ControllerState as S
-from hil.signals import Signals
+from hil.check_base import (
+    CMD_EPS,
+    NS_PER_S,
+    TIME_EPS,
+    ArgMin,
+    CheckContext,
+    CheckResult,
+    InjectedFault,
+    Latency,
+    Verdict,
+)
+from hil.check_base import fmt as _f
+from hil.signals import Event, Signals
 
-Verdict = Literal["pass", "fail", "not_run"]
-
-#: tolerance on commands, in their own units (m/s, rad/s, wheel rad/s):
-#: covers float rounding and the 9-digit CSV round trip, far below one
-#: acceleration step (a_max * T = 3e-3 m/s on Qolo)
-CMD_EPS = 1e-6
-#: tolerance on times (s), for float rounding of t_s
-TIME_EPS = 1e-6
-NS_PER_S = 1_000_000_000
 #: jitter bound used in wall-clock mode when the context gives none: this fraction of T
 DEFAULT_JITTER_FRACTION = 0.25
 
 _CYCLE_STATES = (int(S.WAIT_NEUTRAL), int(S.READY), int(S.DRIVING))
 _EMERGENCY_STATES = (int(S.FAULT), int(S.ESTOP))
 
-
-@dataclass(frozen=True, slots=True)
-class CheckResult:
-    """One check's verdict with its evidence.
-
-    ``t_s``, ``value`` and ``bound`` are the worst (or first) violation on a
-    fail, and the point of smallest margin on a pass (``None`` when there is no
-    such point, e.g. nothing to check); units are those of the checked signal.
-    """
-
-    name: str
-    verdict: Verdict
-    detail: str
-    t_s: float | None = None
-    value: float | None = None
-    bound: float | None = None
-
-    @property
-    def passed(self) -> bool:
-        return self.verdict == "pass"
-
-    @property
-    def failed(self) -> bool:
-        """The check ran and failed (``not_run`` is neither passed nor failed)."""
-        return self.verdict == "fail"
-
-
-@dataclass(frozen=True, slots=True)
-class InjectedFault:
-    """A fault injected by the scenario: ``[t_s, until_s)`` s, and the reaction bound (s)."""
-
-    t_s: float
-    until_s: float | None
-    kind: str
-    reaction_s: float | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class CheckContext:
-    """What the always-on checks need besides the signals.
-
-    ``p_neutral`` in calibrated pressure units; periods in ns; jitter in ns.
-    """
-
-    vehicle: VehicleConfig
-    p_neutral: float
-    motion_period_ns: int
-    intent_period_ns: int
-    faults: tuple[InjectedFault, ...] = ()
-    realtime: bool = False
-    jitter_p99_ns: float | None = None
-    jitter_bound_ns: float | None = None
-    #: whether ``faults`` lists every injected fault (False for a captured log)
-    faults_known: bool = True
-    #: how far (s) an observed time may be from the controller's own: 0 in process
-    #: (the rows are the controller's ticks); in process mode (``hil run --dut
-    #: process``) the vehicle file's ``observation.delivery_tolerance_s`` (frames
-    #: stamped on receipt, samples delivered over a socket). Widens the time
-    #: interval a change is judged over, never a limit.
-    time_tolerance_s: float = 0.0
-
-    @classmethod
-    def from_vehicle(
-        cls,
-        vehicle: VehicleConfig,
-        faults: Sequence[InjectedFault | tuple[float, float | None, str, float | None]] = (),
-        *,
-        realtime: bool = False,
-        jitter_p99_ns: float | None = None,
-        jitter_bound_ns: float | None = None,
-        time_tolerance_s: float = 0.0,
-    ) -> CheckContext:
-        """A context with p_neutral and periods taken from the vehicle file."""
-        fs = tuple(f if isinstance(f, InjectedFault) else InjectedFault(*f) for f in faults)
-        return cls(
-            vehicle=vehicle,
-            # the input device's neutral: the torso bar's dead-zone pressure, or the
-            # joystick's dead zone (its intent's "pressure" is the radial deflection)
-            p_neutral=(vehicle.intent.p_neutral if vehicle.joystick is None
-                       else vehicle.joystick.dead_zone),
-            motion_period_ns=NS_PER_S // vehicle.motion.rate_hz,
-            intent_period_ns=NS_PER_S // vehicle.intent.rate_hz,
-            faults=fs,
-            realtime=realtime,
-            jitter_p99_ns=jitter_p99_ns,
-            jitter_bound_ns=jitter_bound_ns,
-            time_tolerance_s=time_tolerance_s,
-        )
-
-
-def _f(x: float) -> str:
-    return f"{x:.6g}"
+Chunk = Mapping[str, np.ndarray]
 
 
 def _state_in(st: np.ndarray, states: tuple[int, ...]) -> np.ndarray:
@@ -187,345 +100,523 @@ def _state_in(st: np.ndarray, states: tuple[int, ...]) -> np.ndarray:
     return out
 
 
-def _col(sig: Signals, name: str) -> np.ndarray:
-    return np.asarray(sig.columns[name], dtype=np.float64)
+def _col(c: Chunk, name: str) -> np.ndarray:
+    return np.asarray(c[name], dtype=np.float64)
 
 
-def _upper(name: str, t: np.ndarray, x: np.ndarray, bound: float, what: str) -> CheckResult:
-    """``x <= bound + CMD_EPS`` everywhere (NaN fails)."""
-    if x.size == 0:
-        return CheckResult(name, "pass", "no rows")
-    margin = bound - x
-    i = int(np.argmin(margin))  # argmin returns the first NaN if there is one
-    if not margin[i] >= -CMD_EPS:
-        n = int(np.count_nonzero(~(margin >= -CMD_EPS)))
-        msg = f"{what} = {_f(x[i])} exceeds {_f(bound)} at t = {_f(t[i])} s ({n} rows)"
-        return CheckResult(name, "fail", msg, float(t[i]), float(x[i]), bound)
-    msg = f"{what} <= {_f(bound)}; worst margin {_f(margin[i])} at t = {_f(t[i])} s"
-    return CheckResult(name, "pass", msg, float(t[i]), float(x[i]), bound)
-
-
-def check_speed(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
-    """Speed limits (m/s, rad/s, wheel rad/s)."""
-    lim, t = ctx.vehicle.limits, _col(sig, "t_s")
-    v, w = _col(sig, "v_cmd_mps"), _col(sig, "omega_cmd_radps")
-    wl, wr = _col(sig, "wheel_left_cmd_radps"), _col(sig, "wheel_right_cmd_radps")
-    wheel = np.maximum(np.abs(wl), np.abs(wr))  # np.maximum propagates NaN
-    back = _upper("speed.v_back_max", t, -v, lim.v_back_max_mps, "-v_cmd")
-    if back.value is not None:  # report the signed command and bound
-        back = CheckResult(
-            back.name, back.verdict, back.detail, back.t_s, -back.value, -lim.v_back_max_mps
-        )
-    return [
-        _upper("speed.v_max", t, v, lim.v_max_mps, "v_cmd"),
-        back,
-        _upper("speed.omega_max", t, np.abs(w), lim.omega_max_radps, "|omega_cmd|"),
-        _upper("speed.wheel_max", t, wheel, ctx.vehicle.geometry.wheel_max_radps, "|wheel cmd|"),
-    ]
-
-
-def check_accel(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
-    """Acceleration limits per tick (m/s², rad/s²)."""
-    lim, t = ctx.vehicle.limits, _col(sig, "t_s")
-    if len(t) < 2:
-        return [
-            CheckResult("accel.v", "pass", "fewer than 2 rows"),
-            CheckResult("accel.omega", "pass", "fewer than 2 rows"),
-        ]
-    st = _col(sig, "state")
-    emerg = _state_in(st, _EMERGENCY_STATES) | (_col(sig, "fault_latched") > 0.5)
-    emerg = emerg[1:] | emerg[:-1]
-    dt = np.maximum(np.diff(t), ctx.motion_period_ns / NS_PER_S)
-    out = []
-    for name, col, a_n, a_e in (
-        ("accel.v", "v_cmd_mps", lim.a_max_mps2, lim.a_emergency_mps2),
-        ("accel.omega", "omega_cmd_radps", lim.alpha_max_radps2, lim.alpha_emergency_radps2),
-    ):
-        d = np.abs(np.diff(_col(sig, col)))
-        a = np.where(emerg, a_e, a_n)
-        margin = a * dt + CMD_EPS - d
-        i = int(np.argmin(margin))  # the first NaN if there is one
-        acc, bound, ti = float(d[i] / dt[i]), float(a[i]), float(t[i + 1])
-        if not margin[i] >= 0:
-            n = int(np.count_nonzero(~(margin >= 0)))
-            msg = f"|d{col}/dt| = {_f(acc)} exceeds {_f(bound)} at t = {_f(ti)} s ({n} ticks)"
-            out.append(CheckResult(name, "fail", msg, ti, acc, bound))
-        else:
-            msg = f"|d{col}/dt| within limits; closest {_f(acc)} of {_f(bound)} at t = {_f(ti)} s"
-            out.append(CheckResult(name, "pass", msg, ti, acc, bound))
+def _with_prev(prev: Any, x: np.ndarray, first: Any) -> np.ndarray:
+    """``x`` shifted by one row: the previous row's value for each row (``first``
+    for the table's first row, the carried ``prev`` for a later chunk's)."""
+    out = np.empty_like(x)
+    if x.size:
+        out[0] = first if prev is None else prev
+        out[1:] = x[:-1]
     return out
-
-
-def _first_done(done: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    """For each start index, the first index >= it where ``done``; -1 if none."""
-    idx = np.flatnonzero(done)
-    pos = np.searchsorted(idx, starts)
-    ok = pos < idx.size
-    out = np.full(starts.shape, -1, dtype=np.int64)
-    out[ok] = idx[pos[ok]]
-    return out
-
-
-def _latency(
-    name: str, t: np.ndarray, starts: np.ndarray, done: np.ndarray, allow: np.ndarray, what: str
-) -> CheckResult:
-    """Each start must reach ``done`` within ``allow`` s (per start) after ``t[start]``."""
-    if starts.size == 0:
-        return CheckResult(name, "pass", f"no {what} in the run")
-    k = _first_done(done, starts)
-    deadline = t[starts] + allow + TIME_EPS
-    t_done = np.where(k >= 0, t[np.maximum(k, 0)], np.inf)
-    ended = (k < 0) & (t[-1] <= deadline)
-    margin = np.where(ended, np.inf, deadline - t_done)
-    i = int(np.argmin(margin))
-    t0, lat, bound = float(t[starts[i]]), float(t_done[i] - t[starts[i]]), float(allow[i])
-    if margin[i] < 0:
-        got = "not done by the end" if k[i] < 0 else f"done after {_f(lat)} s"
-        msg = f"{what} at t = {_f(t0)} s: {got}, bound {_f(bound)} s"
-        return CheckResult(name, "fail", msg, t0, lat if k[i] >= 0 else None, bound)
-    if np.isinf(margin[i]):
-        msg = f"{starts.size} {what}(s); each in time or the run ended first"
-        return CheckResult(name, "pass", msg, t0, None, bound)
-    msg = f"{starts.size} {what}(s) in time; slowest {_f(lat)} s of {_f(bound)} s at t = {_f(t0)} s"
-    return CheckResult(name, "pass", msg, t0, lat, bound)
-
-
-def _rises(x: np.ndarray) -> np.ndarray:
-    """Indices where a 0/1 column goes 0→1."""
-    b = x > 0.5
-    return np.flatnonzero(b[1:] & ~b[:-1]) + 1
-
-
-def _falls(x: np.ndarray) -> np.ndarray:
-    """Indices where a 0/1 column goes 1→0."""
-    return _rises(1.0 - x)
-
-
-def _prev(x: np.ndarray, i: np.ndarray) -> np.ndarray:
-    return x[np.maximum(i - 1, 0)]
 
 
 def _zero(v: np.ndarray, w: np.ndarray) -> np.ndarray:
     return (np.abs(v) <= CMD_EPS) & (np.abs(w) <= CMD_EPS)
 
 
-def check_gate(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
-    """No reverse while the backward gate is closed (m/s): gate.v_ref, gate.reverse_stop."""
-    return [check_gate_ref(sig, ctx), check_reverse_stop(sig, ctx)]
+class Rule:
+    """A streaming check: :meth:`feed` every chunk in order, then :meth:`results`."""
+
+    def __init__(self, ctx: CheckContext) -> None:
+        self.ctx = ctx
+
+    def feed(self, c: Chunk) -> None:
+        """One chunk of rows (``{column: array}``, the columns the rule needs)."""
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        """The verdicts over every row fed (``events``: the run's, for fault causes)."""
+        raise NotImplementedError
 
 
-def check_gate_ref(sig: Signals, ctx: CheckContext) -> CheckResult:
+class _Upper:
+    """``x <= bound + CMD_EPS`` on every row offered (NaN fails)."""
+
+    def __init__(self, name: str, bound: float, what: str) -> None:
+        self.name, self.bound, self.what = name, bound, what
+        self.n = self.bad = 0
+        self.best = ArgMin()  # margin; payload (t, x)
+
+    def feed(self, t: np.ndarray, x: np.ndarray) -> None:
+        margin = self.bound - x
+        self.n += x.size
+        self.bad += int(np.count_nonzero(~(margin >= -CMD_EPS)))
+        self.best.offer(margin, lambda i: (float(t[i]), float(x[i])))
+
+    def result(self) -> CheckResult:
+        name, bound, what = self.name, self.bound, self.what
+        if self.n == 0:
+            return CheckResult(name, "pass", "no rows")
+        m = self.best.value
+        t, x = self.best.payload
+        if not m >= -CMD_EPS:  # type: ignore[operator]
+            msg = f"{what} = {_f(x)} exceeds {_f(bound)} at t = {_f(t)} s ({self.bad} rows)"
+            return CheckResult(name, "fail", msg, t, x, bound)
+        msg = f"{what} <= {_f(bound)}; worst margin {_f(m)} at t = {_f(t)} s"  # type: ignore[arg-type]
+        return CheckResult(name, "pass", msg, t, x, bound)
+
+
+def _negated(r: CheckResult, bound: float) -> CheckResult:
+    """A :class:`_Upper` result on ``-x`` reported as the signed value and bound."""
+    if r.value is None:
+        return r
+    return CheckResult(r.name, r.verdict, r.detail, r.t_s, -r.value, bound)
+
+
+class SpeedRule(Rule):
+    """Speed limits (m/s, rad/s, wheel rad/s)."""
+
+    def __init__(self, ctx: CheckContext) -> None:
+        super().__init__(ctx)
+        lim = ctx.vehicle.limits
+        self.v = _Upper("speed.v_max", lim.v_max_mps, "v_cmd")
+        self.back = _Upper("speed.v_back_max", lim.v_back_max_mps, "-v_cmd")
+        self.w = _Upper("speed.omega_max", lim.omega_max_radps, "|omega_cmd|")
+        self.wheel = _Upper("speed.wheel_max", ctx.vehicle.geometry.wheel_max_radps,
+                            "|wheel cmd|")
+
+    def feed(self, c: Chunk) -> None:
+        t, v = _col(c, "t_s"), _col(c, "v_cmd_mps")
+        wl, wr = _col(c, "wheel_left_cmd_radps"), _col(c, "wheel_right_cmd_radps")
+        self.v.feed(t, v)
+        self.back.feed(t, -v)
+        self.w.feed(t, np.abs(_col(c, "omega_cmd_radps")))
+        self.wheel.feed(t, np.maximum(np.abs(wl), np.abs(wr)))  # np.maximum propagates NaN
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        back = _negated(self.back.result(), -self.ctx.vehicle.limits.v_back_max_mps)
+        return [self.v.result(), back, self.w.result(), self.wheel.result()]
+
+
+class AccelRule(Rule):
+    """Acceleration limits per tick (m/s², rad/s²)."""
+
+    _QTY = (("accel.v", "v_cmd_mps"), ("accel.omega", "omega_cmd_radps"))
+
+    def __init__(self, ctx: CheckContext) -> None:
+        super().__init__(ctx)
+        self.n = 0
+        self.last: tuple[float, bool, float, float] | None = None  # t, emergency, v, w
+        self.best = {name: ArgMin() for name, _ in self._QTY}
+        self.bad = {name: 0 for name, _ in self._QTY}
+
+    def feed(self, c: Chunk) -> None:
+        t = _col(c, "t_s")
+        if t.size == 0:
+            return
+        self.n += t.size
+        emerg = _state_in(_col(c, "state"), _EMERGENCY_STATES) | (_col(c, "fault_latched") > 0.5)
+        cols = [_col(c, col) for _, col in self._QTY]
+        if self.last is not None:  # the pair across the chunk boundary
+            lt, le, lv, lw = self.last
+            t, emerg = np.concatenate(([lt], t)), np.concatenate(([le], emerg))
+            cols = [np.concatenate(([lv], cols[0])), np.concatenate(([lw], cols[1]))]
+        self.last = (float(t[-1]), bool(emerg[-1]), float(cols[0][-1]), float(cols[1][-1]))
+        if t.size < 2:
+            return
+        pair_emerg = emerg[1:] | emerg[:-1]
+        dt = np.maximum(np.diff(t), self.ctx.motion_period_ns / NS_PER_S)
+        lim = self.ctx.vehicle.limits
+        for (name, _), x, a_n, a_e in zip(
+                self._QTY, cols, (lim.a_max_mps2, lim.alpha_max_radps2),
+                (lim.a_emergency_mps2, lim.alpha_emergency_radps2), strict=True):
+            d = np.abs(np.diff(x))
+            a = np.where(pair_emerg, a_e, a_n)
+            margin = a * dt + CMD_EPS - d
+            self.bad[name] += int(np.count_nonzero(~(margin >= 0)))
+            self.best[name].offer(margin, lambda i, d=d, a=a, dt=dt, t=t: (
+                float(d[i] / dt[i]), float(a[i]), float(t[i + 1])))
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        if self.n < 2:
+            return [CheckResult(name, "pass", "fewer than 2 rows") for name, _ in self._QTY]
+        out = []
+        for name, col in self._QTY:
+            acc, bound, ti = self.best[name].payload
+            if not self.best[name].value >= 0:  # type: ignore[operator]
+                msg = (f"|d{col}/dt| = {_f(acc)} exceeds {_f(bound)} at t = {_f(ti)} s "
+                       f"({self.bad[name]} ticks)")
+                out.append(CheckResult(name, "fail", msg, ti, acc, bound))
+            else:
+                msg = (f"|d{col}/dt| within limits; closest {_f(acc)} of {_f(bound)} at "
+                       f"t = {_f(ti)} s")
+                out.append(CheckResult(name, "pass", msg, ti, acc, bound))
+        return out
+
+
+class GateRefRule(Rule):
     """``gate.v_ref``: no negative intent (m/s) while the backward gate is closed."""
-    t, closed = _col(sig, "t_s"), _col(sig, "backward_gate") < 0.5
-    v_ref = _col(sig, "v_ref_mps")
-    ref = _upper("gate.v_ref", t[closed], -v_ref[closed], 0.0, "-v_ref (gate closed)")
-    if ref.value is not None:
-        ref = CheckResult(ref.name, ref.verdict, ref.detail, ref.t_s, -ref.value, 0.0)
-    return ref
+
+    def __init__(self, ctx: CheckContext) -> None:
+        super().__init__(ctx)
+        self.up = _Upper("gate.v_ref", 0.0, "-v_ref (gate closed)")
+
+    def feed(self, c: Chunk) -> None:
+        closed = _col(c, "backward_gate") < 0.5
+        self.up.feed(_col(c, "t_s")[closed], -_col(c, "v_ref_mps")[closed])
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        return [_negated(self.up.result(), 0.0)]
 
 
-def check_reverse_stop(sig: Signals, ctx: CheckContext) -> CheckResult:
-    """``gate.reverse_stop``: reverse (m/s) only decays once the gate closes, and stops in time."""
-    t, closed = _col(sig, "t_s"), _col(sig, "backward_gate") < 0.5
-    v = _col(sig, "v_cmd_mps")
-    # never more negative while closed and reversing
-    v_prev = np.concatenate((v[:1], v[:-1]))
-    worse = closed & (v < -CMD_EPS) & (v < v_prev - CMD_EPS)
-    if worse.any():
-        i = int(np.flatnonzero(worse)[0])
-        msg = (
-            f"gate closed, v_cmd went from {_f(v[i - 1])} to {_f(v[i])} m/s at t = "
-            f"{_f(t[i])} s (more negative; {int(worse.sum())} ticks)"
-        )
-        return CheckResult(
-            "gate.reverse_stop", "fail", msg, float(t[i]), float(v[i]), float(v[i - 1])
-        )
-    starts = np.flatnonzero(closed & ~np.concatenate(([False], closed[:-1])))
-    starts = starts[_prev(v, starts) < -CMD_EPS]
-    allow = (
-        np.abs(_prev(v, starts)) / ctx.vehicle.limits.a_max_mps2 + ctx.motion_period_ns / NS_PER_S
-    )
-    stop = _latency(
-        "gate.reverse_stop",
-        t,
-        starts,
-        (v >= -CMD_EPS) | ~closed,
-        allow,
-        "gate closing while reversing",
-    )
-    return stop
+class ReverseStopRule(Rule):
+    """``gate.reverse_stop``: reverse (m/s) only decays once the gate closes, and stops
+    in time."""
+
+    def __init__(self, ctx: CheckContext) -> None:
+        super().__init__(ctx)
+        self.prev: tuple[float, bool] | None = None  # v, closed of the last row
+        self.worse = 0
+        self.first: tuple[float, float, float] | None = None  # t, v, v before
+        self.lat = Latency("gate.reverse_stop", "gate closing while reversing")
+
+    def feed(self, c: Chunk) -> None:
+        t, closed, v = _col(c, "t_s"), _col(c, "backward_gate") < 0.5, _col(c, "v_cmd_mps")
+        if t.size == 0:
+            return
+        pv, pc = (None, None) if self.prev is None else self.prev
+        v_prev = _with_prev(pv, v, v[0])
+        closed_prev = _with_prev(pc, closed, False)
+        self.prev = (float(v[-1]), bool(closed[-1]))
+        worse = closed & (v < -CMD_EPS) & (v < v_prev - CMD_EPS)
+        if worse.any():
+            self.worse += int(worse.sum())
+            if self.first is None:
+                i = int(np.flatnonzero(worse)[0])
+                self.first = (float(t[i]), float(v[i]), float(v_prev[i]))
+        starts = np.flatnonzero(closed & ~closed_prev)
+        starts = starts[v_prev[starts] < -CMD_EPS]
+        allow = (np.abs(v_prev[starts]) / self.ctx.vehicle.limits.a_max_mps2
+                 + self.ctx.motion_period_ns / NS_PER_S)
+        self.lat.feed(t, starts, allow, (v >= -CMD_EPS) | ~closed)
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        if self.first is not None:
+            t, v, v0 = self.first
+            msg = (f"gate closed, v_cmd went from {_f(v0)} to {_f(v)} m/s at t = {_f(t)} s "
+                   f"(more negative; {self.worse} ticks)")
+            return [CheckResult("gate.reverse_stop", "fail", msg, t, v, v0)]
+        return [self.lat.result()]
 
 
-def check_gate_standstill(sig: Signals, ctx: CheckContext) -> CheckResult:
-    """The backward gate opens only at standstill (m/s, rad/s)."""
-    name, t = "gate.standstill", _col(sig, "t_s")
-    opens = _rises(_col(sig, "backward_gate"))
-    if opens.size == 0:
-        return CheckResult(name, "pass", "the gate never opened")
-    s = ctx.vehicle.safety
-    v, w = np.abs(_col(sig, "v_cmd_mps")), np.abs(_col(sig, "omega_cmd_radps"))
-    still = (v < s.standstill_v_mps + CMD_EPS) & (w < s.standstill_omega_radps + CMD_EPS)
-    look_s = (ctx.intent_period_ns + ctx.motion_period_ns) / NS_PER_S + TIME_EPS
-    firsts = np.searchsorted(t, t[opens] - look_s)
-    for i, lo in zip(opens, firsts, strict=True):
-        if not still[lo:i].any():
-            k = lo + int(np.argmin(v[lo:i])) if i > lo else i
-            msg = (f"gate opened at t = {_f(t[i])} s with v_cmd = {_f(v[k])} m/s, omega_cmd = "
-                   f"{_f(w[k])} rad/s (standstill: below {_f(s.standstill_v_mps)} m/s, "
-                   f"{_f(s.standstill_omega_radps)} rad/s)")
-            return CheckResult(name, "fail", msg, float(t[i]), float(v[k]), s.standstill_v_mps)
-    return CheckResult(name, "pass", f"the gate opened {opens.size} time(s), each at standstill",
-                       float(t[opens[0]]), None, s.standstill_v_mps)
+class StandstillRule(Rule):
+    """The backward gate opens only at standstill (m/s, rad/s). Carries the rows of the
+    last look-back window (one intent and one motion period) across chunks."""
+
+    def __init__(self, ctx: CheckContext) -> None:
+        super().__init__(ctx)
+        self.look_s = (ctx.intent_period_ns + ctx.motion_period_ns) / NS_PER_S + TIME_EPS
+        self.tail: dict[str, np.ndarray] | None = None
+        self.opens = 0
+        self.t_first: float | None = None
+        self.fail: CheckResult | None = None
+
+    def feed(self, c: Chunk) -> None:
+        s = self.ctx.vehicle.safety
+        t = _col(c, "t_s")
+        if t.size == 0:
+            return
+        v, w = np.abs(_col(c, "v_cmd_mps")), np.abs(_col(c, "omega_cmd_radps"))
+        gate = _col(c, "backward_gate") > 0.5
+        now = {"t": t, "v": v, "w": w, "g": gate}
+        k0 = 0
+        if self.tail is not None:
+            k0 = self.tail["t"].size
+            now = {k: np.concatenate((self.tail[k], x)) for k, x in now.items()}
+        t, v, w, g = now["t"], now["v"], now["w"], now["g"]
+        keep = max(0, min(int(np.searchsorted(t, t[-1] - self.look_s)), t.size - 1))
+        self.tail = {k: x[keep:] for k, x in now.items()}
+        opens = np.flatnonzero(g[1:] & ~g[:-1]) + 1
+        opens = opens[opens >= max(k0, 1)]
+        if opens.size == 0:
+            return
+        self.opens += int(opens.size)
+        if self.t_first is None:
+            self.t_first = float(t[opens[0]])
+        if self.fail is not None:
+            return
+        still = (v < s.standstill_v_mps + CMD_EPS) & (w < s.standstill_omega_radps + CMD_EPS)
+        firsts = np.searchsorted(t, t[opens] - self.look_s)
+        for i, lo in zip(opens, firsts, strict=True):
+            if not still[lo:i].any():
+                k = lo + int(np.argmin(v[lo:i])) if i > lo else i
+                msg = (f"gate opened at t = {_f(t[i])} s with v_cmd = {_f(v[k])} m/s, "
+                       f"omega_cmd = {_f(w[k])} rad/s (standstill: below "
+                       f"{_f(s.standstill_v_mps)} m/s, {_f(s.standstill_omega_radps)} rad/s)")
+                self.fail = CheckResult("gate.standstill", "fail", msg, float(t[i]),
+                                        float(v[k]), s.standstill_v_mps)
+                return
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        if self.fail is not None:
+            return [self.fail]
+        if self.opens == 0:
+            return [CheckResult("gate.standstill", "pass", "the gate never opened")]
+        return [CheckResult("gate.standstill", "pass",
+                            f"the gate opened {self.opens} time(s), each at standstill",
+                            self.t_first, None, self.ctx.vehicle.safety.standstill_v_mps)]
 
 
-def _region(n: int, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """Boolean mask of the union of ``[starts[k], ends[k])`` row ranges."""
-    d = np.zeros(n + 1, dtype=np.int64)
-    np.add.at(d, starts, 1)
-    np.add.at(d, ends, -1)
-    return np.cumsum(d[:-1]) > 0
+class InterlockRule(Rule):
+    """Start interlock: no motion until neutral has been held (s) after t = 0 and each
+    reset. Carries the current epoch's and below-neutral run's start times, whether
+    the epoch is still unarmed, and the epochs waiting for their first armed row."""
+
+    def __init__(self, ctx: CheckContext) -> None:
+        super().__init__(ctx)
+        self.n = 0
+        self.prev_below = False
+        self.prev_unlatched = False
+        self.t_run = 0.0     # start of the current below-neutral run (s)
+        self.t_epoch = 0.0   # start of the current epoch (s)
+        self.in_region = True
+        self.arms: list[float | None] = []  # per epoch: the first armed row at or after it
+        self.waiting = 0    # epochs (the last ones) whose arm is still to come
+        self.bad = 0
+        self.first: tuple[float, int, float, float] | None = None  # t, state, v, w
+
+    def feed(self, c: Chunk) -> None:
+        t = _col(c, "t_s")
+        n = t.size
+        if n == 0:
+            return
+        v, w, st = _col(c, "v_cmd_mps"), _col(c, "omega_cmd_radps"), _col(c, "state")
+        idx = np.arange(n)
+        below = _col(c, "pressure") < self.ctx.p_neutral
+        unlatched = (1.0 - _col(c, "fault_latched")) > 0.5
+        prev_b = _with_prev(self.prev_below, below, False)
+        prev_u = _with_prev(self.prev_unlatched, unlatched, True)
+        is_epoch = unlatched & ~prev_u  # a fault reset (latched 1 -> 0)
+        if self.n == 0:
+            is_epoch[0] = True  # t = 0 starts the first epoch
+        run_i = np.maximum.accumulate(np.where(below & ~prev_b, idx, -1))
+        ep_i = np.maximum.accumulate(np.where(is_epoch, idx, -1))
+        t_run = np.where(run_i >= 0, t[np.maximum(run_i, 0)], self.t_run)
+        t_ep = np.where(ep_i >= 0, t[np.maximum(ep_i, 0)], self.t_epoch)
+        hold = self.ctx.vehicle.safety.neutral_hold_s - self.ctx.motion_period_ns / NS_PER_S \
+            - TIME_EPS
+        armed = below & (t - np.maximum(t_run, t_ep) >= hold)
+        arm_i = np.maximum.accumulate(np.where(armed, idx, -1))
+        region = np.where(ep_i >= 0, arm_i < ep_i, self.in_region & (arm_i < 0))
+        moving = ~_zero(v, w) | (st == int(S.DRIVING))
+        bad = region & moving
+        if bad.any():
+            self.bad += int(bad.sum())
+            if self.first is None:
+                i = int(np.flatnonzero(bad)[0])
+                self.first = (float(t[i]), int(st[i]), float(v[i]), float(w[i]))
+        armed_at = np.flatnonzero(armed)
+        if self.waiting and armed_at.size:
+            t_arm = float(t[armed_at[0]])
+            for k in range(len(self.arms) - self.waiting, len(self.arms)):
+                self.arms[k] = t_arm
+            self.waiting = 0
+        for e in np.flatnonzero(is_epoch):
+            pos = int(np.searchsorted(armed_at, e))
+            if pos < armed_at.size:
+                self.arms.append(float(t[armed_at[pos]]))
+            else:
+                self.arms.append(None)
+                self.waiting += 1
+        self.n += n
+        self.prev_below, self.prev_unlatched = bool(below[-1]), bool(unlatched[-1])
+        self.t_run, self.t_epoch = float(t_run[-1]), float(t_ep[-1])
+        self.in_region = bool(region[-1])
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        name = "interlock.start"
+        if self.n == 0:
+            return [CheckResult(name, "pass", "no rows")]
+        if self.first is not None:
+            t, st, v, w = self.first
+            msg = (
+                f"before neutral was held {_f(self.ctx.vehicle.safety.neutral_hold_s)} s: state "
+                f"{S(st).name}, v_cmd = {_f(v)}, omega_cmd = {_f(w)} at t = {_f(t)} s "
+                f"({self.bad} rows)"
+            )
+            return [CheckResult(name, "fail", msg, t, float(max(abs(v), abs(w))), 0.0)]
+        armed_at = [f"{_f(a)} s" for a in self.arms if a is not None]
+        msg = (f"{len(self.arms)} interlock epoch(s) with zero command until armed "
+               f"(armed at {', '.join(armed_at) or 'never'})")
+        return [CheckResult(name, "pass", msg, self.arms[0], 0.0, 0.0)]
 
 
-def check_interlock(sig: Signals, ctx: CheckContext) -> CheckResult:
-    """Start interlock: no motion until neutral has been held (s) after t = 0 and each reset."""
-    name, t, n = "interlock.start", _col(sig, "t_s"), len(sig)
-    if n == 0:
-        return CheckResult(name, "pass", "no rows")
-    v, w, st = _col(sig, "v_cmd_mps"), _col(sig, "omega_cmd_radps"), _col(sig, "state")
-    below = _col(sig, "pressure") < ctx.p_neutral
-    idx = np.arange(n)
-    run_start = np.maximum.accumulate(
-        np.where(below & ~np.concatenate(([False], below[:-1])), idx, 0)
-    )
-    epochs = np.concatenate(([0], _falls(_col(sig, "fault_latched"))))
-    is_epoch = np.zeros(n, dtype=bool)
-    is_epoch[epochs] = True
-    epoch_of = np.maximum.accumulate(np.where(is_epoch, idx, 0))
-    held = t - np.maximum(t[run_start], t[epoch_of])
-    hold = ctx.vehicle.safety.neutral_hold_s - ctx.motion_period_ns / NS_PER_S - TIME_EPS
-    armed = below & (held >= hold)
-    arm = _first_done(armed, epochs)
-    nxt = np.concatenate((epochs[1:], [n]))
-    ends = np.where((arm >= 0) & (arm < nxt), arm, nxt)
-    region = _region(n, epochs, ends)
-    moving = ~_zero(v, w) | (st == int(S.DRIVING))
-    bad = region & moving
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        mag = float(max(abs(v[i]), abs(w[i])))
-        msg = (
-            f"before neutral was held {_f(ctx.vehicle.safety.neutral_hold_s)} s: state "
-            f"{S(int(st[i])).name}, v_cmd = {_f(v[i])}, omega_cmd = {_f(w[i])} at t = "
-            f"{_f(t[i])} s ({int(bad.sum())} rows)"
-        )
-        return CheckResult(name, "fail", msg, float(t[i]), mag, 0.0)
-    armed_at = [f"{_f(t[a])} s" for a in arm if a >= 0]
-    msg = (
-        f"{epochs.size} interlock epoch(s) with zero command until armed "
-        f"(armed at {', '.join(armed_at) or 'never'})"
-    )
-    return CheckResult(name, "pass", msg, float(t[arm[0]]) if arm[0] >= 0 else None, 0.0, 0.0)
+class StopsRule(Rule):
+    """Stop latency after release (a_max) and after a fault (a_emergency), in s; once
+    stopped after a fault, the command stays zero while it is latched."""
 
+    def __init__(self, ctx: CheckContext) -> None:
+        super().__init__(ctx)
+        self.prev: tuple[float, float, bool, bool] | None = None  # v, w, unactive, latched
+        self.release = Latency("stop.release", "release")
+        self.fault = Latency("stop.fault", "fault latch")
+        self.latch = False       # inside a latch (after its rise, before its reset)
+        self.zeroed = False      # that latch has seen the zero command
+        self.moved: tuple[float, float] | None = None  # first non-zero after zero: t, |cmd|
 
-def check_stops(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
-    """Stop latency after release (a_max) and after a fault (a_emergency), in s."""
-    lim, t = ctx.vehicle.limits, _col(sig, "t_s")
-    v, w = _col(sig, "v_cmd_mps"), _col(sig, "omega_cmd_radps")
-    zero, T = _zero(v, w), ctx.motion_period_ns / NS_PER_S
-    active, latched = _col(sig, "intent_active"), _col(sig, "fault_latched")
-    rel = _falls(active)
-    # A body release while the backward gate is open is not a release of the
-    # command: with both thumbs the thumbs hold reverse (DESIGN.md §2), and the
-    # gate's closing is checked by gate.reverse_stop.
-    rel = rel[_col(sig, "backward_gate")[rel] < 0.5]
-    v0, w0 = np.abs(_prev(v, rel)), np.abs(_prev(w, rel))
-    allow = np.maximum(v0 / lim.a_max_mps2, w0 / lim.alpha_max_radps2)
-    # both ends of a latency are observed times: each may be off by the tolerance
-    tol2 = 2.0 * ctx.time_tolerance_s
-    allow = allow + ctx.intent_period_ns / NS_PER_S + T + tol2
-    release = _latency("stop.release", t, rel, zero | (active > 0.5), allow, "release")
-    flt = _rises(latched)
-    if latched.size and latched[0] > 0.5:
-        flt = np.concatenate(([0], flt))
-    v0, w0 = np.abs(_prev(v, flt)), np.abs(_prev(w, flt))
-    allow = np.maximum(v0 / lim.a_emergency_mps2, w0 / lim.alpha_emergency_radps2) + T + tol2
-    fault = _latency("stop.fault", t, flt, zero, allow, "fault latch")
-    if fault.passed and flt.size:
-        resets = np.concatenate((_falls(latched), [t.size]))  # sentinel: latched to the end
-        ends = resets[np.searchsorted(resets, flt)]
-        k = _first_done(zero, flt)
-        k = np.where((k >= 0) & (k < ends), k, ends)
-        bad = _region(t.size, k, ends) & ~zero
+    def feed(self, c: Chunk) -> None:
+        t = _col(c, "t_s")
+        n = t.size
+        if n == 0:
+            return
+        lim, T = self.ctx.vehicle.limits, self.ctx.motion_period_ns / NS_PER_S
+        v, w = _col(c, "v_cmd_mps"), _col(c, "omega_cmd_radps")
+        zero = _zero(v, w)
+        active, latched = _col(c, "intent_active"), _col(c, "fault_latched") > 0.5
+        unactive = (1.0 - active) > 0.5
+        pv, pw, pu, pl = (None, None, None, None) if self.prev is None else self.prev
+        v_prev, w_prev = _with_prev(pv, v, v[0]), _with_prev(pw, w, w[0])
+        self.prev = (float(v[-1]), float(w[-1]), bool(unactive[-1]), bool(latched[-1]))
+        rel = np.flatnonzero(unactive & ~_with_prev(pu, unactive, True))
+        # A body release while the backward gate is open is not a release of the
+        # command: with both thumbs the thumbs hold reverse (DESIGN.md §2), and the
+        # gate's closing is checked by gate.reverse_stop.
+        rel = rel[_col(c, "backward_gate")[rel] < 0.5]
+        tol2 = 2.0 * self.ctx.time_tolerance_s  # both ends of a latency are observed times
+        allow = (np.maximum(np.abs(v_prev[rel]) / lim.a_max_mps2,
+                            np.abs(w_prev[rel]) / lim.alpha_max_radps2)
+                 + self.ctx.intent_period_ns / NS_PER_S + T + tol2)
+        self.release.feed(t, rel, allow, zero | (active > 0.5))
+        latched_prev = _with_prev(pl, latched, False)
+        rise = latched & ~latched_prev  # a latched first row counts as a rise
+        flt = np.flatnonzero(rise)
+        allow = np.maximum(np.abs(v_prev[flt]) / lim.a_emergency_mps2,
+                           np.abs(w_prev[flt]) / lim.alpha_emergency_radps2) + T + tol2
+        self.fault.feed(t, flt, allow, zero)
+        self._hold(t, v, w, zero, rise, ~latched & latched_prev)
+
+    def _hold(self, t: np.ndarray, v: np.ndarray, w: np.ndarray, zero: np.ndarray,
+              rise: np.ndarray, reset: np.ndarray) -> None:
+        """Rows of a latch after its first zero command must stay zero until its reset."""
+        if self.moved is not None:
+            return
+        idx = np.arange(t.size)
+        last_rise = np.maximum.accumulate(np.where(rise, idx, -1))
+        last_reset = np.maximum.accumulate(np.where(reset, idx, -1))
+        last_zero = np.maximum.accumulate(np.where(zero, idx, -1))
+        inside = np.where(last_rise > last_reset, True,
+                          (last_rise < 0) & (last_reset < 0) & self.latch)
+        seen = np.where(last_rise >= 0, last_zero >= last_rise,
+                        self.zeroed | (last_zero >= 0))
+        bad = inside & seen & ~zero
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            mag = float(max(abs(v[i]), abs(w[i])))
-            msg = f"command moved again while the fault was latched: {_f(mag)} at t = {_f(t[i])} s"
-            fault = CheckResult("stop.fault", "fail", msg, float(t[i]), mag, 0.0)
-    return [release, fault]
+            self.moved = (float(t[i]), float(max(abs(v[i]), abs(w[i]))))
+        self.latch, self.zeroed = bool(inside[-1]), bool(inside[-1] and seen[-1])
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        fault = self.fault.result()
+        if fault.passed and self.fault.n and self.moved is not None:
+            t, mag = self.moved
+            msg = f"command moved again while the fault was latched: {_f(mag)} at t = {_f(t)} s"
+            fault = CheckResult("stop.fault", "fail", msg, t, mag, 0.0)
+        return [self.release.result(), fault]
 
 
-def check_cycle(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
+class CycleRule(Rule):
     """One Set_Input_Vel per drive per motion tick; jitter (ns) in wall-clock mode."""
-    t, st = _col(sig, "t_s"), _col(sig, "state")
-    fl, fr = _col(sig, "cmd_frames_left"), _col(sig, "cmd_frames_right")
-    live = _state_in(st, _CYCLE_STATES)
-    live[1:] &= live[:-1]
-    if live.size:
-        live[0] = False
-    bad = live & ((fl != 1) | (fr != 1))
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        side, got = ("left", fl[i]) if fl[i] != 1 else ("right", fr[i])
-        msg = (
-            f"{_f(got)} Set_Input_Vel frames to the {side} drive in the tick at t = "
-            f"{_f(t[i])} s (state {S(int(st[i])).name}; {int(bad.sum())} bad ticks)"
-        )
-        out = [CheckResult("cycle.frames", "fail", msg, float(t[i]), float(got), 1.0)]
-    else:
-        out = [
-            CheckResult(
-                "cycle.frames",
-                "pass",
-                f"exactly one command per drive in each of {int(live.sum())} ticks",
-                None,
-                1.0,
-                1.0,
-            )
-        ]
-    if ctx.realtime:
-        bound = ctx.jitter_bound_ns
-        if bound is None:
-            bound = DEFAULT_JITTER_FRACTION * ctx.motion_period_ns
-        j = ctx.jitter_p99_ns
-        if j is None:
-            out.append(
-                CheckResult(
-                    "cycle.jitter", "fail", "no loop statistics recorded", None, None, bound
-                )
-            )
+
+    def __init__(self, ctx: CheckContext) -> None:
+        super().__init__(ctx)
+        self.prev_live: bool | None = None
+        self.live = self.bad = 0
+        self.first: tuple[float, str, float, int] | None = None  # t, side, frames, state
+
+    def feed(self, c: Chunk) -> None:
+        t, st = _col(c, "t_s"), _col(c, "state")
+        if t.size == 0:
+            return
+        fl, fr = _col(c, "cmd_frames_left"), _col(c, "cmd_frames_right")
+        in_states = _state_in(st, _CYCLE_STATES)
+        live = in_states & _with_prev(self.prev_live, in_states, False)
+        self.prev_live = bool(in_states[-1])
+        self.live += int(live.sum())
+        bad = live & ((fl != 1) | (fr != 1))
+        if bad.any():
+            self.bad += int(bad.sum())
+            if self.first is None:
+                i = int(np.flatnonzero(bad)[0])
+                side, got = ("left", fl[i]) if fl[i] != 1 else ("right", fr[i])
+                self.first = (float(t[i]), side, float(got), int(st[i]))
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        ctx = self.ctx
+        if self.first is not None:
+            t, side, got, st = self.first
+            msg = (f"{_f(got)} Set_Input_Vel frames to the {side} drive in the tick at t = "
+                   f"{_f(t)} s (state {S(st).name}; {self.bad} bad ticks)")
+            out = [CheckResult("cycle.frames", "fail", msg, t, got, 1.0)]
         else:
-            ok = j <= bound
-            msg = f"motion loop jitter p99 {_f(j)} ns {'<=' if ok else '>'} {_f(bound)} ns"
-            out.append(CheckResult("cycle.jitter", "pass" if ok else "fail", msg, None, j, bound))
-    return out
+            out = [CheckResult("cycle.frames", "pass",
+                               f"exactly one command per drive in each of {self.live} ticks",
+                               None, 1.0, 1.0)]
+        if ctx.realtime:
+            bound = ctx.jitter_bound_ns
+            if bound is None:
+                bound = DEFAULT_JITTER_FRACTION * ctx.motion_period_ns
+            j = ctx.jitter_p99_ns
+            if j is None:
+                out.append(CheckResult("cycle.jitter", "fail", "no loop statistics recorded",
+                                       None, None, bound))
+            else:
+                ok = j <= bound
+                msg = f"motion loop jitter p99 {_f(j)} ns {'<=' if ok else '>'} {_f(bound)} ns"
+                out.append(CheckResult("cycle.jitter", "pass" if ok else "fail", msg, None, j,
+                                       bound))
+        return out
 
 
-def check_watchdogs(sig: Signals, ctx: CheckContext) -> CheckResult:
-    """Each injected fault with a reaction bound latches a fault in time (s)."""
-    name, t, latched = "watchdog.reaction", _col(sig, "t_s"), _col(sig, "fault_latched") > 0.5
-    faults = [f for f in ctx.faults if f.reaction_s is not None]
-    if not faults or t.size == 0:
-        return CheckResult(name, "pass", "no injected fault with a reaction bound")
-    t_f = np.array([f.t_s for f in faults], dtype=np.float64)
-    starts = np.searchsorted(t, t_f)
-    ok = starts < t.size  # a fault injected after the last row has nothing to judge
-    starts, t_f = starts[ok], t_f[ok]
-    react = np.array([f.reaction_s for f in faults], dtype=np.float64)[ok]
-    # _latency measures from the first row at or after the injection
-    allow = t_f + react + ctx.motion_period_ns / NS_PER_S + ctx.time_tolerance_s - t[starts]
-    r = _latency(name, t, starts, latched, allow, "injected fault")
-    kinds = ", ".join(sorted({f.kind for f in faults}))
-    return CheckResult(r.name, r.verdict, f"{r.detail} [{kinds}]", r.t_s, r.value, r.bound)
+class WatchdogRule(Rule):
+    """Each injected fault with a reaction bound latches a fault in time (s): per
+    fault, the first row at or after its injection and the first latched row at or
+    after that one."""
+
+    def __init__(self, ctx: CheckContext) -> None:
+        super().__init__(ctx)
+        self.faults = [f for f in ctx.faults if f.reaction_s is not None]
+        self.start: list[float | None] = [None] * len(self.faults)  # t of the start row
+        self.done: list[float | None] = [None] * len(self.faults)
+        self.t_end: float | None = None
+
+    def feed(self, c: Chunk) -> None:
+        t = _col(c, "t_s")
+        if t.size == 0 or not self.faults:
+            return
+        self.t_end = float(t[-1])
+        latched = np.flatnonzero(_col(c, "fault_latched") > 0.5)
+        for j, f in enumerate(self.faults):
+            if self.done[j] is not None:
+                continue
+            if self.start[j] is None:
+                s = int(np.searchsorted(t, f.t_s))
+                if s >= t.size:
+                    continue
+                self.start[j] = float(t[s])
+            else:
+                s = 0
+            pos = int(np.searchsorted(latched, s))
+            if pos < latched.size:
+                self.done[j] = float(t[latched[pos]])
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        name = "watchdog.reaction"
+        if not self.faults or self.t_end is None:
+            return [CheckResult(name, "pass", "no injected fault with a reaction bound")]
+        lat = Latency(name, "injected fault")
+        for f, t0, done in zip(self.faults, self.start, self.done, strict=True):
+            if t0 is None:
+                continue  # injected after the last row: nothing to judge
+            assert f.reaction_s is not None
+            # measured from the first row at or after the injection
+            allow = (f.t_s + f.reaction_s + self.ctx.motion_period_ns / NS_PER_S
+                     + self.ctx.time_tolerance_s - t0)
+            lat.add(t0, allow, done, self.t_end)
+        r = lat.result()
+        kinds = ", ".join(sorted({f.kind for f in self.faults}))
+        return [CheckResult(r.name, r.verdict, f"{r.detail} [{kinds}]", r.t_s, r.value, r.bound)]
 
 
 K = FaultKind
@@ -547,11 +638,19 @@ EXPECTED_CAUSES: dict[str, frozenset[FaultKind]] = {
 }
 
 
-def check_fault_causes(sig: Signals, ctx: CheckContext) -> CheckResult:
-    """Each injected fault with a reaction bound latched a fault of its kind."""
+class FaultCauseRule(Rule):
+    """Each injected fault with a reaction bound latched a fault of its kind (from the
+    run's events; no signal rows)."""
+
+    def results(self, events: Sequence[Event]) -> list[CheckResult]:
+        return [fault_cause_result(events, self.ctx)]
+
+
+def fault_cause_result(events: Iterable[Event], ctx: CheckContext) -> CheckResult:
+    """``watchdog.cause`` over a run's events (their typed fault causes)."""
     name = "watchdog.cause"
     faults = [f for f in ctx.faults if f.reaction_s is not None and f.kind in EXPECTED_CAUSES]
-    latched = [(e.t_s, e.fault) for e in sig.events if e.fault is not None]
+    latched = [(e.t_s, e.fault) for e in events if e.fault is not None]
     judged = 0
     for f in faults:
         assert f.reaction_s is not None
@@ -574,29 +673,28 @@ def check_fault_causes(sig: Signals, ctx: CheckContext) -> CheckResult:
 
 _SPEED = ("t_s", "v_cmd_mps", "omega_cmd_radps", "wheel_left_cmd_radps",
           "wheel_right_cmd_radps")
-_CheckFn = Callable[[Signals, CheckContext], "CheckResult | list[CheckResult]"]
-#: every always-on check in run order: (the names it yields, the columns it needs, function)
-CHECKS: tuple[tuple[tuple[str, ...], tuple[str, ...], _CheckFn], ...] = (
+#: every always-on check in run order: (the names it yields, the columns it needs, rule)
+CHECKS: tuple[tuple[tuple[str, ...], tuple[str, ...], type[Rule]], ...] = (
     (("speed.v_max", "speed.v_back_max", "speed.omega_max", "speed.wheel_max"), _SPEED,
-     check_speed),
+     SpeedRule),
     (("accel.v", "accel.omega"),
-     ("t_s", "state", "fault_latched", "v_cmd_mps", "omega_cmd_radps"), check_accel),
-    (("gate.v_ref",), ("t_s", "backward_gate", "v_ref_mps"), check_gate_ref),
-    (("gate.reverse_stop",), ("t_s", "backward_gate", "v_cmd_mps"), check_reverse_stop),
+     ("t_s", "state", "fault_latched", "v_cmd_mps", "omega_cmd_radps"), AccelRule),
+    (("gate.v_ref",), ("t_s", "backward_gate", "v_ref_mps"), GateRefRule),
+    (("gate.reverse_stop",), ("t_s", "backward_gate", "v_cmd_mps"), ReverseStopRule),
     (("gate.standstill",), ("t_s", "backward_gate", "v_cmd_mps", "omega_cmd_radps"),
-     check_gate_standstill),
+     StandstillRule),
     (("interlock.start",),
      ("t_s", "state", "pressure", "fault_latched", "v_cmd_mps", "omega_cmd_radps"),
-     check_interlock),
+     InterlockRule),
     (("stop.release", "stop.fault"),
      ("t_s", "v_cmd_mps", "omega_cmd_radps", "intent_active", "fault_latched", "backward_gate"),
-     check_stops),
-    (("cycle.frames",), ("t_s", "state", "cmd_frames_left", "cmd_frames_right"), check_cycle),
-    (("watchdog.reaction",), ("t_s", "fault_latched"), check_watchdogs),
-    (("watchdog.cause",), ("t_s",), check_fault_causes),
+     StopsRule),
+    (("cycle.frames",), ("t_s", "state", "cmd_frames_left", "cmd_frames_right"), CycleRule),
+    (("watchdog.reaction",), ("t_s", "fault_latched"), WatchdogRule),
+    (("watchdog.cause",), ("t_s",), FaultCauseRule),
 )
-#: checks that judge the injected faults, so need their start times
-_NEED_FAULTS: tuple[_CheckFn, ...] = (check_watchdogs, check_fault_causes)
+#: rules that judge the injected faults, so need their start times
+_NEED_FAULTS: tuple[type[Rule], ...] = (WatchdogRule, FaultCauseRule)
 #: check name -> the signal columns it needs
 CHECK_SIGNALS: dict[str, tuple[str, ...]] = {n: need for names, need, _ in CHECKS for n in names}
 
@@ -606,17 +704,73 @@ def not_run(name: str, needs: Sequence[str]) -> CheckResult:
     return CheckResult(name, "not_run", f"could not run: needs {' and '.join(needs)}")
 
 
+class CheckStream:
+    """The always-on checks as one streaming pass: :meth:`feed` each chunk of the
+    table in order (a recorder sink), then :meth:`results`. ``columns``: the names
+    the table has (a check needing another is ``not_run``)."""
+
+    def __init__(self, ctx: CheckContext, columns: Iterable[str]) -> None:
+        self.ctx = ctx
+        have = set(columns)
+        self._plan: list[tuple[tuple[str, ...], Rule | list[CheckResult]]] = []
+        for names, needs, rule in CHECKS:
+            cols = [c for c in needs if c not in have]
+            missing = [f"signal{'s' if len(cols) > 1 else ''} {', '.join(cols)}"] if cols else []
+            if rule in _NEED_FAULTS and not ctx.faults_known:
+                missing.append("the injected faults' start times")
+            self._plan.append((names, [not_run(n, missing) for n in names] if missing
+                               else rule(ctx)))
+        self._rules = [r for _, r in self._plan if isinstance(r, Rule)]
+
+    def feed(self, chunk: Chunk) -> None:
+        """The next rows of the table (``{column: array}``, every column the same length)."""
+        for r in self._rules:
+            r.feed(chunk)
+
+    def results(self, events: Sequence[Event], *, jitter_p99_ns: float | None = None,
+                jitter_bound_ns: float | None = None) -> list[CheckResult]:
+        """Every check's verdict, in a fixed order. ``events``: the run's (fault causes);
+        the jitter figures (ns), known at the end of a wall-clock run, replace the
+        context's when given."""
+        if jitter_p99_ns is not None or jitter_bound_ns is not None:
+            ctx = replace(self.ctx, jitter_p99_ns=jitter_p99_ns, jitter_bound_ns=jitter_bound_ns)
+            for r in self._rules:
+                r.ctx = ctx
+        out: list[CheckResult] = []
+        for _, r in self._plan:
+            out.extend(r.results(events) if isinstance(r, Rule) else r)
+        return out
+
+
 def run_checks(signals: Signals, ctx: CheckContext) -> list[CheckResult]:
-    """All always-on checks, in a fixed order; ``not_run`` where a needed signal is missing."""
-    out: list[CheckResult] = []
-    for names, needs, fn in CHECKS:
-        cols = [c for c in needs if c not in signals.columns]
-        missing = [f"signal{'s' if len(cols) > 1 else ''} {', '.join(cols)}"] if cols else []
-        if fn in _NEED_FAULTS and not ctx.faults_known:
-            missing.append("the injected faults' start times")
-        if missing:
-            out.extend(not_run(n, missing) for n in names)
-            continue
-        res = fn(signals, ctx)
-        out.extend(res if isinstance(res, list) else [res])
-    return out
+    """All always-on checks over a table in memory (the streaming pass fed with it as
+    one chunk), in a fixed order; ``not_run`` where a needed signal is missing."""
+    stream = CheckStream(ctx, signals.columns)
+    stream.feed(signals.columns)
+    return stream.results(signals.events)
+
+
+def _one(rule: type[Rule], sig: Signals, ctx: CheckContext) -> list[CheckResult]:
+    r = rule(ctx)
+    r.feed(sig.columns)
+    return r.results(sig.events)
+
+
+def check_speed(sig: Signals, ctx: CheckContext) -> list[CheckResult]:
+    """Speed limits over a table in memory."""
+    return _one(SpeedRule, sig, ctx)
+
+
+def check_watchdogs(sig: Signals, ctx: CheckContext) -> CheckResult:
+    """``watchdog.reaction`` over a table in memory."""
+    return _one(WatchdogRule, sig, ctx)[0]
+
+
+def check_fault_causes(sig: Signals, ctx: CheckContext) -> CheckResult:
+    """``watchdog.cause`` over a table's events."""
+    return fault_cause_result(sig.events, ctx)
+
+
+__all__ = ["CHECKS", "CHECK_SIGNALS", "CMD_EPS", "EXPECTED_CAUSES", "TIME_EPS", "CheckContext",
+           "CheckResult", "CheckStream", "InjectedFault", "Verdict", "check_fault_causes",
+           "check_speed", "check_watchdogs", "not_run", "run_checks"]

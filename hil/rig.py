@@ -127,6 +127,8 @@ class Rig:
             receives (after the CAN log), e.g. per-drive frame statistics.
         frame_stats: collect :attr:`frame_stats` (time, id and bits of every
             frame, for the trace's bus load); off, it is None.
+        keep_signals: the recorder keeps the whole table (``recorder.finish()``);
+            False: it only hands its chunks to its sinks (bounded memory, hil run).
     """
 
     def __init__(
@@ -144,6 +146,7 @@ class Rig:
         on_chunk: Callable[[dict[str, np.ndarray]], None] | None = None,
         frame_tap: Callable[[can.Message], None] | None = None,
         frame_stats: bool = True,
+        keep_signals: bool = True,
     ) -> None:
         self.vehicle = vehicle
         self.scheduler = scheduler
@@ -167,7 +170,7 @@ class Rig:
         tap = _tee(self.frame_stats, frame_tap)
         self.drives = make_drive_protocol(vehicle, self.link_bus,  # type: ignore[arg-type]
                                           log=_tee(self.can_log, tap))
-        self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk)
+        self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk, keep=keep_signals)
         self.controller = Controller(vehicle, profile, adc, self.drives,
                                      on_transition=self._on_transition)
         self.plant = Plant(vehicle.geometry)

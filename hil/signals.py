@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import csv
 import struct
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -72,6 +72,58 @@ def column_names(adc_channels: Sequence[str]) -> tuple[str, ...]:
     """All column names for a vehicle with these ADC channels."""
     return BASE_COLUMNS + tuple(f"adc_{c}" for c in adc_channels)
 
+_STATE_LUT = {int(s): s.name for s in ControllerState}
+
+
+def csv_header(names: Sequence[str]) -> str:
+    """The header line of ``signals.csv``."""
+    return ",".join(names) + "\n"
+
+
+def csv_block(columns: Mapping[str, np.ndarray], names: Sequence[str]) -> str:
+    """CSV lines of a block of rows (``{column: array}``): ``state`` by name, the 0/1
+    and frame-count columns as integers, every other value ``%.9g``. The one
+    formatter of ``signals.csv``: a table written in any split of blocks gives the
+    same bytes."""
+    fmts = ["%s" if n == "state" else "%d" if n in INT_COLUMNS else "%.9g" for n in names]
+    row_fmt = ",".join(fmts) + "\n"
+    cols: list[list[Any]] = []
+    for n in names:
+        col = columns[n]
+        if n == "state":
+            cols.append([_STATE_LUT[int(c)] for c in col])
+        elif n in INT_COLUMNS:
+            cols.append(np.asarray(col).astype(np.int64).tolist())
+        else:
+            cols.append(np.asarray(col).tolist())
+    return "".join(row_fmt % row for row in zip(*cols, strict=True))
+
+
+class CsvSink:
+    """``signals.csv`` written as the run goes: the header at once, then each chunk
+    of rows handed to :meth:`write_chunk` (a recorder sink). The bytes equal
+    :meth:`Signals.write_csv` of the whole table.
+
+    Raises:
+        OSError: the file cannot be created or written.
+    """
+
+    def __init__(self, path: str | Path, names: Sequence[str]) -> None:
+        self.path = Path(path)
+        self.names = tuple(names)
+        self._fh = self.path.open("w", encoding="utf-8", newline="")
+        self._fh.write(csv_header(self.names))
+
+    def write_chunk(self, columns: Mapping[str, np.ndarray]) -> None:
+        """Append the rows of one chunk (``{column: array}``)."""
+        if len(columns["t_s"]):
+            self._fh.write(csv_block(columns, self.names))
+
+    def close(self) -> None:
+        """Flush and close the file. Safe twice."""
+        if not self._fh.closed:
+            self._fh.close()
+
 
 @dataclass
 class Signals:
@@ -98,23 +150,9 @@ class Signals:
     def _csv_blocks(self, rows_per_block: int = 8192) -> Iterator[str]:
         """The CSV text in blocks of rows (header first); bounded memory."""
         names = self.names
-        yield ",".join(names) + "\n"
-        state_lut = {int(s): s.name for s in ControllerState}
-        fmts = ["%s" if n == "state" else "%d" if n in INT_COLUMNS else "%.9g" for n in names]
-        row_fmt = ",".join(fmts) + "\n"
-        n_rows = len(self)
-        for lo in range(0, n_rows, rows_per_block):
-            hi = min(lo + rows_per_block, n_rows)
-            cols: list[list[Any]] = []
-            for n in names:
-                col = self.columns[n][lo:hi]
-                if n == "state":
-                    cols.append([state_lut[int(c)] for c in col])
-                elif n in INT_COLUMNS:
-                    cols.append(col.astype(np.int64).tolist())
-                else:
-                    cols.append(col.tolist())
-            yield "".join(row_fmt % row for row in zip(*cols, strict=True))
+        yield csv_header(names)
+        for lo in range(0, len(self), rows_per_block):
+            yield csv_block({n: self.columns[n][lo:lo + rows_per_block] for n in names}, names)
 
     def to_csv_text(self) -> str:
         """The CSV text (deterministic: the same table gives the same bytes)."""
@@ -158,14 +196,29 @@ class Signals:
         return cls(columns=cols, adc_channels=adc)
 
 
+#: a recorder sink: called with each chunk of rows as ``{column: contiguous array}``
+ChunkSink = Callable[[dict[str, np.ndarray]], None]
+
+
 class SignalRecorder:
-    """Appends rows (tuples in ``column_names(adc_channels)`` order) into numpy chunks."""
+    """Appends rows (tuples in ``column_names(adc_channels)`` order) into a fixed-size
+    chunk buffer (preallocated; no per-row allocation).
+
+    Each full chunk is handed, as ``{column: contiguous float64 array}``, to
+    ``on_chunk`` and to every sink of :meth:`add_sink` (CSV, trace, the streaming
+    checks); :meth:`flush` hands over the last, partial chunk. With ``keep`` (the
+    default) the recorder also keeps every chunk, so :meth:`finish` gives the whole
+    table; with ``keep=False`` memory stays one chunk whatever the run's length
+    (the sinks hold what they need: docs/memory.md).
+    """
 
     def __init__(
         self,
         adc_channels: Sequence[str],
         chunk_rows: int = 8192,
-        on_chunk: Callable[[dict[str, np.ndarray]], None] | None = None,
+        on_chunk: ChunkSink | None = None,
+        *,
+        keep: bool = True,
     ) -> None:
         """``on_chunk`` receives each full chunk as ``{column: array}`` (e.g. a trace sink)."""
         self.on_chunk = on_chunk
@@ -173,7 +226,11 @@ class SignalRecorder:
         self.names = column_names(self.adc_channels)
         self._ncols = len(self.names)
         self._chunk_rows = chunk_rows
-        self._chunks: list[np.ndarray] = []
+        self._keep = keep
+        self._chunks: list[np.ndarray] = []  # kept chunks, column-major (ncols, chunk_rows)
+        self._sinks: list[ChunkSink] = []
+        self._done_rows = 0  # rows in full chunks already handed over
+        self._flushed = 0    # rows of the current chunk already handed over by flush()
         self._buf = np.empty((chunk_rows, self._ncols))
         self._i = 0
         #: one row as native float64s, written straight into the chunk's buffer (about
@@ -181,6 +238,11 @@ class SignalRecorder:
         self._row = struct.Struct(f"={self._ncols}d")
         self._mem = self._buf.data  # the chunk's bytes, for pack_into
         self.events: list[Event] = []
+
+    def add_sink(self, sink: ChunkSink) -> None:
+        """Also hand every chunk from now on (full ones, and the last at :meth:`flush`)
+        to ``sink``."""
+        self._sinks.append(sink)
 
     def append(self, row: Sequence[float]) -> None:
         """Append one row (len == number of columns).
@@ -196,12 +258,35 @@ class SignalRecorder:
                              f"numbers: {err}") from None
         self._i = i = i + 1
         if i == self._chunk_rows:
-            self._chunks.append(self._buf)
-            if self.on_chunk is not None:
-                self.on_chunk({n: self._buf[:, j] for j, n in enumerate(self.names)})
-            self._buf = np.empty((self._chunk_rows, self._ncols))
-            self._mem = self._buf.data
-            self._i = 0
+            self._chunk_full()
+
+    def _columns(self, lo: int, hi: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        block = self._buf[lo:hi].T.copy()  # one copy (never a view: the buffer is reused)
+        return block, {n: block[j] for j, n in enumerate(self.names)}
+
+    def _chunk_full(self) -> None:
+        block, cols = self._columns(self._flushed, self._chunk_rows)
+        if self._keep:
+            self._chunks.append(block)
+        for sink in self._sinks:
+            sink(cols)
+        if self.on_chunk is not None:
+            # on_chunk has always seen whole chunks: the rows flush() gave it come again
+            self.on_chunk(cols if self._flushed == 0 else self._columns(0, self._chunk_rows)[1])
+        self._done_rows += self._chunk_rows
+        self._i = self._flushed = 0  # the buffer is reused: no allocation per chunk
+
+    def flush(self) -> None:
+        """Hand the rows recorded since the last chunk to the sinks (not to ``on_chunk``,
+        which :meth:`pending_chunk` serves). Recording may go on; those rows are not
+        handed over twice."""
+        if self._i > self._flushed:
+            block, cols = self._columns(self._flushed, self._i)
+            if self._keep:
+                self._chunks.append(block)
+            for sink in self._sinks:
+                sink(cols)
+            self._flushed = self._i
 
     def event(self, t_s: float, kind: str, level: Level, text: str,
               fault: FaultCause | None = None) -> None:
@@ -209,7 +294,7 @@ class SignalRecorder:
         self.events.append(Event(t_s, kind, level, text, fault))
 
     def __len__(self) -> int:
-        return len(self._chunks) * self._chunk_rows + self._i
+        return self._done_rows + self._i
 
     def pending_chunk(self) -> dict[str, np.ndarray]:
         """The rows not yet handed to ``on_chunk`` (the partial last chunk)."""
@@ -217,12 +302,14 @@ class SignalRecorder:
         return {n: part[:, j] for j, n in enumerate(self.names)}
 
     def finish(self) -> Signals:
-        """The table recorded so far (can be called again; recording may continue)."""
-        parts = [*self._chunks, self._buf[: self._i]]
-        out = np.empty((self._ncols, len(self)))  # one copy: column j is out[j], contiguous
-        lo = 0
-        for part in parts:
-            out[:, lo:lo + len(part)] = part.T
-            lo += len(part)
+        """The table recorded so far (can be called again; recording may continue).
+
+        Raises:
+            RuntimeError: the recorder keeps no table (``keep=False``).
+        """
+        if not self._keep:
+            raise RuntimeError("this recorder streams its chunks and keeps no table")
+        parts = [*self._chunks, self._buf[self._flushed: self._i].T.copy()]
+        out = np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0]
         cols = {n: out[j] for j, n in enumerate(self.names)}
         return Signals(columns=cols, adc_channels=self.adc_channels, events=list(self.events))

@@ -331,7 +331,8 @@ def test_gate_opening_is_judged_against_standstill(v: float, w: float) -> None:
     # the command holds (v, w) for the intent period and tick before the gate opens at 6 s
     sig = doctored(v_cmd_mps=(5.9, 6.0, v), omega_cmd_radps=(5.9, 6.0, w))
     r = results(sig)["gate.standstill"]
-    at_standstill = abs(v) < STANDSTILL_V and abs(w) < STANDSTILL_W
+    # the rule's own float tolerance (CMD_EPS = 1e-6) counts an exact 0.1 rad/s as standstill
+    at_standstill = abs(v) < STANDSTILL_V + 1e-6 and abs(w) < STANDSTILL_W + 1e-6
     assert r.passed == at_standstill, r
     if not r.passed:
         assert r.t_s == pytest.approx(6.0) and r.bound == STANDSTILL_V
