@@ -19,12 +19,21 @@ ticks of :mod:`hil.signals`), times in seconds.
   at 150 Hz recorded at 500 Hz) count as steady input.
 * max |v| (m/s), max |ω| (rad/s) over the whole run; distance = path length
   Σ‖Δ(x, y)‖ (m); the final pose.
+
+:class:`MetricsStream` computes them in one pass over the table fed in chunks
+(docs/memory.md). The sums are numpy's own pairwise sums of the same per-tick
+terms, bit for bit: the terms go to a scratch file (spilled from memory past
+:data:`SPILL_TERMS`), and :func:`pairwise_sum` follows numpy's split rule down to
+blocks it reads back and sums with numpy, so a metric does not depend on how the
+run was chunked and equals the whole-array form's.
 """
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
+from typing import IO
 
 import numpy as np
 
@@ -49,8 +58,80 @@ class Metrics:
         return asdict(self)
 
 
+#: per-tick terms kept in memory before they go to a scratch file
+SPILL_TERMS = 1 << 16
+#: numpy's pairwise summation: blocks up to this many elements are summed in one call
+_LEAF = 1 << 16
+
+
 def _arr(a: object) -> np.ndarray:
     return np.asarray(a, dtype=float)
+
+
+class TermStore:
+    """Per-tick terms of a sum, appended in order; :meth:`sum` of any range equals
+    ``np.add.reduce`` of that range as one array (the same pairwise tree). In memory
+    up to :data:`SPILL_TERMS` terms, then in an anonymous temporary file."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self._mem: list[np.ndarray] = []
+        self._file: IO[bytes] | None = None
+
+    def append(self, x: np.ndarray) -> None:
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        self.n += x.size
+        if self._file is None:
+            self._mem.append(x)
+            if self.n > SPILL_TERMS:
+                self._file = tempfile.TemporaryFile(prefix="qolo-terms-")
+                for part in self._mem:
+                    self._file.write(part.tobytes())
+                self._mem = []
+        else:
+            self._file.write(x.tobytes())
+
+    def _read(self, lo: int, n: int) -> np.ndarray:
+        if self._file is None:
+            return np.concatenate(self._mem)[lo:lo + n] if self._mem else np.empty(0)
+        self._file.seek(lo * 8)
+        out = np.frombuffer(self._file.read(n * 8), dtype=np.float64)
+        self._file.seek(0, 2)
+        return out
+
+    def sum(self, lo: int, n: int) -> float:
+        """Σ of terms ``[lo, lo + n)``, as numpy sums that range (pairwise)."""
+        return float(pairwise_sum(self._read, lo, n))
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+        self._mem = []
+
+
+def pairwise_sum(read: object, lo: int, n: int, leaf: int = _LEAF) -> float:
+    """``np.add.reduce(a[lo:lo + n])`` of an array read in blocks by ``read(lo, n)``:
+    numpy's pairwise summation splits a block of n > 8 elements at
+    ``n // 2 - (n // 2) % 8`` (numpy's PW_BLOCKSIZE recursion), so the same split above
+    ``leaf`` and numpy itself below it give its result bit for bit."""
+    if n <= leaf:
+        return float(np.add.reduce(read(lo, n)))  # type: ignore[operator]
+    n2 = n // 2
+    n2 -= n2 % 8
+    return pairwise_sum(read, lo, n2, leaf) + pairwise_sum(read, lo + n2, n - n2, leaf)
+
+
+def _jerk_terms(dt: np.ndarray, dv: np.ndarray, dw: np.ndarray) -> np.ndarray:
+    """‖ξ̇_i‖ per tick pair (differences over ``dt``, s)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.hypot(dv / dt, dw / dt)
+
+
+def _fluency_terms(lam: np.ndarray) -> np.ndarray:
+    """1 − |Λ_i − Λ_{i−1}| per pair (max-norm); ``lam`` (N,) or (N, k)."""
+    d = np.abs(np.diff(lam, axis=0))
+    step = d if d.ndim == 1 else d.max(axis=1)
+    return 1.0 - step
 
 
 def task_window(t_s: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray, *,
@@ -73,8 +154,7 @@ def jerk(t_s: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray) -> float:
     dt = np.diff(t)
     if (dt <= 0).any():
         raise ValueError("t_s must be strictly increasing")
-    rate = np.hypot(np.diff(v) / dt, np.diff(w) / dt)
-    return float(rate.sum() / ((t[-1] - t[0]) * n))
+    return float(_jerk_terms(dt, np.diff(v), np.diff(w)).sum() / ((t[-1] - t[0]) * n))
 
 
 def normalised_input(cop: np.ndarray, pressure: np.ndarray, p_max: float) -> np.ndarray:
@@ -90,9 +170,118 @@ def fluency(lam: np.ndarray) -> float:
     n = a.shape[0]
     if n < 2:
         return 0.0
-    d = np.abs(np.diff(a, axis=0))
-    step = d if d.ndim == 1 else d.max(axis=1)
-    return float((1.0 - step).sum() / n)
+    return float(_fluency_terms(a).sum() / n)
+
+
+def _max_nan(m: float | None, x: np.ndarray) -> float | None:
+    """The running ``max`` of ``|x|`` with numpy's NaN propagation."""
+    if x.size == 0:
+        return m
+    cm = float(np.abs(x).max())
+    if m is None or cm != cm:
+        return cm
+    return m if m != m or m >= cm else cm
+
+
+class MetricsStream:
+    """:class:`Metrics` in one pass: :meth:`feed` the table's chunks in order (a
+    recorder sink; columns ``t_s``, ``v_cmd_mps``, ``omega_cmd_radps``, ``cop``,
+    ``pressure``, ``x_m``, ``y_m``, ``heading_rad``), then :meth:`finish`. State: the
+    window's first and last tick, the last row, running maxima, and three
+    :class:`TermStore` s (jerk, fluency, distance terms per tick pair)."""
+
+    def __init__(self, *, p_max: float, window_s: tuple[float, float] | None = None,
+                 moving_v_mps: float = 0.0, moving_omega_radps: float = 0.0) -> None:
+        self.p_max, self.window_s = p_max, window_s
+        self.moving = (moving_v_mps, moving_omega_radps)
+        self.n = 0
+        self.t_first: float | None = None
+        self.span: list[int] = []          # [first, last] row of the window
+        self.t_span: list[float] = []      # their times
+        self.bad_dt: int | None = None     # first pair at or after the window's start with dt <= 0
+        self.max_v: float | None = None
+        self.max_w: float | None = None
+        self.last: tuple[float, float, float, float, float, float] | None = None
+        self.jerk, self.flu, self.dist = TermStore(), TermStore(), TermStore()
+
+    def feed(self, c: Mapping[str, np.ndarray]) -> None:
+        """The next rows of the table (``{column: array}``)."""
+        t = _arr(c["t_s"])
+        m = t.size
+        if m == 0:
+            return
+        v, w, x, y = _arr(c["v_cmd_mps"]), _arr(c["omega_cmd_radps"]), _arr(c["x_m"]), _arr(c["y_m"])
+        lam = normalised_input(c["cop"], c["pressure"], self.p_max)
+        if self.t_first is None:
+            self.t_first = float(t[0])
+        if self.window_s is not None:
+            sel = (t >= self.window_s[0]) & (t <= self.window_s[1])
+        else:
+            sel = (np.abs(v) > self.moving[0]) | (np.abs(w) > self.moving[1])
+        hit = np.flatnonzero(sel)
+        if hit.size:
+            if not self.span:
+                self.span, self.t_span = [self.n + int(hit[0])] * 2, [float(t[hit[0]])] * 2
+            self.span[1], self.t_span[1] = self.n + int(hit[-1]), float(t[hit[-1]])
+        if self.last is not None:  # the pair across the chunk boundary
+            lt, lv, lw, lx, ly, _ = self.last
+            t, v, w = np.concatenate(([lt], t)), np.concatenate(([lv], v)), np.concatenate(([lw], w))
+            x, y = np.concatenate(([lx], x)), np.concatenate(([ly], y))
+            lam = np.concatenate((self._last_lam, lam))
+        p0 = self.n - 1 if self.last is not None else 0  # pair index of the first pair here
+        dt = np.diff(t)
+        if self.span and self.bad_dt is None:
+            bad = np.flatnonzero(dt <= 0) + p0
+            bad = bad[bad >= self.span[0]]
+            if bad.size:
+                self.bad_dt = int(bad[0])
+        self.jerk.append(_jerk_terms(dt, np.diff(v), np.diff(w)))
+        self.flu.append(_fluency_terms(lam))
+        self.dist.append(np.hypot(np.diff(x), np.diff(y)))
+        self.max_v, self.max_w = _max_nan(self.max_v, _arr(c["v_cmd_mps"])), _max_nan(
+            self.max_w, _arr(c["omega_cmd_radps"]))
+        h = _arr(c["heading_rad"])
+        self.last = (float(t[-1]), float(v[-1]), float(w[-1]), float(x[-1]), float(y[-1]),
+                     float(h[-1]))
+        self._last_lam = lam[-1:]
+        self.n += m
+
+    def finish(self) -> Metrics:
+        """The metrics over every row fed (closes the scratch files).
+
+        Raises:
+            ValueError: t_s not increasing inside the task window.
+        """
+        try:
+            return self._metrics()
+        finally:
+            for s in (self.jerk, self.flu, self.dist):
+                s.close()
+
+    def _metrics(self) -> Metrics:
+        if self.last is None:
+            return Metrics(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        assert self.t_first is not None and self.max_v is not None and self.max_w is not None
+        if not self.span:
+            t0 = tf = self.t_first
+            j = f = 0.0
+        else:
+            (a, b), (t0, tf) = self.span, self.t_span
+            n = b - a + 1
+            if n < 2 or tf <= t0:
+                j = 0.0
+            elif self.bad_dt is not None and self.bad_dt < b:
+                raise ValueError("t_s must be strictly increasing")
+            else:
+                j = self.jerk.sum(a, b - a) / ((tf - t0) * n)
+            f = self.flu.sum(a, b - a) / n if n >= 2 else 0.0
+        _, _, _, x, y, h = self.last
+        return Metrics(
+            t0_s=t0, tf_s=tf, completion_time_s=tf - t0, jerk=float(j), fluency=float(f),
+            max_abs_v_mps=self.max_v, max_abs_omega_radps=self.max_w,
+            distance_m=self.dist.sum(0, self.dist.n), final_x_m=x, final_y_m=y,
+            final_heading_rad=h,
+        )
 
 
 def compute_metrics(t_s: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray,
@@ -100,7 +289,8 @@ def compute_metrics(t_s: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray,
                     heading_rad: np.ndarray, *, p_max: float,
                     window_s: tuple[float, float] | None = None,
                     moving_v_mps: float = 0.0, moving_omega_radps: float = 0.0) -> Metrics:
-    """All metrics of one run (module docstring).
+    """All metrics of one run (module docstring): :class:`MetricsStream` fed the arrays
+    as one chunk.
 
     Args:
         t_s: tick times (s), strictly increasing; the rest are per tick.
@@ -118,29 +308,15 @@ def compute_metrics(t_s: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray,
     cols = [_arr(a) for a in (v_mps, omega_radps, cop, pressure, x_m, y_m, heading_rad)]
     if any(c.shape != t.shape for c in cols):
         raise ValueError("all metric inputs must have the shape of t_s")
-    v, w, dlt, p, x, y, th = cols
-    if t.size == 0:
-        return Metrics(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if window_s is not None:
-        sel = np.flatnonzero((t >= window_s[0]) & (t <= window_s[1]))
-        span = (int(sel[0]), int(sel[-1])) if sel.size else None
-    else:
-        span = task_window(t, v, w, moving_v_mps=moving_v_mps,
+    stream = MetricsStream(p_max=p_max, window_s=window_s, moving_v_mps=moving_v_mps,
                            moving_omega_radps=moving_omega_radps)
-    if span is None:
-        t0 = tf = float(t[0])
-        j = f = 0.0
-    else:
-        a, b = span[0], span[1] + 1
-        t0, tf = float(t[a]), float(t[b - 1])
-        j = jerk(t[a:b], v[a:b], w[a:b])
-        f = fluency(normalised_input(dlt[a:b], p[a:b], p_max))
-    return Metrics(
-        t0_s=t0, tf_s=tf, completion_time_s=tf - t0, jerk=j, fluency=f,
-        max_abs_v_mps=float(np.abs(v).max()), max_abs_omega_radps=float(np.abs(w).max()),
-        distance_m=float(np.hypot(np.diff(x), np.diff(y)).sum()),
-        final_x_m=float(x[-1]), final_y_m=float(y[-1]), final_heading_rad=float(th[-1]),
-    )
+    stream.feed(dict(zip(METRIC_COLUMNS, (t, *cols), strict=True)))
+    return stream.finish()
+
+
+#: the signal columns the metrics read
+METRIC_COLUMNS = ("t_s", "v_cmd_mps", "omega_cmd_radps", "cop", "pressure", "x_m", "y_m",
+                  "heading_rad")
 
 
 def metrics_from_columns(columns: Mapping[str, np.ndarray], *, p_max: float,
@@ -157,5 +333,5 @@ def metrics_from_columns(columns: Mapping[str, np.ndarray], *, p_max: float,
                            p_max=p_max, window_s=window_s)
 
 
-__all__ = ["Metrics", "compute_metrics", "fluency", "jerk", "metrics_from_columns",
-           "normalised_input", "task_window"]
+__all__ = ["METRIC_COLUMNS", "Metrics", "MetricsStream", "TermStore", "compute_metrics", "fluency", "jerk", "metrics_from_columns",
+           "normalised_input", "pairwise_sum", "task_window"]
