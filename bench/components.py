@@ -35,7 +35,8 @@ from firmware_bridge.controller import Controller
 from hil import runner
 from hil.drive_sim import DriveSimPair
 from hil.rig import Rig
-from hil.signals import SignalRecorder, Signals
+from hil.judge import RunJudge
+from hil.signals import CsvSink, SignalRecorder
 from hil.trace_rerun import TraceWriter
 
 #: component name → (owner, class, method); "python-can" marks the peer's code
@@ -47,12 +48,14 @@ TARGETS: tuple[tuple[str, str, Any, str], ...] = (
     ("controller.intent_task", "ours", Controller, "intent_task"),
     ("drive_sim.tick", "ours", DriveSimPair, "tick"),
     ("rig.record_task", "ours", Rig, "record_task"),
-    ("recorder.finish", "ours", SignalRecorder, "finish"),
-    ("signals.write_csv", "ours", Signals, "write_csv"),
+    # hil run streams the table: chunks to signals.csv and the judge as it runs
+    ("recorder.finish", "ours", SignalRecorder, "_chunk_full"),
+    ("signals.write_csv", "ours", CsvSink, "write_chunk"),
     ("trace.write_chunk", "rerun", TraceWriter, "write_chunk"),
     ("trace.close", "rerun", TraceWriter, "close"),
     ("trace.write_can_stats", "rerun", TraceWriter, "write_can_stats"),
-    ("checks", "ours", runner, "scenario_checks"),
+    ("checks", "ours", RunJudge, "feed"),
+    ("checks.verdicts", "ours", RunJudge, "verdicts"),
 )
 
 

@@ -10,7 +10,7 @@ unchanged stream gives an unchanged file in git.
 A normal run compares with :func:`compare_golden`: ``state`` exactly, float
 columns within :data:`GOLDEN_ABS_TOL` absolute (after rounding the run to
 float32 as stored), times within :data:`TIME_TOL_S`; it reports the first
-differing signal, its time and both values. A missing reference is a
+differing signal, its time and both values. The run side streams (:class:`GoldenStream`, docs/memory.md). A missing reference is a
 ``fail`` ("no golden reference"): a scenario without one says ``golden: none``
 (hil.negative), so a deleted or never-made reference cannot pass silently.
 """
@@ -21,6 +21,7 @@ import hashlib
 import io
 import json
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -63,13 +64,67 @@ def _step(t: np.ndarray, rate_hz: int) -> int:
     return max(1, round((1.0 / rate_hz) / dt)) if dt > 0 else 1
 
 
+#: rows a stream looks at to find its step (the median motion period), one recorder chunk
+STEP_ROWS = 8192
+
+
+class GoldenStream:
+    """The golden columns of a run, decimated as the rows arrive (a recorder sink):
+    every ``step``-th row, in stored dtypes, about 25 bytes per sample (50 Hz: 4.5 MB
+    an hour). ``step`` None: found from the median period of the first
+    :data:`STEP_ROWS` rows (all rows of a shorter table), which are held until then."""
+
+    def __init__(self, *, step: int | None = None, rate_hz: int = GOLDEN_RATE_HZ) -> None:
+        self.step, self.rate_hz = step, rate_hz
+        self.rows = 0
+        self._held: list[dict[str, np.ndarray]] = []
+        self._held_rows = 0
+        self._parts: dict[str, list[np.ndarray]] = {c: [] for c in ("t_s", *GOLDEN_COLUMNS)}
+
+    def feed(self, c: Mapping[str, np.ndarray]) -> None:
+        """The next rows of the table (``{column: array}``)."""
+        if self.step is None:
+            self._held.append({k: np.array(c[k]) for k in self._parts})
+            self._held_rows += len(c["t_s"])
+            if self._held_rows >= STEP_ROWS:
+                self._release()
+            return
+        n = len(c["t_s"])
+        first = (-self.rows) % self.step
+        self.rows += n
+        for k, parts in self._parts.items():
+            x = np.asarray(c[k])[first::self.step]
+            parts.append(np.asarray(x, dtype=np.float64 if k == "t_s" else
+                                    np.int8 if k == "state" else np.float32))
+
+    def _release(self) -> None:
+        held, self._held, self._held_rows = self._held, [], 0
+        t = np.concatenate([h["t_s"] for h in held]) if held else np.empty(0)
+        self.step = _step(t, self.rate_hz)
+        for h in held:
+            self.feed(h)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """``t_s`` and the golden columns of every ``step``-th row fed so far."""
+        if self.step is None:
+            self._release()
+        return {k: np.concatenate(p) if p else np.empty(0, dtype=np.float64 if k == "t_s"
+                                                       else np.int8 if k == "state"
+                                                       else np.float32)
+                for k, p in self._parts.items()}
+
+
+def _of(signals: Signals, step: int | None, rate_hz: int = GOLDEN_RATE_HZ) -> GoldenStream:
+    """A table in memory as one chunk of a stream (step from the whole table if None)."""
+    g = GoldenStream(step=_step(signals["t_s"], rate_hz) if step is None else step,
+                     rate_hz=rate_hz)
+    g.feed(signals.columns)
+    return g
+
+
 def decimate(signals: Signals, step: int) -> dict[str, np.ndarray]:
     """The golden columns (and ``t_s``) of every ``step``-th row, in stored dtypes."""
-    out = {"t_s": np.asarray(signals["t_s"][::step], dtype=np.float64)}
-    for c in GOLDEN_COLUMNS:
-        x = signals[c][::step]
-        out[c] = np.asarray(x, dtype=np.int8 if c == "state" else np.float32)
-    return out
+    return _of(signals, step).arrays()
 
 
 def write_golden(
@@ -80,15 +135,20 @@ def write_golden(
     rate_hz: int = GOLDEN_RATE_HZ,
 ) -> None:
     """Write the golden reference of a run to ``path`` (an ``.npz``)."""
-    step = _step(signals["t_s"], rate_hz)
-    arrays = decimate(signals, step)
+    write_golden_stream(path, _of(signals, None, rate_hz), scenario_hash=scenario_hash)
+
+
+def write_golden_stream(path: str | Path, stream: GoldenStream, *,
+                        scenario_hash: str = "") -> None:
+    """Write the golden reference of a run's stream to ``path`` (an ``.npz``)."""
+    arrays: dict[str, np.ndarray] = dict(stream.arrays())
     header = {
         "version": GOLDEN_VERSION,
         "scenario_hash": scenario_hash,
         "abs_tol": GOLDEN_ABS_TOL,
-        "rate_hz": rate_hz,
-        "step": step,
-        "rows": len(signals),
+        "rate_hz": stream.rate_hz,
+        "step": stream.step,
+        "rows": stream.rows,
         "columns": list(GOLDEN_COLUMNS),
     }
     arrays["header"] = np.array(json.dumps(header, sort_keys=True))
@@ -101,10 +161,11 @@ def write_golden(
             zf.writestr(info, buf.getvalue())
 
 
-def stream_digest(signals: Signals, rate_hz: int = GOLDEN_RATE_HZ) -> str:
+def stream_digest(signals: Signals | GoldenStream, rate_hz: int = GOLDEN_RATE_HZ) -> str:
     """SHA-256 (hex) of the golden columns as :func:`write_golden` stores them:
     two runs with equal digests have equal golden references (bit for bit)."""
-    arrays = decimate(signals, _step(signals["t_s"], rate_hz))
+    arrays = (signals if isinstance(signals, GoldenStream) else _of(signals, None, rate_hz)
+              ).arrays()
     h = hashlib.sha256()
     for name in ("t_s", *GOLDEN_COLUMNS):
         h.update(name.encode())
@@ -136,7 +197,7 @@ def _end(arrays: dict[str, np.ndarray]) -> float:
 
 def compare_golden(
     path: str | Path,
-    signals: Signals,
+    signals: Signals | GoldenStream,
     tol: float = GOLDEN_ABS_TOL,
     *,
     scenario_hash: str | None = None,
@@ -146,6 +207,8 @@ def compare_golden(
     A fail names the first differing signal (earliest time, then column order),
     its time ``t_s`` (s), the run's ``value`` and the golden ``bound`` value.
     A scenario hash differing from the stored one is noted in the detail only.
+    ``signals``: a table in memory (decimated at the reference's step), or a run's
+    :class:`GoldenStream` (its step a divisor of the reference's).
     """
     p = Path(path)
     if not p.exists():
@@ -159,7 +222,16 @@ def compare_golden(
     note = ""
     if scenario_hash is not None and header.get("scenario_hash") not in ("", scenario_hash):
         note = " (the scenario changed since the reference was stored)"
-    run = decimate(signals, step)
+    if isinstance(signals, GoldenStream):
+        if signals.step is None:
+            signals.arrays()  # settles the step
+        assert signals.step is not None
+        if step % signals.step:
+            return CheckResult(CHECK_NAME, "fail", f"golden reference decimated every {step} "
+                               f"rows, this run every {signals.step}{note}")
+        run = {k: v[::step // signals.step] for k, v in signals.arrays().items()}
+    else:
+        run = decimate(signals, step)
     n = min(len(run["t_s"]), len(gold["t_s"]))
     first: tuple[int, int, str] | None = None  # (row, column order, name)
     for order, col in enumerate(("t_s", *GOLDEN_COLUMNS)):

@@ -22,20 +22,20 @@ ticks of :mod:`hil.signals`), times in seconds.
 
 :class:`MetricsStream` computes them in one pass over the table fed in chunks
 (docs/memory.md). The sums are numpy's own pairwise sums of the same per-tick
-terms, bit for bit: the terms go to a scratch file (spilled from memory past
-:data:`SPILL_TERMS`), and :func:`pairwise_sum` follows numpy's split rule down to
-blocks it reads back and sums with numpy, so a metric does not depend on how the
-run was chunked and equals the whole-array form's.
+terms, bit for bit: the terms go to a :class:`hil.spill.Spill` (a temporary file past 64k ticks), whose
+sum follows numpy's split rule down to blocks it reads back and sums with numpy,
+so a metric does not depend on how the run was chunked and equals the
+whole-array form's.
 """
 
 from __future__ import annotations
 
-import tempfile
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import IO
 
 import numpy as np
+
+from hil.spill import Spill
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,67 +58,8 @@ class Metrics:
         return asdict(self)
 
 
-#: per-tick terms kept in memory before they go to a scratch file
-SPILL_TERMS = 1 << 16
-#: numpy's pairwise summation: blocks up to this many elements are summed in one call
-_LEAF = 1 << 16
-
-
 def _arr(a: object) -> np.ndarray:
     return np.asarray(a, dtype=float)
-
-
-class TermStore:
-    """Per-tick terms of a sum, appended in order; :meth:`sum` of any range equals
-    ``np.add.reduce`` of that range as one array (the same pairwise tree). In memory
-    up to :data:`SPILL_TERMS` terms, then in an anonymous temporary file."""
-
-    def __init__(self) -> None:
-        self.n = 0
-        self._mem: list[np.ndarray] = []
-        self._file: IO[bytes] | None = None
-
-    def append(self, x: np.ndarray) -> None:
-        x = np.ascontiguousarray(x, dtype=np.float64)
-        self.n += x.size
-        if self._file is None:
-            self._mem.append(x)
-            if self.n > SPILL_TERMS:
-                self._file = tempfile.TemporaryFile(prefix="qolo-terms-")
-                for part in self._mem:
-                    self._file.write(part.tobytes())
-                self._mem = []
-        else:
-            self._file.write(x.tobytes())
-
-    def _read(self, lo: int, n: int) -> np.ndarray:
-        if self._file is None:
-            return np.concatenate(self._mem)[lo:lo + n] if self._mem else np.empty(0)
-        self._file.seek(lo * 8)
-        out = np.frombuffer(self._file.read(n * 8), dtype=np.float64)
-        self._file.seek(0, 2)
-        return out
-
-    def sum(self, lo: int, n: int) -> float:
-        """Σ of terms ``[lo, lo + n)``, as numpy sums that range (pairwise)."""
-        return float(pairwise_sum(self._read, lo, n))
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-        self._mem = []
-
-
-def pairwise_sum(read: object, lo: int, n: int, leaf: int = _LEAF) -> float:
-    """``np.add.reduce(a[lo:lo + n])`` of an array read in blocks by ``read(lo, n)``:
-    numpy's pairwise summation splits a block of n > 8 elements at
-    ``n // 2 - (n // 2) % 8`` (numpy's PW_BLOCKSIZE recursion), so the same split above
-    ``leaf`` and numpy itself below it give its result bit for bit."""
-    if n <= leaf:
-        return float(np.add.reduce(read(lo, n)))  # type: ignore[operator]
-    n2 = n // 2
-    n2 -= n2 % 8
-    return pairwise_sum(read, lo, n2, leaf) + pairwise_sum(read, lo + n2, n - n2, leaf)
 
 
 def _jerk_terms(dt: np.ndarray, dv: np.ndarray, dw: np.ndarray) -> np.ndarray:
@@ -188,7 +129,7 @@ class MetricsStream:
     recorder sink; columns ``t_s``, ``v_cmd_mps``, ``omega_cmd_radps``, ``cop``,
     ``pressure``, ``x_m``, ``y_m``, ``heading_rad``), then :meth:`finish`. State: the
     window's first and last tick, the last row, running maxima, and three
-    :class:`TermStore` s (jerk, fluency, distance terms per tick pair)."""
+    :class:`~hil.spill.Spill` s (jerk, fluency, distance terms per tick pair)."""
 
     def __init__(self, *, p_max: float, window_s: tuple[float, float] | None = None,
                  moving_v_mps: float = 0.0, moving_omega_radps: float = 0.0) -> None:
@@ -202,7 +143,7 @@ class MetricsStream:
         self.max_v: float | None = None
         self.max_w: float | None = None
         self.last: tuple[float, float, float, float, float, float] | None = None
-        self.jerk, self.flu, self.dist = TermStore(), TermStore(), TermStore()
+        self.jerk, self.flu, self.dist = Spill(), Spill(), Spill()
 
     def feed(self, c: Mapping[str, np.ndarray]) -> None:
         """The next rows of the table (``{column: array}``)."""
@@ -210,7 +151,8 @@ class MetricsStream:
         m = t.size
         if m == 0:
             return
-        v, w, x, y = _arr(c["v_cmd_mps"]), _arr(c["omega_cmd_radps"]), _arr(c["x_m"]), _arr(c["y_m"])
+        v, w = _arr(c["v_cmd_mps"]), _arr(c["omega_cmd_radps"])
+        x, y = _arr(c["x_m"]), _arr(c["y_m"])
         lam = normalised_input(c["cop"], c["pressure"], self.p_max)
         if self.t_first is None:
             self.t_first = float(t[0])
@@ -225,7 +167,7 @@ class MetricsStream:
             self.span[1], self.t_span[1] = self.n + int(hit[-1]), float(t[hit[-1]])
         if self.last is not None:  # the pair across the chunk boundary
             lt, lv, lw, lx, ly, _ = self.last
-            t, v, w = np.concatenate(([lt], t)), np.concatenate(([lv], v)), np.concatenate(([lw], w))
+            t, v, w = (np.concatenate(([a], b)) for a, b in ((lt, t), (lv, v), (lw, w)))
             x, y = np.concatenate(([lx], x)), np.concatenate(([ly], y))
             lam = np.concatenate((self._last_lam, lam))
         p0 = self.n - 1 if self.last is not None else 0  # pair index of the first pair here
@@ -333,5 +275,5 @@ def metrics_from_columns(columns: Mapping[str, np.ndarray], *, p_max: float,
                            p_max=p_max, window_s=window_s)
 
 
-__all__ = ["METRIC_COLUMNS", "Metrics", "MetricsStream", "TermStore", "compute_metrics", "fluency", "jerk", "metrics_from_columns",
-           "normalised_input", "pairwise_sum", "task_window"]
+__all__ = ["METRIC_COLUMNS", "Metrics", "MetricsStream", "compute_metrics", "fluency", "jerk",
+           "metrics_from_columns", "normalised_input", "task_window"]

@@ -171,6 +171,8 @@ class Rig:
         self.drives = make_drive_protocol(vehicle, self.link_bus,  # type: ignore[arg-type]
                                           log=_tee(self.can_log, tap))
         self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk, keep=keep_signals)
+        if self.frame_stats is not None:  # with every chunk of rows, the frames go to disk
+            self.recorder.add_sink(self.frame_stats.spill)
         self.controller = Controller(vehicle, profile, adc, self.drives,
                                      on_transition=self._on_transition)
         self.plant = Plant(vehicle.geometry)

@@ -9,7 +9,6 @@ calibrating scenario the ``profile.yaml`` it made.
 
 from __future__ import annotations
 
-import hashlib
 import time
 import traceback
 from collections.abc import Sequence
@@ -33,17 +32,15 @@ from firmware_bridge.config import (
 from firmware_bridge.errors import ConfigError, QoloError
 from firmware_bridge.scheduler import Scheduler
 from hil import scenario as sc
-from hil.checks import CheckContext, CheckResult, InjectedFault, run_checks
+from hil.checks import CheckResult, InjectedFault
 from hil.closed_loop import ClosedLoopAdc
-from hil.expectations import evaluate
-from hil.golden import compare_golden, golden_path, stream_digest, write_golden
+from hil.golden import stream_digest
 from hil.interruption import raise_if_stopped, stop_requested, stopping
-from hil.lap import course_outcome, lap_metrics
-from hil.metrics import metrics_from_columns
+from hil.judge import RunJudge, scenario_hash
 from hil.replay_adc import ReplayAdc
 from hil.report import ScenarioResult
 from hil.rig import Rig, TimedAction
-from hil.signals import Event, Signals
+from hil.signals import CsvSink, Event, Signals
 from hil.stimulus import build_stimulus, sweep_recordings
 
 if TYPE_CHECKING:  # the Rerun SDK is imported only when a trace is written (~half the
@@ -175,10 +172,6 @@ def _profile_for(scn: sc.Scenario, out_dir: Path, rng: np.random.Generator) -> R
     return prof
 
 
-def scenario_hash(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
-
-
 def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioResult:
     """Run a loaded scenario and write its outputs under ``out_dir``.
 
@@ -199,13 +192,22 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
     trace = open_trace(scn, out_dir, name, vehicle, profile,
                        live_url=opts.live_url) if opts.trace else None
     can_log = None if opts.can_log_suffix is None else out_dir / f"can{opts.can_log_suffix}"
+    # the table is never held: each chunk of rows goes to signals.csv, the trace and the
+    # judge (checks, expectations, metrics, golden stream), then its buffer is reused
     rig = Rig(vehicle, profile, adc, sched, can_log_path=can_log, simulate_drives=True,
               sim_params=scn.drives, rng=rng_sim, frame_stats=trace is not None,
-              on_chunk=trace.write_chunk if trace is not None else None)
+              keep_signals=False)
+    rec = rig.recorder
+    judge = make_judge(scn, vehicle, profile, rec.names, opts)
+    csv = CsvSink(out_dir / "signals.csv", rec.names)
+    rec.add_sink(csv.write_chunk)
+    if trace is not None:
+        rec.add_sink(trace.write_chunk)
+    rec.add_sink(judge.feed)
     rig.add_actions(drive_actions(rig, scn))
     rig.add_tasks()
     if trace is not None and opts.live_url is not None:
-        trace.attach(sched, rig.recorder)  # type: ignore[attr-defined]  # a LiveTrace
+        trace.attach(sched, rec)  # type: ignore[attr-defined]  # a LiveTrace
     if isinstance(adc, ClosedLoopAdc):
         adc.bind(rig.plant, sched.stop if opts.stop_after_lap else None)
     end_ns = _ns(scn.duration_s)
@@ -218,15 +220,33 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
         end_ns = min(end_ns, sched.clock.now_ns())  # a closed-loop lap may end the run early
     finally:
         rig.shutdown(end_ns)
-        signals = rig.recorder.finish()
-        signals.write_csv(out_dir / "signals.csv")
-        if trace is not None and not completed:  # crash or a stop: keep what was recorded
-            close_trace(trace, rig, signals)
+        try:
+            rec.flush()  # the last rows to signals.csv, the trace and the judge
+        finally:
+            csv.close()
+            if trace is not None and not completed:  # crash or a stop: keep what was recorded
+                close_trace(trace, rig, rec.events, send_pending=False)
     raise_if_stopped()  # a cooperative stop: the outputs are written, now report it
     wall_s = time.perf_counter() - wall0
-    checks = scenario_checks(scn, vehicle, signals, sched, opts)
-    return finish_result(scn, name, profile, signals, checks, rig, out_dir, trace, can_log,
-                         duration_s=end_ns / NS_PER_S, wall_s=wall_s)
+    checks = judge.verdicts(rec.events, sched)
+    return finish_result(scn, name, profile, None, checks, rig, out_dir, trace, can_log,
+                         duration_s=end_ns / NS_PER_S, wall_s=wall_s, judge=judge,
+                         events=rec.events)
+
+
+def make_judge(scn: sc.Scenario, vehicle: VehicleConfig, profile: RiderProfile | None,
+               columns: Sequence[str], opts: RunOptions) -> RunJudge:
+    """The streaming judge of a run (checks, expectations, metrics, golden stream).
+    ``vehicle`` is the one that runs (the bench's has scaled limits); ``profile`` None:
+    no metrics."""
+    checks_vehicle = scn.resolved.checks_vehicle or vehicle
+    faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, checks_vehicle))
+              for f in scn.faults]
+    return RunJudge(scn, vehicle, profile, columns, faults, realtime=opts.realtime,
+                    jitter_bound_ns=checks_vehicle.motion.jitter_bound_ns if opts.realtime
+                    else None,
+                    compare_golden=not opts.realtime and opts.seed is None,
+                    update_golden=opts.update_golden)
 
 
 def prepare_inputs(scn: sc.Scenario, vehicle: VehicleConfig, out_dir: Path,
@@ -269,24 +289,30 @@ def open_trace(scn: sc.Scenario, out_dir: Path, name: str, vehicle: VehicleConfi
                        course_markers=[CourseMarker(m.x_m, m.y_m, m.name) for m in scn.markers])
 
 
-def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: Signals,
+def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: Signals | None,
                   checks: list[CheckResult], rig: Rig, out_dir: Path,
                   trace: TraceWriter | None, can_log: Path | None, *, duration_s: float,
-                  wall_s: float) -> ScenarioResult:
+                  wall_s: float, judge: RunJudge | None = None,
+                  events: list[Event] | None = None) -> ScenarioResult:
     """A finished run's result: failed checks become violation events, the trace (if
     any) is closed with them and the CAN statistics, then metrics and outputs.
-    ``duration_s``: the run time covered (s); ``wall_s``: the wall time it took (s)."""
-    signals.events.extend(_violation(c) for c in checks if not c.passed and c.t_s is not None)
+    ``duration_s``: the run time covered (s); ``wall_s``: the wall time it took (s).
+    A streamed run gives its ``judge`` and ``events`` (``signals`` None); a table in
+    memory (``hil bench``) is judged here in one pass."""
+    if judge is None:
+        assert signals is not None
+        judge = make_judge(scn, scn.resolved.vehicle, profile, tuple(signals.columns),
+                           RunOptions())
+        judge.feed(signals.columns)
+    if events is None:
+        assert signals is not None
+        events = signals.events
+    events.extend(_violation(c) for c in checks if not c.passed and c.t_s is not None)
     if trace is not None:
-        close_trace(trace, rig, signals)
-    if scn.resolved.course is not None:  # the paper's metrics over the lap
-        metrics: dict[str, Any] = lap_metrics(signals.columns, scn.resolved.vehicle,
-                                              profile.p_max, course_outcome(
-                                                  scn.resolved.course, signals.columns))
-    else:
-        metrics = dict(metrics_from_columns(signals.columns, p_max=profile.p_max).as_dict())
+        close_trace(trace, rig, events, send_pending=signals is not None)
+    metrics: dict[str, Any] = judge.metric_values()
     metrics["real_time_factor"] = round(duration_s / wall_s, 2) if wall_s > 0 else None
-    metrics["command_sha256"] = stream_digest(signals)  # the golden stream's digest
+    metrics["command_sha256"] = stream_digest(judge.golden)  # the golden stream's digest
     outputs = {"signals": str(out_dir / "signals.csv")}
     if can_log is not None:
         outputs["can_log"] = str(can_log)
@@ -298,25 +324,30 @@ def finish_result(scn: sc.Scenario, name: str, profile: RiderProfile, signals: S
         name, str(scn.resolved.file), checks, expected_verdict=scn.expected_verdict,
         expected_failures=scn.expected_failure_checks,
         metrics=metrics, outputs=outputs, duration_s=duration_s, wall_time_s=round(wall_s, 3),
-        faults=fault_records(signals))
+        faults=fault_records(events))
 
 
-def fault_records(signals: Signals) -> list[dict[str, Any]]:
+def fault_records(events: Signals | Sequence[Event]) -> list[dict[str, Any]]:
     """The faults of a run for report.json, in order: time (s) and the typed cause
     (``FaultCause.as_dict()``) of each transition to FAULT or ESTOP."""
-    return [{"t_s": e.t_s, "cause": e.fault.as_dict()}
-            for e in signals.events if e.fault is not None]
+    evs = events.events if isinstance(events, Signals) else events
+    return [{"t_s": e.t_s, "cause": e.fault.as_dict()} for e in evs if e.fault is not None]
 
 
 def _violation(c: CheckResult) -> Event:
     return Event(float(c.t_s or 0.0), "violation", "ERROR", f"{c.name}: {c.detail}")
 
 
-def close_trace(trace: TraceWriter, rig: Rig, signals: Signals) -> None:
-    """Send the last rows, the events and the CAN statistics, then close (footer)."""
+def close_trace(trace: TraceWriter, rig: Rig, signals: Signals | Sequence[Event], *,
+                send_pending: bool = True) -> None:
+    """Send the last rows (``send_pending``: the trace is the recorder's ``on_chunk``,
+    not a sink that :meth:`~hil.signals.SignalRecorder.flush` served), the events and
+    the CAN statistics, then close (footer)."""
+    events = signals.events if isinstance(signals, Signals) else signals
     try:
-        trace.write_chunk(rig.recorder.pending_chunk())
-        trace.write_events(signals.events)
+        if send_pending:
+            trace.write_chunk(rig.recorder.pending_chunk())
+        trace.write_events(events)
         if rig.frame_stats is not None:
             trace.write_frame_stats(rig.frame_stats)
     finally:
@@ -324,35 +355,14 @@ def close_trace(trace: TraceWriter, rig: Rig, signals: Signals) -> None:
 
 
 def scenario_checks(scn: sc.Scenario, vehicle: VehicleConfig, signals: Signals, sched: Scheduler,
-                opts: RunOptions) -> list[CheckResult]:
-    """The always-on checks, course checks, expectations and golden check of a run.
-    ``vehicle`` is the one that ran (the bench's has scaled limits); the checks judge
-    against the scenario's ``checks_vehicle`` when it names one, else against it."""
-    if scn.resolved.checks_vehicle is not None:
-        vehicle = scn.resolved.checks_vehicle
-    faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, vehicle))
-              for f in scn.faults]
-    jitter_p99 = jitter_bound = None
-    if opts.realtime:
-        st = sched.stats().get("motion")
-        jitter_p99 = st.jitter_p99_ns if st is not None else None
-        jitter_bound = vehicle.motion.jitter_bound_ns
-    ctx = CheckContext.from_vehicle(vehicle, faults, realtime=opts.realtime,
-                                    jitter_p99_ns=jitter_p99, jitter_bound_ns=jitter_bound)
-    checks = run_checks(signals, ctx)
-    outcome = course_outcome(scn.resolved.course, signals.columns)
-    if outcome is not None:
-        checks += outcome.checks
-    checks += evaluate(scn.expect, signals)
-    if scn.golden == "none":  # this scenario has no reference by declaration
-        return checks
-    gpath = golden_path(scn.resolved.file)
-    digest = scenario_hash(scn.resolved.file)
-    if opts.update_golden:
-        write_golden(gpath, signals, scenario_hash=digest)
-    elif not opts.realtime and opts.seed is None:
-        checks.append(compare_golden(gpath, signals, scenario_hash=digest))
-    return checks
+                    opts: RunOptions) -> list[CheckResult]:
+    """The always-on checks, course checks, expectations and golden check of a table in
+    memory (``hil bench``), in one pass. ``vehicle`` is the one that ran (the bench's
+    has scaled limits); the checks judge against the scenario's ``checks_vehicle``
+    when it names one, else against it."""
+    judge = make_judge(scn, vehicle, None, tuple(signals.columns), opts)
+    judge.feed(signals.columns)
+    return judge.verdicts(signals.events, sched)
 
 
 def run_scenario_file(path: str | Path, out_dir: Path, opts: RunOptions) -> ScenarioResult:

@@ -12,7 +12,6 @@ used as a context manager). Entity paths are listed in the README (Reviewing a r
 
 from __future__ import annotations
 
-import math
 import uuid
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -27,8 +26,9 @@ import rerun.blueprint as rrb
 
 from firmware_bridge.config import RiderProfile, VehicleConfig
 from firmware_bridge.states import ControllerState
-from hil.can_stats import FrameStats, frame_bits
+from hil.can_stats import FrameStats, frame_bits, window_counts
 from hil.signals import Event, Signals
+from hil.spill import Spill
 
 APPLICATION_ID = "qolo-hil"
 #: the recorder's default chunk: smaller writes are buffered until this many rows
@@ -169,7 +169,9 @@ class TraceWriter:
         self._pending: list[dict[str, np.ndarray]] = []
         self._pending_rows = 0
         self._rows = 0
-        self._times: list[np.ndarray] = []
+        #: every sent row's time (on disk in a long run), for the tick at a CAN window
+        self._times = Spill(np.float64)
+        self._t_first: float | None = None
         self._last_step: dict[str, float] = {}
         self._closed = False
         rid = recording_id or recording_id_for(scenario_name)
@@ -270,28 +272,31 @@ class TraceWriter:
         self.write_can_frames(t, np.asarray(ids), np.asarray(bits, dtype=np.float64))
 
     def write_frame_stats(self, stats: FrameStats) -> None:
-        """:meth:`write_can_frames` from frames collected during the run (times in run s)."""
-        if len(stats):
-            self.write_can_frames(*stats.arrays())
+        """:meth:`write_can_frames` from frames collected during the run (times in run s),
+        read in blocks."""
+        self._write_windows(window_counts(stats.blocks, CAN_WINDOW_S))
 
     def write_can_frames(self, t: np.ndarray, id_arr: np.ndarray, bits: np.ndarray) -> None:
         """Log CAN bus load (%) and frames per id per 100 ms window, from per-frame
         arrays: time (s, run time), arbitration id, bits on the wire."""
-        if t.size == 0:
+        block = (np.asarray(t, dtype=np.float64), np.asarray(id_arr), np.asarray(bits))
+        self._write_windows(window_counts(lambda: [block], CAN_WINDOW_S))
+
+    def _write_windows(self, windows: tuple[int, np.ndarray, dict[int, np.ndarray]] | None
+                       ) -> None:
+        if windows is None:
             return
-        w0 = math.floor(t.min() / CAN_WINDOW_S + 1e-9)
-        win = np.floor(t / CAN_WINDOW_S + 1e-9).astype(np.int64) - w0
-        n_win = int(win.max()) + 1
+        w0, bits_win, per_id = windows
+        n_win = bits_win.size
         t_win = (w0 + np.arange(n_win)) * CAN_WINDOW_S
         idx = self._indexes(t_win, self._ticks_at(t_win))
-        bits_win = np.bincount(win, weights=np.asarray(bits, dtype=np.float64), minlength=n_win)
         load = bits_win * (100.0 / (self._vehicle.can.bitrate * CAN_WINDOW_S))
         self._rec.send_columns("can/bus_load", indexes=idx, columns=rr.Scalars.columns(scalars=load))
         lines = ["| id | frames | frames/s |", "| --- | ---: | ---: |"]
         span_s = n_win * CAN_WINDOW_S
-        for aid in np.unique(id_arr):
+        for aid, n_frames in per_id.items():
             name = f"0x{int(aid):03X}"
-            counts = np.bincount(win[id_arr == aid], minlength=n_win).astype(np.float64)
+            counts = n_frames.astype(np.float64)
             self._series_style(f"can/frames/{name}", [name], [None], step=True)
             self._rec.send_columns(f"can/frames/{name}", indexes=idx,
                                    columns=rr.Scalars.columns(scalars=counts))
@@ -310,6 +315,7 @@ class TraceWriter:
             self._send_pending()
             self._finish_series()
         finally:
+            self._times.close()
             self._rec.flush()
             self._rec.disconnect()
 
@@ -328,12 +334,13 @@ class TraceWriter:
                 rr.TimeColumn("tick", sequence=np.asarray(ticks, dtype=np.int64))]
 
     def _ticks_at(self, t_s: np.ndarray) -> np.ndarray:
-        """The signal row at or before each time (0 before the first row)."""
-        known = [*self._times, *(c["t_s"] for c in self._pending)]
-        if not known:
-            return np.zeros(len(t_s), dtype=np.int64)
-        all_t = np.concatenate(known)
-        return np.maximum(np.searchsorted(all_t, t_s, side="right") - 1, 0)
+        """The signal row at or before each time (0 before the first row): the rows at
+        or before it counted block by block (the row times are increasing)."""
+        t_s = np.asarray(t_s, dtype=np.float64)
+        count = np.zeros(len(t_s), dtype=np.int64)
+        for block in [*self._times.blocks(), *(c["t_s"] for c in self._pending)]:
+            count += np.searchsorted(block, t_s, side="right")
+        return np.maximum(count - 1, 0)
 
     def _series_style(self, entity: str, names: Sequence[str], colors: Sequence[int | None],
                       *, step: bool = False, width: float | None = None) -> None:
@@ -406,7 +413,10 @@ class TraceWriter:
             if col in c:
                 self._send_steps(entity, c[col], c["t_s"], ticks)
         self._send_path(c, ticks)
-        self._times.append(c["t_s"].copy())
+        self._times.append(c["t_s"])
+        if self._t_first is None:
+            self._t_first = float(c["t_s"][0])
+        self._t_last = float(c["t_s"][-1])
         self._rows += n
 
     def _send_steps(self, entity: str, x: np.ndarray, t: np.ndarray, ticks: np.ndarray) -> None:
@@ -443,10 +453,10 @@ class TraceWriter:
 
     def _finish_series(self) -> None:
         """Reference lines across the run and the last value of each step series."""
-        if not self._times:
+        if self._t_first is None:
             return
-        t_end = float(self._times[-1][-1])
-        t = np.array([float(self._times[0][0]), t_end])
+        t_end = self._t_last
+        t = np.array([self._t_first, t_end])
         idx = self._indexes(t, np.array([0, self._rows - 1]))
         refs = {
             "pressure/cop/beta": np.tile(np.asarray(self._profile.beta, float), (2, 1)),
