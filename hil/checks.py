@@ -328,7 +328,7 @@ class StandstillRule(Rule):
             now = {k: np.concatenate((self.tail[k], x)) for k, x in now.items()}
         t, v, w, g = now["t"], now["v"], now["w"], now["g"]
         keep = max(0, min(int(np.searchsorted(t, t[-1] - self.look_s)), t.size - 1))
-        self.tail = {k: x[keep:] for k, x in now.items()}
+        self.tail = {k: x[keep:].copy() for k, x in now.items()}  # not a view of the chunk
         opens = np.flatnonzero(g[1:] & ~g[:-1]) + 1
         opens = opens[opens >= max(k0, 1)]
         if opens.size == 0:

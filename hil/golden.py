@@ -94,8 +94,9 @@ class GoldenStream:
         self.rows += n
         for k, parts in self._parts.items():
             x = np.asarray(c[k])[first::self.step]
-            parts.append(np.asarray(x, dtype=np.float64 if k == "t_s" else
-                                    np.int8 if k == "state" else np.float32))
+            # a copy, never a view: a view would keep the whole chunk alive
+            parts.append(np.array(x, dtype=np.float64 if k == "t_s" else
+                                  np.int8 if k == "state" else np.float32))
 
     def _release(self) -> None:
         held, self._held, self._held_rows = self._held, [], 0

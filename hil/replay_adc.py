@@ -11,7 +11,7 @@ the controller's stale-sample check sees the age grow.
 from __future__ import annotations
 
 import bisect
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -103,4 +103,52 @@ class ReplayAdc(AdcSource):
         return self._cached
 
 
-__all__ = ["ReplayAdc", "sample_times_ns"]
+class BlockReplayAdc(AdcSource):
+    """A :class:`ReplayAdc` over samples that arrive in blocks (``(t_ns, values,
+    frozen)``, in time order, e.g. :class:`hil.stimulus.StreamedStimulus`): the same
+    samples served at the same reads, with one block in memory. Reads go forward in
+    time (the controller's); a frozen stretch at a block's start keeps serving the
+    previous block's newest sample.
+
+    Raises:
+        ValueError: a block is malformed (as :class:`ReplayAdc`), or a read goes back
+            before the current block.
+    """
+
+    def __init__(self, channels: Sequence[str],
+                 blocks: Iterable[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
+        self.channels = tuple(channels)
+        self._blocks = iter(blocks)
+        self._cur: ReplayAdc | None = None
+        self._cur_t = (0, 0)  # first and last sample time of the current block
+        self._carry: AdcSample | None = None  # the newest unfrozen sample before it
+        self._next = self._load()
+
+    def _load(self) -> tuple[ReplayAdc, tuple[int, int]] | None:
+        got = next(self._blocks, None)
+        if got is None:
+            return None
+        t, values, frozen = got
+        if len(t) == 0:
+            return self._load()
+        return ReplayAdc(self.channels, t, values, frozen), (int(t[0]), int(t[-1]))
+
+    def read(self, now_ns: int) -> AdcSample | None:
+        """The newest (unfrozen) sample taken at or before ``now_ns``, or None."""
+        while self._next is not None and self._next[1][0] <= now_ns:
+            if self._cur is not None:  # what the finished block leaves as the newest
+                last = self._cur.read(self._cur_t[1])
+                if last is not None:
+                    self._carry = last
+            self._cur, self._cur_t = self._next
+            self._next = self._load()
+        if self._cur is None:
+            return None
+        if now_ns < self._cur_t[0]:
+            raise ValueError(f"read at {now_ns} ns, before the current block "
+                             f"({self._cur_t[0]} ns): reads go forward in time")
+        got = self._cur.read(now_ns)
+        return self._carry if got is None else got
+
+
+__all__ = ["BlockReplayAdc", "ReplayAdc", "sample_times_ns"]

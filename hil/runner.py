@@ -37,11 +37,11 @@ from hil.closed_loop import ClosedLoopAdc
 from hil.golden import stream_digest
 from hil.interruption import raise_if_stopped, stop_requested, stopping
 from hil.judge import RunJudge, scenario_hash
-from hil.replay_adc import ReplayAdc
+from hil.replay_adc import BlockReplayAdc, ReplayAdc
 from hil.report import ScenarioResult
 from hil.rig import Rig, TimedAction
 from hil.signals import CsvSink, Event, Signals
-from hil.stimulus import build_stimulus, sweep_recordings
+from hil.stimulus import StreamedStimulus, build_stimulus, sweep_recordings
 
 if TYPE_CHECKING:  # the Rerun SDK is imported only when a trace is written (~half the
     # start-up of a CLI process that writes none)
@@ -269,7 +269,10 @@ def prepare_inputs(scn: sc.Scenario, vehicle: VehicleConfig, out_dir: Path,
         nominal = load_profile(nominal_profile_path(res.vehicle_path), vehicle)
         return profile, ClosedLoopAdc(vehicle, profile, res.rider, res.closed_loop, res.course,
                                       list(nominal.beta), rng_stim, res.interface), rng_sim
-    stim = build_stimulus(scn, vehicle, profile, rng_stim)
+    if res.recording is None:  # made block by block as the run reads it (bounded memory)
+        blocks = StreamedStimulus(scn, vehicle, profile, rng_stim)
+        return profile, BlockReplayAdc(vehicle.channels, blocks), rng_sim
+    stim = build_stimulus(scn, vehicle, profile, rng_stim)  # a recording is held whole
     adc = ReplayAdc(vehicle.channels, stim.t_ns, stim.values, stim.frozen)
     return profile, adc, rng_sim
 

@@ -35,7 +35,7 @@ class Spill:
 
     def append(self, x: np.ndarray) -> None:
         """Append the values of ``x`` (converted to the spill's dtype)."""
-        x = np.ascontiguousarray(x, dtype=self.dtype)
+        x = np.array(x, dtype=self.dtype)  # a copy: never a view of a caller's chunk
         if x.size == 0:
             return
         self.n += x.size

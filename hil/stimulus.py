@@ -32,7 +32,7 @@ recordings from the same rider model.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -169,10 +169,16 @@ def _thumbs(scn: Scenario, t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def apply_sensor_faults(scn: Scenario, vehicle: VehicleConfig, t_ns: np.ndarray,
-                        values: np.ndarray, frozen: np.ndarray) -> None:
-    """Apply the scenario's sensor faults in place (in file order)."""
+                        values: np.ndarray, frozen: np.ndarray, *,
+                        stuck: dict[int, float] | None = None) -> None:
+    """Apply the scenario's sensor faults in place (in file order).
+
+    ``t_ns`` may be one block of the run's samples (:class:`StreamedStimulus`):
+    ``stuck`` then carries each ``sensor_stuck`` fault's held value (fault index ->
+    value) from the block holding the fault's first sample to the later ones."""
     adc = vehicle.adc
-    for f in scn.sensor_faults:
+    held = {} if stuck is None else stuck
+    for k, f in enumerate(scn.sensor_faults):
         sl = _span(t_ns, f.t_s, f.until_s)
         if sl.start >= sl.stop:
             continue
@@ -181,12 +187,33 @@ def apply_sensor_faults(scn: Scenario, vehicle: VehicleConfig, t_ns: np.ndarray,
             continue
         c = vehicle.channel_index(f.channel)
         if isinstance(f, SensorStuck):
-            values[sl, c] = values[sl.start, c]
+            if k not in held:  # this block holds the window's first sample
+                held[k] = float(values[sl.start, c])
+            values[sl, c] = held[k]
         elif isinstance(f, SensorNan):
             values[sl, c] = np.nan
         elif isinstance(f, SensorOutOfRange):
             default = adc.max_value + 0.1 * (adc.max_value - adc.min_value)
             values[sl, c] = default if f.value is None else f.value
+
+
+def _rider_values(scenario: Scenario, vehicle: VehicleConfig, profile: RiderProfile,
+                  model: RiderModel, t_ns: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(values, cop, pressure, thumb left, thumb right) of the rider model at these
+    sample times (the whole run or one block of it, in order: the model's noise
+    draws go on where the last block stopped)."""
+    tl, tr = _thumbs(scenario, t_ns)
+    segs = scenario.input or []
+    cop, prs = timeline(segs, t_ns, profile.beta)
+    values = np.asarray(model.channels(cop, prs, tl, tr), dtype=np.float64)
+    for i, seg in enumerate(segs):
+        if seg.channels:
+            end = segs[i + 1].t_s if i + 1 < len(segs) else None
+            sl = _span(t_ns, seg.t_s, end)
+            for name, v in seg.channels.items():
+                values[sl, vehicle.channel_index(name)] = v
+    return values, cop, prs, tl, tr
 
 
 def build_stimulus(scenario: Scenario, vehicle: VehicleConfig, profile: RiderProfile,
@@ -202,9 +229,9 @@ def build_stimulus(scenario: Scenario, vehicle: VehicleConfig, profile: RiderPro
     """
     t_ns = sample_times_ns(scenario.duration_s, vehicle.intent.rate_hz)
     n = len(t_ns)
-    tl, tr = _thumbs(scenario, t_ns)
     rec = scenario.resolved.recording
     if rec is not None:
+        tl, tr = _thumbs(scenario, t_ns)
         values, fresh = replay_values(rec, t_ns, vehicle.intent.rate_hz,
                                       resample=scenario.replay_timing == "resample",
                                       file=scenario.resolved.replay_path or "recording")
@@ -212,19 +239,50 @@ def build_stimulus(scenario: Scenario, vehicle: VehicleConfig, profile: RiderPro
         prs = np.full(n, np.nan)
     else:
         fresh = None
-        segs = scenario.input or []
-        cop, prs = timeline(segs, t_ns, profile.beta)
         model = RiderModel(vehicle, scenario.resolved.rider, rng, p_max=profile.p_max)
-        values = np.asarray(model.channels(cop, prs, tl, tr), dtype=np.float64)
-        for i, seg in enumerate(segs):
-            if seg.channels:
-                end = segs[i + 1].t_s if i + 1 < len(segs) else None
-                sl = _span(t_ns, seg.t_s, end)
-                for name, v in seg.channels.items():
-                    values[sl, vehicle.channel_index(name)] = v
+        values, cop, prs, tl, tr = _rider_values(scenario, vehicle, profile, model, t_ns)
     frozen = np.zeros(n, dtype=bool) if fresh is None else ~fresh  # a row once, at its tick
     apply_sensor_faults(scenario, vehicle, t_ns, values, frozen)
     return Stimulus(t_ns, values, frozen, cop, prs, tl, tr, tuple(vehicle.channels))
+
+
+#: ADC samples generated at a time by :class:`StreamedStimulus` (55 s at 150 Hz)
+STIM_BLOCK = 8192
+
+
+class StreamedStimulus:
+    """The same samples as :func:`build_stimulus` for a rider-model scenario (not a
+    replay recording, which is held whole), made block by block as the run reads
+    forward, so a long run holds :data:`STIM_BLOCK` samples, not all of them
+    (docs/memory.md). Iterating gives ``(t_ns, values, frozen)`` per block, in order.
+
+    Raises:
+        ConfigError: the scenario's rider is unknown or bad.
+    """
+
+    def __init__(self, scenario: Scenario, vehicle: VehicleConfig, profile: RiderProfile,
+                 rng: np.random.Generator, block: int = STIM_BLOCK) -> None:
+        if scenario.resolved.recording is not None:
+            raise ValueError("a replay recording is not streamed (use build_stimulus)")
+        self.scenario, self.vehicle, self.profile = scenario, vehicle, profile
+        self.model = RiderModel(vehicle, scenario.resolved.rider, rng, p_max=profile.p_max)
+        dur_ns = round(scenario.duration_s * NS_PER_S)
+        rate = vehicle.intent.rate_hz
+        self.n = -(-dur_ns * rate // NS_PER_S)  # as sample_times_ns
+        self.block = block
+        self._stuck: dict[int, float] = {}
+
+    def __iter__(self) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        rate = self.vehicle.intent.rate_hz
+        for k0 in range(0, self.n, self.block):
+            k = np.arange(k0, min(k0 + self.block, self.n), dtype=np.int64)
+            t_ns = (k * NS_PER_S) // rate
+            values = _rider_values(self.scenario, self.vehicle, self.profile, self.model,
+                                   t_ns)[0]
+            frozen = np.zeros(len(t_ns), dtype=bool)
+            apply_sensor_faults(self.scenario, self.vehicle, t_ns, values, frozen,
+                                stuck=self._stuck)
+            yield t_ns, values, frozen
 
 
 def sweep_recordings(vehicle: VehicleConfig, profile: RiderProfile,
@@ -259,6 +317,6 @@ def sweep_recordings(vehicle: VehicleConfig, profile: RiderProfile,
 
 
 __all__ = [
-    "SWEEP_POSTURES", "Stimulus", "apply_sensor_faults", "build_stimulus", "posture_cop",
+    "STIM_BLOCK", "SWEEP_POSTURES", "StreamedStimulus", "Stimulus", "apply_sensor_faults", "build_stimulus", "posture_cop",
     "sample_times_ns", "sweep_recordings", "timeline",
 ]

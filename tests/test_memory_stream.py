@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import can
+import pytest
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -226,3 +227,31 @@ def test_frame_stats_spilled_anywhere_count_the_same_windows(msgs: list[tuple[fl
     if wa is not None and wb is not None:
         assert wa[0] == wb[0] and wa[1].tobytes() == wb[1].tobytes()
         assert {k: v.tolist() for k, v in wa[2].items()} == {k: v.tolist() for k, v in wb[2].items()}
+
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+@pytest.mark.parametrize("name", ["faults/sensor_stuck.yaml", "faults/sensor_stale.yaml",
+                                  "postures/raw_channels.yaml"])
+@settings(max_examples=4, deadline=None)
+@given(block=st.integers(5, 700), seed=st.integers(0, 2**32 - 1))
+def test_a_streamed_stimulus_serves_the_samples_of_the_whole_one(name: str, block: int,
+                                                                 seed: int) -> None:
+    from hil import scenario as sc
+    from hil.replay_adc import BlockReplayAdc, ReplayAdc
+    from hil.stimulus import StreamedStimulus, build_stimulus
+    scn = sc.load_scenario(SCENARIOS / name)
+    res = scn.resolved
+    assert res.profile is not None
+    whole = build_stimulus(scn, res.vehicle, res.profile, np.random.default_rng(seed))
+    parts = list(StreamedStimulus(scn, res.vehicle, res.profile, np.random.default_rng(seed),
+                                  block=block))
+    for k, arr in enumerate((whole.t_ns, whole.values, whole.frozen)):
+        assert np.concatenate([p[k] for p in parts]).tobytes() == arr.tobytes()
+    a = ReplayAdc(res.vehicle.channels, whole.t_ns, whole.values, whole.frozen)
+    b = BlockReplayAdc(res.vehicle.channels, parts)
+    for now in range(0, round(scn.duration_s * 1e9), 2_000_000):  # every motion tick
+        x, y = a.read(now), b.read(now)
+        assert (x is None and y is None) or (x is not None and y is not None and (
+            x.t_ns, repr(x.values)) == (y.t_ns, repr(y.values))), now
