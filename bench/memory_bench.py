@@ -4,8 +4,8 @@ Runs the benchmark drive (``bench/scenario_gen.py``) at each length in a fresh
 child process (``hil run --no-trace --can-log none``) and reports the child's
 peak resident set size (``ru_maxrss``), MB, and the growth from the shortest.
 The goal of bounded memory is peak RSS within 30 MB across 60 s, 600 s and
-3,600 s; today's figure is what this prints (the signal table is still held in
-memory: see docs/strict_input.md and the issue).
+3,600 s; docs/memory.md has the figures (142.8 / 145.8 / 150.0 MB) and how the
+table streams.
 
     .venv/bin/python -m bench.memory_bench 60 600 [3600]
 """
