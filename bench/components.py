@@ -34,8 +34,8 @@ from firmware_bridge.can.log import CanLog
 from firmware_bridge.controller import Controller
 from hil import runner
 from hil.drive_sim import DriveSimPair
-from hil.rig import Rig
 from hil.judge import RunJudge
+from hil.rig import Rig
 from hil.signals import CsvSink, SignalRecorder
 from hil.trace_rerun import TraceWriter
 

@@ -87,8 +87,8 @@ def soak(duration_s: float, every_s: float) -> dict[str, Any]:
 
 
 def _table(res: dict[str, Any]) -> str:
-    lines = [f"soak {res['duration_s']:g} s simulated: {res['verdict']}, "
-             f"{res['wall_s']} s wall, real-time factor {res['real_time_factor']}",
+    lines = [(f"soak {res['duration_s']:g} s simulated: {res['verdict']}, "
+              f"{res['wall_s']} s wall, real-time factor {res['real_time_factor']}"),
              f"peak RSS {res['peak_rss_mb']} MB, at the end {res['rss_end_mb']} MB",
              "outputs: " + ", ".join(f"{k} {v} MB" for k, v in res["outputs_mb"].items()),
              f"{'wall s':>8} {'sim s':>8} {'RSS MB':>8}"]

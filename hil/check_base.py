@@ -10,6 +10,7 @@ exactly what the whole-column computation gives, whatever the chunk boundaries
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -137,7 +138,7 @@ class ArgMin:
     @property
     def is_nan(self) -> bool:
         v = self.value
-        return v is not None and v != v
+        return v is not None and math.isnan(v)
 
     def offer(self, values: np.ndarray, payload: Callable[[int], Any]) -> None:
         """Offer a block of values (in order); ``payload(i)`` describes element ``i``."""
@@ -145,7 +146,7 @@ class ArgMin:
             return
         i = int(np.argmin(values))
         v = float(values[i])
-        if self.value is None or v != v or v < self.value:
+        if self.value is None or math.isnan(v) or v < self.value:
             self.value, self.payload = v, payload(i)
 
 
@@ -214,22 +215,22 @@ class Latency:
             al = np.array([w[1] for w in self._waiting])
             deadline = t0 + al + TIME_EPS
             assert self._t_end is not None
-            margin = np.where(self._t_end <= deadline, np.inf, deadline - np.inf)
-            self._best.offer(margin, lambda i: (float(t0[i]), np.inf, float(al[i]), False))
+            ends = np.where(self._t_end <= deadline, np.inf, deadline - np.inf)
+            self._best.offer(ends, lambda i: (float(t0[i]), np.inf, float(al[i]), False))
             self._waiting = []
         margin = self._best.value
-        t0, lat, bound, done = self._best.payload
+        t_start, lat, bound, done = self._best.payload
         assert margin is not None
         if margin < 0:
             got = f"done after {fmt(lat)} s" if done else "not done by the end"
-            msg = f"{what} at t = {fmt(t0)} s: {got}, bound {fmt(bound)} s"
-            return CheckResult(name, "fail", msg, t0, lat if done else None, bound)
+            msg = f"{what} at t = {fmt(t_start)} s: {got}, bound {fmt(bound)} s"
+            return CheckResult(name, "fail", msg, t_start, lat if done else None, bound)
         if np.isinf(margin):
             msg = f"{self.n} {what}(s); each in time or the run ended first"
-            return CheckResult(name, "pass", msg, t0, None, bound)
+            return CheckResult(name, "pass", msg, t_start, None, bound)
         msg = (f"{self.n} {what}(s) in time; slowest {fmt(lat)} s of {fmt(bound)} s at "
-               f"t = {fmt(t0)} s")
-        return CheckResult(name, "pass", msg, t0, lat, bound)
+               f"t = {fmt(t_start)} s")
+        return CheckResult(name, "pass", msg, t_start, lat, bound)
 
 
 __all__ = ["CMD_EPS", "NS_PER_S", "TIME_EPS", "ArgMin", "CheckContext", "CheckResult",

@@ -62,7 +62,7 @@ needs the injection times (``CheckContext.faults_known``).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -227,8 +227,7 @@ class AccelRule(Rule):
             a = np.where(pair_emerg, a_e, a_n)
             margin = a * dt + CMD_EPS - d
             self.bad[name] += int(np.count_nonzero(~(margin >= 0)))
-            self.best[name].offer(margin, lambda i, d=d, a=a, dt=dt, t=t: (
-                float(d[i] / dt[i]), float(a[i]), float(t[i + 1])))
+            self.best[name].offer(margin, _accel_at(d, a, dt, t))
 
     def results(self, events: Sequence[Event]) -> list[CheckResult]:
         if self.n < 2:
@@ -245,6 +244,12 @@ class AccelRule(Rule):
                        f"t = {_f(ti)} s")
                 out.append(CheckResult(name, "pass", msg, ti, acc, bound))
         return out
+
+
+def _accel_at(d: np.ndarray, a: np.ndarray, dt: np.ndarray, t: np.ndarray
+              ) -> Callable[[int], tuple[float, float, float]]:
+    """The evidence of tick pair ``i``: |Δ|/Δt, the bound in force, the pair's time."""
+    return lambda i: (float(d[i] / dt[i]), float(a[i]), float(t[i + 1]))
 
 
 class GateRefRule(Rule):
@@ -737,8 +742,8 @@ class CheckStream:
             for r in self._rules:
                 r.ctx = ctx
         out: list[CheckResult] = []
-        for _, r in self._plan:
-            out.extend(r.results(events) if isinstance(r, Rule) else r)
+        for _, item in self._plan:
+            out.extend(item.results(events) if isinstance(item, Rule) else item)
         return out
 
 

@@ -227,9 +227,10 @@ class _Bounds(_Eval):
                 f"{e.signal} = {_fmt(xi)} not {rng} at t = {_fmt(ti)} s (worst; first at "
                 f"t = {_fmt(self.first_bad)} s, {self.bad} rows in {win})",
                 ti, xi, float(bound))
-        return CheckResult(e.name, "pass",
-                           f"{e.signal} {rng} in {win}; worst margin {_fmt(self.worst.value)}",
-                           ti, xi, float(bound))  # type: ignore[arg-type]
+        worst = self.worst.value
+        assert worst is not None
+        return CheckResult(e.name, "pass", f"{e.signal} {rng} in {win}; worst margin {_fmt(worst)}",
+                           ti, xi, float(bound))
 
 
 class _StateAt(_Eval):

@@ -30,6 +30,7 @@ whole-array form's.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
@@ -119,9 +120,9 @@ def _max_nan(m: float | None, x: np.ndarray) -> float | None:
     if x.size == 0:
         return m
     cm = float(np.abs(x).max())
-    if m is None or cm != cm:
+    if m is None or math.isnan(cm):
         return cm
-    return m if m != m or m >= cm else cm
+    return m if math.isnan(m) or m >= cm else cm
 
 
 class MetricsStream:
@@ -144,6 +145,7 @@ class MetricsStream:
         self.max_w: float | None = None
         self.last: tuple[float, float, float, float, float, float] | None = None
         self.jerk, self.flu, self.dist = Spill(), Spill(), Spill()
+        self._last_lam = np.empty((0, 2))  # Λ of the last row fed
 
     def feed(self, c: Mapping[str, np.ndarray]) -> None:
         """The next rows of the table (``{column: array}``)."""

@@ -36,7 +36,7 @@ from hil.checks import CheckResult, InjectedFault
 from hil.closed_loop import ClosedLoopAdc
 from hil.golden import stream_digest
 from hil.interruption import raise_if_stopped, stop_requested, stopping
-from hil.judge import RunJudge, scenario_hash
+from hil.judge import RunJudge
 from hil.replay_adc import BlockReplayAdc, ReplayAdc
 from hil.report import ScenarioResult
 from hil.rig import Rig, TimedAction

@@ -266,15 +266,19 @@ class SignalRecorder:
 
     def _chunk_full(self) -> None:
         block, cols = self._columns(self._flushed, self._chunk_rows)
+        # on_chunk has always seen whole chunks: the rows flush() gave it come again
+        whole = cols if self._flushed == 0 or self.on_chunk is None else self._columns(
+            0, self._chunk_rows)[1]
         if self._keep:
             self._chunks.append(block)
+        # the buffer is reused (no allocation per chunk), and reset before the sinks run:
+        # a sink that raises never gets these rows again from flush()
+        self._done_rows += self._chunk_rows
+        self._i = self._flushed = 0
         for sink in self._sinks:
             sink(cols)
         if self.on_chunk is not None:
-            # on_chunk has always seen whole chunks: the rows flush() gave it come again
-            self.on_chunk(cols if self._flushed == 0 else self._columns(0, self._chunk_rows)[1])
-        self._done_rows += self._chunk_rows
-        self._i = self._flushed = 0  # the buffer is reused: no allocation per chunk
+            self.on_chunk(whole)
 
     def flush(self) -> None:
         """Hand the rows recorded since the last chunk to the sinks (not to ``on_chunk``,

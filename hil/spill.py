@@ -42,7 +42,8 @@ class Spill:
         if self._file is None:
             self._mem.append(x)
             if self.n > SPILL_ITEMS:
-                self._file = tempfile.TemporaryFile(prefix="qolo-spill-")
+                # open for the spill's life (closed by close(), or with the process)
+                self._file = tempfile.TemporaryFile(prefix="qolo-spill-")  # noqa: SIM115
                 for part in self._mem:
                     self._file.write(part.tobytes())
                 self._mem = []

@@ -317,6 +317,14 @@ def sweep_recordings(vehicle: VehicleConfig, profile: RiderProfile,
 
 
 __all__ = [
-    "STIM_BLOCK", "SWEEP_POSTURES", "StreamedStimulus", "Stimulus", "apply_sensor_faults", "build_stimulus", "posture_cop",
-    "sample_times_ns", "sweep_recordings", "timeline",
+    "STIM_BLOCK",
+    "SWEEP_POSTURES",
+    "Stimulus",
+    "StreamedStimulus",
+    "apply_sensor_faults",
+    "build_stimulus",
+    "posture_cop",
+    "sample_times_ns",
+    "sweep_recordings",
+    "timeline",
 ]

@@ -10,11 +10,12 @@ look-back window of the gate, the pairs of the metrics) are all exercised.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import can
-import pytest
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -74,7 +75,7 @@ def cuts(draw: st.DrawFn, n: int) -> list[int]:
 
 def chunks(sig: Signals, bounds: list[int]) -> list[dict[str, np.ndarray]]:
     return [{k: v[lo:hi] for k, v in sig.columns.items()}
-            for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
+            for lo, hi in itertools.pairwise(bounds)]
 
 
 def _same(a: object, b: object) -> None:
