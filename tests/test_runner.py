@@ -120,14 +120,14 @@ def test_a_crashing_scenario_is_an_error_and_the_suite_goes_on(
     write(folder, "a_first", seed=1)
     write(folder, "b_crash", seed=2)
     write(folder, "c_last", seed=3)
-    real = runner.build_stimulus
+    real = runner.StreamedStimulus  # the rider's stimulus, made as the run reads it
 
     def boom(scn: Any, *args: Any, **kw: Any) -> Any:
         if scn.name == "b_crash":
             raise ZeroDivisionError("injected crash inside run_scenario")
         return real(scn, *args, **kw)
 
-    monkeypatch.setattr(runner, "build_stimulus", boom)
+    monkeypatch.setattr(runner, "StreamedStimulus", boom)
     out = tmp_path / "out"
     code = main(["run", str(folder), "--out", str(out), "--no-trace", "-q"])
     assert code == 1
