@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -335,37 +336,44 @@ def _end_checks(monitor: Monitor, run_s: float,
                           f" s); scenario ended at {run_s:.3f} s", fault_t_s)], ended
 
 
-def run_bench(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions) -> BenchOutcome:
-    """Run the scenarios in order until done, interrupted (SIGINT/SIGTERM) or aborted
-    (a drive did not come up, the bus failed to open, an exception)."""
+#: one scenario of a bench session: (result, bench record, why the session must stop or None)
+RunOne = Callable[[SuiteEntry, Path, BenchOptions, StopRequest],
+                  tuple[ScenarioResult, dict[str, Any], str | None]]
+
+
+def run_session(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions, run_one: RunOne,
+                *, abort_on: tuple[type[BaseException], ...] = (CanLinkError,),
+                crash_note: str = "the drives were stopped") -> BenchOutcome:
+    """Run the scenarios in order with ``run_one`` until done, interrupted (SIGINT/SIGTERM)
+    or aborted (an ``abort_on`` error, a reason ``run_one`` returns, an exception).
+    Every scenario that did not run is reported as such: a session is OK only when
+    every scenario ran. ``crash_note`` says in the record what happened to the drives."""
     out = BenchOutcome()
     with StopRequest().installed() as stop:
         for e in entries:
             if stop.requested:
                 out.interrupted = True
                 break
+            name = e.scenario.name or e.path.stem
             try:
-                res, bench, abort = run_bench_scenario(e, out_dir / e.out_name, opts, stop)
+                res, bench, abort = run_one(e, out_dir / e.out_name, opts, stop)
             except KeyboardInterrupt:
                 out.interrupted = True
-                out.results.append(ScenarioResult(name=e.scenario.name or e.path.stem,
-                                                  file=str(e.path), verdict="error",
+                out.results.append(ScenarioResult(name=name, file=str(e.path), verdict="error",
                                                   error="interrupted twice: stopped at once"))
                 out.benches.append({"ended": {"reason": "interrupted at once"}})
                 break
-            except CanLinkError as err:
+            except abort_on as err:
                 out.aborted = str(err)
-                out.results.append(ScenarioResult(name=e.scenario.name or e.path.stem,
-                                                  file=str(e.path), verdict="error",
+                out.results.append(ScenarioResult(name=name, file=str(e.path), verdict="error",
                                                   expected_verdict=e.scenario.expected_verdict,
                                                   error=f"session aborted: {err}"))
                 out.benches.append({"ended": {"reason": "aborted"}})
                 break
-            except Exception:  # noqa: BLE001 - the drives were stopped; report, then stop
-                out.results.append(ScenarioResult(name=e.scenario.name or e.path.stem,
-                                                  file=str(e.path), verdict="error",
+            except Exception:  # noqa: BLE001 - a crash ends the session, reported
+                out.results.append(ScenarioResult(name=name, file=str(e.path), verdict="error",
                                                   error=traceback.format_exc()))
-                out.benches.append({"ended": {"reason": "exception"}})
+                out.benches.append({"ended": {"reason": "exception", "note": crash_note}})
                 out.aborted = "exception: " + traceback.format_exc().strip().splitlines()[-1]
                 break
             out.results.append(res)
@@ -378,13 +386,19 @@ def run_bench(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions) -> B
                 break
     why = (f"not run: the session was aborted ({out.aborted})" if out.aborted is not None
            else "not run: the session was interrupted")
-    for e in entries[len(out.results):]:  # a session is OK only when every scenario ran
+    for e in entries[len(out.results):]:
         out.results.append(interrupted_result(e.scenario.name or e.path.stem, e.path,
                                               e.scenario.expected_verdict, why))
         out.benches.append({"ended": {"reason": "not run"}})
     return out
 
 
+def run_bench(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions) -> BenchOutcome:
+    """Run the scenarios in order until done, interrupted (SIGINT/SIGTERM) or aborted
+    (a drive did not come up, the bus failed to open, an exception)."""
+    return run_session(entries, out_dir, opts, run_bench_scenario)
+
+
 __all__ = ["DEFAULT_LIMITS_SCALE", "BenchOptions", "BenchOutcome", "Monitor", "SlackGc",
-           "StopRequest", "gc_paused", "run_bench", "run_bench_scenario", "scaled_vehicle",
+           "StopRequest", "gc_paused", "run_bench", "run_bench_scenario", "run_session", "scaled_vehicle",
            "start_drives", "stop_and_confirm"]

@@ -32,7 +32,6 @@ from __future__ import annotations
 import contextlib
 import json
 import time
-import traceback
 from pathlib import Path
 from typing import Any
 
@@ -44,10 +43,9 @@ from firmware_bridge.config import VehicleConfig
 from firmware_bridge.errors import CanLinkError, QoloError
 from firmware_bridge.rt import StopRequest
 from hil import bench_checks as bc
-from hil.bench import BenchOptions, BenchOutcome
+from hil.bench import BenchOptions, BenchOutcome, run_session
 from hil.bus_observer import DriveTraffic, drive_traffic
 from hil.checks import CheckResult
-from hil.interruption import interrupted_result
 from hil.process_dut import (
     DutSetup,
     ObservedRun,
@@ -227,45 +225,9 @@ def run_bench_process(entries: list[SuiteEntry], out_dir: Path,
                       opts: BenchOptions) -> BenchOutcome:
     """The scenarios in order until done, interrupted (SIGINT/SIGTERM: the program gets
     SIGTERM, its controlled stop) or aborted (the program exited non-zero)."""
-    out = BenchOutcome()
-    with StopRequest().installed() as stop:
-        for e in entries:
-            if stop.requested:
-                out.interrupted = True
-                break
-            try:
-                res, bench, abort = run_bench_process_scenario(e, out_dir / e.out_name, opts,
-                                                               stop)
-            except (CanLinkError, QoloError) as err:
-                out.aborted = str(err)
-                out.results.append(ScenarioResult(name=e.scenario.name or e.path.stem,
-                                                  file=str(e.path), verdict="error",
-                                                  expected_verdict=e.scenario.expected_verdict,
-                                                  error=f"session aborted: {err}"))
-                out.benches.append({"ended": {"reason": "aborted"}})
-                break
-            except Exception:  # noqa: BLE001 - the program got SIGTERM/SIGKILL; report
-                out.results.append(ScenarioResult(name=e.scenario.name or e.path.stem,
-                                                  file=str(e.path), verdict="error",
-                                                  error=traceback.format_exc()))
-                out.benches.append({"ended": {"reason": "exception"}})
-                out.aborted = "exception: " + traceback.format_exc().strip().splitlines()[-1]
-                break
-            out.results.append(res)
-            out.benches.append(bench)
-            if stop.requested:
-                out.interrupted = True
-                break
-            if abort is not None:
-                out.aborted = abort
-                break
-    why = (f"not run: the session was aborted ({out.aborted})" if out.aborted is not None
-           else "not run: the session was interrupted")
-    for e in entries[len(out.results):]:
-        out.results.append(interrupted_result(e.scenario.name or e.path.stem, e.path,
-                                              e.scenario.expected_verdict, why))
-        out.benches.append({"ended": {"reason": "not run"}})
-    return out
+    return run_session(entries, out_dir, opts, run_bench_process_scenario,
+                       abort_on=(CanLinkError, QoloError),
+                       crash_note="the program got SIGTERM, then SIGKILL")
 
 
 __all__ = ["run_bench_process", "run_bench_process_scenario", "startup_checks",
