@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from hil.checks import CheckResult
+from hil.negative import observed_failures
 
 ScenarioVerdict = Literal["pass", "fail", "error", "interrupted"]
 Expected = Literal["pass", "fail"]
@@ -88,8 +89,8 @@ class ScenarioResult:
         failed); both empty when exactly the expected ones failed."""
         if self.expected_failures is None:
             return (), ()
-        failed = {c.name for c in self.failures}
         want = set(self.expected_failures)
+        failed = observed_failures((c.name for c in self.failures), self.faults, want)
         return tuple(sorted(want - failed)), tuple(sorted(failed - want))
 
     @property

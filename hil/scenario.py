@@ -57,7 +57,7 @@ from hil.drive_sim import (
     axis_error_bits,
 )
 from hil.expectations import Expectation, expectation_signals
-from hil.negative import ALWAYS_ON_CHECKS, check_name
+from hil.negative import ALWAYS_ON_CHECKS, FAULT_CAUSES, check_name, is_cause
 from hil.replay_timing import check_replay_timing
 from hil.rider import RiderSpec, load_rider
 from hil.signals import column_names
@@ -315,8 +315,9 @@ class Scenario(_Strict):
     expected_verdict: Literal["pass", "fail"] = "pass"
     expect_failures: list[Name] | None = Field(
         None, min_length=1, max_length=MAX_CHECKS,
-        description="a negative scenario: the checks that must fail, exactly (expectation "
-        "names, always-on check names such as speed.v_max, or golden)")
+        description="a negative scenario: what must fail, exactly (expectation "
+        "names, always-on check names such as speed.v_max, golden, or fault causes "
+        "such as cause:can_send_failed)")
     golden: Literal["none"] | None = Field(
         None, description="none: this scenario has no golden reference (otherwise a "
         "missing reference is an error)")
@@ -567,7 +568,7 @@ def _check_expect_failures(scn: Scenario) -> None:
     """A negative scenario names what must fail; every name is a check of this run."""
     if scn.expected_verdict == "fail" and scn.expect_failures is None:
         raise _Bad(("expected_verdict",), "a negative scenario names what must fail: "
-                   "expect_failures: [expectation names or always-on checks]", "fail")
+                   "expect_failures: [expectation names, always-on checks or fault causes]", "fail")
     if scn.expected_verdict == "pass" and scn.expect_failures is not None:
         raise _Bad(("expected_verdict",), "expect_failures makes a negative scenario: "
                    "expected_verdict must be fail (or left out)", "pass")
@@ -575,6 +576,9 @@ def _check_expect_failures(scn: Scenario) -> None:
     seen: set[str] = set()
     for i, name in enumerate(scn.expect_failures or ()):
         check = check_name(name, own)
+        if check is None and is_cause(name):
+            raise _Bad(("expect_failures", i), "unknown fault cause: expected cause: and one "
+                       f"of {', '.join(FAULT_CAUSES)}", name)
         if check is None:
             raise _Bad(("expect_failures", i), "not a check of this scenario: expected "
                        f"one of its expectations ({', '.join(own) or 'none'}) or an "
@@ -584,6 +588,9 @@ def _check_expect_failures(scn: Scenario) -> None:
         if check == "golden" and scn.golden == "none":
             raise _Bad(("expect_failures", i), "golden: none has no golden check", name)
         seen.add(check)
+    if seen and all(is_cause(n) for n in seen):
+        raise _Bad(("expect_failures",), "fault causes only sharpen a negative scenario: "
+                   "name the checks that must fail too", list(scn.expect_failures or ()))
 
 
 def load_scenario(path: str | Path) -> Scenario:

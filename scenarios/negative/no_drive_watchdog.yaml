@@ -6,12 +6,13 @@ description: >-
   turning at the last command, and the measured-wheel expectation (wheels
   slow down within 1.5 s) fails. Proves that the drive-side watchdog is what
   stops a vehicle that lost its controller, and that the suite catches a drive
-  configured without it (the always-on checks judge the command only).
+  configured without it (the always-on checks judge the command only). The
+  latched fault must be the send failure and no other kind (cause:can_send_failed).
 vehicle: vehicles/qolo_no_drive_watchdog.yaml
 duration_s: 6
 seed: 71
 expected_verdict: fail
-expect_failures: ["wheels slow down by the drive watchdog"]   # exactly these
+expect_failures: ["wheels slow down by the drive watchdog", "cause:can_send_failed"]   # exactly these
 input:
   - {t_s: 0, posture: neutral}
   - {t_s: 1.5, posture: forward, ramp_s: 0.5}
