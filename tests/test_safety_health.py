@@ -186,3 +186,85 @@ def test_check_sample_duck_types_adc_sample() -> None:
     cause = make().check_sample(Sample(0, (math.nan,) * N), 0)
     assert cause is not None and (cause.kind, cause.subject) == (FaultKind.SENSOR_NAN, CHANNELS[0])
     assert str(cause).startswith(f"sensor nan: {CHANNELS[0]}")
+
+
+# Each cause in full (kind, subject, value, bound, unit, detail): what report.json,
+# the trace and the status frame carry, and the one line a technician reads.
+K = FaultKind
+MS = 1_000_000
+
+
+def _at(ch: int, x: float) -> list[float]:
+    values = list(healthy(0))
+    values[ch] = x
+    return values
+
+
+@pytest.mark.parametrize(("values", "t_ns", "now_ns", "want"), [
+    (None, None, 0, FaultCause(K.SENSOR_NO_SAMPLE, "adc", detail="no ADC sample")),
+    (None, 5, 5, FaultCause(K.SENSOR_NO_SAMPLE, "adc", detail="no ADC sample")),
+    (healthy(0), None, 5, FaultCause(K.SENSOR_NO_SAMPLE, "adc", detail="no ADC sample")),
+    (healthy(0), 3 * MS, 2 * MS, FaultCause(K.SENSOR_TIMING, "adc", -0.001, 0.0, "s",
+                                            "ADC sample from the future (1000000 ns ahead "
+                                            "of now)")),
+    (healthy(0), 0, 25 * MS, FaultCause(K.SENSOR_STALE, "adc", 0.025, STALE_SAMPLE_S, "s",
+                                        "ADC sample stale")),
+    (healthy(0)[:3], 0, 0, FaultCause(K.SENSOR_CHANNEL_COUNT, "adc", 3.0, float(N), "count",
+                                      f"ADC sample has 3 values, expected {N}")),
+    (_at(1, math.nan), 0, 0, FaultCause(K.SENSOR_NAN, CHANNELS[1])),
+    (_at(1, -math.inf), 0, 0, FaultCause(K.SENSOR_INFINITE, CHANNELS[1], -math.inf, None, "mV")),
+    (_at(3, -0.5), 0, 0, FaultCause(K.SENSOR_OUT_OF_RANGE, CHANNELS[3], -0.5, ADC_MIN_MV, "mV",
+                                    "not in [0, 5000] mV")),
+    (_at(3, 5000.5), 0, 0, FaultCause(K.SENSOR_OUT_OF_RANGE, CHANNELS[3], 5000.5, ADC_MAX_MV,
+                                      "mV", "not in [0, 5000] mV")),
+    (_at(4, 4995.0), 0, 0, FaultCause(K.SENSOR_SATURATED, CHANNELS[4], 4995.0,
+                                      ADC_SATURATION_MV, "mV",
+                                      "at or above the saturation level 4990 mV")),
+], ids=["none", "no_values", "no_time", "future", "stale", "count", "nan", "inf", "below",
+        "above", "saturated"])
+def test_each_cause_in_full(values: list[float] | None, t_ns: int | None, now_ns: int,
+                            want: FaultCause) -> None:
+    assert make().check(values, t_ns, now_ns) == want
+
+
+def test_stuck_cause_in_full_counts_from_the_last_change() -> None:
+    h = make()
+    t0 = 7 * NS  # a stuck run that does not start at t = 0
+    for k in range(3 * INTENT_HZ):
+        t = t0 + tick(k)
+        values = list(healthy(k))
+        values[2] = 812.0 if k >= 10 else 800.0 + k  # its last change at tick 10
+        cause = h.check(values, t, t)
+        held_ns = tick(k) - tick(10)
+        if held_ns < round(STUCK_S * NS):
+            assert cause is None, k
+        else:
+            assert cause == FaultCause(K.SENSOR_STUCK, CHANNELS[2], held_ns / NS, STUCK_S, "s",
+                                       "stuck at 812 mV"), k
+            break
+    else:
+        raise AssertionError("never stuck")
+
+
+def test_stuck_history_stays_current_while_an_earlier_channel_fails() -> None:
+    """Channel 0 reads NaN for a while; channel 1 changes during that time, then holds:
+    it is stuck STUCK_S after its last change, not after the NaN ends."""
+    h = make()
+    change_k, nan_until_k = 30, 90
+    for k in range(4 * INTENT_HZ):
+        values = list(healthy(k))
+        values[1] = 1500.0 if k < change_k else 1600.0
+        if k < nan_until_k:
+            values[0] = math.nan
+        cause = h.check(values, tick(k), tick(k))
+        if k < nan_until_k:
+            assert cause is not None and cause.kind is K.SENSOR_NAN, k
+        elif tick(k) - tick(change_k) < round(STUCK_S * NS):
+            assert cause is None, k
+        else:
+            assert cause is not None and (cause.kind, cause.subject) == (K.SENSOR_STUCK,
+                                                                         CHANNELS[1]), k
+            assert tick(k - 1) - tick(change_k) < round(STUCK_S * NS)
+            break
+    else:
+        raise AssertionError("never stuck")

@@ -102,3 +102,28 @@ def test_armed_iff_neutral_held_since_reset(seq: list[tuple[float, int]], reset_
                 run_start = None
         assert il.update(p, t) == model
         assert il.armed == model
+
+
+def test_time_going_backwards_restarts_the_hold_but_a_repeated_tick_does_not() -> None:
+    half = HOLD_NS // 2
+    il = StartInterlock.from_config(VEHICLE)
+    assert not il.update(0.0, 0)
+    assert not il.update(0.0, half)
+    assert not il.update(0.0, half // 2)     # backwards: the hold restarts here...
+    assert not il.update(0.0, HOLD_NS)        # ...so the hold is not over at t = hold
+    assert il.update(0.0, HOLD_NS + HOLD_NS)  # counted from the first tick after it
+    il = StartInterlock.from_config(VEHICLE)
+    assert not il.update(0.0, 0)
+    assert not il.update(0.0, 0)              # the same tick time twice is not backwards
+    assert il.update(0.0, HOLD_NS)
+
+
+def test_a_tick_from_before_the_reset_does_not_start_the_hold() -> None:
+    """The hold starts at the first neutral update at or after the last reset."""
+    il = StartInterlock.from_config(VEHICLE)
+    t_reset = 10 * NS
+    il.reset(t_reset)
+    assert not il.update(0.0, t_reset - HOLD_NS // 2)  # older than the reset: ignored
+    assert not il.update(0.0, t_reset + HOLD_NS // 2)  # the hold starts here
+    assert not il.update(0.0, t_reset + HOLD_NS - 1)
+    assert il.update(0.0, t_reset + HOLD_NS // 2 + HOLD_NS)
