@@ -29,14 +29,25 @@ MODULES.update({f"safety.{m}": f"firmware_bridge.safety.{m}.*" for m in SAFETY})
 _LINE = re.compile(r"^\s+(\S+): (.+)$")
 
 
+#: --own-tests: each module's file(s) and its own unit tests only (a survivor here may be
+#: killed by another module's tests in the full selection: the conservative direction)
+OWN_TESTS = {
+    "intent": (("firmware_bridge/intent.py",), ("tests/test_intent.py",)),
+    "kinematics": (("firmware_bridge/kinematics.py",), ("tests/test_kinematics.py",)),
+    "controller": (("firmware_bridge/controller.py",), ("tests/test_controller.py",)),
+    "safety": (("firmware_bridge/safety/*",),
+               tuple(f"tests/test_safety_{m}.py" for m in SAFETY)),
+}
+OWN_TESTS.update({f"safety.{m}": ((f"firmware_bridge/safety/{m}.py",),
+                                  (f"tests/test_safety_{m}.py",)) for m in SAFETY})
 #: the CI smoke: one small module on its own tests, in a scratch copy (about a minute)
 SMOKE_MODULE = "kinematics"
-SMOKE_TESTS = ("tests/test_kinematics.py",)
+SMOKE_TESTS = OWN_TESTS[SMOKE_MODULE][1]
 SMOKE_MIN_SCORE = 0.9
-_SMOKE_CONFIG = """\
+_SCRATCH_CONFIG = """\
 [tool.mutmut]
 source_paths = ["firmware_bridge"]
-only_mutate = ["firmware_bridge/kinematics.py"]
+only_mutate = {files}
 pytest_add_cli_args_test_selection = {tests}
 pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x"]
 """
@@ -47,17 +58,20 @@ def _mutmut(*args: str, cwd: str | None = None) -> subprocess.CompletedProcess[s
                           capture_output=True, check=False, cwd=cwd)
 
 
-def _smoke_dir() -> str:
-    """A scratch copy of firmware_bridge and the smoke's tests with its own config."""
+def _scratch_dir(module: str) -> str:
+    """A scratch copy of firmware_bridge and the module's own tests, with a config that
+    mutates only that module and runs only those tests."""
+    files, tests = OWN_TESTS[module]
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    tmp = tempfile.mkdtemp(prefix="qolo-mutation-smoke-")
+    tmp = tempfile.mkdtemp(prefix="qolo-mutation-")
     shutil.copytree(os.path.join(root, "firmware_bridge"), os.path.join(tmp, "firmware_bridge"),
                     ignore=shutil.ignore_patterns("__pycache__"))
     os.makedirs(os.path.join(tmp, "tests"))
-    for name in ("conftest.py", *(os.path.basename(t) for t in SMOKE_TESTS)):
+    for name in ("conftest.py", *(os.path.basename(t) for t in tests)):
         shutil.copy(os.path.join(root, "tests", name), os.path.join(tmp, "tests", name))
     with open(os.path.join(tmp, "pyproject.toml"), "w", encoding="utf-8") as fh:
-        fh.write(_SMOKE_CONFIG.format(tests=json.dumps(list(SMOKE_TESTS))))
+        fh.write(_SCRATCH_CONFIG.format(files=json.dumps(list(files)),
+                                        tests=json.dumps(list(tests))))
     return tmp
 
 
@@ -69,16 +83,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--smoke", action="store_true",
                     help=f"CI smoke: {SMOKE_MODULE} on {', '.join(SMOKE_TESTS)} only, in a "
                     f"scratch copy; fails below {SMOKE_MIN_SCORE:.0%}")
+    ap.add_argument("--own-tests", action="store_true",
+                    help="only the module's own unit tests (tests/test_<module>.py), in a "
+                    "scratch copy: much faster; a fresh run every time")
     args = ap.parse_args(argv)
     cwd = None
     if args.smoke:
         args.module = SMOKE_MODULE
-        cwd = _smoke_dir()
         os.environ["MUTATION_MIN_SCORE"] = str(SMOKE_MIN_SCORE)
     if args.module is not None and args.module not in MODULES:
         print(f"scripts/mutation: error: unknown module {args.module!r} "
               f"(expected one of {', '.join(MODULES)})", file=sys.stderr)
         return 2
+    if args.own_tests and args.module is None:
+        print("scripts/mutation: error: --own-tests needs a MODULE", file=sys.stderr)
+        return 2
+    if args.smoke or args.own_tests:
+        cwd = _scratch_dir(args.module)
     globs = [MODULES[args.module]] if args.module else [MODULES[m] for m in
                                                          ("safety", "intent", "kinematics",
                                                           "controller")]

@@ -259,3 +259,41 @@ def test_closed_passes_forward_intent_only() -> None:
         out = g.update(tick(1), 0.0, 0.0, v, 0.4, 2000.0, 0.0, 0.0)
         assert out.v_ref_mps == (v if math.isfinite(v) and v > 0 else 0.0)
         assert out.omega_ref_radps == 0.4
+
+
+def test_closed_at_power_up_and_after_reset_before_any_tick() -> None:
+    g = BackwardGate.from_config(VEHICLE)
+    assert g.is_open is False
+    g = new_gate()
+    assert press(g, 1, 20).open is True
+    g.reset()
+    assert g.is_open is False
+
+
+def test_both_thumbs_open_the_gate_and_keep_the_body_steering() -> None:
+    g = new_gate()
+    out = press(g, 1, 20, left=2750.0, right=2750.0)
+    assert out.open is True and g.is_open is True and out.thumbs_pressed == 2
+    assert out.v_ref_mps == pytest.approx(-V_BACK_MAX_MPS * 0.5)
+    assert out.omega_ref_radps == 0.2  # steering from the body intent, as with one thumb
+
+
+def test_debounce_and_standstill_at_their_exact_bounds() -> None:
+    """Pressed once above the threshold for exactly the debounce time; standstill is
+    strictly below each bound (|v| < standstill_v, |ω| < standstill_omega)."""
+    g = new_gate()
+    assert not g.update(1, 3000.0, 0.0, 0.0, 0.0, 2000.0, 0.0, 0.0).open
+    assert not g.update(DEBOUNCE_NS, 3000.0, 0.0, 0.0, 0.0, 2000.0, 0.0, 0.0).open
+    assert g.update(1 + DEBOUNCE_NS, 3000.0, 0.0, 0.0, 0.0, 2000.0, 0.0, 0.0).open
+    for w, still in [(STANDSTILL_OMEGA_RADPS, False), (-STANDSTILL_OMEGA_RADPS, False),
+                     (math.nextafter(STANDSTILL_OMEGA_RADPS, 0.0), True)]:
+        g = new_gate()
+        for k in range(1, 21):
+            out = g.update(tick(k), 3000.0, 0.0, 0.0, 0.0, 2000.0, 0.0, w)
+        assert out.open is still, w
+
+
+def test_closed_gate_never_passes_a_negative_zero() -> None:
+    """v_ref from a closed gate is +0.0 for a -0.0 intent (no sign of reverse anywhere)."""
+    out = new_gate().update(tick(1), 0.0, 0.0, -0.0, 0.0, 2000.0, 0.0, 0.0)
+    assert out.v_ref_mps == 0.0 and math.copysign(1.0, out.v_ref_mps) == 1.0
