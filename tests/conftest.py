@@ -8,7 +8,7 @@ from collections.abc import Generator
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, Phase, settings
 
 settings.register_profile(
     "ci", max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow]
@@ -17,8 +17,10 @@ settings.register_profile(  # a nightly job: HYPOTHESIS_PROFILE=nightly scripts/
     "nightly", max_examples=10_000, deadline=None,
     suppress_health_check=[HealthCheck.too_slow]
 )
-settings.register_profile(  # scripts/mutation: few, reproducible examples per mutant
+settings.register_profile(  # scripts/mutation: few, reproducible examples per mutant, and
+    # no shrinking (a mutant is killed by the first failing example; shrinking only costs time)
     "mutation", max_examples=25, deadline=None, derandomize=True, database=None,
+    phases=(Phase.explicit, Phase.generate), report_multiple_bugs=False,
     suppress_health_check=[HealthCheck.too_slow]
 )
 settings.register_profile(

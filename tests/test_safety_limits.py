@@ -210,3 +210,78 @@ def test_reset_and_state() -> None:
     assert (lim.v_mps, lim.omega_radps) == (0.0, 0.0)
     with pytest.raises(ValueError):
         MotionLimiter(VEHICLE.limits, VEHICLE.geometry, 0)
+
+
+# A vehicle where the acceleration is high against the yaw-rate limit: leaving a spin
+# for straight ahead, the per-axis step would leave the wheel limit and ω is the axis
+# that binds the straight-line step (STIFF covers the case where v binds).
+QUICK = VEHICLE.model_copy(update={
+    "limits": VEHICLE.limits.model_copy(update={"a_max_mps2": 20.0, "a_emergency_mps2": 40.0}),
+    "geometry": VEHICLE.geometry.model_copy(update={"motor_rpm_max": 900.0}),
+})
+# (v, ω, ticks driven towards it from rest): settled starts, and one caught mid-transit
+# from which the wheel-scaled goal (1.5, 0.407...) lies a rounding step outside the wheel
+# limit, so the straight-line step is taken with both axes already within one step
+_STARTS = [(0.0, OMEGA_MAX_RADPS, 1500), (0.0, -OMEGA_MAX_RADPS, 1500), (V_MAX_MPS, 0.0, 1500),
+           (-0.5, 0.9, 1500), (0.6, -0.4, 1500), (0.0, 0.0, 1), (-0.7, -1.178, 61)]
+_GOALS = [(V_MAX_MPS, 0.0), (V_MAX_MPS, 0.4070211642877557), (0.0, OMEGA_MAX_RADPS),
+          (-0.7, -1.0), (1.2, -1.178), (0.3, 0.2)]
+
+
+def _scaled_target(vehicle, v: float, w: float) -> tuple[float, float]:
+    left, right = wheel_speeds(v, w, vehicle.geometry)
+    s = min(1.0, vehicle.geometry.wheel_max_radps / max(abs(left), abs(right), 1e-300))
+    return v * s, w * s
+
+
+@pytest.mark.parametrize("vehicle", [QUICK, STIFF], ids=["quick", "stiff"])
+def test_straight_line_step_approaches_the_target_without_passing_it(vehicle) -> None:
+    """Towards a fixed target each axis moves monotonically, never past the (wheel-scaled)
+    target, within its rate and the wheel limit, and at least one axis takes its full
+    step each tick until the target is reached."""
+    a = vehicle.limits.a_max_mps2 * DT_S
+    al = vehicle.limits.alpha_max_radps2 * DT_S
+    wmax = vehicle.geometry.wheel_max_radps
+    omega_bound = 0  # ticks where ω, not v, bound a shortened step (the test checks itself)
+    for start in _STARTS:
+        for goal in _GOALS:
+            lim = MotionLimiter.from_config(vehicle)
+            out = run(lim, start[0], start[1], start[2])
+            v0, w0 = out.v_mps, out.omega_radps
+            vt, wt = _scaled_target(vehicle, *goal)
+            for _ in range(3000):
+                out = lim.step(*goal)
+                dv, dw = out.v_mps - v0, out.omega_radps - w0
+                assert abs(dv) <= a + EPS and abs(dw) <= al + EPS
+                assert max(abs(out.left_radps), abs(out.right_radps)) <= wmax
+                assert (vt - out.v_mps) * (vt - v0) >= -EPS, (start, goal)       # v not past
+                assert (wt - out.omega_radps) * (wt - w0) >= -EPS, (start, goal)  # ω not past
+                assert abs(vt - out.v_mps) <= abs(vt - v0) + EPS
+                assert abs(wt - out.omega_radps) <= abs(wt - w0) + EPS
+                reached = (abs(out.v_mps - vt) <= 1e-9 and abs(out.omega_radps - wt) <= 1e-9)
+                full = abs(abs(dv) - a) <= 1e-9 or abs(abs(dw) - al) <= 1e-9
+                assert reached or full, (start, goal, out)
+                omega_bound += abs(abs(dw) - al) <= 1e-9 and abs(dv) < a * (1 - 1e-6) and (
+                    abs(vt - out.v_mps) > a)
+                v0, w0 = out.v_mps, out.omega_radps
+                if reached:
+                    break
+            assert reached, (start, goal)
+    assert omega_bound > 10 or vehicle is STIFF  # on QUICK the ω-bound step is taken
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_target_is_a_stop(bad: float) -> None:
+    lim = MotionLimiter.from_config(VEHICLE)
+    assert run(lim, bad, bad, 5)[:2] == (0.0, 0.0)        # from rest: stays at rest
+    run(lim, 1.0, 0.5, 400)
+    out = run(lim, bad, 0.5, 400)                         # v target 0, ω as asked
+    assert (out.v_mps, out.omega_radps) == (0.0, pytest.approx(0.5))
+    out = run(lim, 1.0, bad, 400)
+    assert (out.v_mps, out.omega_radps) == (pytest.approx(1.0), 0.0)
+
+
+def test_any_positive_period_is_accepted_and_the_refusal_names_it() -> None:
+    assert MotionLimiter(VEHICLE.limits, VEHICLE.geometry, 1).period_ns == 1
+    with pytest.raises(ValueError, match="period_ns must be positive, got -5"):
+        MotionLimiter(VEHICLE.limits, VEHICLE.geometry, -5)
