@@ -159,3 +159,76 @@ def test_refused_reset_is_not_remembered() -> None:
     assert latch.latched                                                   # neutral alone: no
     assert latch.request_reset(10, neutral=True, fault_active=False)
     assert not latch.latched and latch.cause is None and latch.t_ns is None
+
+
+def test_default_start_is_zero_and_a_new_latch_has_no_time() -> None:
+    never = Status(heartbeat_t_ns=None, feedback_t_ns=None)
+    for wd in (LinkWatchdog.from_config(VEHICLE), LinkWatchdog(VEHICLE.drive)):
+        assert wd.check(FB_NS, never, never) is None
+        cause = wd.check(FB_NS + 1, never, never)
+        assert cause is not None and (cause.kind, cause.subject) == (
+            FaultKind.DRIVE_FEEDBACK_MISSING, "left")
+    latch = FaultLatch()
+    assert latch.t_ns is None and latch.cause is None and not latch.latched
+
+
+@pytest.mark.parametrize("origin", [-3 * NS, 0, 40 * NS])
+@pytest.mark.parametrize("side", ["left", "right"])
+@pytest.mark.parametrize("field,bound_ns", [("heartbeat_t_ns", HB_NS), ("feedback_t_ns", FB_NS)])
+def test_ages_count_from_any_time_origin(origin: int, side: str, field: str,
+                                         bound_ns: int) -> None:
+    """Times are plain integers: a drive last heard ``bound`` ago is healthy and one
+    nanosecond older is not, whether the clock reads negative (start-up before t = 0),
+    zero or large."""
+    wd = LinkWatchdog.from_config(VEHICLE, start_ns=origin)
+    now = origin + 2 * HB_NS
+    for age, faulty in ((bound_ns, False), (bound_ns + 1, True)):
+        fresh = Status(heartbeat_t_ns=now, feedback_t_ns=now)
+        stale = Status(heartbeat_t_ns=now, feedback_t_ns=now)
+        setattr(stale, field, now - age)
+        left, right = (stale, fresh) if side == "left" else (fresh, stale)
+        cause = wd.check(now, left, right)
+        assert (cause is not None) is faulty, (origin, side, field, age)
+        if faulty:
+            assert cause is not None and cause.subject == side
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_a_drive_heard_before_a_restart_is_judged_by_its_own_time(side: str) -> None:
+    """The restart time stands in only for a drive never heard: one whose last heartbeat
+    or feedback is older than the timeout faults, even just after a restart."""
+    wd = LinkWatchdog.from_config(VEHICLE)
+    wd.restart(10 * NS)
+    now = 10 * NS + TICK_NS
+    for field, kind in (("heartbeat_t_ns", FaultKind.DRIVE_HEARTBEAT_MISSING),
+                        ("feedback_t_ns", FaultKind.DRIVE_FEEDBACK_MISSING)):
+        stale = Status(heartbeat_t_ns=now, feedback_t_ns=now)
+        setattr(stale, field, 9 * NS)
+        fresh = Status(heartbeat_t_ns=now, feedback_t_ns=now)
+        left, right = (stale, fresh) if side == "left" else (fresh, stale)
+        cause = wd.check(now, left, right)
+        assert cause is not None and (cause.kind, cause.subject) == (kind, side), field
+        never = Status(heartbeat_t_ns=None, feedback_t_ns=None)
+        left, right = (never, fresh) if side == "left" else (fresh, never)
+        assert wd.check(now, left, right) is None, field  # never heard: counts from restart
+
+
+def test_right_drive_faults_are_seen_and_the_left_at_its_bound_is_not_blamed() -> None:
+    wd = LinkWatchdog.from_config(VEHICLE)
+    now = 2 * NS
+    err = wd.check(now, Status(now, now), Status(now, now, running=True, faulted=True,
+                                                  error_code=0x1))
+    assert err == FaultCause(FaultKind.DRIVE_ERROR, "right", 1.0, None, "",
+                             "node 1, error 0x00000001")  # no error name: none shown
+    for field in ("heartbeat_t_ns", "feedback_t_ns"):
+        bound = HB_NS if field == "heartbeat_t_ns" else FB_NS
+        left = Status(now, now)
+        setattr(left, field, now - bound)       # exactly at its bound: still healthy
+        cause = wd.check(now, left, Status(now, now, running=False))
+        assert cause == FaultCause(FaultKind.DRIVE_NOT_RUNNING, "right", detail="node 1"), field
+
+
+def test_send_failure_cause_in_full() -> None:
+    cause = LinkWatchdog.from_config(VEHICLE).check(0, Status(), Status(), send_failures=3)
+    assert cause == FaultCause(FaultKind.CAN_SEND_FAILED, "bus", 3.0, 0.0, "count",
+                               "since the last check")
