@@ -17,12 +17,15 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from firmware_bridge.config import RiderProfile, VehicleConfig, load_vehicle_and_profile
+from firmware_bridge.errors import ConfigError
 from firmware_bridge.intent import (
     Intent,
     IntentParams,
     calibrated_pressures,
     centre_of_pressure,
     column_means,
+    column_means_batch,
+    cop_batch,
     drive_pressure,
     intent_batch,
     intent_steps,
@@ -67,8 +70,8 @@ def make_params(layout: str = "qolo", *, alpha: list[float] | None = None,
     return IntentParams.from_config(vehicle, RiderProfile.model_validate(data))
 
 
-@pytest.fixture(scope="module")
-def hand() -> IntentParams:
+@pytest.fixture
+def hand() -> IntentParams:  # per test: every test using it exercises from_config
     names = ["fsr1", "fsr2", "fsr3", "fsr4", "fsr5", "thumb_left", "thumb_right"]
     return make_params("qolo", alpha=list(ALPHA), beta=list(BETA),
                        zero=dict(zip(names, Z, strict=True)))
@@ -359,3 +362,115 @@ def test_matrix_has_two_sensor_columns() -> None:
 def test_batch_rejects_wrong_shape() -> None:
     with pytest.raises(ValueError, match="shape"):
         intent_batch(np.zeros((3, 4)), PARAMS["qolo"])
+
+
+# Edges of each step's contract (each found by mutation testing, docs/mutation.md) ----------
+
+S5 = (-1.0, -0.5, 0.0, 0.5, 1.0)
+
+
+def test_profile_that_does_not_fit_is_refused_naming_the_key() -> None:
+    vehicle, nominal = LOADED["qolo"]
+    data = nominal.model_dump()
+    data["alpha"] = [1.0] * 4
+    with pytest.raises(ConfigError) as err:
+        IntentParams.from_config(vehicle, RiderProfile.model_validate(data))
+    assert str(err.value) == ("profile 'nominal': alpha: expected 5 values (one per column), "
+                              "got 4")
+    data = nominal.model_dump()
+    del data["zero_offset"]["fsr3"], data["zero_offset"]["fsr4"]
+    with pytest.raises(ConfigError) as err:
+        IntentParams.from_config(vehicle, RiderProfile.model_validate(data))
+    assert str(err.value) == "profile 'nominal': zero_offset.fsr3: missing offset for channel"
+
+
+def test_each_step_refuses_sequences_of_different_lengths() -> None:
+    with pytest.raises(ValueError):
+        offset_correct((1.0, 2.0, 3.0), (0.0, 0.0))
+    with pytest.raises(ValueError):
+        calibrated_pressures((1.0, 2.0), (1.0, 1.0, 1.0))
+    with pytest.raises(ValueError):
+        centre_of_pressure((1.0, 2.0, 3.0), (-1.0, 1.0))
+
+
+@pytest.mark.parametrize(("p", "s", "cop"), [
+    ((0.25, 0.0, 0.0, 0.25, 0.0), S5, -0.25),        # a light touch: Σp̃ below 1 is fine
+    ((0.0,) * 5, S5, 0.0),                            # Σp̃ = 0: no COP, 0.0
+    ((0.0, 0.0, math.inf, 0.0, 1.0), S5, 0.0),        # Σp̃ infinite: 0.0, never NaN
+    ((1e308, 0.0, 0.0, 1e308, 1e308), S5, 0.0),       # Σp̃ overflows: 0.0
+    ((1.0, 1.0), (1.5, 2.0), 1.0),                    # clamped to [-1, 1] on both sides
+    ((1.0, 1.0), (-1.5, -2.0), -1.0),
+])
+def test_centre_of_pressure_edges_in_both_forms(p: tuple[float, ...], s: tuple[float, ...],
+                                                cop: float) -> None:
+    assert centre_of_pressure(p, s) == cop
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = cop_batch(np.asarray([p]), s)
+    assert got.tolist() == [cop]
+
+
+def test_batch_equals_tick_with_offsets(hand: IntentParams) -> None:
+    raws = [RAW1, (10.0, 20.0, 1530.0, 40.0, 1050.0, 0.0, 0.0), (0.0,) * 7]
+    batch = intent_batch(np.asarray(raws), hand)
+    for t, raw in enumerate(raws):
+        assert Intent(*(x[t].item() for x in batch)) == pytest.approx(intent_tick(raw, hand))
+    lam = column_means_batch(np.asarray([RAW1]), hand.zero_offset, hand.columns)
+    assert lam.tolist() == [[100.0, 500.0, 1000.0, 0.0, 0.0]]
+
+
+@pytest.mark.parametrize("shape", [(7,), (3, 4), (2, 8)])
+def test_batch_names_the_shape_it_needs(hand: IntentParams, shape: tuple[int, ...]) -> None:
+    with pytest.raises(ValueError, match=r"raw must have shape \(T, 7\), got"):
+        column_means_batch(np.zeros(shape), hand.zero_offset, hand.columns)
+
+
+def _all_forms(raw: tuple[float, ...], params: IntentParams) -> list[Intent]:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the batch's α·λ̄ may overflow to inf
+        batch = intent_batch(np.asarray([raw]), params)
+    return [intent_tick(raw, params), intent_steps(raw, params),
+            Intent(*(x[0].item() for x in batch))]
+
+
+def test_exactly_p_neutral_drives(hand: IntentParams) -> None:
+    raw = (10.0, 20.0, 30.0 + P_NEUTRAL, 40.0, 50.0, 0.0, 0.0)  # P = 700 exactly, δ = 0
+    for out in _all_forms(raw, hand):
+        assert out == Intent(K1 * P_NEUTRAL, 0.0, 0.0, P_NEUTRAL, True)
+
+
+def test_pressure_overflowing_to_inf_is_not_a_command(hand: IntentParams) -> None:
+    raw = (10.0, 1e308, 30.0, 40.0, 50.0, 0.0, 0.0)  # α = 2 on fsr2: p̃ = inf
+    for out in _all_forms(raw, hand):
+        assert (out.v_mps, out.omega_radps, out.cop, out.active) == (0.0, 0.0, 0.0, False)
+
+
+def test_sum_overflowing_with_finite_pressure_reports_cop_zero(hand: IntentParams) -> None:
+    """Σp̃ and Σp̃s overflow while P is finite: δ is 0.0 (never NaN), so forward at v_max."""
+    params = dataclasses.replace(hand, alpha=(1.0,) * 5, zero_offset=(0.0,) * 7)
+    raw = (0.0, 0.0, 0.0, 1.5e308, 1.5e308, 0.0, 0.0)
+    for out in _all_forms(raw, params):
+        assert out == Intent(V_MAX, 0.0, 0.0, 1.5e308, True)
+
+
+def test_tick_clamps_the_cop_below_minus_one(hand: IntentParams) -> None:
+    params = dataclasses.replace(hand, s=(-1.5, -1.0, 0.0, 0.5, 1.0))
+    out = intent_tick((1010.0, 20.0, 30.0, 40.0, 50.0, 0.0, 0.0), params)  # δ = -1.5 -> -1
+    assert out == Intent(0.0, -0.491, -1.0, 1000.0, True)
+
+
+def test_every_channel_non_finite_is_refused_with_the_reason(hand: IntentParams) -> None:
+    for form in (intent_tick, intent_steps):
+        with pytest.raises(ValueError) as err:
+            form((math.nan,) * 7, hand)
+        assert str(err.value) == ("channel 0 is not finite (nan): the intent law refuses it "
+                                  "(check sensor health first)")
+    with pytest.raises(ValueError) as err:
+        intent_batch(np.full((2, 7), math.inf), hand)
+    assert str(err.value) == ("raw holds a non-finite value: the intent law refuses it "
+                              "(check sensor health first)")
+
+
+def test_thumbs_at_or_below_their_offset_read_zero(hand: IntentParams) -> None:
+    raw = (10.0, 20.0, 30.0, 40.0, 50.0, 5.0, 4.0)  # z = 5 for both thumbs
+    assert thumb_pressures(raw, hand) == (0.0, 0.0)
