@@ -268,3 +268,24 @@ def test_stuck_history_stays_current_while_an_earlier_channel_fails() -> None:
             break
     else:
         raise AssertionError("never stuck")
+
+
+def test_reset_forgets_the_stuck_history_and_the_last_sample_time() -> None:
+    h = make()
+    stuck_ticks = math.ceil(STUCK_S * INTENT_HZ)
+    for k in range(stuck_ticks - 1):  # channel 0 held, just short of stuck
+        values = list(healthy(k))
+        values[0] = 900.0
+        assert h.check(values, tick(100 + k), tick(100 + k)) is None
+    h.reset()
+    t0 = tick(10)  # earlier than the last sample: no longer "backwards" after a reset
+    for k in range(stuck_ticks + 1):
+        values = list(healthy(k))
+        values[0] = 900.0
+        cause = h.check(values, t0 + tick(k), t0 + tick(k))
+        if tick(k) < round(STUCK_S * NS):
+            assert cause is None, k
+        else:
+            assert cause is not None and (cause.kind, cause.subject) == (K.SENSOR_STUCK,
+                                                                         CHANNELS[0]), k
+            break
