@@ -466,3 +466,148 @@ def test_firmware_0_5_drives_come_up_drive_and_fault_with_0_5_names() -> None:
         FaultKind.DRIVE_ERROR, "left", 0x40), fc
     assert fc.detail == "node 0, error 0x00000040 (MOTOR_FAILED)"
     b.close()
+
+
+# -- edges found by mutation testing (docs/mutation.md) -------------------------------------
+def test_send_failure_cause_typed_or_from_the_message() -> None:
+    from firmware_bridge.controller import send_failure_cause
+    from firmware_bridge.errors import CanLinkError
+    from firmware_bridge.faults import FaultCause
+
+    assert send_failure_cause(CanLinkError("send  failed:\n  buffer full")) == FaultCause(
+        FaultKind.CAN_SEND_FAILED, "bus", detail="send failed: buffer full")
+    typed = FaultCause(FaultKind.CAN_SEND_FAILED, "left", detail="node 0")
+    assert send_failure_cause(CanLinkError("x", cause=typed)) is typed
+
+
+def _stop_ticks(b: Bench, until_s: float) -> list[tuple[float, float, tuple[int, int], object]]:
+    """(v, ω, cmd_frames, drives_idle) after every motion tick up to ``until_s``."""
+    out = []
+    t = b.sched.clock.now_ns()
+    while t < round(until_s * NS):
+        t += round(T_S * NS)
+        b.sched.run(t)
+        out.append((b.c.cmd.v_mps, b.c.cmd.omega_radps, b.c.cmd_frames, b.c.drives_idle))
+    return out
+
+
+def _check_stop(ticks: list[tuple[float, float, tuple[int, int], object]],
+                frames_while_ramping: tuple[int, int]) -> None:
+    """Idle only once *both* axes are zero, then nothing more is sent."""
+    k = next(i for i, (v, w, _, _) in enumerate(ticks) if v == 0.0 and w == 0.0)
+    assert any(v != 0.0 and w == 0.0 for v, w, _, _ in ticks[:k])  # ω stops first
+    for v, w, frames, idle in ticks[:k]:
+        assert idle is False and frames == frames_while_ramping, (v, w)
+    assert ticks[k][3] is True
+    for _, _, frames, idle in ticks[k + 1:]:
+        assert idle is True and frames == (0, 0)
+
+
+TURN = [Pose(0.0), Pose(1.2, 0.8, 0.4)]  # v and ω both non-zero (a blend into a turn)
+
+
+def test_a_fault_while_turning_stops_both_axes_before_idling_the_drives() -> None:
+    b = Bench(TURN, 4.0, patch=[(2.0, 2.1, FSR3, math.nan)]).run_to(1.99)
+    assert b.c.state == S.DRIVING and b.c.cmd.v_mps > 0.1 and b.c.cmd.omega_radps > 0.1
+    assert b.c.transitions[0] == type(b.c.transitions[0])(0, S.BOOT, S.BOOT, "power-up")
+    b.run_to(2.0 + TI_S)
+    assert b.c.state == S.FAULT
+    t_fault = b.c.transitions[-1].t_ns
+    assert b.c.latch.t_ns == t_fault and b.c.v_ref_mps == 0.0 == b.c.omega_ref_radps
+    _check_stop(_stop_ticks(b, 2.5), (1, 1))
+    # stopped in FAULT: no calibration from here
+    assert not b.c.begin_calibration(b.sched.clock.now_ns()) and b.c.state == S.FAULT
+    b.close()
+
+
+def test_a_send_failure_while_turning_gives_up_only_once_both_axes_are_zero() -> None:
+    b = Bench(TURN, 3.0).run_to(2.0)
+    assert b.c.cmd.v_mps > 0.1 and b.c.cmd.omega_radps > 0.1
+    b.rig.link_bus.failing = True
+    _check_stop(_stop_ticks(b, 2.4), (0, 0))
+    assert b.c.fault_cause is not None and b.c.fault_cause.kind is FaultKind.CAN_SEND_FAILED
+    b.close()
+
+
+def test_estop_zeroes_the_reference_and_sends_nothing_more_until_reset() -> None:
+    b = Bench(TURN, 4.0).run_to(2.0)
+    now = b.sched.clock.now_ns()
+    b.c.estop(now)
+    assert b.c.v_ref_mps == 0.0 == b.c.omega_ref_radps and b.c.latch.t_ns == now
+    assert b.c.transitions[-1].reason == str(b.c.fault_cause) == (
+        "estop requested: emergency stop requested")
+    assert b.c.drives_idle is True
+    b.frames()
+    ticks = _stop_ticks(b, 2.3)
+    assert all(idle is True and frames == (0, 0) for _, _, frames, idle in ticks)
+    assert not [f for f in b.frames() if f[2] == CMD_SET_INPUT_VEL]
+    b.close()
+
+
+def test_after_a_reset_a_second_fault_stops_the_drives_again() -> None:
+    b = Bench([Pose(0.0), Pose(3.6, 0.8, 0.4)], 5.2,
+              patch=[(1.5, 1.6, FSR3, math.nan), (4.5, 4.6, FSR3, math.nan)]).run_to(2.0)
+    assert b.c.state == S.FAULT and b.c.drives_idle is True
+    assert b.c.request_reset(b.sched.clock.now_ns()) and b.c.drives_idle is False
+    b.run_to(4.49)
+    assert b.c.state == S.DRIVING
+    b.run_to(4.5 + TI_S)
+    assert b.c.state == S.FAULT and b.c.drives_idle is False  # still ramping down
+    _check_stop(_stop_ticks(b, 5.0), (1, 1))
+    b.close()
+
+
+def test_calibration_start_is_recorded_with_its_reason() -> None:
+    b = Bench([Pose(0.0)], 2.0).run_to(1.5)
+    assert b.c.begin_calibration(b.sched.clock.now_ns())
+    assert b.c.transitions[-1].reason == "calibration started"
+    b.close()
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_reset_refused_while_either_drive_is_silent(side: str) -> None:
+    b = Bench([Pose(0.0)], 2.0).run_to(1.5)
+    b.sims.set_fault("silent", side)
+    b.run_to(1.8)
+    assert b.c.state == S.FAULT and b.c.cmd.v_mps == 0.0 and b.c.neutral
+    assert not b.c.request_reset(b.sched.clock.now_ns())
+    b.close()
+
+
+def test_reset_refused_after_a_start_up_failure_while_the_drive_stays_silent() -> None:
+    b = Bench([Pose(0.0)], 3.0)
+    b.sims.set_fault("silent", "right")
+    b.run_to(2.5)
+    assert b.c.state == S.FAULT and b.c.neutral
+    assert not b.c.request_reset(b.sched.clock.now_ns())
+    b.close()
+
+
+def test_joystick_vehicle_uses_the_sticks_interlock_and_neutral() -> None:
+    """With the joystick as input device: a stick deflected at power-up never arms the
+    start interlock, and a reset is refused while it is deflected."""
+    vehicle, profile = load_vehicle_and_profile("qolo_joystick")
+    ch = vehicle.channels
+    ix, iy = ch.index("joy_x"), ch.index("joy_y")
+    t = sample_times_ns(150, 6 * NS)
+    noise = np.random.default_rng(0).normal(0.0, 1.0, size=(t.size, len(ch)))  # live sensors
+    values = 50.0 + noise
+    values[:, ix] = 2500.0 + noise[:, ix]
+    values[:, iy] = np.where((t < 2 * NS) | (t >= 4 * NS), 4000.0, 2500.0) + noise[:, iy]
+    sched = Scheduler(SimClock())
+    rig = Rig(vehicle, profile, ReplayAdc(ch, t, values), sched, frame_stats=False)
+    rig.add_tasks()
+    c = rig.controller
+    try:
+        sched.run(2 * NS)
+        assert c.state == S.WAIT_NEUTRAL and c.cmd.v_mps == 0.0 and not c.neutral
+        sched.run(4 * NS)
+        assert c.state == S.READY and c.neutral
+        sched.run(round(4.5 * NS))
+        assert c.state == S.DRIVING and c.cmd.v_mps > 0.3
+        c.estop(sched.clock.now_ns())
+        sched.run(round(5.5 * NS))
+        assert c.cmd.v_mps == 0.0 and not c.neutral
+        assert not c.request_reset(sched.clock.now_ns())
+    finally:
+        rig.shutdown(sched.clock.now_ns())
