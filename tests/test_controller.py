@@ -498,7 +498,7 @@ def _check_stop(ticks: list[tuple[float, float, tuple[int, int], object]],
     assert any(v != 0.0 and w == 0.0 for v, w, _, _ in ticks[:k])  # ω stops first
     for v, w, frames, idle in ticks[:k]:
         assert idle is False and frames == frames_while_ramping, (v, w)
-    assert ticks[k][3] is True
+    assert ticks[k][3] is True and ticks[k][2] == frames_while_ramping  # the stop itself
     for _, _, frames, idle in ticks[k + 1:]:
         assert idle is True and frames == (0, 0)
 
@@ -514,9 +514,15 @@ def test_a_fault_while_turning_stops_both_axes_before_idling_the_drives() -> Non
     assert b.c.state == S.FAULT
     t_fault = b.c.transitions[-1].t_ns
     assert b.c.latch.t_ns == t_fault and b.c.v_ref_mps == 0.0 == b.c.omega_ref_radps
+    assert b.c.neutral is False  # a bad sample is never "neutral"
     _check_stop(_stop_ticks(b, 2.5), (1, 1))
-    # stopped in FAULT: no calibration from here
+    # sensor healthy again, still FAULT: reference zero, gate closed, no calibration
+    assert b.c.v_ref_mps == 0.0 == b.c.omega_ref_radps and b.c.gate_open is False
     assert not b.c.begin_calibration(b.sched.clock.now_ns()) and b.c.state == S.FAULT
+    assert [x.reason for x in b.c.transitions][:4] == [
+        "power-up", "drives up (closed-loop control)",
+        "neutral held (start interlock satisfied)", "rider intent"]
+    assert b.c.sample is not None and 0 <= b.c.sample_age_ns <= round(TI_S * NS)
     b.close()
 
 
@@ -611,3 +617,46 @@ def test_joystick_vehicle_uses_the_sticks_interlock_and_neutral() -> None:
         assert not c.request_reset(sched.clock.now_ns())
     finally:
         rig.shutdown(sched.clock.now_ns())
+
+
+@pytest.mark.parametrize(("thumbs", "lean"), [((1.0, 0.0), 0.5), ((1.0, 1.0), 0.0)],
+                         ids=["one_thumb_with_lean", "both_thumbs_bar_released"])
+def test_thumbs_at_standstill_reverse(thumbs: tuple[float, float], lean: float) -> None:
+    """One thumb: the body sets the reverse speed; both thumbs: they set it, the bar may
+    be released (hold-to-run does not apply to a two-thumb reverse)."""
+    b = Bench([Pose(0.0), Pose(1.5, 0.0, 0.0, *thumbs), Pose(1.7, lean, 0.0, *thumbs)],
+              3.0).run_to(3.0)
+    assert b.c.gate_open is True and b.c.cmd.v_mps < -0.1
+    assert b.c.state == S.DRIVING
+    b.close()
+
+
+def test_neutral_is_strictly_below_p_neutral() -> None:
+    p_neutral = VEHICLE.intent.p_neutral  # nominal profile: z = 0, α = 1, so P = raw fsr3
+    b = Bench([Pose(0.0)], 2.0, patch=[(1.0, 1.5, FSR3, p_neutral),
+                                       (1.5, 2.0, FSR3, math.nextafter(p_neutral, 0.0))])
+    b.run_to(1.4)
+    assert b.c.intent.pressure == p_neutral and b.c.neutral is False
+    b.run_to(1.9)
+    assert b.c.neutral is True
+    b.close()
+
+
+class _StatusSpy:
+    """Stands in for the status publisher: records what the controller hands it."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[object, int]] = []
+
+    def tick(self, controller: object, t_ns: int) -> None:
+        self.calls.append((controller, t_ns))
+
+
+def test_status_is_handed_the_controller_after_every_motion_tick() -> None:
+    b = Bench([Pose(0.0)], 1.0)
+    spy = _StatusSpy()
+    b.c.status = spy
+    b.run_to(0.02)
+    assert len(spy.calls) >= 9
+    assert spy.calls == [(b.c, round(k * T_S * NS)) for k in range(len(spy.calls))]
+    b.close()
