@@ -86,6 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--own-tests", action="store_true",
                     help="only the module's own unit tests (tests/test_<module>.py), in a "
                     "scratch copy: much faster; a fresh run every time")
+    ap.add_argument("--only", metavar="FILE", default=None,
+                    help="test only the mutants named in FILE (one a line, e.g. an earlier "
+                    "run's survivors); the counts are over those")
     args = ap.parse_args(argv)
     cwd = None
     if args.smoke:
@@ -103,6 +106,19 @@ def main(argv: list[str] | None = None) -> int:
     globs = [MODULES[args.module]] if args.module else [MODULES[m] for m in
                                                          ("safety", "intent", "kinematics",
                                                           "controller")]
+    if args.only is not None:
+        try:
+            with open(args.only, encoding="utf-8") as fh:
+                names = [ln.strip() for ln in fh if ln.strip()]
+        except OSError as err:
+            print(f"scripts/mutation: error: --only {args.only}: {err.strerror}", file=sys.stderr)
+            return 2
+        if not names or not all(any(fnmatch.fnmatch(n, g.replace(".*", ".*__mutmut_*"))
+                                    for g in globs) for n in names):
+            print(f"scripts/mutation: error: --only {args.only}: expected mutant names of "
+                  f"{' '.join(globs)}", file=sys.stderr)
+            return 2
+        globs = names
     try:
         return _run_and_report(args, globs, cwd)
     finally:

@@ -660,3 +660,61 @@ def test_status_is_handed_the_controller_after_every_motion_tick() -> None:
     assert len(spy.calls) >= 9
     assert spy.calls == [(b.c, round(k * T_S * NS)) for k in range(len(spy.calls))]
     b.close()
+
+
+def test_before_any_tick_every_output_is_at_rest_and_the_status_is_kept() -> None:
+    from firmware_bridge.controller import TRANSITION_HISTORY, Controller, Transition
+    from firmware_bridge.intent import Intent
+
+    b = Bench([Pose(0.0)], 1.0)
+    spy = _StatusSpy()
+    seen: list[Transition] = []
+    c = Controller(VEHICLE, PROFILE, b.c.adc, b.rig.drives, status=spy,
+                   on_transition=seen.append)
+    assert c.status is spy and c.sample is None and c.intent == Intent(0.0, 0.0, 0.0, 0.0, False)
+    assert (c.thumbs, c.v_ref_mps, c.omega_ref_radps, c.cmd_frames) == ((0.0, 0.0), 0.0, 0.0,
+                                                                        (0, 0))
+    assert c.gate_open is False and c.neutral is False and c.drives_idle is False
+    assert c.sample_age_ns == 0 and c.state == S.BOOT
+    # the transition history is bounded; every transition still reaches on_transition
+    c.state = S.WAIT_NEUTRAL
+    for k in range(TRANSITION_HISTORY):
+        assert c.begin_calibration(k)
+        c.end_calibration(k, None)
+    assert len(c.transitions) == TRANSITION_HISTORY and len(seen) == 2 * TRANSITION_HISTORY
+    assert c.transitions[-1] == seen[-1] and c.transitions[0] == seen[TRANSITION_HISTORY]
+    b.close()
+
+
+def test_released_it_is_ready_again_only_once_stopped() -> None:
+    b = Bench(drive_forward(1.2, 2.0), 3.0).run_to(1.99)
+    assert 0 < b.c.sample_age_ns <= round(TI_S * NS)
+    ticks = []
+    while b.c.state == S.DRIVING:
+        b.run_to(b.sched.clock.now_ns() / NS + T_S)
+        ticks.append((b.c.state, b.c.cmd.v_mps))
+    assert ticks[-1] == (S.READY, 0.0) and all(v > 0.0 for _, v in ticks[:-1])
+    assert b.c.transitions[-1].reason == "released, stopped"
+    b.close()
+
+
+def test_a_drive_fault_stops_at_the_emergency_deceleration_from_its_first_tick() -> None:
+    b = Bench(drive_forward(1.2), 3.0).run_to(2.0)
+    b.sims.set_fault("silent", "left")
+    v_prev = b.c.cmd.v_mps
+    while b.c.state == S.DRIVING:
+        v_prev = b.c.cmd.v_mps
+        b.run_to(b.sched.clock.now_ns() / NS + T_S)
+    assert b.c.state == S.FAULT
+    assert v_prev - b.c.cmd.v_mps == pytest.approx(A_EMERGENCY_MPS2 * T_S, abs=1e-12)
+    b.close()
+
+
+def test_a_send_failure_during_start_up_latches_its_cause_at_once() -> None:
+    b = Bench([Pose(0.0)], 1.0)
+    b.rig.link_bus.failing = True
+    b.run_to(0.01)
+    fc = b.c.fault_cause
+    assert b.c.state == S.FAULT and fc is not None and fc.kind is FaultKind.CAN_SEND_FAILED
+    assert b.c.latch.t_ns == b.c.transitions[-1].t_ns == 0
+    b.close()
