@@ -104,19 +104,19 @@ def _drive_sim(group: str, port: int) -> subprocess.Popen[str]:
 def _scenario(tmp: Path) -> Path:
     p = tmp / "bench_forward.yaml"
     p.write_text(f"""name: bench_forward
-description: process mode on the bench; neutral until READY, forward lean, release
+description: process mode on the bench; neutral until READY (the start-up margin of scenarios/process/), forward lean, release
 vehicle: {VEHICLE}
 golden: none
-duration_s: 4.6
+duration_s: 5.4
 input:
   - {{t_s: 0.0, posture: neutral}}
-  - {{t_s: 1.2, posture: forward, pressure: 0.9}}
-  - {{t_s: 3.0, posture: neutral}}
+  - {{t_s: 2.0, posture: forward, pressure: 0.9}}
+  - {{t_s: 3.8, posture: neutral}}
 expect:
-  - {{name: ready before the lean, check: state_at, t_s: 1.1, state: READY}}
-  - {{name: drives forward, check: bounds, signal: v_cmd_mps, min: 0.2, from_s: 2.6, until_s: 3.0}}
+  - {{name: ready before the lean, check: state_at, t_s: 1.9, state: READY}}
+  - {{name: drives forward, check: bounds, signal: v_cmd_mps, min: 0.2, from_s: 3.4, until_s: 3.8}}
   - {{name: stops after release, check: reaches, signal: v_cmd_mps, value: 0, within_s: 1.4,
-     from_s: 3.0}}
+     from_s: 3.8}}
 """)
     return p
 
