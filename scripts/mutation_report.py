@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-j", dest="jobs", type=int, default=1, help="mutmut worker processes")
     ap.add_argument("--smoke", action="store_true",
                     help=f"CI smoke: {SMOKE_MODULE} on {', '.join(SMOKE_TESTS)} only, in a "
-                    f"scratch copy; fails below {SMOKE_MIN_SCORE:.0%}")
+                    f"scratch copy; fails below {SMOKE_MIN_SCORE * 100:.0f} %%")
     ap.add_argument("--own-tests", action="store_true",
                     help="only the module's own unit tests (tests/test_<module>.py), in a "
                     "scratch copy: much faster; a fresh run every time")

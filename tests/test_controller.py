@@ -718,3 +718,36 @@ def test_a_send_failure_during_start_up_latches_its_cause_at_once() -> None:
     assert b.c.state == S.FAULT and fc is not None and fc.kind is FaultKind.CAN_SEND_FAILED
     assert b.c.latch.t_ns == b.c.transitions[-1].t_ns == 0
     b.close()
+
+
+def test_a_send_failure_of_the_start_up_zero_command_latches_at_that_tick() -> None:
+    """While the drives come up, the controller feeds their watchdogs with zero velocity
+    (from the second tick on, the start-up sends nothing else): a failure of that send
+    latches its typed cause at that tick, naming the frame."""
+    b = Bench([Pose(0.0)], 1.0).run_to(10 * T_S)  # the ticks before 20 ms
+    assert b.c.state == S.BOOT
+    assert b.c.cmd_frames == (1, 1)  # one command frame to each drive on that tick
+    b.rig.link_bus.failing = True
+    b.run_to(11 * T_S)  # the tick at 20 ms
+    fc = b.c.fault_cause
+    assert b.c.state == S.FAULT and fc is not None
+    assert (fc.kind, fc.subject) == (FaultKind.CAN_SEND_FAILED, "left")
+    assert fc.detail.startswith("Set_Input_Vel to node 0: ")
+    assert b.c.latch.t_ns == b.c.transitions[-1].t_ns == round(10 * T_S * NS)
+    b.close()
+
+
+def test_a_drive_without_feedback_from_power_up_faults_once_the_drives_are_up() -> None:
+    """A drive that answers heartbeats but never sends feedback comes up (start-up needs
+    only its state); the link watchdog then counts the missing feedback from the moment
+    the drives came up and faults at its bound, naming the drive."""
+    b = Bench([Pose(0.0)], 1.0)
+    b.sims.set_fault("no_feedback", "right")
+    b.run_to(0.5)
+    up = b.first(S.WAIT_NEUTRAL)
+    fc = b.c.fault_cause
+    assert b.c.state == S.FAULT and fc is not None
+    assert (fc.kind, fc.subject) == (FaultKind.DRIVE_FEEDBACK_MISSING, "right"), fc
+    timeout_s = VEHICLE.drive.feedback_timeout_s
+    assert up + timeout_s <= b.first(S.FAULT) <= up + timeout_s + 2 * T_S + 1e-9
+    b.close()
