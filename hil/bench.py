@@ -41,7 +41,6 @@ from hil import bench_checks as bc
 from hil import scenario as sc
 from hil.checks import CheckResult
 from hil.interruption import interrupted_result
-from hil.live import LiveTrace
 from hil.report import ScenarioResult
 from hil.rig import Rig
 from hil.runner import (
@@ -264,6 +263,8 @@ def run_bench_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOptions,
             status, startup_s, lead = start_drives(rig, stop)
             if status.ready:
                 rig.add_tasks()
+                from hil.live import LiveTrace
+
                 if isinstance(trace, LiveTrace):
                     trace.attach(sched, rig.recorder)
                 sched.add_task("gc", max(1, round(1.0 / params.gc_period_s)), slack.task,

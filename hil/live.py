@@ -26,7 +26,7 @@ import socket
 import sys
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from urllib.parse import urlparse
 
 import numpy as np
@@ -36,7 +36,9 @@ from firmware_bridge.errors import ConfigError
 from firmware_bridge.scheduler import Scheduler
 from hil.can_stats import FrameStats
 from hil.signals import Event, SignalRecorder
-from hil.trace_rerun import CourseMarker, TraceWriter
+
+if TYPE_CHECKING:  # the Rerun SDK is loaded by the child that writes the trace
+    from hil.trace_rerun import CourseMarker
 
 #: batches per second handed to the live view (500 Hz motion ticks → 50 rows a batch)
 LIVE_RATE_HZ = 10
@@ -156,6 +158,8 @@ def _child(queue: Any, path: str, url: str, kwargs: dict[str, Any]) -> None:
     decides when it ends, and sends what it recorded before the close."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _leave_the_loop_alone()
+    from hil.trace_rerun import TraceWriter
+
     tw = TraceWriter(path, live_url=url, flush_rows=1, **kwargs)
     try:
         while True:

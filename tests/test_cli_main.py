@@ -20,10 +20,12 @@ def test_help_no_command_or_unknown_imports_all(argv: list[str]) -> None:
     assert _wanted(argv) == SUBCOMMANDS
 
 
-def test_drive_sim_start_skips_the_rerun_sdk() -> None:
-    """A drive-sim process (one per drive on a bench) does not pay for the Rerun SDK."""
+@pytest.mark.parametrize("command", ["drive-sim", "bench", "run"])
+def test_start_skips_the_rerun_sdk(command: str) -> None:
+    """A drive-sim process (one per drive on a bench), and bench or run until a trace is
+    opened (not with ``--no-trace``), do not pay for the Rerun SDK at start."""
     code = ("import sys; from hil.cli.main import build_parser; "
-            "build_parser(['drive-sim']); print('rerun' in sys.modules)")
+            f"build_parser([{command!r}]); print('rerun' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
