@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -40,6 +41,14 @@ def process_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, Pat
     return r.returncode, r.stderr, out, json.loads((out / "report.json").read_text())
 
 
+def _timing(scenario: dict) -> set[str]:
+    """The checks of ``scenario`` that this machine's load may fail: ``cycle.jitter``, and
+    ``cycle.frames`` when the program's own log counted overruns (in the jitter detail)."""
+    jitter = next(c for c in scenario["checks"] if c["name"] == "cycle.jitter")
+    m = re.search(r"(\d+) overruns", jitter["detail"])
+    return set(TIMING) | ({"cycle.frames"} if m and int(m.group(1)) > 0 else set())
+
+
 @pytest.mark.slow
 def test_process_scenarios_meet_their_expectations(
         process_run: tuple[int, str, Path, dict]) -> None:
@@ -48,9 +57,11 @@ def test_process_scenarios_meet_their_expectations(
     failed = {n: [(c["name"], c["detail"]) for c in s["checks"] if c["verdict"] == "fail"]
               or s.get("error") for n, s in results.items() if s["verdict"] != "pass"}
     # the loop's timing as the bus shows it depends on this machine's load: judged and
-    # reported, not a pass criterion here (as tests/test_bench.py)
-    timing_only = all(isinstance(f, list) and {c for c, _ in f} <= TIMING
-                      for f in failed.values())
+    # reported, not a pass criterion here (as tests/test_bench.py); a tick without its
+    # frames (cycle.frames) likewise, but only when the program's own log reports that
+    # it overran its deadline then (the bench saw what really happened)
+    timing_only = all(isinstance(f, list) and {c for c, _ in f} <= _timing(results[n])
+                      for n, f in failed.items())
     assert code == 0 or (code == 1 and timing_only), (failed, stderr[-2000:])
     assert set(results) == {"forward", "backward_one_thumb", "lean_at_power_up",
                             "sensor_out_of_range", "drive_error", "sigkill_driving"}
@@ -71,7 +82,7 @@ def test_process_scenarios_meet_their_expectations(
         # every always-on check ran, except the one the bus cannot feed
         assert checks["gate.v_ref"] == "not_run"
         assert all(v == "pass" for k, v in checks.items()
-                   if k != "gate.v_ref" and k not in TIMING), checks
+                   if k != "gate.v_ref" and k not in _timing(s)), checks
         jitter = next(c for c in s["checks"] if c["name"] == "cycle.jitter")
         assert jitter["verdict"] in ("pass", "fail") and jitter["bound"] == 1_000_000
         assert (jitter["verdict"] == "pass") == (jitter["value"] <= jitter["bound"])
