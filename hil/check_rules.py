@@ -8,6 +8,7 @@ the whole-table computation's wherever the boundaries fall.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
@@ -61,7 +62,7 @@ def _zero(v: np.ndarray, w: np.ndarray) -> np.ndarray:
     return (np.abs(v) <= CMD_EPS) & (np.abs(w) <= CMD_EPS)
 
 
-class Rule:
+class Rule(ABC):
     """A streaming check: :meth:`feed` every chunk in order, then :meth:`results`."""
 
     def __init__(self, ctx: CheckContext) -> None:
@@ -70,6 +71,7 @@ class Rule:
     def feed(self, c: Chunk) -> None:
         """One chunk of rows (``{column: array}``, the columns the rule needs)."""
 
+    @abstractmethod
     def results(self, events: Sequence[Event]) -> list[CheckResult]:
         """The verdicts over every row fed (``events``: the run's, for fault causes)."""
         raise NotImplementedError

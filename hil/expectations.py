@@ -26,6 +26,7 @@ Signal names are validated against the column names by the scenario loader;
 from __future__ import annotations
 
 import operator
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Annotated, Literal
 
@@ -170,7 +171,7 @@ def _window_text(from_s: float, until_s: float | None) -> str:
     return f"[{_fmt(from_s)} s, {end}]"
 
 
-class _Eval:
+class _Eval(ABC):
     """One expectation as a streaming pass: :meth:`feed` the rows of the window's
     signal in chunks (times s, values), then :meth:`result`; O(1) state."""
 
@@ -178,9 +179,11 @@ class _Eval:
         self.e = e
         self.n = 0  # rows in the window
 
+    @abstractmethod
     def feed(self, t: np.ndarray, x: np.ndarray) -> None:
         raise NotImplementedError
 
+    @abstractmethod
     def result(self) -> CheckResult:
         raise NotImplementedError
 
