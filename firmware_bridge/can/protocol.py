@@ -17,7 +17,7 @@ started); no implementation reads a clock, so simulated time works.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from enum import StrEnum
 
@@ -150,6 +150,8 @@ class DriveProtocol(ABC):
     """
 
     counters: LinkCounters
+    #: the last failing ``recv``'s error ("" when none)
+    last_rx_error: str
 
     # Pure frame builders -------------------------------------------------------
     @abstractmethod
@@ -223,6 +225,28 @@ class DriveProtocol(ABC):
     @abstractmethod
     def poll(self, now_ns: int) -> None:
         """Drain the received frames and update the feedback; never raises."""
+
+    def _drain(self, bus: can.BusABC, log: Callable[[can.Message], None] | None,
+               max_frames: int, handle: Callable[[can.Message, int], None],
+               now_ns: int) -> None:
+        """The receive loop every protocol's :meth:`poll` runs: at most ``max_frames``
+        frames from ``bus``, each stamped with ``now_ns`` and logged (when ``log``), then
+        ``handle(msg, now_ns)``; a failing ``recv`` (undecodable datagram, closed bus) is
+        counted in ``rx_recv_errors``, kept in ``last_rx_error`` and ends the drain."""
+        recv = bus.recv
+        for _ in range(max_frames):
+            try:
+                msg = recv(0.0)
+            except Exception as err:  # noqa: BLE001 - any backend failure is counted
+                self.counters.rx_recv_errors += 1
+                self.last_rx_error = f"{type(err).__name__}: {err}"
+                return
+            if msg is None:
+                return
+            if log is not None:
+                msg.timestamp = now_ns * 1e-9
+                log(msg)
+            handle(msg, now_ns)
 
     @abstractmethod
     def feedback(self, side: DriveSide) -> DriveFeedback:

@@ -323,20 +323,7 @@ class OdriveCanSimple(OdriveStartupMixin, DriveProtocol):
         remote and echoed frames are counted; a failing ``recv`` (undecodable
         datagram, closed bus) is counted in ``rx_recv_errors`` and ends the poll.
         """
-        recv, log, handle = self._bus.recv, self._log, self.handle_frame
-        for _ in range(self._max_frames):
-            try:
-                msg = recv(0.0)
-            except Exception as err:  # noqa: BLE001 - any backend failure is counted
-                self.counters.rx_recv_errors += 1
-                self.last_rx_error = f"{type(err).__name__}: {err}"
-                return
-            if msg is None:
-                return
-            if log is not None:
-                msg.timestamp = now_ns * 1e-9
-                log(msg)
-            handle(msg, now_ns)
+        self._drain(self._bus, self._log, self._max_frames, self.handle_frame, now_ns)
 
     def handle_frame(self, msg: can.Message, now_ns: int) -> None:
         """Classify one received frame, update the feedback, count it; never raises."""
