@@ -161,11 +161,46 @@ def riders(draw: st.DrawFn) -> SynthRider:
     )
 
 
+def beta_tolerance(rider: SynthRider) -> float:
+    """How far beta may be from the truth: 0.03, or more for a noisy, weak rider.
+
+    Algorithm 1 takes each posture's COP from its strongest samples (top_fraction by
+    pressure); that choice favours samples whose noise is positive on every pad, so the
+    idle pads pull the COP toward the centre by about noise / signal. This property
+    found it: noise 20 ADC on pads of gain 0.625 at 1500 units (noise / signal 0.021)
+    gave a beta 0.031 off. Bound: 0.01 + 1.5 noise / signal, never below 0.03.
+    """
+    sensor = [rider.vehicle.channel_index(ch) for col in rider.vehicle.sensors.columns
+              for ch in col.channels]
+    assert rider.gains is not None
+    noise_to_signal = rider.noise_adc / (min(rider.gains[j] for j in sensor) * rider.f_max)
+    return max(0.03, 0.01 + 1.5 * noise_to_signal)
+
+
 @given(riders())
 def test_recovers_beta_and_alpha(rider: SynthRider) -> None:
     prof = run_calibration(rider)
     np.testing.assert_allclose(prof.alpha, rider.true_alpha(), rtol=0.05)
-    np.testing.assert_allclose(prof.beta, rider.true_beta(), atol=0.03)
+    np.testing.assert_allclose(prof.beta, rider.true_beta(), atol=beta_tolerance(rider))
+
+
+def test_the_beta_bias_grows_with_noise_over_signal() -> None:
+    """The bias beta_tolerance() allows for is real, toward the centre and in proportion
+    to the noise: the same weak rider at 20 and at 2 ADC of noise, four seeds each."""
+    kw = {"gains": [0.625, 0.625, 1.0, 1.0, 1.0, 1.0, 1.0], "offsets": [80.0] * 7,
+          "f_max": 1500.0}
+
+    def inward(noise: float) -> float:  # mean shift of the outer betas toward 0
+        out = []
+        for seed in range(4):
+            rider = SynthRider(QOLO, noise_adc=noise, seed=seed, **kw)
+            err = np.asarray(run_calibration(rider).beta) - rider.true_beta()
+            out.append((err[0] - err[-1]) / 2.0)
+        return float(np.mean(out))
+
+    noisy, quiet = inward(20.0), inward(2.0)
+    assert noisy > 0.012 and 0.0 < quiet < 0.003
+    assert 5.0 < noisy / quiet < 20.0  # about 10: linear in the noise
 
 
 @pytest.mark.parametrize("layout", ["qolo_row8", "qolo_matrix"])
