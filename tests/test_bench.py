@@ -40,6 +40,10 @@ from hil.bench_checks import (
 from hil.cli.bench import apply_realtime, confirm_wheels_lifted
 from hil.signals import BASE_COLUMNS, Signals
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 ROOT = Path(__file__).resolve().parents[1]
 V_MAX_MPS = 1.5          # qolo.yaml limits.v_max_mps, restated
 SCALE = 0.25             # the bench's default limits scale, restated

@@ -12,6 +12,10 @@ from firmware_bridge.can.bus import accepted_options, bus_class, open_bus
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import CanLinkError, ConfigError
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 
 def _af_can_reason() -> str | None:
     """None when a raw CAN socket can be created, else why not."""

@@ -25,6 +25,10 @@ from hil.runner import RunOptions, run_scenario_file
 from hil.signals import Signals
 from hil.status_frames import STATUS_DBC_PATH, default_decoder
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 REPO = Path(__file__).resolve().parents[1]
 VEHICLE = load_vehicle("qolo")
 DB = dbc_for_nodes([VEHICLE.drive.node_ids.left, VEHICLE.drive.node_ids.right],

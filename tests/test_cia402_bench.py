@@ -16,6 +16,10 @@ import can
 import pytest
 import yaml
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 ROOT = Path(__file__).resolve().parents[1]
 #: timing checks a loaded, shared machine may fail (not what is under test here)
 TIMING = {"cycle.jitter", "bench.loop.overruns", "bench.loop.sample_to_frame",

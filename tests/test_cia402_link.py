@@ -19,6 +19,10 @@ from test_link_integration import _LinkContract, _ProcessDrives
 from firmware_bridge.can.protocol import DriveProtocol, DriveSide
 from firmware_bridge.config import VehicleConfig, load_vehicle
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 CIA = load_vehicle("qolo_cia402")
 CIA_RELAXED = CIA.model_copy(update={"drive": CIA.drive.model_copy(update={
     "command_watchdog_s": 0.5, "heartbeat_timeout_s": 1.0, "feedback_timeout_s": 0.5,

@@ -17,6 +17,10 @@ import pytest
 
 from hil.cli.main import main
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 REPO = Path(__file__).resolve().parents[1]
 
 HEAD = """\

@@ -20,6 +20,10 @@ from can_env import udp_multicast_unusable, unique_udp_group
 
 from firmware_bridge.can.odrive import codec as oc
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 NODES = (5, 6)                        # not the vehicle file's ids: no crosstalk
 VEL = {5: 2.0, 6: -3.0}               # motor turns/s
 START_TIMEOUT_S = 20.0

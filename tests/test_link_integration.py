@@ -76,6 +76,10 @@ from hil.replay_adc import ReplayAdc, sample_times_ns
 from hil.rider import RiderModel, load_rider
 from hil.rig import Rig, TimedAction, make_sim_pair
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 VEHICLE, PROFILE = load_vehicle_and_profile("qolo")
 #: the cross-process runs share this machine's two cores with the test process and
 #: UDP may stall under load: their watchdog bounds are relaxed (the contract, not

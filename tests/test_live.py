@@ -16,6 +16,10 @@ import pytest
 
 from hil.cli.main import main
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 RERUN = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
 SCENARIO = """\
 description: the live view test (a short drive, then a sensor fault)

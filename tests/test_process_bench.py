@@ -21,6 +21,10 @@ import pytest
 from firmware_bridge.can.odrive import codec as oc
 from hil.bus_observer import DriveTraffic
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / "scenarios" / "process" / "vehicles" / "qolo_process.yaml"
 V_MAX_MPS, SCALE = 1.5, 0.25     # qolo limits.v_max_mps and the bench's default scale, restated

@@ -18,6 +18,10 @@ import pytest
 
 from tests.can_env import udp_multicast_unusable, unique_udp_group
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 REPO = Path(__file__).resolve().parent.parent
 PROCESS_DIR = REPO / "scenarios" / "process"
 #: judged from the bus, machine-dependent (hil/observed_cycle.py): reported, not required

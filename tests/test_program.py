@@ -22,6 +22,10 @@ from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.status import STATUS_FRAME_ID, load_status_dbc
 from tests.can_env import udp_multicast_unusable, unique_udp_group
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 VEHICLE = "scenarios/process/vehicles/qolo_process.yaml"
 PROFILE = "scenarios/process/vehicles/qolo_nominal.yaml"
 N_CHANNELS = 7

@@ -13,6 +13,10 @@ from hypothesis import strategies as st
 from firmware_bridge.clock import NS_PER_S, SimClock, WallClock
 from firmware_bridge.scheduler import Scheduler
 
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
+
 HOUR_NS = 3600 * NS_PER_S
 
 

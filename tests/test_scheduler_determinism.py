@@ -15,6 +15,7 @@ whole rig runs: controller, ``OdriveCanSimple``, two simulated drives on
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from firmware_bridge.clock import SimClock, WallClock
 from firmware_bridge.config import load_vehicle_and_profile
@@ -24,6 +25,10 @@ from hil.replay_adc import ReplayAdc, sample_times_ns
 from hil.rider import RiderModel, load_rider
 from hil.rig import Rig, TimedAction
 from hil.signals import Signals
+
+#: judged against the wall clock: scripts/test runs this module in its serial pass,
+#: never beside other tests (conftest.py, --wallclock)
+pytestmark = pytest.mark.wallclock
 
 VEHICLE, PROFILE = load_vehicle_and_profile("qolo")
 NS = 1_000_000_000
