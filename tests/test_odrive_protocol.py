@@ -253,6 +253,7 @@ def test_echo_filtered_receive_own_messages(channel: str) -> None:
     drives.bus.shutdown()
 
 
+@pytest.mark.wallclock  # a real socket, its own multicast group: not beside other tests
 def test_echo_filtered_udp_multicast() -> None:
     pytest.importorskip("msgpack")
     port = 43113 + uuid.uuid4().int % 2000
