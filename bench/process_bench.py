@@ -134,7 +134,7 @@ def measure(duration_s: float, rt_priority: int | None) -> dict[str, Any]:
            "--can-option", f"port={can_port}"]
     if rt_priority is not None:
         cmd += ["--rt-priority", str(rt_priority)]
-    log = tempfile.TemporaryFile()
+    log = tempfile.TemporaryFile()  # noqa: SIM115  # closed in the finally below
     prog = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, cwd=ROOT)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     seq = 0
@@ -228,16 +228,16 @@ def table(r: dict[str, Any]) -> str:
     if "error" in p:
         return f"process bench: {p['error']}"
     return "\n".join([
-        f"qolo-controller as a process ({p['measured']} of {p['cycles']} lean steps, "
-        f"{p['window_s']} s, SCHED_FIFO {p['rt_priority']}):",
-        f"  injection -> first Set_Input_Vel  p50 {p['latency_p50_us']} us  p99 "
-        f"{p['latency_p99_us']} us  max {p['latency_max_us']} us  (motion period "
-        f"{p['motion_period_us']:.0f} us, intent period {p['intent_period_us']} us)",
-        f"  CPU share of the program at {1e6 / p['motion_period_us']:.0f} Hz: "
-        f"{p['cpu_share']:.1%}; exit code {p['exit_code']}; state at the end "
-        f"{p['final_state']}; faults during the window: {p['faults'] or 'none'}",
-        f"in-process controller tick (same run): median {t['total_median_us']} us, p99 "
-        f"{t['total_p99_us']} us (ours without the bus: {t['median_us']} / {t['p99_us']} us)",
+        (f"qolo-controller as a process ({p['measured']} of {p['cycles']} lean steps, "
+         f"{p['window_s']} s, SCHED_FIFO {p['rt_priority']}):"),
+        (f"  injection -> first Set_Input_Vel  p50 {p['latency_p50_us']} us  p99 "
+         f"{p['latency_p99_us']} us  max {p['latency_max_us']} us  (motion period "
+         f"{p['motion_period_us']:.0f} us, intent period {p['intent_period_us']} us)"),
+        (f"  CPU share of the program at {1e6 / p['motion_period_us']:.0f} Hz: "
+         f"{p['cpu_share']:.1%}; exit code {p['exit_code']}; state at the end "
+         f"{p['final_state']}; faults during the window: {p['faults'] or 'none'}"),
+        (f"in-process controller tick (same run): median {t['total_median_us']} us, p99 "
+         f"{t['total_p99_us']} us (ours without the bus: {t['median_us']} / {t['p99_us']} us)"),
     ])
 
 

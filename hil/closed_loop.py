@@ -106,7 +106,8 @@ class ControlParams(_Strict):
     steering_deadband_radps: Pos
     max_press: Unit
     start_after_s: NonNeg
-    calibration: CalibrationBelief = Field(default_factory=CalibrationBelief)
+    calibration: CalibrationBelief = Field(
+        default_factory=lambda: CalibrationBelief.model_validate({}))
 
 
 class ControlSection(_Strict):
@@ -320,7 +321,8 @@ class ClosedLoopAdc(AdcSource):
         rate = vehicle.intent.rate_hz
         self._rate = rate
         dt = 1.0 / rate
-        self._delay = deque(maxlen=max(1, round(params.reaction_delay_s * rate)) + 1)
+        #: the plant's (x_m, y_m, heading_rad, v_mps) as the rider perceives it, late
+        self._delay: deque[tuple[float, float, float, float]] = deque(maxlen=max(1, round(params.reaction_delay_s * rate)) + 1)
         self._start_ns = round(params.start_after_s * NS_PER_S)
         if interface == "torso":
             self._inverse: Callable[[float, float], tuple[float, float]] = TorsoInverse(

@@ -79,7 +79,7 @@ def course_spec(value: str | dict[str, object]) -> Figure8Spec:
     name = value if isinstance(value, str) else str(value.get("name", ""))
     if name not in COURSES:
         raise ValueError(f"unknown course {name!r} (known: {', '.join(COURSES)})")
-    return COURSES[name]() if isinstance(value, str) else COURSES[name].model_validate(value)
+    return COURSES[name].model_validate({} if isinstance(value, str) else value)
 
 
 @dataclass(frozen=True)

@@ -315,7 +315,7 @@ def test_a_stop_signal_reports_every_scenario_and_never_ok(tmp_path: Path, jobs:
 
 def test_workers_die_with_their_parent(tmp_path: Path) -> None:
     """-j 2: a parent killed outright (SIGKILL, no handler) takes its workers with it."""
-    proc, out = _start_long_suite(tmp_path, 2)
+    proc, _out = _start_long_suite(tmp_path, 2)
     workers = _children(proc.pid)
     assert workers, "no worker processes found"
     proc.kill()

@@ -174,7 +174,8 @@ def test_a_drive_that_never_comes_up_exits_1_naming_it(group: str) -> None:
     sender = Sender(port)
     sender.start()
     try:
-        cp = subprocess.run(controller_cmd(group, port), capture_output=True, timeout=60)
+        cp = subprocess.run(controller_cmd(group, port), capture_output=True, timeout=60,
+                            check=False)
     finally:
         sender.stop.set()
     err = cp.stderr.decode()
@@ -199,7 +200,7 @@ def test_bad_input_is_one_line_and_exit_2(group: str, args: list[str], needle: s
             base[base.index(flag) + 1] = value
         else:
             base += [flag, value]
-    cp = subprocess.run(base, capture_output=True, timeout=60)
+    cp = subprocess.run(base, capture_output=True, timeout=60, check=False)
     err = cp.stderr.decode().strip()
     assert cp.returncode == 2, err
     assert _one_error_line(err) and needle in err.splitlines()[-1], err
@@ -217,7 +218,8 @@ def test_an_injection_port_in_use_is_refused_before_anything_is_sent(group: str)
             spy_bus(group) as spy:
         busy.bind(("127.0.0.1", 0))
         port = busy.getsockname()[1]
-        cp = subprocess.run(controller_cmd(group, port), capture_output=True, timeout=60)
+        cp = subprocess.run(controller_cmd(group, port), capture_output=True, timeout=60,
+                            check=False)
         err = cp.stderr.decode().strip()
         assert cp.returncode == 2 and "already in use" in err and _one_error_line(err)
         sent = [m for m in iter(lambda: spy.recv(0.2), None)
@@ -229,7 +231,7 @@ def test_an_injection_port_in_use_is_refused_before_anything_is_sent(group: str)
 def test_no_ads1256_device_fails_at_start_with_one_line(group: str, tmp_path: Path) -> None:
     cmd = controller_cmd(group, free_udp_port())
     cmd[cmd.index("inject")] = "ads1256"
-    cp = subprocess.run(cmd, capture_output=True, timeout=60,
+    cp = subprocess.run(cmd, capture_output=True, timeout=60, check=False,
                         env={**os.environ, "PYTHONPATH": str(Path.cwd())})
     err = cp.stderr.decode().strip()
     assert cp.returncode == 1, err

@@ -3,6 +3,7 @@ bus-load budget, and the frames a running controller sends."""
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import can
@@ -282,7 +283,7 @@ def test_event_frames_never_exceed_their_rate_and_no_change_is_lost(
         pub.tick(ctl, k * 2_000_000)
     ticks = [k for k, _ in sent]
     events = [k for k in ticks if k % period]
-    assert all(b - a >= gap for a, b in zip(events, events[1:], strict=False))
+    assert all(b - a >= gap for a, b in itertools.pairwise(events))
     assert pub.tx_events == len(events)
     bound = min(gap, period)
     for k in range(200 - bound):

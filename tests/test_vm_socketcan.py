@@ -42,8 +42,8 @@ import numpy as np
 import pytest
 from can_env import vcan0_unusable
 
-from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.odrive import OdriveCanSimple
+from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.protocol import DriveSide
 from firmware_bridge.config import load_vehicle
 
@@ -407,14 +407,16 @@ def test_bench_drive_killed_mid_run_stops_safely(tmp_path: Path, procs: list[Pro
 
 # -- 3. faults injected by the kernel ---------------------------------------------------------
 def _cangw(*args: str) -> None:
-    r = subprocess.run(["cangw", *args], capture_output=True, text=True, timeout=10)
+    r = subprocess.run(["cangw", *args], capture_output=True, text=True, timeout=10,
+                       check=False)
     # cangw's exit status is not meaningful for -A/-D (it returns the netlink length);
     # the route table is checked with -L instead
     assert "error" not in (r.stdout + r.stderr).lower(), (args, r.stdout, r.stderr)
 
 
 def _routes() -> str:
-    return subprocess.run(["cangw", "-L"], capture_output=True, text=True, timeout=10).stdout
+    return subprocess.run(["cangw", "-L"], capture_output=True, text=True, timeout=10,
+                          check=False).stdout
 
 
 NODE0 = ("-f", "000:7E0")   # ids of node 0 (0x000-0x01F)

@@ -82,7 +82,7 @@ class ControllerStatus:
 
 
 def _raw(x: float, scale: float, lo: int, hi: int) -> int:
-    if x != x:  # NaN: never on the wire
+    if x != x:  # noqa: PLR0124  # NaN: never on the wire
         return 0
     r = round(x / scale)
     return lo if r < lo else min(r, hi)
@@ -273,9 +273,9 @@ def check_status_config(vehicle: VehicleConfig) -> None:
                              f"0x{fid:03X} ({STATUS_DBC_PATH.name}) lies in this drive's ids "
                              "(choose another node id)")
     lim = vehicle.limits
-    for key, val in (("v_max_mps", lim.v_max_mps), ("omega_max_radps", lim.omega_max_radps)):
-        if val > V_RANGE[1]:
-            raise ValueError(f"limits.{key}: {val:g} does not fit the status frame "
+    for key, speed in (("v_max_mps", lim.v_max_mps), ("omega_max_radps", lim.omega_max_radps)):
+        if speed > V_RANGE[1]:
+            raise ValueError(f"limits.{key}: {speed:g} does not fit the status frame "
                              f"(at most {V_RANGE[1]:g})")
     load = load_fraction([*drive_traffic(vehicle), *status_traffic(vehicle)],
                          vehicle.can.bitrate)
