@@ -377,12 +377,16 @@ class ObservationConfig(_Strict):
 
     #: frames are stamped when received and samples reach the controller over a
     #: socket: an observed time may differ from the controller's own by this much (s)
-    delivery_tolerance_s: Annotated[float, Field(ge=0)] = 0.0
+    delivery_tolerance_s: Annotated[float, Field(ge=0, le=10.0)] = 0.0
     #: a motion tick is seen when its first command frame is received: after the tick's
     #: start come the controller's computation before the send and the delivery, which
     #: vary by up to this much (ns); added to motion.jitter_bound_ns for cycle.jitter
     #: judged from the bus (hil/observed_cycle.py)
     send_spread_ns: Annotated[int, Field(ge=0, le=1_000_000_000)] = 0
+    #: the program's first frame on the bus must come this long after it is started
+    #: (s): its Python start-up, imports and drive start-up; else the run ends with
+    #: "sent no frame" (a sanity bound on start-up, not a timing check)
+    program_start_timeout_s: Annotated[float, Field(gt=0, le=600.0)] = 30.0
 
 
 class InjectConfig(_Strict):

@@ -66,8 +66,8 @@ NS_PER_S = 1_000_000_000
 #: columns the bus cannot show (the reference before limiting): NaN in signals.csv,
 #: left out of the checks (``gate.v_ref`` is ``not_run``)
 NOT_OBSERVABLE = ("v_ref_mps", "omega_ref_radps")
-#: sanity bounds on the program's start and stop (not timing checks)
-START_WITHIN_S = 30.0
+#: sanity bound on the program's stop (not a timing check); its start's is the vehicle
+#: file's observation.program_start_timeout_s
 STOP_WITHIN_S = 10.0
 _UDP_PORTS = (20_000, 60_000)
 #: SCHED_FIFO priority for the bench's loop (and above it the controller), where
@@ -270,13 +270,14 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     judged against ``judge`` (default: the scenario's ``checks_vehicle`` or the vehicle
     that ran), with the delivery tolerance of the vehicle that ran; ``cycle.jitter`` from
     the command frames' receive times (:mod:`hil.observed_cycle`, the vehicle that ran);
-    the SIGKILL scenario's ``dut.drive_watchdog``."""
+    ``dut.started`` (first) and the SIGKILL scenario's ``dut.drive_watchdog``."""
     judge = judge or scn.resolved.checks_vehicle or obs.vehicle
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
               for f in scn.faults]
     ctx = CheckContext.from_vehicle(
         judge, faults, time_tolerance_s=obs.vehicle.observation.delivery_tolerance_s)
-    checks = run_checks(obs.signals, ctx)
+    # first: when the program never came up, this says why (nothing else can be judged)
+    checks = [_started_check(obs.run, obs.vehicle), *run_checks(obs.signals, ctx)]
     # the period as the bus shows it (the program's loop statistics are not on the bus)
     checks.append(observed_cycle_check(obs.signals, obs.vehicle, obs.controller_log))
     checks += evaluate(scn.expect, obs.signals)
@@ -361,6 +362,19 @@ def write_observed_trace(path: Path, full: Signals, frames: list[can.Message],
     return path
 
 
+def _started_check(run: _Run, vehicle: VehicleConfig) -> CheckResult:
+    """``dut.started``: the program's first frame on the bus came within the vehicle
+    file's ``observation.program_start_timeout_s`` of its start (value: that delay, s)."""
+    name = "dut.started"
+    bound = vehicle.observation.program_start_timeout_s
+    if run.start_s is None:
+        why = run.events[0][1] if run.events else "the controller sent no frame"
+        return CheckResult(name, "fail", why, 0.0, None, bound)
+    return CheckResult(name, "pass", f"first frame {run.start_s:.3f} s after the program "
+                       f"was started (at most {bound:g} s: observation.program_start_timeout_s)",
+                       0.0, run.start_s, bound)
+
+
 def _drive_watchdog_check(run: _Run, vehicle: VehicleConfig) -> CheckResult:
     """``dut.drive_watchdog``: after SIGKILL, both drives IDLE by their own command
     watchdog within ``drive.command_watchdog_s`` + two motion ticks (the command in
@@ -424,6 +438,7 @@ class _Run:
         self.frames: list[can.Message] = []
         self.proc: subprocess.Popen[bytes] | None = None
         self.t0_real: float | None = None
+        self.start_s: float | None = None         # the program's start to its first frame
         self.exit_code: int | None = None
         self.events: list[tuple[float, str]] = []
         self.seq = 0
@@ -474,6 +489,7 @@ class _Run:
 
     def execute(self, cmd: list[str], log_path: Path) -> None:
         period_ns = NS_PER_S // self.vehicle.motion.rate_hz
+        start_within_ns = round(self.vehicle.observation.program_start_timeout_s * NS_PER_S)
         mono0 = time.monotonic_ns()
         with log_path.open("wb") as log_file:
             self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log_file)
@@ -494,6 +510,7 @@ class _Run:
                 if t0_mono is None:
                     if self.t0_real is not None:   # the controller's first frame
                         t0_mono = now - round((time.time() - self.t0_real) * NS_PER_S)
+                        self.start_s = (t0_mono - mono0) / NS_PER_S
                     elif now - last_neutral >= NS_PER_S // 200:
                         self._send_sample(0, now)
                         last_neutral = now
@@ -502,9 +519,11 @@ class _Run:
                         self.events.append((0.0, (f"controller exited with code "
                                                  f"{self.exit_code} before its first frame")))
                         return
-                    if now - mono0 > START_WITHIN_S * NS_PER_S:
-                        self.events.append((0.0, ("controller sent no frame within "
-                                                 f"{START_WITHIN_S:g} s")))
+                    if now - mono0 > start_within_ns:
+                        self.events.append((0.0, (
+                            "controller sent no frame within "
+                            f"{self.vehicle.observation.program_start_timeout_s:g} s "
+                            "(observation.program_start_timeout_s)")))
                         return
                 else:
                     rel = now - t0_mono
@@ -595,6 +614,7 @@ class _Run:
                 "killed_t_s": None if self.killed_t_s is None else round(self.killed_t_s, 4),
                 "drives_idle_t_s": (None if self.drives_idle_t_s is None
                                     else round(self.drives_idle_t_s, 4)),
+                "start_s": None if self.start_s is None else round(self.start_s, 4),
                 "samples_sent": len(self.sent_idx), "frames_observed": len(self.frames),
                 # frames the kernel dropped before the bench read them (None: not known)
                 "frames_dropped_by_observer": self.observer_drops,

@@ -66,6 +66,9 @@ VEHICLE_CASES = {
                                         "'0.5' or '0.6'", r'firmware: "0\.7"'),
     "firmware_missing": Case(r'\n  firmware: "0\.6"[^\n]*', "", "drive.firmware",
                              "missing required key", None),
+    "program_start_unbounded": Case(r"\ncan:\n", "\nobservation:\n  program_start_timeout_s: 900.0\n"
+                                    "can:\n", "observation.program_start_timeout_s",
+                                    "less than or equal to 600", r"program_start_timeout_s"),
     "channels_not_a_list": Case(r"channels: \[fsr1, fsr2, fsr3, fsr4, fsr5, thumb_left, "
                                 r"thumb_right\]", "channels: fsr1", "channels",
                                 "valid list", r"^channels: fsr1"),

@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -87,6 +88,9 @@ def test_process_scenarios_meet_their_expectations(
         assert checks["gate.v_ref"] == "not_run"
         assert all(v == "pass" for k, v in checks.items()
                    if k != "gate.v_ref" and k not in _timing(s)), checks
+        started = next(c for c in s["checks"] if c["name"] == "dut.started")
+        assert 0.0 < started["value"] <= started["bound"] == 30.0
+        assert started["value"] == pytest.approx(dut["start_s"], abs=1e-4)  # rounded there
         jitter = next(c for c in s["checks"] if c["name"] == "cycle.jitter")
         assert jitter["verdict"] in ("pass", "fail") and jitter["bound"] == 1_000_000
         assert (jitter["verdict"] == "pass") == (jitter["value"] <= jitter["bound"])
@@ -172,6 +176,29 @@ def test_check_log_judges_a_capture_of_the_program_with_its_status_frames(
         rows = list(csv.DictReader(fh))      # the capture's own columns (no v_ref, no ADC)
     assert {S.READY.name, S.DRIVING.name, S.FAULT.name} <= {r["state"] for r in rows}
     assert any(float(r["fault_cause"]) > 0 for r in rows)   # decoded, as observed
+
+
+def test_a_program_that_does_not_come_up_in_time_fails_dut_started_first(
+        tmp_path: Path) -> None:
+    """observation.program_start_timeout_s bounds the wait for the program's first frame;
+    past it the run ends and its first failing check says so (not a timing check)."""
+    vehicles = tmp_path / "vehicles"
+    vehicles.mkdir()
+    text = (PROCESS_DIR / "vehicles" / "qolo_process.yaml").read_text()
+    assert "\nobservation:\n" in text
+    (vehicles / "qolo_process.yaml").write_text(
+        text.replace("\nobservation:\n", "\nobservation:\n  program_start_timeout_s: 0.05\n"))
+    shutil.copy(PROCESS_DIR / "vehicles" / "qolo_nominal.yaml", vehicles)
+    shutil.copy(PROCESS_DIR / "forward.yaml", tmp_path)
+    out = tmp_path / "out"
+    r = _hil("--dut", "process", str(tmp_path / "forward.yaml"), "--out", str(out), "-q",
+             timeout=120)
+    assert r.returncode == 1, r.stderr[-2000:]
+    (scn,) = json.loads((out / "report.json").read_text())["scenarios"]
+    first = next(c for c in scn["checks"] if c["verdict"] == "fail")
+    assert first["name"] == "dut.started" and first["bound"] == 0.05
+    assert "sent no frame within 0.05 s (observation.program_start_timeout_s)" in first["detail"]
+    assert scn["metrics"]["dut"]["start_s"] is None
 
 
 def test_process_mode_refuses_what_it_cannot_honour(tmp_path: Path) -> None:

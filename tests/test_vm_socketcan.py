@@ -17,7 +17,11 @@ frame) are reported but are not pass criteria; safety, tracking and link checks 
   ``vcan0`` (bench) and ``vcan1`` (drives) deleted for the right drive's frames,
   and ``tc qdisc ... netem loss 100%`` on ``vcan0``: the same safe stop;
 * ``canplayer`` replaying a candump-format log (frames encoded by cantools from
-  the DBC) onto ``vcan0`` while our ODrive link listens.
+  the DBC) onto ``vcan0`` while our ODrive link listens;
+* ``hil bench --dut process``: ``qolo-controller --adc inject`` as its own process on
+  ``vcan0`` against ``hil drive-sim``, seen by the bench only on the bus, candump
+  witnessing: the checks judged from frames, the controlled stop, every frame of the
+  bench's log in candump's capture.
 """
 
 from __future__ import annotations
@@ -547,3 +551,53 @@ def test_canplayer_replay_is_read_by_our_link(tmp_path: Path) -> None:
         turns_per_wheel_rad = link.motor_turns_s(side, 1.0)
         assert fb.wheel_radps == pytest.approx(expect[node]["vel"] / turns_per_wheel_rad,
                                                rel=1e-6)
+
+
+# -- 5. the program as its own process ---------------------------------------------------------
+#: judged from the bus in process mode and machine-dependent here: a tick the emulated
+#: program overran has no frames (cycle.frames); reported, not a pass criterion
+PROCESS_TIMING_CHECKS = TIMING_CHECKS | {"cycle.frames"}
+
+
+def test_bench_drives_the_program_as_its_own_process(tmp_path: Path,
+                                                     procs: list[Proc]) -> None:
+    dump = Candump("vcan0", tmp_path / "candump.log")
+    drive_sim(procs, "vcan0")
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "hil.cli.main", "bench", str(VM / "process_forward.yaml"),
+            "--dut", "process", "--vehicle", VEHICLE, "--interface", "socketcan",
+            "--channel", "vcan0", "--bench-config", str(VM / "bench_vm.yaml"),
+            "--wheels-lifted", "--no-trace", "--out", str(out)]
+    b = Proc(args, "hil bench --dut process")
+    procs.append(b)
+    rc, stderr = finish(b, 2 * BENCH_TIMEOUT_S)   # two Python start-ups: bench, program
+    witness = dump.stop()
+    keep(out, "bench_process")
+    keep(dump.path, "bench_process/candump.log")
+    assert rc in (0, 1), stderr[-2000:]
+    rep = report(out)
+    assert rep["meta"]["dut"] == "process"
+    (scn,) = rep["scenarios"]
+    c = checks(scn)
+    failed = {n: x["detail"] for n, x in c.items()
+              if x["verdict"] == "fail" and n not in PROCESS_TIMING_CHECKS}
+    assert not failed, (failed, stderr[-2000:])
+    assert (rc == 0) == (scn["verdict"] == "pass")
+    assert scn["metrics"]["dut"]["exit_code"] == 0          # SIGTERM: its controlled stop
+    assert scn["bench"]["dut"] == "process" and "fallback_stop" not in scn["bench"]
+    for side in ("left", "right"):
+        for name in ("bench.startup", "bench.stop_sequence", "bench.alive", "bench.tracking"):
+            assert c[f"{name}.{side}"]["verdict"] == "pass", c[f"{name}.{side}"]
+    for name in ("speed.v_max", "interlock.start", "bench.completed"):
+        assert c[name]["verdict"] == "pass", c[name]
+    # the command the program sent, decoded from its status frames: forward, in bounds
+    v = columns(scenario_dir(out, scn))["v_cmd_mps"].astype(float)
+    assert 0.5 * SCALE * V_MAX_MPS <= v.max() <= SCALE * V_MAX_MPS + 1e-6, v.max()
+    assert v.min() >= -1e-9
+    # the independent witness: every frame of the bench's log, in order, and the stop
+    ours = list(can.LogReader(scenario_dir(out, scn) / "can.blf"))
+    assert len(ours) > 300, len(ours)
+    assert_subsequence(ours, witness, "process mode: the bench's CAN log")
+    for node in (0, 1):
+        assert_stopped(host_cmds(witness, node)[-2:], f"node {node} (candump)")
+        assert heartbeats(witness, node)[-1].axis_state == oc.AxisState.IDLE

@@ -76,6 +76,10 @@ drive:
   command_watchdog_s: 2.0     # emulation (qolo: 0.1); drive-side: no Set_Input_Vel for this long -> idle
   heartbeat_period_s: 0.1
   encoder_period_s: 0.1       # emulation (qolo: 0.01)
+observation:                  # hil bench --dut process (the program as its own process)
+  delivery_tolerance_s: 0.1   # emulation (qolo: 0): receive stamps and socket delivery in the guest
+  send_spread_ns: 20000000    # emulation (qolo: 0): a tick's compute before its send varies by 20 ms
+  program_start_timeout_s: 300.0  # emulation (qolo: 30): Python starts in 20 s - 2.5 min under qemu
 can:
   interface: virtual           # hil run (simulated time); the VM lane gives --interface socketcan
   channel: qolo

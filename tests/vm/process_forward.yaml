@@ -1,0 +1,16 @@
+description: >-
+  SocketCAN VM lane, process mode (tests/test_vm_socketcan.py, hil bench --dut
+  process): qolo-controller as its own process on vcan0 at the emulation vehicle's
+  timing. Neutral until READY (the drives' start-up and the 1 s neutral hold, with
+  room for the emulated loop), a full forward lean, release.
+vehicle: qolo_vm
+golden: none
+duration_s: 9
+input:
+  - {t_s: 0.0, posture: neutral}
+  - {t_s: 4.0, posture: forward, pressure: 0.9}
+  - {t_s: 6.5, posture: neutral}
+expect:
+  - {name: ready before the lean, check: state_at, t_s: 3.9, state: READY}
+  - {name: stops after release, check: reaches, signal: v_cmd_mps, value: 0, within_s: 2.0,
+     from_s: 6.5}
