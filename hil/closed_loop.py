@@ -322,7 +322,8 @@ class ClosedLoopAdc(AdcSource):
         self._rate = rate
         dt = 1.0 / rate
         #: the plant's (x_m, y_m, heading_rad, v_mps) as the rider perceives it, late
-        self._delay: deque[tuple[float, float, float, float]] = deque(maxlen=max(1, round(params.reaction_delay_s * rate)) + 1)
+        self._delay: deque[tuple[float, float, float, float]] = deque(
+            maxlen=max(1, round(params.reaction_delay_s * rate)) + 1)
         self._start_ns = round(params.start_after_s * NS_PER_S)
         if interface == "torso":
             self._inverse: Callable[[float, float], tuple[float, float]] = TorsoInverse(

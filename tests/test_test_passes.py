@@ -32,6 +32,8 @@ def test_wallclock_only_and_none_split_the_tests() -> None:
     assert sorted(only + none) == sorted(every)
     assert all(t.startswith("tests/test_scheduler.py") for t in only)
     assert all(t.startswith("tests/test_intent.py") for t in none)
+    # the option exists whatever the paths: the scenarios alone (the root conftest.py)
+    assert _collect("--wallclock", "none", "scenarios/postures")
 
 
 def _marked(decorators: list[ast.expr]) -> bool:
