@@ -8,9 +8,22 @@ from __future__ import annotations
 
 import os
 import socket
+import threading
 import time
 
 import can
+
+from firmware_bridge.can.odrive import codec as oc
+
+#: the host's commands to a drive (what a listener collects per node)
+HOST_CMDS = (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE)
+#: ``python -c DRIVE_SIM_LAUNCH PORT drive-sim ...``: ``hil drive-sim`` has no port option,
+#: so this launcher sets the udp_multicast bus's default port first (python-can binds
+#: the wildcard address: every group on one port hears the others)
+DRIVE_SIM_LAUNCH = ("import sys, can.interfaces.udp_multicast.bus as b; "
+                    "f = b.UdpMulticastBus.__init__; "
+                    "f.__defaults__ = (f.__defaults__[0], int(sys.argv[1]), *f.__defaults__[2:]); "
+                    "from hil.cli.drive_sim import main; sys.exit(main(sys.argv[2:]))")
 
 
 def vcan0_unusable() -> str | None:
@@ -35,12 +48,55 @@ def unique_udp_group(tag: int) -> str:
     return f"ff15::{tag:x}:{os.getpid() & 0xFFFF:x}:{time.monotonic_ns() & 0xFFFF:x}"
 
 
-def udp_multicast_unusable(group: str) -> str | None:
-    """None if a frame sent on ``group`` loops back to a second bus, else why not."""
+def udp_multicast_unusable(group: str, port: int | None = None) -> str | None:
+    """None if a frame sent on ``group`` (and ``port``, else python-can's default) loops
+    back to a second bus, else why not."""
+    kw = {} if port is None else {"port": port}
     try:
-        with can.Bus(interface="udp_multicast", channel=group) as a, \
-                can.Bus(interface="udp_multicast", channel=group) as b:
+        with can.Bus(interface="udp_multicast", channel=group, **kw) as a, \
+                can.Bus(interface="udp_multicast", channel=group, **kw) as b:
             a.send(can.Message(arbitration_id=0x7FF, is_extended_id=False, data=b"\x01"))
             return None if b.recv(2.0) is not None else "no frame looped back"
     except (can.CanError, OSError) as err:
         return f"{type(err).__name__}: {err}"
+
+
+class FrameListener:
+    """Every frame on a bus, in a thread: the witness beside a bench's own CAN log."""
+
+    def __init__(self, channel: str, port: int, interface: str = "udp_multicast") -> None:
+        self.bus = can.Bus(interface=interface, channel=channel, port=port)
+        self.frames: list[can.Message] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            m = self.bus.recv(0.05)
+            if m is not None:
+                self.frames.append(m)
+
+    def host_cmds(self, node: int) -> list[tuple[int, object]]:
+        """(command id, decoded body) of every host command to drive ``node``, in order."""
+        out: list[tuple[int, object]] = []
+        for m in list(self.frames):
+            n, cmd = oc.split_id(m.arbitration_id)
+            if n == node and cmd in HOST_CMDS and not m.is_remote_frame:
+                out.append((cmd, oc.decode(cmd, bytes(m.data))))
+        return out
+
+    def wait_driving(self, node: int, timeout_s: float) -> bool:
+        """Until a Set_Input_Vel above 1 turn/s to ``node`` is seen (False on timeout)."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if any(isinstance(b, oc.SetInputVel) and abs(b.vel_turns_s) > 1.0
+                   for _, b in self.host_cmds(node)):
+                return True
+            time.sleep(0.05)
+        return False
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2)
+        self.bus.shutdown()

@@ -17,7 +17,6 @@ import random
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -39,6 +38,12 @@ from hil.bench_checks import (
 )
 from hil.cli.bench import apply_realtime, confirm_wheels_lifted
 from hil.signals import BASE_COLUMNS, Signals
+from tests.can_env import (
+    DRIVE_SIM_LAUNCH,
+    HOST_CMDS,
+    FrameListener,
+    udp_multicast_unusable,
+)
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
 #: never beside other tests (conftest.py, --wallclock)
@@ -49,7 +54,6 @@ V_MAX_MPS = 1.5          # qolo.yaml limits.v_max_mps, restated
 SCALE = 0.25             # the bench's default limits scale, restated
 TIMING_CHECKS = {"cycle.jitter", "bench.loop.overruns", "bench.loop.sample_to_frame"}
 RT_PRIORITY = 20         # SCHED_FIFO for the bench and the simulators, where permitted
-HOST_CMDS = (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE)
 
 
 # -- helpers ----------------------------------------------------------------------------
@@ -58,25 +62,15 @@ def _group() -> str:
 
 
 PORT = random.randint(20_000, 60_000)   # re-drawn per test by the ``group`` fixture
-_LAUNCH = ("import sys, can.interfaces.udp_multicast.bus as b; "
-           "f = b.UdpMulticastBus.__init__; "
-           "f.__defaults__ = (f.__defaults__[0], int(sys.argv[1]), *f.__defaults__[2:]); "
-           "from hil.cli.drive_sim import main; sys.exit(main(sys.argv[2:]))")
-
 
 @pytest.fixture
 def group() -> str:
     global PORT
     PORT = random.randint(20_000, 60_000)
     g = _group()
-    try:
-        with can.Bus(interface="udp_multicast", channel=g, port=PORT) as a, \
-                can.Bus(interface="udp_multicast", channel=g, port=PORT) as b:
-            a.send(can.Message(arbitration_id=0x7FF, is_extended_id=False, data=b"\x01"))
-            if b.recv(2.0) is None:
-                pytest.skip("udp_multicast: no frame looped back")
-    except (can.CanError, OSError) as err:
-        pytest.skip(f"udp_multicast unusable here: {err}")
+    why = udp_multicast_unusable(g, PORT)
+    if why is not None:
+        pytest.skip(f"udp_multicast unusable here: {why}")
     return g
 
 
@@ -95,48 +89,9 @@ input:
     return p
 
 
-class Listener:
-    """Everything on the group, with arrival times (s, perf_counter), in a thread."""
-
-    def __init__(self, channel: str, interface: str = "udp_multicast") -> None:
-        self.bus = can.Bus(interface=interface, channel=channel, port=PORT)
-        self.frames: list[can.Message] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            m = self.bus.recv(0.05)
-            if m is not None:
-                self.frames.append(m)
-
-    def host_cmds(self, node: int) -> list[tuple[int, object]]:
-        out: list[tuple[int, object]] = []
-        for m in list(self.frames):
-            n, cmd = oc.split_id(m.arbitration_id)
-            if n == node and cmd in HOST_CMDS and not m.is_remote_frame:
-                out.append((cmd, oc.decode(cmd, bytes(m.data))))
-        return out
-
-    def wait_driving(self, node: int, timeout_s: float) -> bool:
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            if any(isinstance(b, oc.SetInputVel) and abs(b.vel_turns_s) > 1.0
-                   for _, b in self.host_cmds(node)):
-                return True
-            time.sleep(0.05)
-        return False
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(2)
-        self.bus.shutdown()
-
-
 @pytest.fixture
-def listener(group: str) -> Iterator[Listener]:
-    lis = Listener(group)
+def listener(group: str) -> Iterator[FrameListener]:
+    lis = FrameListener(group, PORT)
     yield lis
     lis.close()
 
@@ -153,7 +108,7 @@ def _realtime(p: subprocess.Popen[str]) -> subprocess.Popen[str]:
 
 def _sim(channel: str, node_ids: str | None = None, interface: str = "udp_multicast"
          ) -> subprocess.Popen[str]:
-    cmd = [sys.executable, "-c", _LAUNCH, str(PORT), "drive-sim", "--interface", interface,
+    cmd = [sys.executable, "-c", DRIVE_SIM_LAUNCH, str(PORT), "drive-sim", "--interface", interface,
            "--channel", channel, "--vehicle", "qolo", "--duration", "60",
            "--status-period", "100"]
     if node_ids:
@@ -212,7 +167,7 @@ def _assert_stopped(last_two: list[object]) -> None:
 
 
 # -- the emulated bench, end to end ------------------------------------------------------
-def test_emulated_bench_end_to_end(group: str, listener: Listener, tmp_path: Path,
+def test_emulated_bench_end_to_end(group: str, listener: FrameListener, tmp_path: Path,
                                    procs: list[subprocess.Popen[str]]) -> None:
     procs.append(_sim(group))
     out = tmp_path / "out"
@@ -255,7 +210,7 @@ def test_emulated_bench_end_to_end(group: str, listener: Listener, tmp_path: Pat
 
 
 # -- interlocks ---------------------------------------------------------------------------
-def test_refuses_without_wheels_lifted(group: str, listener: Listener, tmp_path: Path,
+def test_refuses_without_wheels_lifted(group: str, listener: FrameListener, tmp_path: Path,
                                        procs: list[subprocess.Popen[str]]) -> None:
     out = tmp_path / "out"
     b = _bench([str(_scenario(tmp_path, 3.0)), *_udp_args(group, out)], procs)
@@ -277,7 +232,7 @@ def test_limits_scale_out_of_range_refused(group: str, tmp_path: Path, scale: st
     assert stderr.strip().count("\n") == 0 and "--limits-scale" in stderr
 
 
-def test_startup_abort_names_the_missing_drive(group: str, listener: Listener, tmp_path: Path,
+def test_startup_abort_names_the_missing_drive(group: str, listener: FrameListener, tmp_path: Path,
                                                procs: list[subprocess.Popen[str]]) -> None:
     procs.append(_sim(group, node_ids="0,40"))      # the left drive only
     out = tmp_path / "out"
@@ -293,7 +248,7 @@ def test_startup_abort_names_the_missing_drive(group: str, listener: Listener, t
     _assert_stopped([b for _, b in listener.host_cmds(0)][-2:])   # the one that came up
 
 
-def test_drive_killed_mid_run_stops_safely(group: str, listener: Listener, tmp_path: Path,
+def test_drive_killed_mid_run_stops_safely(group: str, listener: FrameListener, tmp_path: Path,
                                            procs: list[subprocess.Popen[str]]) -> None:
     left, right = _sim(group, node_ids="0,40"), _sim(group, node_ids="41,1")
     procs += [left, right]
@@ -329,7 +284,7 @@ def test_drive_killed_mid_run_stops_safely(group: str, listener: Listener, tmp_p
         _assert_stopped([x for _, x in listener.host_cmds(node)][-2:])
 
 
-def test_sigint_stops_drives_then_reports(group: str, listener: Listener, tmp_path: Path,
+def test_sigint_stops_drives_then_reports(group: str, listener: FrameListener, tmp_path: Path,
                                           procs: list[subprocess.Popen[str]]) -> None:
     procs.append(_sim(group))
     out = tmp_path / "out"
@@ -526,7 +481,7 @@ def test_bench_live_view_streams_to_a_grpc_server(group: str, tmp_path: Path,
 
 
 def test_bench_live_url_not_answering_refused_before_any_frame(
-        group: str, listener: Listener, tmp_path: Path,
+        group: str, listener: FrameListener, tmp_path: Path,
         procs: list[subprocess.Popen[str]]) -> None:
     import socket
 

@@ -16,6 +16,8 @@ import can
 import pytest
 import yaml
 
+from tests.can_env import udp_multicast_unusable
+
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
 #: never beside other tests (conftest.py, --wallclock)
 pytestmark = pytest.mark.wallclock
@@ -45,14 +47,9 @@ def _relaxed_vehicle(tmp: Path) -> Path:
 def test_emulated_cia402_bench(tmp_path: Path) -> None:
     port = random.randint(20_000, 60_000)
     group = f"ff15::5149:{os.getpid() & 0xFFFF:x}:{random.getrandbits(16):x}"
-    try:
-        with can.Bus(interface="udp_multicast", channel=group, port=port) as a, \
-                can.Bus(interface="udp_multicast", channel=group, port=port) as b:
-            a.send(can.Message(arbitration_id=0x7FF, is_extended_id=False, data=b"\x01"))
-            if b.recv(2.0) is None:
-                pytest.skip("udp_multicast: no frame looped back")
-    except (can.CanError, OSError) as err:
-        pytest.skip(f"udp_multicast unusable here: {err}")
+    why = udp_multicast_unusable(group, port)
+    if why is not None:
+        pytest.skip(f"udp_multicast unusable here: {why}")
     vehicle = _relaxed_vehicle(tmp_path)
     scn = tmp_path / "bench_fwd.yaml"
     scn.write_text("name: bench_fwd\ndescription: neutral, forward lean, release\n"

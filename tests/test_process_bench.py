@@ -11,7 +11,6 @@ import os
 import random
 import subprocess
 import sys
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import pytest
 
 from firmware_bridge.can.odrive import codec as oc
 from hil.bus_observer import DriveTraffic
+from tests.can_env import DRIVE_SIM_LAUNCH, FrameListener, udp_multicast_unusable
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
 #: never beside other tests (conftest.py, --wallclock)
@@ -28,13 +28,7 @@ pytestmark = pytest.mark.wallclock
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / "scenarios" / "process" / "vehicles" / "qolo_process.yaml"
 V_MAX_MPS, SCALE = 1.5, 0.25     # qolo limits.v_max_mps and the bench's default scale, restated
-HOST_CMDS = (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE)
 RT_PRIORITY = 20                 # the simulators, where permitted (as tests/test_bench.py)
-# hil drive-sim has no port option: a launcher sets the udp_multicast bus's default port
-_LAUNCH = ("import sys, can.interfaces.udp_multicast.bus as b; "
-           "f = b.UdpMulticastBus.__init__; "
-           "f.__defaults__ = (f.__defaults__[0], int(sys.argv[1]), *f.__defaults__[2:]); "
-           "from hil.cli.drive_sim import main; sys.exit(main(sys.argv[2:]))")
 TIMING = {"cycle.jitter"}   # judged from the bus, machine-dependent: reported, not required
 
 
@@ -42,45 +36,10 @@ TIMING = {"cycle.jitter"}   # judged from the bus, machine-dependent: reported, 
 def bus() -> tuple[str, int]:
     group = f"ff15::5148:{os.getpid() & 0xFFFF:x}:{random.getrandbits(16):x}"
     port = random.randint(20_000, 60_000)
-    try:
-        with can.Bus(interface="udp_multicast", channel=group, port=port) as a, \
-                can.Bus(interface="udp_multicast", channel=group, port=port) as b:
-            a.send(can.Message(arbitration_id=0x7FF, is_extended_id=False, data=b"\x01"))
-            if b.recv(2.0) is None:
-                pytest.skip("udp_multicast: no frame looped back")
-    except (can.CanError, OSError) as err:
-        pytest.skip(f"udp_multicast unusable here: {err}")
+    why = udp_multicast_unusable(group, port)
+    if why is not None:
+        pytest.skip(f"udp_multicast unusable here: {why}")
     return group, port
-
-
-class Listener:
-    """Every frame on the group, in a thread (the witness beside the bench's CAN log)."""
-
-    def __init__(self, group: str, port: int) -> None:
-        self.bus = can.Bus(interface="udp_multicast", channel=group, port=port)
-        self.frames: list[can.Message] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            m = self.bus.recv(0.05)
-            if m is not None:
-                self.frames.append(m)
-
-    def last_two(self, node: int) -> list[object]:
-        sent = []
-        for m in self.frames:
-            n, cmd = oc.split_id(m.arbitration_id)
-            if n == node and cmd in HOST_CMDS and not m.is_remote_frame:
-                sent.append(oc.decode(cmd, bytes(m.data)))
-        return sent[-2:]
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(2)
-        self.bus.shutdown()
 
 
 @pytest.fixture
@@ -94,7 +53,7 @@ def procs() -> Iterator[list[subprocess.Popen[str]]]:
 
 
 def _drive_sim(group: str, port: int) -> subprocess.Popen[str]:
-    p = subprocess.Popen([sys.executable, "-c", _LAUNCH, str(port), "drive-sim",
+    p = subprocess.Popen([sys.executable, "-c", DRIVE_SIM_LAUNCH, str(port), "drive-sim",
                           "--interface", "udp_multicast", "--channel", group, "--vehicle",
                           "qolo", "--duration", "60", "--status-period", "100"], cwd=ROOT,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -135,7 +94,7 @@ def test_bench_drives_the_program_against_external_drives(
         bus: tuple[str, int], tmp_path: Path, procs: list[subprocess.Popen[str]]) -> None:
     group, port = bus
     procs.append(_drive_sim(group, port))
-    lis = Listener(group, port)
+    lis = FrameListener(group, port)
     out = tmp_path / "out"
     try:
         r = _bench(str(_scenario(tmp_path)), "--dut", "process", "--vehicle", str(VEHICLE),
@@ -162,7 +121,7 @@ def test_bench_drives_the_program_against_external_drives(
     assert scn["bench"]["dut"] == "process" and "fallback_stop" not in scn["bench"]
     # the last frames each drive got, seen by an independent listener: zero, then IDLE
     for node in (0, 1):
-        vel, state = lis.last_two(node)
+        vel, state = [b for _, b in lis.host_cmds(node)][-2:]
         assert isinstance(vel, oc.SetInputVel) and vel.vel_turns_s == 0.0
         assert isinstance(state, oc.SetAxisState) and state.requested_state == oc.AxisState.IDLE
     # the program ran the bench's scaled vehicle
