@@ -25,15 +25,18 @@ import argparse
 import json
 import logging
 import math
-import os
 import sys
 import time
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
+import pydantic
+
+from firmware_bridge import argtypes
 from firmware_bridge.adc import AdcOptions
 from firmware_bridge.adc.sources import ADC_SOURCES, open_adc
-from firmware_bridge.can.bus import parse_can_options
+from firmware_bridge.bounds import MAX_BITRATE
+from firmware_bridge.can.bus import check_bus, parse_can_options
 from firmware_bridge.clock import WallClock
 from firmware_bridge.config import CanConfig, load_profile, resolve_vehicle_path
 from firmware_bridge.errors import AdcAddressError, AdcError, CanLinkError, ConfigError, QoloError
@@ -44,7 +47,7 @@ from firmware_bridge.program import (
     Program,
     ProgramOptions,
 )
-from firmware_bridge.yamlio import load_model
+from firmware_bridge.yamlio import load_model, validation_error
 
 PROG = "qolo-controller"
 log = logging.getLogger("qolo.controller")
@@ -71,12 +74,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--interface", default=None,
                    help="python-can interface (default: the vehicle file's can.interface)")
     p.add_argument("--channel", default=None, help="CAN channel (default: can.channel)")
-    p.add_argument("--bitrate", type=int, default=None, help="bit/s (default: can.bitrate)")
+    p.add_argument("--bitrate", type=argtypes.bitrate, default=None,
+                   help=f"bit/s, 1..{MAX_BITRATE} (default: can.bitrate)")
     p.add_argument("--can-option", action="append", default=[], metavar="KEY=VALUE",
                    help="python-can interface option (validated), repeatable")
-    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+    p.add_argument("--rt-priority", type=argtypes.rt_priority, default=None, metavar="N",
                    help="SCHED_FIFO priority N (1..99), where permitted")
-    p.add_argument("--cpu", type=int, default=None, metavar="N", help="pin to CPU N")
+    p.add_argument("--cpu", type=argtypes.cpu, default=None, metavar="N",
+                   help="pin to CPU N (0..CPUs - 1)")
     p.add_argument("--log-level", default="INFO",
                    choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="default INFO")
     p.add_argument("--log-format", default="text", choices=["text", "json"],
@@ -121,11 +126,6 @@ def _options(args: argparse.Namespace) -> ProgramOptions:
     vehicle = load_model(vpath, VehicleConfig)
     profile = load_profile(args.profile, vehicle)
     can = vehicle.can
-    if args.rt_priority is not None and not 1 <= args.rt_priority <= 99:
-        raise ConfigError("--rt-priority", "", f"expected 1..99, got {args.rt_priority}")
-    if args.cpu is not None and not 0 <= args.cpu < (os.cpu_count() or 1):
-        raise ConfigError("--cpu", "", f"expected 0..{(os.cpu_count() or 1) - 1}, "
-                          f"got {args.cpu}")
     if args.adc_address is not None:
         from firmware_bridge.config import split_host_port
 
@@ -133,10 +133,17 @@ def _options(args: argparse.Namespace) -> ProgramOptions:
             split_host_port(args.adc_address)
         except ValueError as err:
             raise ConfigError("--adc-address", "", str(err)) from None
-    can_cfg = CanConfig(interface=args.interface or can.interface,
-                        channel=args.channel if args.channel is not None else can.channel,
-                        bitrate=args.bitrate or can.bitrate,
-                        options={**can.options, **parse_can_options(args.can_option)})
+    cli_options = parse_can_options(args.can_option)
+    try:
+        can_cfg = CanConfig(interface=args.interface or can.interface,
+                            channel=args.channel if args.channel is not None else can.channel,
+                            bitrate=args.bitrate if args.bitrate is not None else can.bitrate,
+                            options={**can.options, **cli_options})
+    except pydantic.ValidationError as err:
+        raise validation_error("command line", err) from None
+    # the options' names, before the ADC or the bus is opened (open_bus checks again)
+    check_bus(can_cfg.model_copy(update={"options": cli_options}), command_line=True)
+    check_bus(can_cfg)
     log.info("start-up: vehicle %s (%s), profile %s", vehicle.name, vpath, args.profile,
              extra={"fields": {"event": "startup", "step": "config", "vehicle": str(vpath)}})
     return ProgramOptions(vehicle=vehicle, profile=profile, profile_path=str(args.profile),

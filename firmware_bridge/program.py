@@ -44,7 +44,14 @@ from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
 from firmware_bridge.errors import CanLinkError
 from firmware_bridge.faults import FaultCause, FaultKind
-from firmware_bridge.rt import SlackGc, StopRequest, apply_realtime, gc_paused, lock_memory
+from firmware_bridge.rt import (
+    SlackGc,
+    StopRequest,
+    apply_realtime,
+    describe_realtime,
+    gc_paused,
+    lock_memory,
+)
 from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState as S
 
@@ -103,9 +110,11 @@ class Program:
                                dst=tr.dst.name, cause=tr.reason))
         if tr.fault is not None:
             kind = tr.fault.kind
-            log.error("fault %s (code %d): %s", kind.name, int(kind), tr.fault,
-                      extra=_fields(event="fault", t_s=tr.t_ns / NS_PER_S, kind=kind.name,
-                                    code=int(kind), cause=tr.fault.as_dict()))
+            # a requested stop (SIGINT/SIGTERM) latches like a fault but is no error
+            level = logging.INFO if kind is FaultKind.STOP_REQUESTED else logging.ERROR
+            log.log(level, "fault %s (code %d): %s", kind.name, int(kind), tr.fault,
+                    extra=_fields(event="fault", t_s=tr.t_ns / NS_PER_S, kind=kind.name,
+                                  code=int(kind), cause=tr.fault.as_dict()))
 
     def _supervise(self, t_ns: int) -> None:
         c = self.controller
@@ -155,7 +164,7 @@ class Program:
         v, opts = self.opts.vehicle, self.opts
         rt = apply_realtime(opts.rt_priority, opts.cpu)
         rt["mlockall"] = lock_memory()
-        log.info("real time: %s; %s; %s", rt["sched_fifo"], rt["affinity"], rt["mlockall"],
+        log.info("real time: %s", describe_realtime(rt),
                  extra=_fields(event="startup", step="realtime", **rt))
         bus = open_bus(opts.can_cfg)
         log.info("start-up: CAN bus %s:%s open", opts.can_cfg.interface, opts.can_cfg.channel,

@@ -121,6 +121,13 @@ class StopRequest:
                 signal.signal(s, h)
 
 
+def describe_realtime(rt: dict[str, str]) -> str:
+    """The real-time set-up as one labelled line, ``key=value`` per request in the order
+    given (``sched_fifo=priority 30; affinity=not requested; mlockall=locked``): the
+    same keys as the JSON log's fields and the bench report's ``realtime``."""
+    return "; ".join(f"{k}={v}" for k, v in rt.items())
+
+
 def lock_memory() -> str:
     """``mlockall(MCL_CURRENT | MCL_FUTURE)`` where permitted (no page faults in the
     loop); returns ``"locked"`` or why not."""
@@ -137,4 +144,5 @@ def lock_memory() -> str:
     return "locked"
 
 
-__all__ = ["SlackGc", "StopRequest", "apply_realtime", "gc_paused", "lock_memory"]
+__all__ = ["SlackGc", "StopRequest", "apply_realtime", "describe_realtime", "gc_paused",
+           "lock_memory"]

@@ -39,6 +39,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import inspect
+import ipaddress
 import json
 from functools import cache
 from typing import Any
@@ -135,11 +136,12 @@ def _timing(interface: str, options: dict[str, Any]) -> dict[str, Any]:
                       "neither a can.BitTiming nor a can.BitTimingFd")
 
 
-def _validate(interface: str, cls: type[can.BusABC], options: dict[str, Any]) -> None:
+def _validate(interface: str, cls: type[can.BusABC], options: dict[str, Any], *,
+              source: str = _CONFIG_FILE, key_prefix: str = "can.options.") -> None:
     ok = accepted_options(cls)
     for key in options:
         if key in _RESERVED or key not in ok:
-            raise ConfigError(_CONFIG_FILE, f"can.options.{key}",
+            raise ConfigError(source, f"{key_prefix}{key}",
                               f"not an option of python-can interface {interface!r} "
                               f"(accepted: {', '.join(sorted(ok))})")
 
@@ -161,6 +163,61 @@ def _resolve_auto(can_cfg: CanConfig, options: dict[str, Any]) -> dict[str, Any]
         cfg["channel"] = can_cfg.channel
     cfg.setdefault("bitrate", can_cfg.bitrate)
     return cfg
+
+
+def check_bus(can_cfg: CanConfig, *, command_line: bool = False) -> None:
+    """Everything :func:`open_bus` checks before it opens anything: the interface is
+    a python-can one whose backend imports, every option is its own, bit-timing fields
+    build a timing. Nothing is opened, so a command line is refused before its ADC, its
+    bus or its outputs are touched. ``command_line``: the refusal names the options
+    (``--interface``, ``--can-option``) rather than the vehicle file's keys.
+
+    Raises:
+        ConfigError: unknown interface name, an option the backend does not take, or
+            bad bit-timing fields.
+        CanLinkError: the backend module cannot be imported (a missing vendor driver).
+    """
+    options: dict[str, Any] = dict(can_cfg.options)
+    if can_cfg.interface == AUTO:
+        cfg = _resolve_auto(can_cfg, options)
+        interface = str(cfg.pop("interface"))
+        cfg.pop("channel", None)
+        cfg.pop("bitrate", None)
+        options = cfg
+    else:
+        interface = can_cfg.interface
+    if interface == "udp_multicast":
+        _check_multicast_group(can_cfg.channel, command_line=command_line)
+    try:
+        cls = bus_class(interface)
+        if command_line:
+            _validate(interface, cls, options, source="--can-option", key_prefix="")
+        else:
+            _validate(interface, cls, options)
+        _timing(interface, options)
+    except ConfigError as err:
+        if not command_line or err.key != "can.interface":
+            raise
+        raise ConfigError("--interface", "", err.expected) from None
+
+
+def _check_multicast_group(channel: object, *, command_line: bool) -> None:
+    """A ``udp_multicast`` channel is a multicast group address (IPv4 224.0.0.0/4 or
+    IPv6 ff00::/8), as python-can joins it.
+
+    Raises:
+        ConfigError: anything else (an empty name, a host name, a unicast address).
+    """
+    try:
+        ok = ipaddress.ip_address(str(channel)).is_multicast
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ConfigError("--channel" if command_line else _CONFIG_FILE,
+                          "" if command_line else "can.channel",
+                          f"udp_multicast needs a multicast group address (e.g. "
+                          f"239.74.163.2 or ff15:7079:7468:6f6e:6465:6d6f:6d63:6173), "
+                          f"got {str(channel)!r}")
 
 
 def probe_bus(can_cfg: CanConfig) -> None:
@@ -253,5 +310,5 @@ def bus_state(bus: can.BusABC) -> can.BusState:
         return can.BusState.ACTIVE
 
 
-__all__ = ["AUTO", "accepted_options", "bus_class", "bus_state", "open_bus",
+__all__ = ["AUTO", "accepted_options", "bus_class", "bus_state", "check_bus", "open_bus",
            "parse_can_options", "probe_bus"]

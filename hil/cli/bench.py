@@ -27,10 +27,11 @@ from typing import Any, TextIO, TypedDict
 
 import pydantic
 
-from firmware_bridge.can.bus import parse_can_options, probe_bus
+from firmware_bridge import argtypes
+from firmware_bridge.can.bus import check_bus, parse_can_options, probe_bus
 from firmware_bridge.config import CanConfig, load_vehicle
 from firmware_bridge.errors import ConfigError
-from firmware_bridge.rt import apply_realtime
+from firmware_bridge.rt import apply_realtime, describe_realtime
 from firmware_bridge.yamlio import validation_error
 from hil.checks.bench import load_bench_params
 from hil.outputs.console import print_summary, show_table
@@ -72,20 +73,21 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--interface", default="socketcan",
                    help="python-can interface (default socketcan; any python-can name)")
     p.add_argument("--channel", default="can0", help="CAN channel (default can0)")
-    p.add_argument("--bitrate", type=int, default=None,
+    p.add_argument("--bitrate", type=argtypes.bitrate, default=None,
                    help="bit/s (default: the vehicle file's can.bitrate)")
     p.add_argument("--can-option", action="append", default=[], metavar="KEY=VALUE",
                    help="python-can interface option (validated), repeatable")
-    p.add_argument("--limits-scale", type=float, default=DEFAULT_LIMITS_SCALE,
+    p.add_argument("--limits-scale", type=argtypes.float_in(0.0, 1.0), default=DEFAULT_LIMITS_SCALE,
                    help="fraction of the vehicle's speed and acceleration limits, in (0, 1] "
                    f"(default {DEFAULT_LIMITS_SCALE})")
     p.add_argument("--wheels-lifted", action="store_true",
                    help="confirm that the wheels are off the ground")
     p.add_argument("--bench-config", type=Path, default=None,
                    help="YAML overrides of the bench check parameters (BenchParams)")
-    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+    p.add_argument("--rt-priority", type=argtypes.rt_priority, default=None, metavar="N",
                    help="SCHED_FIFO priority N (1..99), where permitted")
-    p.add_argument("--cpu", type=int, default=None, metavar="N", help="pin to CPU N")
+    p.add_argument("--cpu", type=argtypes.cpu, default=None, metavar="N",
+                   help="pin to CPU N (0..CPUs - 1)")
     p.add_argument("-k", dest="patterns", action="append", default=[], metavar="PATTERN",
                    help="only scenarios whose name or path contains PATTERN")
     p.add_argument("--out", type=Path, default=None,
@@ -182,10 +184,27 @@ def confirm_wheels_lifted(flag: bool, stdin: TextIO, stderr: TextIO) -> bool:
         return False
 
 
+def bench_can_config(args: argparse.Namespace, vehicle_bitrate: int) -> CanConfig:
+    """The bench's bus from ``--interface/--channel/--bitrate/--can-option``, checked
+    (names and options, :func:`~firmware_bridge.can.bus.check_bus`) without opening it.
+
+    Raises:
+        ConfigError: a bad value or an option the interface does not take.
+    """
+    try:
+        can_cfg = CanConfig(interface=args.interface, channel=args.channel,
+                            bitrate=args.bitrate if args.bitrate is not None
+                            else vehicle_bitrate,
+                            options=parse_can_options(args.can_option))
+    except pydantic.ValidationError as err:
+        raise validation_error("command line", err) from None
+    check_bus(can_cfg, command_line=True)
+    return can_cfg
+
+
 def _do_bench(args: argparse.Namespace) -> int:
     scale = args.limits_scale
-    if not (math.isfinite(scale) and 0.0 < scale <= 1.0):
-        return _fail(f"--limits-scale: expected a number in (0, 1], got {scale:g}")
+    bench_can_config(args, 1)   # the bus options first: nothing is read before they hold
     if args.out is not None:
         check_output_dir(args.out, force=args.force)
     params = load_bench_params(args.bench_config)
@@ -203,12 +222,7 @@ def _do_bench(args: argparse.Namespace) -> int:
     if args.live is not None and args.no_trace:
         return _fail("--live: needs the trace (drop --no-trace)")
     live_url = resolve_live(args.live, optional=args.live_optional)  # before anything is sent
-    try:
-        can_cfg = CanConfig(interface=args.interface, channel=args.channel,
-                            bitrate=args.bitrate or vehicle.can.bitrate,
-                            options=parse_can_options(args.can_option))
-    except pydantic.ValidationError as err:
-        raise validation_error("command line", err) from None
+    can_cfg = bench_can_config(args, vehicle.can.bitrate)
     if not confirm_wheels_lifted(args.wheels_lifted, sys.stdin, sys.stderr):
         return _fail("refusing to start: confirm that the wheels are off the ground "
                      "(--wheels-lifted)")
@@ -221,7 +235,7 @@ def _do_bench(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else timestamp_dir(Path("runs") / "bench")
     claim_output_dir(out, force=args.force)
     print(f"hil bench: {len(entries)} scenario(s) on {can_cfg.interface}:{can_cfg.channel}, "
-          f"limits x{scale:g}; {realtime['sched_fifo']}; {realtime['affinity']}",
+          f"limits x{scale:g}; {describe_realtime(realtime)}",
           file=sys.stderr, flush=True)
     t0 = time.monotonic()
     if args.dut == "process":

@@ -17,13 +17,16 @@ from types import FrameType
 from typing import Any
 
 import numpy as np
+import pydantic
 from can.interfaces.udp_multicast import UdpMulticastBus
 
-from firmware_bridge.can.bus import open_bus, parse_can_options
+from firmware_bridge import argtypes
+from firmware_bridge.can.bus import check_bus, open_bus, parse_can_options
 from firmware_bridge.clock import Clock, WallClock
-from firmware_bridge.config import CanConfig, load_vehicle
+from firmware_bridge.config import CanConfig, VehicleConfig, load_vehicle
 from firmware_bridge.errors import ConfigError, QoloError
-from hil.sim.faults import FaultKind
+from firmware_bridge.yamlio import validation_error
+from hil.sim.faults import FaultKind, validate_fault
 from hil.sim.registry import SIM_PAIRS, sim_pair_class
 
 #: python-can's own default group; IPv6 and IPv4 both work on loopback here
@@ -89,6 +92,27 @@ def parse_fault(text: str, kinds: Collection[str]) -> tuple[str, str, dict[str, 
     return side, kind, params
 
 
+def parse_node_ids(text: str, vehicle: VehicleConfig) -> tuple[int, int]:
+    """``--node-ids L,R``: two different node ids the vehicle's drive protocol accepts
+    (validated by its ``drive:`` model, as the vehicle file's ``drive.node_ids``).
+
+    Raises:
+        ConfigError: not two integers, or ids the protocol refuses.
+    """
+    try:
+        left, right = (int(x, 0) for x in text.split(","))
+    except ValueError:
+        raise ConfigError("--node-ids", text, "expected L,R (two integers)") from None
+    drive = vehicle.drive
+    try:
+        type(drive).model_validate({**drive.model_dump(),
+                                    "node_ids": {"left": left, "right": right}})
+    except pydantic.ValidationError as err:
+        why = "; ".join(e["msg"] for e in err.errors())
+        raise ConfigError("--node-ids", text, f"not node ids of {drive.protocol}: {why}") from None
+    return left, right
+
+
 def _value(text: str) -> Any:
     for conv in (lambda s: int(s, 0), float):
         try:
@@ -103,21 +127,23 @@ def _do_drive_sim(args: argparse.Namespace) -> int:
     if args.protocol is not None and args.protocol != vehicle.drive.protocol:
         raise ConfigError("--protocol", args.protocol, f"vehicle {vehicle.name} has drive.protocol "
                           f"{vehicle.drive.protocol}")
-    node_ids = None
-    if args.node_ids:
-        try:
-            left, right = (int(x, 0) for x in args.node_ids.split(","))
-        except ValueError:
-            raise ConfigError("--node-ids", args.node_ids, "expected L,R (two integers)") from None
-        node_ids = (left, right)
-    channel = args.channel or (DEFAULT_UDP_GROUP if args.interface == "udp_multicast"
-                               else str(vehicle.can.channel))
-    rate_hz = args.rate or vehicle.motion.rate_hz
+    node_ids = None if args.node_ids is None else parse_node_ids(args.node_ids, vehicle)
+    channel = args.channel if args.channel is not None else (
+        DEFAULT_UDP_GROUP if args.interface == "udp_multicast" else str(vehicle.can.channel))
+    rate_hz = args.rate if args.rate is not None else vehicle.motion.rate_hz
     pair_class = sim_pair_class(vehicle.drive.protocol)
     faults = [parse_fault(f, pair_class.fault_kinds()) for f in args.fault]
-    bus = open_bus(CanConfig(interface=args.interface, channel=channel,
-                             bitrate=args.bitrate or vehicle.can.bitrate,
-                             options=parse_can_options(args.can_option)))
+    for _, kind, params in faults:   # the parameters too, before the bus is opened
+        validate_fault(pair_class.DRIVE.FAULT_PARAMS, kind, params)
+    try:
+        can_cfg = CanConfig(interface=args.interface, channel=channel,
+                            bitrate=args.bitrate if args.bitrate is not None
+                            else vehicle.can.bitrate,
+                            options=parse_can_options(args.can_option))
+    except pydantic.ValidationError as err:
+        raise validation_error("command line", err) from None
+    check_bus(can_cfg, command_line=True)   # before anything is opened
+    bus = open_bus(can_cfg)
     stop = {"flag": False}
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -156,7 +182,8 @@ def add_subparser(subparsers: Any) -> None:
     p.add_argument("--vehicle", default="qolo", help="shipped vehicle name or YAML path")
     p.add_argument("--protocol", choices=list(SIM_PAIRS), default=None,
                    help="the drives' protocol (default: the vehicle's drive.protocol; must agree)")
-    p.add_argument("--bitrate", type=int, default=None, help="bit/s (default: vehicle file)")
+    p.add_argument("--bitrate", type=argtypes.bitrate, default=None,
+                   help="bit/s (default: vehicle file)")
     p.add_argument("--can-option", action="append", default=[], metavar="KEY=VALUE",
                    help="python-can interface option, e.g. port=51000 (repeatable)")
     p.add_argument("--node-ids", default=None, metavar="L,R",
@@ -165,10 +192,14 @@ def add_subparser(subparsers: Any) -> None:
                    help="inject a fault at start, a kind the vehicle's protocol takes: "
                    + ", ".join(FaultKind) + " (e.g. drop:p=0.1, error:axis_error=0x20@left); "
                    "repeatable")
-    p.add_argument("--rate", type=int, default=None, help="tick rate, Hz (default motion rate)")
-    p.add_argument("--seed", type=int, default=0, help="rng seed for drop/corrupt faults")
-    p.add_argument("--duration", type=float, default=None, help="stop after this many s")
-    p.add_argument("--status-period", type=float, default=1.0, help="status line period, s")
+    p.add_argument("--rate", type=argtypes.rate_hz, default=None,
+                   help="tick rate, Hz (default motion rate)")
+    p.add_argument("--seed", type=argtypes.seed, default=0,
+                   help="rng seed for drop/corrupt faults")
+    p.add_argument("--duration", type=argtypes.duration_s, default=None,
+                   help="stop after this many s")
+    p.add_argument("--status-period", type=argtypes.period_s, default=1.0,
+                   help="status line period, s")
     p.set_defaults(func=_do_drive_sim)
 
 

@@ -154,6 +154,11 @@ def test_ready_after_neutral_then_sigterm_stops_with_zero_and_idle(group: str) -
     ready = [x for x in lines if x.get("event") == "transition" and x["dst"] == "READY"]
     assert ready and ready[0]["src"] == "WAIT_NEUTRAL"
     assert any(x.get("event") == "fault" and x["kind"] == "STOP_REQUESTED" for x in lines)
+    # a requested stop is no error: nothing of a normal stop is logged at ERROR
+    assert [x["message"] for x in lines if x["level"] == "ERROR"] == []
+    rt = next(x for x in lines if x.get("step") == "realtime")   # labelled: key=value
+    assert rt["message"] == (f"real time: sched_fifo={rt['sched_fifo']}; "
+                             f"affinity={rt['affinity']}; mlockall={rt['mlockall']}")
     # the host's last command frames to each drive: Set_Input_Vel 0, then IDLE
     for node in (0, 1):
         host = [m for m in frames if m.arbitration_id >> 5 == node
@@ -187,7 +192,7 @@ def test_a_drive_that_never_comes_up_exits_1_naming_it(group: str) -> None:
 @pytest.mark.parametrize(("args", "needle"), [
     (["--profile", "no/such/profile.yaml"], "profile.yaml"),
     (["--vehicle", "no_such_vehicle"], "unknown vehicle"),
-    (["--can-option", "bogus_option=1"], "can.options.bogus_option"),
+    (["--can-option", "bogus_option=1"], "--can-option: bogus_option"),
     (["--adc-address", "nonsense"], "--adc-address"),
     (["--log-format", "xml"], "--log-format"),
     (["--rt-priority", "150"], "--rt-priority"),
