@@ -71,7 +71,7 @@ class LinkCounters:
     rx_bad_value: int = 0    # right length but a value that cannot be (non-finite float)
     rx_error_frames: int = 0  # CAN error frames
     rx_remote: int = 0       # remote (RTR) frames not sent by us
-    rx_echo: int = 0         # host-to-drive frames (our own, echoed back)
+    rx_echo: int = 0         # frames only this host sends (commands, status), handed back
     rx_recv_errors: int = 0  # bus.recv() raised (undecodable datagram, closed bus)
 
     def as_dict(self) -> dict[str, int]:

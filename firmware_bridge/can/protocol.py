@@ -41,7 +41,7 @@ from firmware_bridge.can.drive_state import (
 )
 from firmware_bridge.can.error_frames import error_frame_state, worse_state
 from firmware_bridge.can.frame import Frame
-from firmware_bridge.can.status import check_status_config
+from firmware_bridge.can.status import CONTROLLER_FRAME_IDS, check_status_config
 from firmware_bridge.config.drive import BaseDriveConfig
 from firmware_bridge.errors import CanLinkError, DriveStartupError
 
@@ -318,36 +318,47 @@ class DriveProtocol(ABC):
     def _drain(self, bus: can.BusABC, log: FrameLog | None, max_frames: int,
                handle: Callable[[can.Message, int], None], now_ns: int) -> None:
         """The receive loop of :meth:`poll`: at most ``max_frames`` frames from ``bus``,
-        each stamped with ``now_ns`` and logged (when ``log``), then
-        ``handle(msg, now_ns)``; a failing ``recv`` (undecodable datagram, closed bus)
-        is counted in ``rx_recv_errors``, kept in ``last_rx_error`` and ends the drain."""
-        recv = bus.recv
+        each stamped with ``now_ns``, ``handle(msg, now_ns)``, then logged (when ``log``)
+        unless ``handle`` counted it as an echo (``rx_echo``: a frame only this host
+        sends, which a bus such as ``udp_multicast`` hands back; it was logged when sent,
+        so a log, a trace or a bus-load figure counts it once); a failing ``recv``
+        (undecodable datagram, closed bus) is counted in ``rx_recv_errors``, kept in
+        ``last_rx_error`` and ends the drain."""
+        recv, c = bus.recv, self.counters
         for _ in range(max_frames):
             try:
                 msg = recv(0.0)
             except Exception as err:  # noqa: BLE001 - any backend failure is counted
-                self.counters.rx_recv_errors += 1
+                c.rx_recv_errors += 1
                 self.last_rx_error = f"{type(err).__name__}: {err}"
                 return
             if msg is None:
                 return
-            if log is not None:
-                msg.timestamp = now_ns * 1e-9
-                log(msg)
+            if log is None:
+                handle(msg, now_ns)
+                continue
+            msg.timestamp = now_ns * 1e-9
+            echoes = c.rx_echo
             handle(msg, now_ns)
+            if c.rx_echo == echoes:  # our own frame handed back: logged once, when sent
+                log(msg)
 
     def handle_frame(self, msg: can.Message, now_ns: int) -> None:
         """Classify one received frame, update the feedback, count it; never raises.
 
         Every frame counts in ``rx_frames``; an error frame in ``rx_error_frames``
-        (and the bus state it reports is kept); any other goes to the protocol's
-        :meth:`_handle_frame`.
+        (and the bus state it reports is kept); the controller's own status frame
+        (:data:`~firmware_bridge.can.status.CONTROLLER_FRAME_IDS`) in ``rx_echo``; any
+        other goes to the protocol's :meth:`_handle_frame`.
         """
         c = self.counters
         c.rx_frames += 1
         if msg.is_error_frame:
             c.rx_error_frames += 1
             self._note_error_frame(msg)
+            return
+        if msg.arbitration_id in CONTROLLER_FRAME_IDS and not msg.is_extended_id:
+            c.rx_echo += 1   # the controller's own status frame, handed back
             return
         self._handle_frame(msg, now_ns)
 

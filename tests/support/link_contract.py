@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import ClassVar
@@ -154,6 +155,38 @@ class LinkContract:
         assert self.idle(drives, DriveSide.LEFT) and self.idle(drives, DriveSide.RIGHT)
         assert fb[0].heartbeat_t_ns is not None and fb[0].heartbeat_t_ns > now
         assert drives.counters.rx_bad_length == drives.counters.rx_unknown == 0
+
+    def test_own_frames_handed_back_are_logged_and_counted_once(self) -> None:
+        """A bus that hands this host its own frames back (``udp_multicast`` always,
+        the others with ``receive_own_messages``): the drive commands and the controller's
+        status frame reach the log once (when sent), and come back as ``rx_echo``, never
+        as ``rx_unknown``."""
+        from firmware_bridge.can.status import StatusPublisher
+
+        can_cfg = CanConfig(interface=self.INTERFACE, channel=self.channel(), bitrate=500_000,
+                            options=self.options())
+        logged: list[can.Message] = []
+        bus = open_bus(can_cfg, receive_own_messages=True)
+        try:
+            drives = make_drive_protocol(self.VEHICLE, bus, log=logged.append)
+            status = StatusPublisher(bus, 1, log=logged.append)
+            c = Controller(self.VEHICLE, PROFILE, rider_adc(self.VEHICLE, (1.0, 2.0), 0.0, 1.0),
+                           drives)
+            drives.command(1.0, -1.0, 0)
+            status.send_now(c, 0)
+            sent = [(m.arbitration_id, bytes(m.data)) for m in logged]
+            assert len(sent) == drives.counters.tx_frames + 1
+            deadline = time.monotonic() + 2.0
+            while drives.counters.rx_echo < len(sent) and time.monotonic() < deadline:
+                drives.poll(1_000_000)
+                time.sleep(0.01)
+        finally:
+            bus.shutdown()
+        assert [(m.arbitration_id, bytes(m.data)) for m in logged] == sent   # logged once
+        n = drives.counters
+        assert n.rx_unknown == 0, n.as_dict()
+        assert n.rx_echo == len(sent), n.as_dict()   # every one of them came back
+
 
 class ProcessDrives(LinkContract):
     """``hil drive-sim`` in its own process, real time."""
