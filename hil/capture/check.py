@@ -12,7 +12,7 @@ folder; the CLI writes ``report.json`` and ``junit.xml`` beside it.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,13 +25,14 @@ from firmware_bridge.yamlio import load_model
 from hil.capture.decode import DecodedCapture, decode_capture, write_signals_csv
 from hil.capture.status_frames import StatusDecoder
 from hil.checks.always_on import run_checks
-from hil.checks.base import CheckContext
+from hil.checks.base import CheckContext, reaction_bound_s
 from hil.checks.expectations import evaluate
 from hil.outputs.report import ScenarioResult
 from hil.outputs.trace import TraceWriter
-from hil.record.results import CheckResult
+from hil.record.results import CheckResult, InjectedFault
 from hil.record.signals import BASE_COLUMNS, violation_event
 from hil.scenario.expect import Expectation, expectation_signals
+from hil.scenario.schema import Scenario
 
 #: column order of a capture's ``signals.csv``: the run's columns, then the drives' own
 CAPTURE_COLUMNS: tuple[str, ...] = (*BASE_COLUMNS, "drive_left_axis_state",
@@ -49,7 +50,9 @@ class ExpectFile(BaseModel):
 
 @dataclass
 class PreparedCheck:
-    """A decoded capture and what to check it against, validated."""
+    """A decoded capture and what to check it against, validated. With a scenario
+    (a run's own capture): its injected faults, and the expectations it names that
+    the capture cannot judge (``unjudged``: ``expect:<name>`` -> why)."""
 
     capture: Path
     name: str
@@ -59,6 +62,10 @@ class PreparedCheck:
     expect: list[Any]
     status_dbc: Path | None
     decode_s: float
+    faults: list[InjectedFault] = field(default_factory=list)
+    faults_known: bool = False
+    time_tolerance_s: float = 0.0
+    unjudged: dict[str, str] = field(default_factory=dict)
 
 
 def load_expect(path: str | Path, columns: set[str]) -> list[Any]:
@@ -81,21 +88,52 @@ def load_expect(path: str | Path, columns: set[str]) -> list[Any]:
 
 def prepare_check(capture: str | Path, vehicle: VehicleConfig, profile: RiderProfile, *,
                   expect_path: str | Path | None = None,
-                  status: StatusDecoder | None = None) -> PreparedCheck:
+                  status: StatusDecoder | None = None, scenario: Scenario | None = None,
+                  time_tolerance_s: float = 0.0) -> PreparedCheck:
     """Decode and validate everything; nothing is written.
+
+    ``scenario``: the capture is that scenario's run (``hil check-log --scenario``): rows
+    end at its ``duration_s``, its injected faults are known (``watchdog.reaction`` and
+    ``watchdog.cause`` can run) and its expectations are judged where the capture has
+    their signals (the others are listed in ``unjudged`` with why). ``vehicle`` should
+    then be the one its checks judge against (:func:`scenario_vehicle`).
+    ``time_tolerance_s``: as the run's (``observation.delivery_tolerance_s`` for a
+    capture timed on the wire: process mode; 0 for the controller's own tick times).
 
     Raises:
         ConfigError: bad input (see :mod:`hil.capture.decode`), or a bad ``--expect`` file.
     """
     t0 = time.perf_counter()
     p = Path(capture)
-    decoded = decode_capture(p, vehicle, status=status)
-    expect = [] if expect_path is None else load_expect(expect_path,
-                                                        set(decoded.signals.columns))
+    until = None if scenario is None else scenario.duration_s
+    decoded = decode_capture(p, vehicle, status=status, time_tolerance_s=time_tolerance_s,
+                             until_s=until)
+    columns = set(decoded.signals.columns)
+    expect = [] if expect_path is None else load_expect(expect_path, columns)
+    faults: list[InjectedFault] = []
+    unjudged: dict[str, str] = {}
+    if scenario is not None:
+        for e in scenario.expect:
+            missing = sorted(set(expectation_signals(e)) - columns)
+            if missing:
+                unjudged[f"expect:{e.name}"] = (f"needs signal {', '.join(missing)}, which "
+                                                "the bus does not carry")
+            else:
+                expect.append(e)
+        faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, vehicle))
+                  for f in scenario.faults]
     # a bench run's log is <scenario>/can.blf: name it after its folder
     name = p.parent.name if p.stem == "can" and p.parent.name else p.stem
     return PreparedCheck(p, name, vehicle, profile, decoded, expect,
-                         None if status is None else status.path, time.perf_counter() - t0)
+                         None if status is None else status.path, time.perf_counter() - t0,
+                         faults, scenario is not None, time_tolerance_s, unjudged)
+
+
+def scenario_vehicle(scenario: Scenario) -> VehicleConfig:
+    """The vehicle a scenario's run is judged against: its ``checks_vehicle``, else its
+    own (with its ``limits_scale`` applied, as every mode runs it)."""
+    res = scenario.resolved
+    return res.checks_vehicle or res.vehicle
 
 
 def _metrics(c: dict[str, np.ndarray], counts: dict[str, int]) -> dict[str, Any]:
@@ -113,33 +151,43 @@ def _metrics(c: dict[str, np.ndarray], counts: dict[str, int]) -> dict[str, Any]
     return out
 
 
-def run_check(prep: PreparedCheck, out_dir: Path, *, trace: bool = True) -> ScenarioResult:
+def run_check(prep: PreparedCheck, out_dir: Path | None, *, trace: bool = True
+              ) -> ScenarioResult:
     """Run the checks and expectations; write ``signals.csv`` (and ``trace.rrd``) to
-    ``out_dir``. Returns the result for ``report.json`` / ``junit.xml``.
+    ``out_dir`` (None: write nothing, the verdicts only). Returns the result for
+    ``report.json`` / ``junit.xml``.
 
     Raises:
         OSError: an output cannot be written.
     """
     t0 = time.perf_counter()
     sig = prep.decoded.signals
-    # a capture does not say when a fault was injected: watchdog.reaction cannot run
-    ctx = replace(CheckContext.from_vehicle(prep.vehicle), faults_known=False)
+    # a capture does not say when a fault was injected: watchdog.reaction cannot run,
+    # unless the capture is a scenario's own run (prepare_check's scenario)
+    ctx = replace(CheckContext.from_vehicle(prep.vehicle, prep.faults,
+                                            time_tolerance_s=prep.time_tolerance_s),
+                  faults_known=prep.faults_known)
     checks: list[CheckResult] = run_checks(sig, ctx) + evaluate(prep.expect, sig)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_signals_csv(sig, out_dir / "signals.csv", CAPTURE_COLUMNS)
-    outputs = {"signals": str(out_dir / "signals.csv"), "capture": str(prep.capture)}
+    checks += [CheckResult(n, "not_run", f"could not run from a capture: {why}")
+               for n, why in prep.unjudged.items()]
+    outputs = {"capture": str(prep.capture)}
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_signals_csv(sig, out_dir / "signals.csv", CAPTURE_COLUMNS)
+        outputs["signals"] = str(out_dir / "signals.csv")
     events = list(sig.events)
     events += [violation_event(c) for c in checks if c.failed and c.t_s is not None]
-    if trace:
+    if trace and out_dir is not None:
         with TraceWriter(out_dir / "trace.rrd", scenario_name=f"capture {prep.name}",
                          vehicle=prep.vehicle, profile=prep.profile, adc_channels=(),
                          recording_id=None) as tw:
             tw.write_chunk(sig.columns)
             tw.write_events(events)
-            tw.write_can_stats(prep.capture, first_frame_t_s=0.0)
+            tw.write_can_stats(prep.capture, first_frame_t_s=-prep.decoded.origin_s)
         outputs["trace"] = str(out_dir / "trace.rrd")
     metrics = _metrics(sig.columns, prep.decoded.counts)
     metrics["status_frames_decoded"] = prep.decoded.status
+    metrics["run_time_origin_s"] = prep.decoded.origin_s   # run time 0, s into the capture
     metrics["status_dbc"] = str(prep.status_dbc) if prep.status_dbc else None
     span = float(sig.columns["t_s"][-1] - sig.columns["t_s"][0])
     return ScenarioResult.from_checks(
@@ -150,4 +198,4 @@ def run_check(prep: PreparedCheck, out_dir: Path, *, trace: bool = True) -> Scen
 
 
 __all__ = ["CAPTURE_COLUMNS", "ExpectFile", "PreparedCheck", "load_expect", "prepare_check",
-           "run_check"]
+           "run_check", "scenario_vehicle"]

@@ -6,7 +6,9 @@ reads) is decoded with the repository's DBC for the vehicle's drive node ids
 generation, cantools). From the drives'
 frames it rebuilds, one row per motion tick:
 
-- ``t_s``: seconds since the capture's first frame;
+- ``t_s``: seconds of run time: 0 is the controller's first status frame (sent with
+  its first motion tick in every mode, so a run's own capture has the run's times),
+  or the capture's first frame when it has none;
 - ``wheel_{left,right}_cmd_radps``: Set_Input_Vel (motor turns/s → wheel rad/s
   with the vehicle's gear ratio and wheel signs), held between frames;
 - ``v_cmd_mps``, ``omega_cmd_radps``: the body command of those wheel commands;
@@ -18,10 +20,16 @@ frames it rebuilds, one row per motion tick:
   (:class:`hil.sim.plant.Plant`).
 
 Ticks are the controller's command batches: a Set_Input_Vel frame opens a new
-tick when more than half a motion period has passed since the current tick
-opened (so two frames to one drive in one tick count 2, which ``cycle.frames``
-fails); a gap of missing ticks becomes rows with zero frames, at the motion period. Rows start at the first
-tick holding a command to both drives and end at the capture's last frame.
+tick when more than half a motion period (plus the capture's time tolerance, for
+frames timed on the wire) has passed since the current tick opened, or when it is a
+later second frame to the same drive (on the wire, a late tick and the next one on
+time can arrive closer than half a period; the controller sends one command per
+drive per tick). Two frames to one drive at the same instant count 2 in one tick,
+which ``cycle.frames`` fails. A gap of missing ticks becomes rows with zero
+frames, at the motion period (not with a time tolerance: on the wire a stalled
+sender's ticks come late, which a wall-clock run judges as lateness, ``cycle.jitter``). Rows start at the first tick at or after run time 0
+holding a command to both drives and end at the capture's last frame (or at the
+``until_s`` given).
 
 The controller's status frames (state, fault cause, backward gate, intent, COP,
 pressure) are decoded by :mod:`hil.capture.status_frames` when its DBC exists; they add
@@ -59,6 +67,8 @@ SIDES = ("left", "right")
 #: an id whose frames have another length than its DBC message this often (fraction of
 #: its frames, or more) is a DBC mismatch; fewer are counted as damaged frames and ignored
 MISMATCH_FRACTION = 0.5
+#: slack on the row window's ends (s): float rounding of frame times
+_EPS_S = 1e-9
 
 
 @dataclass
@@ -68,6 +78,8 @@ class DecodedCapture:
     signals: Signals
     counts: dict[str, int] = field(default_factory=dict)
     status: bool = False
+    #: where run time 0 lies in the capture (s after its first frame)
+    origin_s: float = 0.0
 
 
 def check_lengths(path: Path, frames: Frames, db: Database) -> int:
@@ -95,35 +107,48 @@ def check_lengths(path: Path, frames: Frames, db: Database) -> int:
 
 
 def _decode(db: Database, frames: Frames, sel: np.ndarray, signal: str) -> np.ndarray:
-    """One signal of the selected frames (all of one DBC message), as float64."""
+    """One signal of the selected frames (all of one DBC message), as float64; each
+    distinct payload is decoded once (a steady command repeats its bytes)."""
     out = np.empty(int(sel.sum()), dtype=np.float64)
+    seen: dict[tuple[int, bytes], float] = {}
     for k, i in enumerate(np.flatnonzero(sel)):
-        vals = db.decode_message(int(frames.ids[i]), frames.data[i], decode_choices=False)
-        out[k] = float(vals[signal])  # type: ignore[call-overload,index,arg-type]
+        key = (int(frames.ids[i]), frames.data[i])
+        x = seen.get(key)
+        if x is None:
+            vals = db.decode_message(key[0], key[1], decode_choices=False)
+            x = seen[key] = float(vals[signal])  # type: ignore[call-overload,index,arg-type]
+        out[k] = x
     return out
 
 
-def _ticks(t: np.ndarray, period_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Group Set_Input_Vel frames (times in capture order) into ticks; (tick start times,
-    tick of each frame). See the module docstring for the rule."""
+def _ticks(t: np.ndarray, side: np.ndarray, period_s: float,
+           tolerance_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Group Set_Input_Vel frames (times in capture order, ``side`` 0/1 of each) into
+    ticks; (tick start times, tick of each frame). See the module docstring for the rule."""
     starts: list[float] = []
     tick_of = np.empty(len(t), dtype=np.int64)
     t_open = -math.inf
+    gap = period_s / 2 + tolerance_s
+    in_tick = [False, False]
     for k in range(len(t)):
-        if t[k] - t_open > period_s / 2:
-            starts.append(float(t[k]))
-            t_open = float(t[k])
+        tk, sk = float(t[k]), int(side[k])
+        if tk - t_open > gap or (in_tick[sk] and tk > t_open):
+            starts.append(tk)
+            t_open = tk
+            in_tick = [False, False]
+        in_tick[sk] = True
         tick_of[k] = len(starts) - 1
     return np.asarray(starts), tick_of
 
 
-def _grid(starts: np.ndarray, t_end: float, period_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Row times: every tick start, missed ticks filled in at the period, and rows on to
-    ``t_end``; (row times, row index of each tick)."""
+def _grid(starts: np.ndarray, t_end: float, period_s: float, *,
+          fill_gaps: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Row times: every tick start, missed ticks filled in at the period (``fill_gaps``),
+    and rows on to ``t_end``; (row times, row index of each tick)."""
     rows: list[float] = []
     row_of = np.empty(len(starts), dtype=np.int64)
     for k, ts in enumerate(starts):
-        if rows:
+        if rows and fill_gaps:
             last = rows[-1]
             gap = round((ts - last) / period_s) - 1
             rows.extend([last + period_s * (j + 1) for j in range(max(gap, 0))])
@@ -155,20 +180,29 @@ def _integrate(vehicle: VehicleConfig, t: np.ndarray, wl: np.ndarray,
 
 
 def decode_capture(path: str | Path, vehicle: VehicleConfig, *,
-                   status: StatusDecoder | None = None) -> DecodedCapture:
+                   status: StatusDecoder | None = None, time_tolerance_s: float = 0.0,
+                   until_s: float | None = None) -> DecodedCapture:
     """Read and decode a capture into a signal table (see the module docstring).
 
-    ``status``: the decoder of the controller's status frames, or None (none decoded).
+    ``status``: the decoder of the controller's status frames, or None (none decoded);
+    ``time_tolerance_s``: how far apart (s) one tick's frames may reach the capture
+    beyond half a motion period (0: the controller's own tick times, as an in-process
+    run logs them; a capture taken on the wire: the delivery tolerance its run allowed);
+    ``until_s``: rows at or after this run time are left out (a run's own capture: its
+    duration, as a run's last tick is the one before it, so the stop after the end is
+    not judged), None: to the last frame.
 
     Raises:
         ConfigError: bad input (see the module docstring); nothing is written.
     """
     p = Path(path)
     drive = vehicle.drive
-    if not isinstance(drive, OdriveDriveConfig):
-        raise ConfigError(vehicle.name, "drive.protocol", "check-log decodes the ODrive CAN "
-                          f"Simple protocol only (got {drive.protocol})")
+    why = capture_unsupported(vehicle)
+    if why is not None or not isinstance(drive, OdriveDriveConfig):
+        raise ConfigError(vehicle.name, "drive.protocol", str(why))
     frames = read_capture(p)
+    origin_s = _origin(frames, status)
+    frames.t_s = frames.t_s - origin_s
     nodes = {"left": drive.node_ids.left, "right": drive.node_ids.right}
     db = dbc_for_nodes([nodes["left"], nodes["right"]], drive.firmware)
     drive_ids = {m.frame_id for m in db.messages}
@@ -202,8 +236,11 @@ def decode_capture(path: str | Path, vehicle: VehicleConfig, *,
                           f"{'both drives' if not cs.size else 'one of the drives'}: "
                           "no command to check")
     period_s = 1.0 / vehicle.motion.rate_hz
-    starts, tick_of = _ticks(ct, period_s)
-    row_t, row_of = _grid(starts, float(frames.t_s[-1]), period_s)
+    starts, tick_of = _ticks(ct, cs, period_s, time_tolerance_s)
+    t_end = float(frames.t_s[-1]) if until_s is None else min(float(frames.t_s[-1]), until_s)
+    # timed on the wire, a late tick is the lateness cycle.jitter judges (as in every
+    # wall-clock run), not a missing one: rows only where the controller sent
+    row_t, row_of = _grid(starts, t_end, period_s, fill_gaps=time_tolerance_s == 0.0)
     frame_row = row_of[tick_of]
     cols: dict[str, np.ndarray] = {"t_s": row_t}
     for j, s in enumerate(SIDES):
@@ -211,10 +248,14 @@ def decode_capture(path: str | Path, vehicle: VehicleConfig, *,
         cols[f"wheel_{s}_cmd_radps"] = _hold(row_t, ct[sel], cv[sel])
         cols[f"cmd_frames_{s}"] = np.bincount(frame_row[sel], minlength=len(row_t)).astype(
             np.float64)
-    both = np.flatnonzero(~np.isnan(cols["wheel_left_cmd_radps"])
-                          & ~np.isnan(cols["wheel_right_cmd_radps"]))
-    first = int(both[0])
-    cols = {k: v[first:] for k, v in cols.items()}
+    in_window = (row_t <= t_end + _EPS_S) if until_s is None else (row_t < until_s - _EPS_S)
+    keep = (~np.isnan(cols["wheel_left_cmd_radps"]) & ~np.isnan(cols["wheel_right_cmd_radps"])
+            & (row_t >= -_EPS_S) & in_window)
+    if not keep.any():
+        raise ConfigError(str(p), "CAPTURE", "no tick with a command to both drives "
+                          f"in [0, {t_end:g}] s of run time: no command to check")
+    sel_rows = np.flatnonzero(keep)
+    cols = {k: v[int(sel_rows[0]):int(sel_rows[-1]) + 1] for k, v in cols.items()}
     row_t = cols["t_s"]
     wl, wr = cols["wheel_left_cmd_radps"], cols["wheel_right_cmd_radps"]
     cols["v_cmd_mps"] = geo.wheel_radius_m * (wl + wr) / 2.0
@@ -247,7 +288,26 @@ def decode_capture(path: str | Path, vehicle: VehicleConfig, *,
             events.extend(status_events)
             got_status = True
     return DecodedCapture(Signals(columns=cols, adc_channels=(), events=events), counts,
-                          got_status)
+                          got_status, origin_s)
+
+
+def capture_unsupported(vehicle: VehicleConfig) -> str | None:
+    """Why a capture of ``vehicle``'s bus cannot be decoded (its drive protocol), or None."""
+    if isinstance(vehicle.drive, OdriveDriveConfig):
+        return None
+    return (f"check-log decodes the ODrive CAN Simple protocol only (got "
+            f"{vehicle.drive.protocol})")
+
+
+def _origin(frames: Frames, status: StatusDecoder | None) -> float:
+    """Run time 0 in the capture's time (s): the controller's first status frame, sent
+    with its first motion tick in every mode (in process, the program, the bench, the
+    vehicle), so frames before it (the drives' heartbeats while the program started, the
+    bench's drive start-up) get negative times; without status frames, the first frame."""
+    if status is None:
+        return 0.0
+    sel = np.isin(frames.ids, list(status.frame_ids)) & ~frames.remote
+    return float(frames.t_s[int(np.argmax(sel))]) if sel.any() else 0.0
 
 
 def _drive_events(cols: dict[str, np.ndarray]) -> list[Event]:
@@ -294,4 +354,4 @@ def write_signals_csv(signals: Signals, path: str | Path, order: Sequence[str]) 
         fh.writelines(",".join(row) + "\n" for row in zip(*arrays, strict=True))
 
 
-__all__ = ["DecodedCapture", "decode_capture", "write_signals_csv"]
+__all__ = ["DecodedCapture", "capture_unsupported", "decode_capture", "write_signals_csv"]

@@ -12,7 +12,8 @@ file, the checks that need these signals are reported as not run.
 DBC signals are matched to table columns by :data:`STATUS_COLUMNS` (names
 compared case-insensitively, ignoring ``_``), so the DBC may spell them
 ``State`` or ``Controller_State``. Values are held from each status frame to the
-next, onto the rows of the motion-tick grid.
+next, onto the rows of the motion-tick grid: a status frame belongs to the row of the
+tick it follows (sent right after that tick's commands, on the wire a little later).
 """
 
 from __future__ import annotations
@@ -110,7 +111,10 @@ class StatusDecoder:
             t = np.asarray(ts)
             order = np.argsort(t, kind="stable")
             x = np.asarray(v_list[col])[order]
-            k = np.searchsorted(t[order], row_t + 1e-9, side="right") - 1
+            # a status frame belongs to the tick it follows (the controller sends it
+            # right after the tick's commands): the row whose tick opened last before it
+            row_of = np.searchsorted(row_t, t[order] + 1e-9, side="right") - 1
+            k = np.searchsorted(row_of, np.arange(len(row_t)), side="right") - 1
             cols[col] = np.where(k >= 0, x[np.maximum(k, 0)], np.nan)
         if "fault_cause" in cols:
             cause = cols["fault_cause"]

@@ -29,6 +29,11 @@ from firmware_bridge.adc import AdcSource
 from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.log import CanLog
+from firmware_bridge.can.status import (
+    StatusPublisher,
+    status_event_gap_ticks,
+    status_period_ticks,
+)
 from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
 from firmware_bridge.scheduler import Scheduler
@@ -172,13 +177,19 @@ class Rig:
         #: every frame the protocol sends or receives, for the trace's bus statistics
         self.frame_stats = FrameStats() if frame_stats else None
         tap = _tee(self.frame_stats, frame_tap)
+        frame_log = _tee(self.can_log, tap)
         self.drives = make_drive_protocol(vehicle, self.link_bus,  # type: ignore[arg-type]
-                                          log=_tee(self.can_log, tap))
+                                          log=frame_log)
+        #: the controller's status frames, as the program sends them (the same bus, so an
+        #: injected send failure hits them too; the same log, so a capture has them)
+        self.status = StatusPublisher(self.link_bus,  # type: ignore[arg-type]
+                                      status_period_ticks(vehicle), log=frame_log,
+                                      event_gap_ticks=status_event_gap_ticks(vehicle))
         self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk, keep=keep_signals)
         if self.frame_stats is not None:  # with every chunk of rows, the frames go to disk
             self.recorder.add_sink(self.frame_stats.spill)
         self.controller = Controller(vehicle, profile, adc, self.drives,
-                                     on_transition=self._on_transition)
+                                     on_transition=self._on_transition, status=self.status)
         self.plant = Plant(vehicle.geometry)
         self._actions: list[TimedAction] = []
         self._next_action = 0

@@ -7,6 +7,11 @@ folders named ``vehicles`` or ``profiles`` (``hil.run.suite.SUPPORT_DIRS``). A n
 (``expect_failures: [...]``) passes when exactly those checks fail (``hil.scenario.negative``).
 Options: ``--hil-out DIR`` (outputs; default a temporary folder),
 ``--hil-trace`` (also write Rerun traces, off by default for speed).
+
+Each run's own CAN log is then checked as ``hil check-log --scenario`` would
+(:func:`hil.capture.agreement.check_own_capture`): the item fails when the capture
+gives another verdict than the run for a check both judge (``--hil-no-capture-check``
+skips this).
 """
 
 from __future__ import annotations
@@ -25,6 +30,8 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     group = parser.getgroup("qolo-hil scenarios")
     group.addoption("--hil-out", default=None, help="folder for scenario outputs")
     group.addoption("--hil-trace", action="store_true", help="write Rerun traces too")
+    group.addoption("--hil-no-capture-check", action="store_true",
+                    help="do not check each run's own CAN log against its verdicts")
 
 
 def pytest_collect_file(file_path: Path, parent: pytest.Collector) -> pytest.Collector | None:
@@ -47,6 +54,11 @@ class ScenarioFailure(Exception):
     """A scenario did not meet its expected verdict."""
 
 
+class CaptureDisagrees(Exception):
+    """The run's own CAN log, checked with ``hil check-log --scenario``, gave another
+    verdict than the run for a check both judge."""
+
+
 class ScenarioItem(pytest.Item):
     def runtest(self) -> None:
         from hil.run.runner import RunOptions, run_scenario_file, scenario_meets_expectation
@@ -61,6 +73,15 @@ class ScenarioItem(pytest.Item):
         self.user_properties.append(("verdict", res.verdict))
         if not scenario_meets_expectation(res):
             raise ScenarioFailure(res)
+        log = res.outputs.get("can_log")
+        if log and not self.config.getoption("--hil-no-capture-check"):
+            from hil.capture.agreement import check_own_capture
+            from hil.scenario.load import load_scenario
+
+            agreement = check_own_capture(load_scenario(self.path), res.checks, Path(log))
+            self.user_properties.append(("capture", agreement.summary()))
+            if not agreement.ok:
+                raise CaptureDisagrees(agreement.summary())
 
     def repr_failure(self, excinfo: pytest.ExceptionInfo[BaseException], style: Any = None) -> Any:
         if isinstance(excinfo.value, ScenarioFailure):
@@ -72,6 +93,8 @@ class ScenarioItem(pytest.Item):
             if res.error:
                 lines.append(res.error)
             return "\n".join(lines)
+        if isinstance(excinfo.value, CaptureDisagrees):
+            return f"{self.path}: its own CAN log disagrees with the run: {excinfo.value}"
         if isinstance(excinfo.value, QoloError):
             return f"{self.path}: {excinfo.value}"
         return super().repr_failure(excinfo)

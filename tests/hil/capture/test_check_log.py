@@ -144,7 +144,12 @@ def test_edited_log_breaks_the_check(bench_run: Path, tmp_path: Path, check: str
     rc, report = _check_log(edited, tmp_path / "out")
     assert rc == 1
     failed = {c["name"]: c for c in report["scenarios"][0]["checks"] if c["verdict"] == "fail"}
-    assert set(failed) == {check}, failed
+    # the edit is a step in the command: the acceleration checks (which run, as the capture
+    # carries the controller's status frames) fail with it, a reverse step with the gate
+    # closed fails gate.reverse_stop too, and nothing else does
+    also = {"accel.v", "accel.omega"} | ({"gate.reverse_stop"} if check == "speed.v_back_max"
+                                         else set())
+    assert check in failed and set(failed) - {check} <= also, failed
     assert 5.0 - 0.01 <= failed[check]["t_s"] <= 5.2 + 0.01  # the evidence points at the edit
     # the untouched log passes the same check
     rc, report = _check_log(src, tmp_path / "clean")
@@ -274,7 +279,7 @@ def test_tick_grid_property(gaps: list[int], jitter_s: float, tail: int) -> None
     period = 1.0 / VEHICLE.motion.rate_hz
     tick_idx = np.cumsum([0, *gaps])
     t_frames = np.repeat(tick_idx * period, 2) + np.tile([0.0, jitter_s], len(tick_idx))
-    starts, tick_of = _ticks(t_frames, period)
+    starts, tick_of = _ticks(t_frames, np.tile([0, 1], len(tick_idx)), period)
     assert len(starts) == len(tick_idx) and np.array_equal(tick_of, np.repeat(
         np.arange(len(tick_idx)), 2))
     t_end = float(t_frames[-1] + tail * period)
