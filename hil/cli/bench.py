@@ -140,6 +140,25 @@ def refuse_simulator_faults(entries: list[SuiteEntry]) -> None:
                                   f"{f.kind} needs simulated drives; not possible on the bench")
 
 
+def refuse_scale_mismatch(entries: list[SuiteEntry], scale: float) -> None:
+    """A scenario's expectations hold at the limits it is written for (its
+    ``limits_scale``): the bench runs one with expectations only at that scale.
+    (Without expectations the always-on checks judge the bench's own scaled limits.)
+
+    Raises:
+        ConfigError: naming the file, its scale and the bench's.
+    """
+    for e in entries:
+        own = e.scenario.limits_scale
+        if e.scenario.expect and own != scale:
+            hint = (" (scenarios/bench/ are written for it)"
+                    if scale == DEFAULT_LIMITS_SCALE else "")
+            raise ConfigError(str(e.path), "limits_scale",
+                              f"its expectations are written for the vehicle's limits "
+                              f"x{own:g}, the bench runs at x{scale:g}: pass --limits-scale "
+                              f"{own:g}, or run scenarios written for x{scale:g}{hint}")
+
+
 class BenchScenarioRecord(ScenarioRecord):
     """A scenario of ``hil bench``'s report.json: ``hil run``'s, then its ``bench`` section."""
 
@@ -219,6 +238,7 @@ def _do_bench(args: argparse.Namespace) -> int:
     refuse_simulator_faults(entries)
     if args.dut == "process":
         process_refusals(args, entries)
+    refuse_scale_mismatch(entries, scale)
     if args.live is not None and args.no_trace:
         return _fail("--live: needs the trace (drop --no-trace)")
     live_url = resolve_live(args.live, optional=args.live_optional)  # before anything is sent

@@ -34,11 +34,8 @@ import json
 import time
 from pathlib import Path
 
-import yaml
-
 from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.bus import open_bus
-from firmware_bridge.config import VehicleConfig
 from firmware_bridge.errors import CanLinkError, QoloError
 from firmware_bridge.rt import StopRequest
 from hil.checks import bench as bc
@@ -49,6 +46,7 @@ from hil.dut.process import (
     finish_process_result,
     observe_process,
     process_checks,
+    write_vehicle_file,
 )
 from hil.outputs.report import ScenarioResult
 from hil.record.results import CheckResult
@@ -56,14 +54,6 @@ from hil.run.bench_session import BenchOptions, BenchOutcome, BenchSection, run_
 from hil.run.suite import SuiteEntry
 
 NS_PER_S = 1_000_000_000
-
-
-def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:
-    """The vehicle (the bench's scaled one) as a YAML file the program loads (``path``)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(vehicle.model_dump(mode="json", exclude_none=True),
-                                   sort_keys=False), encoding="utf-8")
-    return path
 
 
 def _who(side: str, tr: DriveTraffic) -> str:

@@ -4,8 +4,8 @@
 ``run_one`` (the in-process rig: :func:`hil.run.bench.run_bench_scenario`; the
 controller as its own process: :mod:`hil.run.bench_process`) until done,
 interrupted (SIGINT/SIGTERM) or aborted, and reports every scenario that did not
-run. The limits are those of :func:`scaled_vehicle` (25 % by default, never above
-100 %).
+run. The limits are those of :func:`~hil.scenario.limits.scaled_vehicle` (25 % by
+default, never above 100 %).
 """
 
 from __future__ import annotations
@@ -17,14 +17,13 @@ from pathlib import Path
 from typing import Any, Required, TypedDict
 
 from firmware_bridge.config import CanConfig, VehicleConfig
-from firmware_bridge.errors import CanLinkError, ConfigError
+from firmware_bridge.errors import CanLinkError
 from firmware_bridge.rt import StopRequest
 from hil.checks import bench as bc
 from hil.outputs.report import ScenarioResult
 from hil.run.interruption import interrupted_result
 from hil.run.suite import SuiteEntry
-
-DEFAULT_LIMITS_SCALE = 0.25
+from hil.scenario.limits import DEFAULT_LIMITS_SCALE, scaled_vehicle
 
 
 class BusRecord(TypedDict):
@@ -78,26 +77,6 @@ class BenchSection(TypedDict, total=False):
     drives: dict[str, Any]
     loop: dict[str, Any]
     fallback_stop: str
-
-
-def scaled_vehicle(vehicle: VehicleConfig, scale: float) -> VehicleConfig:
-    """The vehicle with v_max, v_back_max, ω_max, a_max and α_max times ``scale``.
-
-    The emergency decelerations are kept (a stop is never gentler than on the
-    vehicle; they stay >= the scaled accelerations).
-
-    Raises:
-        ConfigError: ``scale`` not in (0, 1].
-    """
-    if not (isinstance(scale, int | float) and 0.0 < scale <= 1.0):
-        raise ConfigError("--limits-scale", "", f"expected a number in (0, 1], got {scale}")
-    lim = vehicle.limits
-    scaled = type(lim).model_validate({
-        **lim.model_dump(),
-        "v_max_mps": lim.v_max_mps * scale, "v_back_max_mps": lim.v_back_max_mps * scale,
-        "omega_max_radps": lim.omega_max_radps * scale, "a_max_mps2": lim.a_max_mps2 * scale,
-        "alpha_max_radps2": lim.alpha_max_radps2 * scale})
-    return vehicle.model_copy(update={"limits": scaled})
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ from hil.scenario.faults import (
     DriveErrorFault,
     SensorOutOfRange,
 )
+from hil.scenario.limits import scaled_vehicle
 from hil.scenario.negative import ALWAYS_ON_CHECKS, FAULT_CAUSES, check_name, is_cause
 from hil.scenario.replay_timing import check_replay_timing
 from hil.scenario.schema import Resolved, Scenario
@@ -303,7 +304,7 @@ def _resolve(p: Path, node: Any, scn: Scenario) -> Resolved:
     _check_times(scn)
     rider = _rider(scn, str(p))
     vpath = _resolve_vehicle(p, scn.vehicle)
-    vehicle = load_vehicle(vpath)
+    vehicle = scaled_vehicle(load_vehicle(vpath), scn.limits_scale)
     _check_error_codes(scn, vehicle)
     ppath: Path | None = None
     if scn.profile is not None and scn.calibrate is not None:
@@ -327,7 +328,7 @@ def _resolve(p: Path, node: Any, scn: Scenario) -> Resolved:
     judge = jpath = None
     if scn.checks_vehicle is not None:
         jpath = _resolve_vehicle(p, scn.checks_vehicle, "checks_vehicle")
-        judge = load_vehicle(jpath)
+        judge = scaled_vehicle(load_vehicle(jpath), scn.limits_scale)
         if (judge.channels, judge.motion.rate_hz, judge.intent.rate_hz) != (
                 vehicle.channels, vehicle.motion.rate_hz, vehicle.intent.rate_hz):
             raise _Bad(("checks_vehicle",), "expected a vehicle with the same channels and "

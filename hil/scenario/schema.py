@@ -108,6 +108,12 @@ class Scenario(Strict):
         None, description="the vehicle (shipped name or path) whose limits and timing bounds "
         "the always-on checks judge against; default: vehicle (e.g. a tuned or doctored "
         "vehicle file judged against the shipped one)")
+    limits_scale: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = Field(
+        1.0, description="the fraction of the vehicle's speed and acceleration limits this "
+        "scenario is written for (v_max, v_back_max, omega_max, a_max, alpha_max; the "
+        "emergency decelerations are kept): every mode runs it on those limits, and hil "
+        "bench runs a scenario with expectations only at its own scale (--limits-scale; "
+        "scenarios/bench/ are written for the bench's default 0.25)")
     profile: Name | None = Field(None, description="rider profile file; default: nominal")
     calibrate: Calibrate | None = None
     duration_s: Duration

@@ -3,6 +3,7 @@ description: >-
   the body sets the reverse magnitude (capped at the bench's scaled v_back_max),
   releasing the bar stops, releasing the thumb closes the gate.
 vehicle: qolo_vm
+limits_scale: 0.25          # written for hil bench at its default scale
 duration_s: 6.5
 input:
   - {t_s: 0, posture: neutral}

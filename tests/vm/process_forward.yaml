@@ -4,6 +4,7 @@ description: >-
   timing. Neutral until READY (the drives' start-up and the 1 s neutral hold, with
   room for the emulated loop), a full forward lean, release.
 vehicle: qolo_vm
+limits_scale: 0.25          # written for hil bench at its default scale
 golden: none
 duration_s: 9
 input:

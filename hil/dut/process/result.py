@@ -37,6 +37,7 @@ from hil.dut.process.setup import (
     fresh_group,
     process_unsupported,
     realtime_priority,
+    write_vehicle_file,
 )
 from hil.dut.process.trace import write_observed_trace
 from hil.outputs.report import ScenarioResult, fault_records
@@ -91,6 +92,10 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     res = scn.resolved
     vehicle = setup.vehicle or res.vehicle
     vehicle_path = setup.vehicle_path or res.vehicle_path
+    if setup.vehicle_path is None and scn.limits_scale != 1.0:
+        # the program runs the scenario's limits, as every mode does: its scaled vehicle
+        out_dir.mkdir(parents=True, exist_ok=True)
+        vehicle_path = write_vehicle_file(vehicle, out_dir / "dut_vehicle.yaml")
     name = scn.name or res.file.stem
     seed = scn.seed if seed is None else seed
     rng = np.random.default_rng(seed)

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from firmware_bridge.config import CanConfig, VehicleConfig
 from hil.checks.bench import BenchParams
 from hil.dut.bus_observer import observer_unsupported
@@ -106,6 +108,15 @@ class DutSetup:
     params: BenchParams = field(default_factory=BenchParams)
 
 
+def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:
+    """A vehicle (the bench's scaled one, a scenario's at its ``limits_scale``) as a
+    YAML file the program loads (``path``)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(vehicle.model_dump(mode="json", exclude_none=True),
+                                   sort_keys=False), encoding="utf-8")
+    return path
+
+
 @contextlib.contextmanager
 def realtime_priority(priority: int) -> Any:
     """SCHED_FIFO ``priority`` for this process while the run lasts, where permitted."""
@@ -123,4 +134,4 @@ def realtime_priority(priority: int) -> Any:
 
 
 __all__ = ["DUT_RT_PRIORITY", "RT_PRIORITY", "STOP_WITHIN_S", "DutSetup", "external_unsupported",
-           "process_unsupported"]
+           "process_unsupported", "write_vehicle_file"]

@@ -125,6 +125,10 @@ HIL_CASES: dict[str, tuple[list[str], list[str], str]] = {
     "bench_config_missing": (BENCH, ["--bench-config", "no/such.yaml"], "no/such.yaml"),
     "bench_scenario_missing": (["bench", "no/such.yaml", *BENCH[2:]], [], "no such scenario"),
     "bench_k_no_match": (BENCH, ["-k", "zzz"], "no scenario matches"),
+    # a scenario's expectations hold at the limits it is written for
+    "bench_scale_mismatch": (["bench", "scenarios/postures/forward.yaml", *BENCH[2:]], [],
+                             "limits_scale"),
+    "bench_scale_mismatch_bench_suite": (BENCH, ["--limits-scale", "1"], "limits_scale"),
     # hil drive-sim
     "sim_rate_zero": (DRIVE_SIM, ["--rate", "0"], "--rate"),
     "sim_rate_huge": (DRIVE_SIM, ["--rate", "1000000000"], "--rate"),

@@ -168,13 +168,17 @@ def _assert_stopped(last_two: list[object]) -> None:
 
 
 # -- the emulated bench, end to end ------------------------------------------------------
+#: the documented first session's scenario (README, docs/bench.md): written for the
+#: bench's default limits scale, so its expectations are pass criteria too
+FIRST_SESSION = ROOT / "scenarios" / "bench" / "forward.yaml"
+
+
 def test_emulated_bench_end_to_end(group: str, listener: FrameListener, tmp_path: Path,
                                    procs: list[subprocess.Popen[str]]) -> None:
     procs.append(_sim(group))
     out = tmp_path / "out"
-    b = _bench([str(_scenario(tmp_path, 4.0)), *_udp_args(group, out, "--wheels-lifted")],
-               procs)
-    _stdout, stderr = b.communicate(timeout=40)
+    b = _bench([str(FIRST_SESSION), *_udp_args(group, out, "--wheels-lifted")], procs)
+    _stdout, stderr = b.communicate(timeout=60)
     assert b.returncode in (0, 1), stderr
     scn = _report(out)["scenarios"][0]
     failed = {n for n, c in _checks(scn).items() if c["verdict"] != "pass"}
@@ -194,20 +198,34 @@ def test_emulated_bench_end_to_end(group: str, listener: FrameListener, tmp_path
     assert bench["drives"]["right"]["latency"]["steps"], "the forward lean is a step"
     assert "sched_fifo" in bench["realtime"] and bench["realtime"]["gc"]["collections"] > 0
     # scaled limits enforced: the rider asks for more than 25 % of v_max
-    cols = np.genfromtxt(out / "bench_fwd" / "signals.csv", delimiter=",", names=True,
+    folder = out / "forward"
+    cols = np.genfromtxt(folder / "signals.csv", delimiter=",", names=True,
                          dtype=None, encoding="utf-8")
     v = np.abs(cols["v_cmd_mps"].astype(float))
     assert v.max() <= SCALE * V_MAX_MPS + 1e-9
     assert v.max() >= 0.9 * SCALE * V_MAX_MPS
     # the CAN log is readable by python-can and holds both drives' traffic
-    ids = {m.arbitration_id for m in can.LogReader(out / "bench_fwd" / "can.blf")}
+    log = list(can.LogReader(folder / "can.blf"))
+    ids = {m.arbitration_id for m in log}
     for node in (0, 1):
         for cmd in (oc.CMD_HEARTBEAT, oc.CMD_GET_ENCODER_ESTIMATES, oc.CMD_SET_INPUT_VEL):
             assert oc.arbitration_id(node, cmd) in ids
-    assert (out / "bench_fwd" / "trace.rrd").stat().st_size > 0
+    # udp_multicast hands the bench its own frames back: each is logged once, when sent
+    vel = [m for m in log if m.arbitration_id == oc.arbitration_id(0, oc.CMD_SET_INPUT_VEL)]
+    assert all(not m.is_rx for m in vel)
+    assert len(vel) <= motion["calls"] + 300   # one per tick (+ the drive start-up's)
+    assert (folder / "trace.rrd").stat().st_size > 0
     assert (out / "junit.xml").exists()
     for node in (0, 1):
-        _assert_stopped(_last_two_from_log(out / "bench_fwd" / "can.blf", node))
+        _assert_stopped(_last_two_from_log(folder / "can.blf", node))
+    # the bench's own capture gives the run's verdicts (hil check-log --scenario)
+    from hil.capture.agreement import check_own_capture
+    from hil.record.results import CheckResult
+    from hil.scenario.load import load_scenario
+
+    run = [CheckResult(c["name"], c["verdict"], c["detail"]) for c in scn["checks"]]
+    agreement = check_own_capture(load_scenario(FIRST_SESSION), run, folder / "can.blf")
+    assert agreement.ok, agreement.summary()
 
 
 # -- interlocks ---------------------------------------------------------------------------

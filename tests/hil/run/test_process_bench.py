@@ -69,6 +69,7 @@ def _scenario(tmp: Path) -> Path:
     p.write_text(f"""name: bench_forward
 description: process mode on the bench; neutral until READY (the start-up margin of scenarios/process/), forward lean, release
 vehicle: {VEHICLE}
+limits_scale: 0.25
 golden: none
 duration_s: 5.4
 input:
