@@ -16,8 +16,15 @@ A supervisor task after each motion tick:
   drives; then the loop ends, exit 0;
 * a drive start-up failure: once the controlled stop has sent zero + IDLE, the
   loop ends, exit 1 (the log names the drive);
-* logs one line per start-up step (heartbeat of each drive first seen) and per
-  start interlock refusal (rider not neutral while WAIT_NEUTRAL, once per episode).
+* logs one line per start-up step (heartbeat of each drive first seen), per
+  start interlock refusal (rider not neutral while WAIT_NEUTRAL, once per episode)
+  and, when the drives are up before any ADC sample came, one line while it waits
+  for the first (up to ``safety.first_sample_timeout_s`` from power-up; after it
+  the stream is missing: ``SENSOR_NO_SAMPLE``).
+
+The intent step runs on each ADC sample as it arrives (the loop waits for "the next
+motion deadline or a sample, whichever first"; :mod:`firmware_bridge.intent_trigger`),
+or at fixed intent ticks with ``intent.trigger: fixed_rate``.
 
 Memory: nothing grows per tick (scheduler statistics are fixed rings, the
 controller's transition history a bounded ring, the log goes to the handler).
@@ -26,8 +33,10 @@ controller's transition history a bounded ring, the log goes to the handler).
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, Protocol
 
 from firmware_bridge.adc import AdcSource
 from firmware_bridge.can import make_drive_protocol
@@ -44,6 +53,8 @@ from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
 from firmware_bridge.errors import CanLinkError
 from firmware_bridge.faults import FaultCause, FaultKind
+from firmware_bridge.intent_trigger import IntentTrigger, add_intent_task, intent_mode
+from firmware_bridge.recorder import FlightRecorder, open_recorder
 from firmware_bridge.rt import (
     SlackGc,
     StopRequest,
@@ -63,6 +74,22 @@ GC_PERIOD_HZ = 10
 GC_MIN_SLACK_NS = 500_000
 
 
+class ProgramHooks(Protocol):
+    """A job the program runs inside its loop (``qolo-controller calibrate``)."""
+
+    @property
+    def finished(self) -> bool:
+        """True once the job is over: the program stops (drives zero and IDLE first)."""
+
+    @property
+    def reason(self) -> str:
+        """Why the program stops (the log's last line)."""
+
+    def attach(self, c: Controller, bus: Any, recorder: FlightRecorder | None,
+               intent: Callable[[int], None]) -> Callable[[int], None]:
+        """The intent task the program runs (``intent`` then the job's own step)."""
+
+
 @dataclass
 class ProgramOptions:
     """One start of the program (the validated command line and files)."""
@@ -74,6 +101,12 @@ class ProgramOptions:
     rt_priority: int | None = None
     cpu: int | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    #: the files as read, for the flight recorder's attachments ("" : not recorded)
+    vehicle_text: str = ""
+    profile_text: str = ""
+    #: the flight recorder: off with False; its folder (None: recorder.directory)
+    record: bool = True
+    record_dir: str | None = None
 
 
 def _fields(**kw: Any) -> dict[str, Any]:
@@ -91,8 +124,11 @@ class Program:
         clock: the wall clock (already started: run time 0 is its origin).
     """
 
-    def __init__(self, opts: ProgramOptions, adc: AdcSource, clock: WallClock) -> None:
+    def __init__(self, opts: ProgramOptions, adc: AdcSource, clock: WallClock, *,
+                 hooks: ProgramHooks | None = None) -> None:
         self.opts = opts
+        #: a job run inside the loop (the guided calibration), or None
+        self.hooks = hooks
         self.adc = adc
         self.clock = clock
         self.stop = StopRequest()
@@ -100,11 +136,16 @@ class Program:
         self.end_reason = ""
         self._stopping = False
         self._refusing = False
+        self._waiting_logged = False
         self._hb_seen = {s: False for s in DriveSide}
         self.controller: Controller | None = None
+        self.intent_trigger: IntentTrigger | None = None
+        self.recorder: FlightRecorder | None = None
 
     # -- logging of the controller's life -----------------------------------------------
     def _on_transition(self, tr: Transition) -> None:
+        if self.recorder is not None:
+            self.recorder.on_transition(tr)
         log.info("state %s -> %s: %s", tr.src.name, tr.dst.name, tr.reason,
                  extra=_fields(event="transition", t_s=tr.t_ns / NS_PER_S, src=tr.src.name,
                                dst=tr.dst.name, cause=tr.reason))
@@ -127,7 +168,15 @@ class Program:
                     log.info("start-up: drive %s (node %d) heartbeat seen", side.value,
                              fb.node_id, extra=_fields(event="startup", drive=side.value,
                                                        node=fb.node_id, step="heartbeat"))
-        elif c.state == S.WAIT_NEUTRAL and c.sample is not None:
+        elif c.state == S.WAIT_NEUTRAL and c.sample is None:
+            if not self._waiting_logged:
+                self._waiting_logged = True
+                wait_s = self.opts.vehicle.safety.first_sample_timeout_s
+                log.info("start-up: drives up, waiting for the first ADC sample (at most %g s "
+                         "from power-up: safety.first_sample_timeout_s)", wait_s,
+                         extra=_fields(event="startup", step="first_sample_wait",
+                                       timeout_s=wait_s))
+        elif c.state == S.WAIT_NEUTRAL:
             if not c.neutral and not self._refusing:
                 self._refusing = True
                 p = c.intent.pressure
@@ -136,6 +185,12 @@ class Program:
                             extra=_fields(event="interlock_refusal", pressure=p))
             elif c.neutral:
                 self._refusing = False
+        hooks = self.hooks
+        if hooks is not None and hooks.finished and not self._stopping:
+            self._stopping = True
+            self.end_reason = hooks.reason
+            if not c.drives_idle:
+                c.trip(FaultCause(FaultKind.STOP_REQUESTED, detail=hooks.reason), t_ns)
         if self.stop.name is not None and not self._stopping:
             self._stopping = True
             self.end_reason = f"stop requested ({self.stop.name})"
@@ -171,30 +226,42 @@ class Program:
                  extra=_fields(event="startup", step="bus", interface=opts.can_cfg.interface,
                                channel=str(opts.can_cfg.channel)))
         self.scheduler = sched = Scheduler(self.clock)
+        rec = self.recorder = self._open_recorder()
         try:
-            drives = make_drive_protocol(v, bus)
+            drives = make_drive_protocol(v, bus, log=None if rec is None else rec.on_frame)
             status = StatusPublisher(bus, status_period_ticks(v),
+                                     log=None if rec is None else rec.on_tx,
                                      event_gap_ticks=status_event_gap_ticks(v))
             now = self.clock.now_ns()
             c = self.controller = Controller(v, opts.profile, self.adc, drives, start_ns=now,
                                              on_transition=self._on_transition, status=status)
-            motion = c.motion_task
             supervise = self._supervise
+            hooks = self.hooks
+
+            def wrap_intent(task: Callable[[int], None]) -> Callable[[int], None]:
+                """The intent task (on each sample, or at fixed ticks), then its record
+                and the job's own step."""
+                intent = task if rec is None else rec.tap_intent(c, task)
+                return intent if hooks is None else hooks.attach(c, bus, rec, intent)
+            motion = c.motion_task if rec is None else rec.tap_motion(c)
 
             def motion_then_supervise(t_ns: int) -> None:
                 motion(t_ns)
                 supervise(t_ns)
 
-            sched.add_task("intent", v.intent.rate_hz, c.intent_task, order=20,
-                           phase_ns=now)
+            self.intent_trigger = add_intent_task(sched, c, phase_ns=now, order=20,
+                                                  wrap=wrap_intent)
             sched.add_task("motion", v.motion.rate_hz, motion_then_supervise, order=30,
                            phase_ns=now)
             slack = SlackGc(self.clock, (v.motion.rate_hz, v.intent.rate_hz), GC_MIN_SLACK_NS)
             sched.add_task("gc", GC_PERIOD_HZ, slack.task, order=99, phase_ns=now)
-            log.info("start-up: drives starting (%s, nodes %d/%d), profile %s (rider %s)",
-                     v.drive.protocol, v.drive.node_ids.left, v.drive.node_ids.right,
-                     opts.profile_path, opts.profile.rider,
-                     extra=_fields(event="startup", step="drives", profile=opts.profile_path))
+            mode = intent_mode(c)
+            log.info("start-up: drives starting (%s, nodes %d/%d), profile %s (rider %s); "
+                     "intent %s", v.drive.protocol, v.drive.node_ids.left,
+                     v.drive.node_ids.right, opts.profile_path, opts.profile.rider,
+                     "on each sample" if mode == "sample" else f"at {v.intent.rate_hz} Hz",
+                     extra=_fields(event="startup", step="drives", profile=opts.profile_path,
+                                   intent=mode))
             try:
                 with self.stop.installed(), gc_paused():
                     sched.run()
@@ -210,6 +277,10 @@ class Program:
             self._report(status, drives, slack)
         finally:
             bus.shutdown()
+            if rec is not None:
+                rec.close()
+                log.info("recorder: %s", rec.figures(), extra=_fields(
+                    event="summary", recorder=rec.figures()))
         if self.exit_code == EXIT_FAILED:
             log.error("drive start-up failed: %s", self.end_reason,
                       extra=_fields(event="exit", code=EXIT_FAILED, reason=self.end_reason))
@@ -218,18 +289,32 @@ class Program:
                      extra=_fields(event="exit", code=self.exit_code, reason=self.end_reason))
         return self.exit_code
 
+    def _open_recorder(self) -> FlightRecorder | None:
+        """The flight recorder of this run (None: off by option or vehicle file)."""
+        o = self.opts
+        if not o.record:
+            return None
+        folder = Path(o.record_dir) if o.record_dir is not None else None
+        return open_recorder(o.vehicle, o.vehicle_text, o.profile_text, o.profile.rider,
+                             run_now_ns=self.clock.now_ns(), folder=folder,
+                             extra={"profile_path": o.profile_path})
+
     def _report(self, status: StatusPublisher, drives: DriveProtocol, slack: SlackGc) -> None:
         st = self.scheduler.stats()
-        m = st["motion"]
-        log.info("loop: motion %d ticks, jitter p99 %.0f us, %d overruns; status frames %d "
-                 "(%d failed); link %s", m.calls, m.jitter_p99_ns / 1e3, m.overruns,
-                 status.tx_frames, status.tx_errors, drives.counters.as_dict(),
+        m, i = st["motion"], st["intent"]
+        trig = self.intent_trigger
+        intent = {"mode": "fixed_rate" if trig is None else "sample", "calls": i.calls,
+                  **({} if trig is None else trig.figures())}
+        log.info("loop: motion %d ticks, jitter p99 %.0f us, %d overruns; intent %d steps; "
+                 "status frames %d (%d failed); link %s", m.calls, m.jitter_p99_ns / 1e3,
+                 m.overruns, i.calls, status.tx_frames, status.tx_errors,
+                 drives.counters.as_dict(),
                  extra=_fields(event="summary", motion_calls=m.calls,
                                motion_jitter_p99_ns=m.jitter_p99_ns, overruns=m.overruns,
-                               status_frames=status.tx_frames, gc=slack.figures(),
-                               link=drives.counters.as_dict(),
+                               intent=intent, status_frames=status.tx_frames,
+                               gc=slack.figures(), link=drives.counters.as_dict(),
                                adc=dict(self.adc.figures())))
 
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "Program",
-           "ProgramOptions"]
+           "ProgramHooks", "ProgramOptions"]
