@@ -11,9 +11,10 @@ input:
   - {t_s: 0, posture: neutral}
   - {t_s: 2, posture: forward, ramp_s: 0.5}
   - {t_s: 5, posture: neutral, ramp_s: 0.3}
+# max 0.3751: a capture rebuilds v_cmd from float32 wheel velocities (a few 1e-8 over)
 expect:
   - {name: ready before the lean, check: state_at, t_s: 1.9, state: READY}
-  - {name: cruises at the bench's v_max, check: bounds, signal: v_cmd_mps, min: 0.37, max: 0.375, from_s: 3.8, until_s: 5}
+  - {name: cruises at the bench's v_max, check: bounds, signal: v_cmd_mps, min: 0.37, max: 0.3751, from_s: 3.8, until_s: 5}
   - {name: straight (omega ~ 0), check: bounds, signal: omega_cmd_radps, min: -0.01, max: 0.01}
   - {name: the wheels follow, check: bounds, signal: wheel_left_meas_radps, min: 2.2, from_s: 4.2, until_s: 5}
   - {name: stops after release, check: reaches, signal: v_cmd_mps, value: 0, within_s: 1.6, from_s: 5}
