@@ -461,3 +461,62 @@ def test_code_cites_sections_that_exist() -> None:
                         problems.append(f"{path.relative_to(REPO)}:{n}: {m[0]}")
     assert cited >= 20, "no citations found"
     assert not problems, "cited sections that docs/design.md does not have:\n" + "\n".join(problems)
+
+
+# -- the examples in --help texts -------------------------------------------------------------
+#: an example command line in a --help text: indented, starts with one of our programs
+HELP_EXAMPLE = re.compile(r"^\s+(\$ )?(hil|qolo-controller) [^:]")
+#: a word of an example that is a path in the repository (relative to the repository root)
+HELP_PATH = re.compile(rf"^({'|'.join(REPO_DIRS)})/[\w./-]+\.(yaml|csv|mcap|blf|asc|json|toml)$")
+
+
+def _help_programs() -> list[tuple[str, ...]]:
+    return [("hil",), *[("hil", s) for s in sorted(_hil_subcommands())],
+            ("qolo-controller",), ("qolo-controller", "calibrate")]
+
+
+def help_examples(help_: str) -> list[str]:
+    """The example command lines of a --help text (continuations joined), its usage
+    lines aside."""
+    lines, out, cont = help_.splitlines(), [], ""
+    for line in lines:
+        if cont:
+            cont += " " + line.strip()
+        elif (HELP_EXAMPLE.match(line) and not line.lstrip().startswith("usage:")
+              and (" -" in line or "/" in line)):  # prose naming a program has neither
+            cont = line.strip().removeprefix("$ ")
+        else:
+            continue
+        if cont.endswith("\\"):
+            cont = cont[:-1].rstrip()
+            continue
+        out.append(cont)
+        cont = ""
+    return out
+
+
+def test_help_examples_parse_continuations() -> None:
+    text = ("usage: hil x\n\nexamples:\n  hil run runs/a.yaml \\\n      --out b\n"
+            "  qolo-controller as its own process\n")
+    assert help_examples(text) == ["hil run runs/a.yaml --out b"]
+
+
+@pytest.mark.parametrize("argv", _help_programs(), ids=" ".join)
+def test_help_examples_name_real_options_and_paths(argv: tuple[str, ...]) -> None:
+    """Every example in a program's --help names options that exist, and every path in
+    it (a file under one of the repository's folders) resolves."""
+    problems = []
+    for example in help_examples(help_text(*argv)):
+        for words in simple_commands(example):
+            problems += check_command(words)
+            problems += [f"{example}: {w}: no such file in the repository" for w in words
+                         if HELP_PATH.match(w) and not PLACEHOLDER.search(w)
+                         and not (REPO / w).exists()]
+    assert not problems, f"{' '.join(argv)} --help:\n" + "\n".join(problems)
+
+
+def test_help_examples_are_found() -> None:
+    """The collector sees the examples (the bench's first session among them)."""
+    found = [e for argv in _help_programs() for e in help_examples(help_text(*argv))]
+    assert any(e.startswith("hil bench scenarios/bench/forward.yaml") for e in found), found
+    assert len(found) >= 5
