@@ -5,7 +5,7 @@ and options that exist.
 - A fenced block whose info string is ``sh`` (or ``bash``, ``shell``, ``console``) is
   run for real with ``bash -euo pipefail``: one test per page, its blocks in page
   order, in a fresh folder holding links to the repository's ``scenarios/``,
-  ``firmware_bridge/``, ``bench/``, ``docs/`` and ``scripts/`` (so ``runs/`` lands
+  ``sweeps/``, ``firmware_bridge/``, ``bench/``, ``docs/`` and ``scripts/`` (so ``runs/`` lands
   there, not in the work tree), with this interpreter's ``bin/`` first on ``PATH``.
 - ``<!-- commands: check-only (why) -->`` right above a block (the reason is
   required: real SocketCAN, root, a display, a vehicle computer, minutes of
@@ -54,7 +54,7 @@ PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 BIN = Path(sys.executable).parent
 SHELL_INFO = {"sh", "bash", "shell", "console"}
 #: what a page's folder links to, so relative paths in the docs resolve
-LINKED = ("scenarios", "firmware_bridge", "bench", "docs", "scripts")
+LINKED = ("scenarios", "sweeps", "firmware_bridge", "bench", "docs", "scripts")
 #: seconds one page's runnable blocks may take, all together
 PAGE_TIMEOUT_S = 300
 #: programs that are not ours: documented, but their options are theirs to keep
@@ -73,7 +73,8 @@ SCRIPTS: dict[str, tuple[str, ...] | None] = {
 }
 PYTHONS = frozenset({"python", "python3"})
 #: inline code that is a path in the repository, checked to exist
-REPO_DIRS = ("firmware_bridge", "hil", "tests", "scripts", "bench", "scenarios", "docs")
+REPO_DIRS = ("firmware_bridge", "hil", "tests", "scripts", "bench", "scenarios", "sweeps",
+             "docs")
 REPO_PATH = re.compile(rf"({'|'.join(REPO_DIRS)})/[\w./-]*")
 PLACEHOLDER = re.compile(r"[<>…*{}]|\.\.\.|\bNAME\b|\bname\b")
 MARKER = re.compile(r"^<!--\s*(?P<kind>commands|file):\s*(?P<body>.*?)\s*-->$")

@@ -115,3 +115,26 @@ def test_the_cells_table_as_text() -> None:
         "c001  -                                         2/2   2       0       ok     "
         "  -                       1.5")
     assert cells_line(rows) == "2 cells: 1 ok, 1 not ok"
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "sweeps").glob("*.yaml")), ids=lambda p: p.name)
+def test_shipped_sweep_files_load(path: Path) -> None:
+    """Every shipped sweep file (the documented sweeps) is valid: its scenarios exist,
+    its axes are known keys, it has cells."""
+    sw, scenarios, cells = load_sweep(path)
+    assert scenarios and cells and sw.description
+
+
+def test_shipped_gains_sweep_fails_the_slow_stop(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """sweeps/gains.yaml, as its description says: a lower a_max fails stop.release
+    against the shipped vehicle (judge: base), the shipped values pass it."""
+    out = tmp_path / "out"
+    main(["sweep", str(REPO / "sweeps" / "gains.yaml"), "--out", str(out), "-q", "-j", "2"])
+    report = json.loads((out / "report.json").read_text())
+    assert len(report["cells"]) == 8
+    verdicts = {r["name"]: {c["name"]: c["verdict"] for c in r["checks"]}
+                for r in report["scenarios"]}
+    for cell in report["cells"]:
+        slow = cell["values"]["limits.a_max_mps2"] < 1.5
+        assert (verdicts[f"forward[{cell['cell']}]"]["stop.release"] == "fail") == slow, cell
