@@ -309,6 +309,9 @@ class SimulatedCia402Drive(SimDriveABC):
         self._now_ns = now_ns
         if msg.is_error_frame or msg.is_extended_id or msg.is_remote_frame:
             return
+        if msg.arbitration_id not in self.network.subscribers:
+            return   # nothing in this drive listens (another node's PDO, the controller's
+            #          status frame): it is not this drive's traffic and takes no loss draw
         if not self._rx_fast and self._rx_dropped():
             return
         self.counters.rx_frames += 1
