@@ -16,9 +16,8 @@ from typing import NoReturn
 from firmware_bridge.errors import QoloError
 
 #: subcommand modules, in the order ``--help`` lists them
-SUBCOMMANDS = ["run", "fuzz", "sweep", "calibrate", "schema", "drive_sim", "bench", "view",
-               "check_log", "study", "replay_log", "export",
-               "scenario_from_log"]
+SUBCOMMANDS = ["run", "fuzz", "sweep", "calibrate", "schema", "drive_sim", "bench", "inject",
+               "view", "check_log", "study", "replay_log", "export", "scenario_from_log"]
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -23,6 +23,8 @@ from hil.outputs.report import ScenarioResult
 
 #: the signals a run treats as "stop, write what was recorded, report"
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: the exit code of a command stopped by one of them (the shell's 128 + SIGINT)
+EXIT_INTERRUPTED = 130
 #: prctl(2) option: the signal this process gets when its parent dies (Linux)
 _PR_SET_PDEATHSIG = 1
 
@@ -144,6 +146,6 @@ def interrupted_result(name: str, file: str | Path, expected_verdict: str, why: 
                           error=why, outputs=outputs)
 
 
-__all__ = ["STOP_SIGNALS", "Interrupted", "die_with_parent", "exit_code", "handle_stop_signal",
+__all__ = ["EXIT_INTERRUPTED", "STOP_SIGNALS", "Interrupted", "die_with_parent", "exit_code", "handle_stop_signal",
            "interrupted_result", "raise_if_stopped", "signal_name", "stop_requested",
            "stop_signals_interrupt", "stopping"]
