@@ -14,6 +14,7 @@ import textwrap
 from pathlib import Path
 from typing import Any
 
+from firmware_bridge import argtypes
 from firmware_bridge.config import load_vehicle
 from firmware_bridge.errors import ConfigError
 from firmware_bridge.rt import StopRequest
@@ -50,7 +51,7 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--address", default=None, metavar="HOST:PORT",
                    help="the program's injection port (default: the vehicle's "
                    "adc_driver.inject.address)")
-    p.add_argument("--seed", type=int, default=None,
+    p.add_argument("--seed", type=argtypes.seed, default=None,
                    help="the rider model's seed (default: the scenario's)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_do_inject)

@@ -145,6 +145,8 @@ def test_cli_sigint_exits_130_with_how_far_it_got(tmp_path: Path) -> None:
     (["rec.csv", "--vehicle", "qolo", "--seed", "1"], "--seed"),
     (["scenarios/postures/forward.yaml", "--address", "nohost"], "--address"),
     (["scenarios/postures/forward.yaml", "--vehicle", "qolo_row8"], "--vehicle"),
+    (["scenarios/postures/forward.yaml", "--seed", "-1"], "--seed"),
+    (["scenarios/postures/forward.yaml", "--seed", "x"], "--seed"),
     (["notes.txt"], "expected a scenario (.yaml) or a recording (.csv)"),
 ])
 def test_bad_input_is_one_line_exit_2(args: list[str], expected: str,
