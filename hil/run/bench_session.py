@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Required, TypedDict
 
@@ -22,7 +22,7 @@ from firmware_bridge.rt import StopRequest
 from hil.checks import bench as bc
 from hil.outputs.report import ScenarioResult
 from hil.run.interruption import interrupted_result
-from hil.run.suite import SuiteEntry
+from hil.run.suite import SuiteEntry, display_names
 from hil.scenario.limits import DEFAULT_LIMITS_SCALE, scaled_vehicle
 
 
@@ -119,12 +119,13 @@ def run_session(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions, ru
     Every scenario that did not run is reported as such: a session is OK only when
     every scenario ran. ``crash_note`` says in the record what happened to the drives."""
     out = BenchOutcome()
+    names = display_names(entries)
     with StopRequest().installed() as stop:
         for e in entries:
             if stop.requested:
                 out.interrupted = True
                 break
-            name = e.scenario.name or e.path.stem
+            name = names[str(e.path)]
             try:
                 res, bench, abort = run_one(e, out_dir / e.out_name, opts, stop)
             except KeyboardInterrupt:
@@ -146,7 +147,7 @@ def run_session(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions, ru
                 out.benches.append({"ended": {"reason": "exception", "note": crash_note}})
                 out.aborted = "exception: " + traceback.format_exc().strip().splitlines()[-1]
                 break
-            out.results.append(res)
+            out.results.append(res if res.name == name else replace(res, name=name))
             out.benches.append(bench)
             if abort is not None:
                 out.aborted = abort
@@ -157,7 +158,7 @@ def run_session(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions, ru
     why = (f"not run: the session was aborted ({out.aborted})" if out.aborted is not None
            else "not run: the session was interrupted")
     for e in entries[len(out.results):]:
-        out.results.append(interrupted_result(e.scenario.name or e.path.stem, e.path,
+        out.results.append(interrupted_result(names[str(e.path)], e.path,
                                               e.scenario.expected_verdict, why))
         out.benches.append({"ended": {"reason": "not run"}})
     return out

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from firmware_bridge.errors import ConfigError
@@ -135,6 +135,22 @@ def load_suite(paths: Sequence[str | Path], patterns: Sequence[str] = ()) -> lis
     return entries
 
 
+def display_names(entries: Sequence[SuiteEntry]) -> dict[str, str]:
+    """Each entry's file -> the name its run shows (tables, report.json, JUnit): the
+    scenario's own name, or, where two entries of the suite share it (``both_thumbs``
+    in ``backward/`` and in ``cia402/backward/``), its path below the suite's folder
+    (``cia402/backward/both_thumbs``), unique as its output folder is."""
+    own = {str(e.path): e.scenario.name or e.path.stem for e in entries}
+    names = list(own.values())
+    return {str(e.path): (e.out_name.replace("__", "/") if names.count(own[str(e.path)]) > 1
+                          else own[str(e.path)]) for e in entries}
+
+
+def _named(res: ScenarioResult, names: dict[str, str]) -> ScenarioResult:
+    name = names.get(res.file, res.name)
+    return res if name == res.name else replace(res, name=name)
+
+
 def run_suite(
     entries: Sequence[SuiteEntry],
     out_dir: Path,
@@ -149,7 +165,10 @@ def run_suite(
     from starting."""
     tasks = [Task(i, e.path, out_dir / e.out_name) for i, e in enumerate(entries)]
     ex = executor if executor is not None else local_executor(jobs)
-    done = ex.run(tasks, opts, progress)
+    names = display_names(entries)
+    shown = None if progress is None else (
+        lambda k, n, r: progress(k, n, _named(r, names)))
+    done = ex.run(tasks, opts, shown)
     by_file = {r.file: r for r in done.results}
     by_index = {i: by_file[str(e.path)] for i, e in enumerate(entries) if str(e.path) in by_file}
     for i, res in list(by_index.items()):  # an executor knows only the file: name the scenario
@@ -158,7 +177,7 @@ def run_suite(
     signame = done.signame or ("SIGINT" if done.interrupted else None)
     if done.interrupted:
         _fill_unfinished(entries, out_dir, by_index, signame or "SIGINT")
-    return SuiteOutcome(results=[by_index[i] for i in sorted(by_index)],
+    return SuiteOutcome(results=[_named(by_index[i], names) for i in sorted(by_index)],
                         interrupted=done.interrupted, signame=signame)
 
 

@@ -223,6 +223,24 @@ def test_k_filters_by_name_or_path_case_insensitively(tmp_path: Path) -> None:
     assert names("spin", "_c") == ["spin_b", "forward_c"]
 
 
+def test_scenarios_of_one_name_in_two_folders_are_told_apart(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Two files named alike in two folders: the table, report.json and JUnit name each
+    by its path below the suite (as their output folders are); a unique name stays."""
+    folder = tmp_path / "suite"
+    _write(folder / "a", "twin", GOOD)
+    _write(folder / "b", "twin", GOOD)
+    _write(folder, "single", GOOD)
+    out = tmp_path / "out"
+    assert main(["run", str(folder), "--out", str(out), "--no-trace", "-q"]) == 0
+    got = sorted(s["name"] for s in json.loads((out / "report.json").read_text())["scenarios"])
+    assert got == ["a/twin", "b/twin", "single"]
+    table = capsys.readouterr().out
+    assert "a/twin" in table and "b/twin" in table
+    cases = {c.get("name") for c in ET.parse(out / "junit.xml").iter("testcase")}
+    assert {"a/twin", "b/twin", "single"} <= cases
+
+
 def test_negative_scenarios_fail_as_expected_and_the_suite_exits_0(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
