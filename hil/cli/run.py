@@ -16,6 +16,7 @@ import argparse
 import sys
 import time
 import traceback
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,7 @@ from hil.outputs.report import write_report_json
 from hil.run.executor_choice import add_executor_args, make_executor
 from hil.run.interruption import exit_code, interrupted_result, signal_name, stop_signals_interrupt
 from hil.run.runner import RunOptions, suite_meets_expectations
-from hil.run.suite import load_suite, run_suite, timestamp_dir
+from hil.run.suite import display_names, load_suite, run_suite, timestamp_dir
 
 
 def add_subparser(sub: Any) -> None:
@@ -165,6 +166,7 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any],
     interrupted = False
     t0 = time.monotonic()
     signame = "SIGINT"
+    names = display_names(entries)
     with SuiteProgress(len(entries), quiet=args.quiet) as progress, stop_signals_interrupt():
         for e in entries:
             try:
@@ -175,18 +177,20 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any],
                 interrupted, signame = True, signal_name(exc)
                 break
             except QoloError as err:
-                res = ScenarioResult(name=e.scenario.name or e.path.stem, file=str(e.path),
+                res = ScenarioResult(name=names[str(e.path)], file=str(e.path),
                                      verdict="error", expected_verdict=e.scenario.expected_verdict,
                                      error=str(err))
             except Exception:  # noqa: BLE001 - a crashing scenario must not stop the suite
-                res = ScenarioResult(name=e.scenario.name or e.path.stem, file=str(e.path),
+                res = ScenarioResult(name=names[str(e.path)], file=str(e.path),
                                      verdict="error", expected_verdict=e.scenario.expected_verdict,
                                      error=traceback.format_exc())
+            if res.name != names[str(e.path)]:
+                res = replace(res, name=names[str(e.path)])
             results.append(res)
             progress(len(results), len(entries), res)
     for e in entries[len(results):] if interrupted else ():  # never reported as OK
         results.append(interrupted_result(
-            e.scenario.name or e.path.stem, e.path, e.scenario.expected_verdict,
+            names[str(e.path)], e.path, e.scenario.expected_verdict,
             f"interrupted by {signame} (this scenario did not finish or did not start)",
             out / e.out_name))
     meta = {"paths": [str(p) for p in args.paths], "out": str(out), "jobs": 1, "dut": "process",
