@@ -62,6 +62,10 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--bench-config", type=Path, default=None, metavar="FILE",
                    help="the bench's settings (BenchParams, as hil bench): with --realtime "
                    "its jitter_bound_ns, with --dut process also its observation: section")
+    p.add_argument("--skip-unsupported", action="store_true",
+                   help="with --dut process: skip the scenarios the mode cannot run (each "
+                   "named with its reason, and listed in report.json) instead of refusing "
+                   "the run")
     add_live_arguments(p)
     p.set_defaults(func=_do_run)
 
@@ -86,6 +90,9 @@ def validate_options(args: argparse.Namespace) -> None:
     if args.bench_config is not None and not (args.realtime or args.dut == "process"):
         raise ConfigError("--bench-config", "", "only with --realtime or --dut process (a "
                           "run in simulated time reads none of the bench's settings)")
+    if args.skip_unsupported and args.dut != "process":
+        raise ConfigError("--skip-unsupported", "", "only with --dut process (in-process, "
+                          "every scenario runs)")
 
 
 def _do_run(args: argparse.Namespace) -> int:
@@ -153,12 +160,20 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any],
         if given:
             print(f"hil run: error: {flag}: not with --dut process ({why})", file=sys.stderr)
             return 2
+    skipped: list[dict[str, str]] = []
     for e in entries:
         refused = process_unsupported(e.scenario)
-        if refused is not None:
-            print(f"hil run: error: {e.path}: {refused}; not with --dut process",
-                  file=sys.stderr)
+        if refused is not None and not args.skip_unsupported:
+            print(f"hil run: error: {e.path}: {refused}; not with --dut process "
+                  "(--skip-unsupported runs the others)", file=sys.stderr)
             return 2
+        if refused is not None:
+            print(f"hil run: skipped {e.path}: {refused}", file=sys.stderr)
+            skipped.append({"file": str(e.path), "why": refused})
+    entries = [e for e in entries if str(e.path) not in {k["file"] for k in skipped}]
+    if not entries:
+        print("hil run: error: --dut process: every scenario was skipped", file=sys.stderr)
+        return 2
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
     claim_output_dir(out, force=args.force)
     suffix = None if args.can_log == "none" else "." + args.can_log
@@ -194,6 +209,7 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any],
             f"interrupted by {signame} (this scenario did not finish or did not start)",
             out / e.out_name))
     meta = {"paths": [str(p) for p in args.paths], "out": str(out), "jobs": 1, "dut": "process",
+            "skipped": skipped,
             "realtime": True, "seed": args.seed, "interrupted": interrupted, "signal": signame,
             "wall_s": round(time.monotonic() - t0, 3)}
     write_report_json(out / "report.json", results, meta)

@@ -129,6 +129,13 @@ HIL_CASES: dict[str, tuple[list[str], list[str], str]] = {
     "bench_scale_mismatch": (["bench", "scenarios/postures/forward.yaml", *BENCH[2:]], [],
                              "limits_scale"),
     "bench_scale_mismatch_bench_suite": (BENCH, ["--limits-scale", "1"], "limits_scale"),
+    # hil run
+    "run_skip_unsupported_in_process": (["run", "scenarios/postures/forward.yaml"],
+                                        ["--skip-unsupported"], "--skip-unsupported"),
+    "run_process_all_skipped": (["run", "scenarios/faults/sensor_nan.yaml", "--dut", "process"],
+                                ["--skip-unsupported"], "every scenario was skipped"),
+    "run_process_unsupported": (["run", "scenarios/faults/sensor_nan.yaml", "--dut", "process"],
+                                [], "sensor_nan cannot be injected"),
     # hil drive-sim
     "sim_rate_zero": (DRIVE_SIM, ["--rate", "0"], "--rate"),
     "sim_rate_huge": (DRIVE_SIM, ["--rate", "1000000000"], "--rate"),

@@ -232,6 +232,20 @@ def test_a_scenario_with_a_bench_side_bus_fault_is_refused(tmp_path: Path) -> No
     assert not (tmp_path / "x").exists()
 
 
+def test_skip_unsupported_runs_the_others_and_lists_the_skipped(tmp_path: Path) -> None:
+    """--skip-unsupported: a scenario the mode cannot run is named with its reason and
+    listed in report.json; the others run (their verdicts are the wall clock's)."""
+    out = tmp_path / "x"
+    r = _hil("--dut", "process", "--skip-unsupported", "--no-trace", "-q",
+             str(PROCESS_DIR / "forward.yaml"), "scenarios/faults/sensor_nan.yaml",
+             "--out", str(out))
+    assert r.returncode in (0, 1), r.stderr
+    assert "skipped scenarios/faults/sensor_nan.yaml: faults: sensor_nan" in r.stderr
+    rep = json.loads((out / "report.json").read_text())
+    assert [s["name"] for s in rep["scenarios"]] == ["forward"]
+    assert [k["file"] for k in rep["meta"]["skipped"]] == ["scenarios/faults/sensor_nan.yaml"]
+
+
 def test_dut_kill_s_is_validated_and_refused_in_process(tmp_path: Path) -> None:
     import yaml
 
