@@ -111,13 +111,14 @@ def compare_verdicts(name: str, run: Iterable[CheckResult],
 
 def check_own_capture(scn: Scenario, run_checks: Sequence[CheckResult], capture: Path, *,
                       time_tolerance_s: float = 0.0, out_dir: Path | None = None,
-                      name: str | None = None) -> Agreement:
+                      name: str | None = None, wall_clock: bool = False) -> Agreement:
     """``hil check-log --scenario`` on a run's own CAN log, compared with the run's checks.
 
     ``time_tolerance_s``: the run's (0 for a log of the controller's own tick times: in
     process and the in-process bench; ``observation.delivery_tolerance_s`` for a log of
     receive times: process mode); ``out_dir``: where check-log's ``signals.csv`` goes
-    (None: nothing is written).
+    (None: nothing is written); ``wall_clock``: the log is of a wall-clock loop's own
+    tick times (``hil bench``: a skipped tick is lateness, not a tick without frames).
 
     Raises:
         ConfigError: the capture cannot be read or decoded.
@@ -135,7 +136,7 @@ def check_own_capture(scn: Scenario, run_checks: Sequence[CheckResult], capture:
     # the profile only names the rider in the outputs: no check reads it
     profile = load_profile(nominal_profile_path(scn.resolved.vehicle_path), vehicle)
     prep = prepare_check(capture, vehicle, profile, status=default_decoder(), scenario=scn,
-                         time_tolerance_s=time_tolerance_s)
+                         time_tolerance_s=time_tolerance_s, wall_clock=wall_clock)
     res = run_check(prep, out_dir, trace=False)
     return compare_verdicts(run_name, run_checks, res.checks)
 

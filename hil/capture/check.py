@@ -89,7 +89,7 @@ def load_expect(path: str | Path, columns: set[str]) -> list[Any]:
 def prepare_check(capture: str | Path, vehicle: VehicleConfig, profile: RiderProfile, *,
                   expect_path: str | Path | None = None,
                   status: StatusDecoder | None = None, scenario: Scenario | None = None,
-                  time_tolerance_s: float = 0.0) -> PreparedCheck:
+                  time_tolerance_s: float = 0.0, wall_clock: bool = False) -> PreparedCheck:
     """Decode and validate everything; nothing is written.
 
     ``scenario``: the capture is that scenario's run (``hil check-log --scenario``): rows
@@ -98,7 +98,8 @@ def prepare_check(capture: str | Path, vehicle: VehicleConfig, profile: RiderPro
     their signals (the others are listed in ``unjudged`` with why). ``vehicle`` should
     then be the one its checks judge against (:func:`scenario_vehicle`).
     ``time_tolerance_s``: as the run's (``observation.delivery_tolerance_s`` for a
-    capture timed on the wire: process mode; 0 for the controller's own tick times).
+    capture timed on the wire: process mode; 0 for the controller's own tick times);
+    ``wall_clock``: those tick times come from a wall-clock loop (:func:`decode_capture`).
 
     Raises:
         ConfigError: bad input (see :mod:`hil.capture.decode`), or a bad ``--expect`` file.
@@ -107,7 +108,7 @@ def prepare_check(capture: str | Path, vehicle: VehicleConfig, profile: RiderPro
     p = Path(capture)
     until = None if scenario is None else scenario.duration_s
     decoded = decode_capture(p, vehicle, status=status, time_tolerance_s=time_tolerance_s,
-                             until_s=until)
+                             until_s=until, wall_clock=wall_clock)
     columns = set(decoded.signals.columns)
     expect = [] if expect_path is None else load_expect(expect_path, columns)
     faults: list[InjectedFault] = []

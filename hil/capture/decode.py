@@ -181,7 +181,7 @@ def _integrate(vehicle: VehicleConfig, t: np.ndarray, wl: np.ndarray,
 
 def decode_capture(path: str | Path, vehicle: VehicleConfig, *,
                    status: StatusDecoder | None = None, time_tolerance_s: float = 0.0,
-                   until_s: float | None = None) -> DecodedCapture:
+                   until_s: float | None = None, wall_clock: bool = False) -> DecodedCapture:
     """Read and decode a capture into a signal table (see the module docstring).
 
     ``status``: the decoder of the controller's status frames, or None (none decoded);
@@ -190,7 +190,10 @@ def decode_capture(path: str | Path, vehicle: VehicleConfig, *,
     run logs them; a capture taken on the wire: the delivery tolerance its run allowed);
     ``until_s``: rows at or after this run time are left out (a run's own capture: its
     duration, as a run's last tick is the one before it, so the stop after the end is
-    not judged), None: to the last frame.
+    not judged), None: to the last frame; ``wall_clock``: the controller's tick times
+    come from a wall-clock loop (``hil bench``), so a tick it skipped (it ran late) is
+    the lateness ``cycle.jitter`` judges, not a tick without frames: no row is filled in
+    for it (as for a capture timed on the wire).
 
     Raises:
         ConfigError: bad input (see the module docstring); nothing is written.
@@ -240,7 +243,8 @@ def decode_capture(path: str | Path, vehicle: VehicleConfig, *,
     t_end = float(frames.t_s[-1]) if until_s is None else min(float(frames.t_s[-1]), until_s)
     # timed on the wire, a late tick is the lateness cycle.jitter judges (as in every
     # wall-clock run), not a missing one: rows only where the controller sent
-    row_t, row_of = _grid(starts, t_end, period_s, fill_gaps=time_tolerance_s == 0.0)
+    row_t, row_of = _grid(starts, t_end, period_s,
+                          fill_gaps=time_tolerance_s == 0.0 and not wall_clock)
     frame_row = row_of[tick_of]
     cols: dict[str, np.ndarray] = {"t_s": row_t}
     for j, s in enumerate(SIDES):

@@ -63,6 +63,9 @@ def add_subparser(sub: Any) -> None:
                    "controller's own tick times, as in-process runs log them; a capture "
                    "timed on the wire, e.g. a --dut process run's: its "
                    "observation.delivery_tolerance_s, 0.004)")
+    p.add_argument("--wall-clock", action="store_true",
+                   help="the log is a wall-clock loop's own (hil bench's can.blf): a tick "
+                   "the loop skipped is lateness (cycle.jitter), not a tick without frames")
     p.add_argument("--profile", default=None, metavar="P",
                    help="rider profile (default: the vehicle's nominal one)")
     p.add_argument("--expect", type=Path, default=None, metavar="FILE",
@@ -85,14 +88,14 @@ def _do_check_log(args: argparse.Namespace) -> int:
                    load_profile(nominal_profile_path(scn.resolved.vehicle_path), vehicle))
     prep = prepare_check(args.capture, vehicle, profile, expect_path=args.expect,
                          status=default_decoder(), scenario=scn,
-                         time_tolerance_s=args.time_tolerance)
+                         time_tolerance_s=args.time_tolerance, wall_clock=args.wall_clock)
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
     claim_output_dir(out, force=args.force)
     res = run_check(prep, out / prep.name, trace=not args.no_trace)
     meta = {"command": "check-log", "capture": str(args.capture), "vehicle": vehicle.name,
             "expect": None if args.expect is None else str(args.expect), "out": str(out),
             "scenario": None if args.scenario is None else str(args.scenario),
-            "time_tolerance_s": args.time_tolerance,
+            "time_tolerance_s": args.time_tolerance, "wall_clock": args.wall_clock,
             "status_dbc": res.metrics.get("status_dbc")}
     write_report_json(out / "report.json", [res], meta)
     write_junit_xml(out / "junit.xml", [res])

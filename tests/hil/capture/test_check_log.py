@@ -288,3 +288,24 @@ def test_tick_grid_property(gaps: list[int], jitter_s: float, tail: int) -> None
     np.testing.assert_array_equal(row_of, tick_idx)
     np.testing.assert_allclose(rows[row_of], starts)
     assert rows[-1] <= t_end + 1e-9 and t_end - rows[-1] < period
+
+
+def test_a_skipped_tick_is_a_missing_tick_unless_the_log_is_a_wall_clock_loops(
+        bench_run: Path, tmp_path: Path) -> None:
+    """A tick whose commands are all absent (a wall-clock loop that ran late skips the
+    tick): without --wall-clock the grid fills it in and cycle.frames fails; with it, the
+    skip is lateness (cycle.jitter's), and cycle.frames passes."""
+    ids = {DB.get_message_by_name(f"Axis{n}_Set_Input_Vel").frame_id
+           for n in (VEHICLE.drive.node_ids.left, VEHICLE.drive.node_ids.right)}
+    with can.LogReader(str(bench_run / "can.blf")) as reader:
+        msgs = list(reader)
+    t0 = msgs[0].timestamp
+    gap = tmp_path / "skipped.blf"
+    with can.Logger(str(gap)) as log:
+        for m in msgs:   # the tick at 3.0 s: no frame at all (a skipped tick)
+            if not (2.9995 <= m.timestamp - t0 <= 3.0015 and m.arbitration_id in ids):
+                log.on_message_received(m)
+    rc, report = _check_log(gap, tmp_path / "filled")
+    assert rc == 1 and _verdicts(report)["cycle.frames"] == "fail"
+    rc, report = _check_log(gap, tmp_path / "wall", "--wall-clock")
+    assert _verdicts(report)["cycle.frames"] == "pass", report
