@@ -4,27 +4,26 @@
 ``run_one`` (the in-process rig: :func:`hil.run.bench.run_bench_scenario`; the
 controller as its own process: :mod:`hil.run.bench_process`) until done,
 interrupted (SIGINT/SIGTERM) or aborted, and reports every scenario that did not
-run. The limits are those of :func:`scaled_vehicle` (25 % by default, never above
-100 %).
+run. The limits are those of :func:`~hil.scenario.limits.scaled_vehicle` (25 % by
+default, never above 100 %).
 """
 
 from __future__ import annotations
 
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Required, TypedDict
 
 from firmware_bridge.config import CanConfig, VehicleConfig
-from firmware_bridge.errors import CanLinkError, ConfigError
+from firmware_bridge.errors import CanLinkError
 from firmware_bridge.rt import StopRequest
 from hil.checks import bench as bc
 from hil.outputs.report import ScenarioResult
 from hil.run.interruption import interrupted_result
-from hil.run.suite import SuiteEntry
-
-DEFAULT_LIMITS_SCALE = 0.25
+from hil.run.suite import SuiteEntry, display_names
+from hil.scenario.limits import DEFAULT_LIMITS_SCALE, scaled_vehicle
 
 
 class BusRecord(TypedDict):
@@ -80,26 +79,6 @@ class BenchSection(TypedDict, total=False):
     fallback_stop: str
 
 
-def scaled_vehicle(vehicle: VehicleConfig, scale: float) -> VehicleConfig:
-    """The vehicle with v_max, v_back_max, ω_max, a_max and α_max times ``scale``.
-
-    The emergency decelerations are kept (a stop is never gentler than on the
-    vehicle; they stay >= the scaled accelerations).
-
-    Raises:
-        ConfigError: ``scale`` not in (0, 1].
-    """
-    if not (isinstance(scale, int | float) and 0.0 < scale <= 1.0):
-        raise ConfigError("--limits-scale", "", f"expected a number in (0, 1], got {scale}")
-    lim = vehicle.limits
-    scaled = type(lim).model_validate({
-        **lim.model_dump(),
-        "v_max_mps": lim.v_max_mps * scale, "v_back_max_mps": lim.v_back_max_mps * scale,
-        "omega_max_radps": lim.omega_max_radps * scale, "a_max_mps2": lim.a_max_mps2 * scale,
-        "alpha_max_radps2": lim.alpha_max_radps2 * scale})
-    return vehicle.model_copy(update={"limits": scaled})
-
-
 @dataclass(frozen=True)
 class BenchOptions:
     """One bench session: the scaled vehicle, its bus, the check parameters, outputs."""
@@ -140,12 +119,13 @@ def run_session(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions, ru
     Every scenario that did not run is reported as such: a session is OK only when
     every scenario ran. ``crash_note`` says in the record what happened to the drives."""
     out = BenchOutcome()
+    names = display_names(entries)
     with StopRequest().installed() as stop:
         for e in entries:
             if stop.requested:
                 out.interrupted = True
                 break
-            name = e.scenario.name or e.path.stem
+            name = names[str(e.path)]
             try:
                 res, bench, abort = run_one(e, out_dir / e.out_name, opts, stop)
             except KeyboardInterrupt:
@@ -167,7 +147,7 @@ def run_session(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions, ru
                 out.benches.append({"ended": {"reason": "exception", "note": crash_note}})
                 out.aborted = "exception: " + traceback.format_exc().strip().splitlines()[-1]
                 break
-            out.results.append(res)
+            out.results.append(res if res.name == name else replace(res, name=name))
             out.benches.append(bench)
             if abort is not None:
                 out.aborted = abort
@@ -178,7 +158,7 @@ def run_session(entries: list[SuiteEntry], out_dir: Path, opts: BenchOptions, ru
     why = (f"not run: the session was aborted ({out.aborted})" if out.aborted is not None
            else "not run: the session was interrupted")
     for e in entries[len(out.results):]:
-        out.results.append(interrupted_result(e.scenario.name or e.path.stem, e.path,
+        out.results.append(interrupted_result(names[str(e.path)], e.path,
                                               e.scenario.expected_verdict, why))
         out.benches.append({"ended": {"reason": "not run"}})
     return out

@@ -5,7 +5,7 @@ and options that exist.
 - A fenced block whose info string is ``sh`` (or ``bash``, ``shell``, ``console``) is
   run for real with ``bash -euo pipefail``: one test per page, its blocks in page
   order, in a fresh folder holding links to the repository's ``scenarios/``,
-  ``firmware_bridge/``, ``bench/``, ``docs/`` and ``scripts/`` (so ``runs/`` lands
+  ``sweeps/``, ``firmware_bridge/``, ``bench/``, ``docs/`` and ``scripts/`` (so ``runs/`` lands
   there, not in the work tree), with this interpreter's ``bin/`` first on ``PATH``.
 - ``<!-- commands: check-only (why) -->`` right above a block (the reason is
   required: real SocketCAN, root, a display, a vehicle computer, minutes of
@@ -54,7 +54,7 @@ PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 BIN = Path(sys.executable).parent
 SHELL_INFO = {"sh", "bash", "shell", "console"}
 #: what a page's folder links to, so relative paths in the docs resolve
-LINKED = ("scenarios", "firmware_bridge", "bench", "docs", "scripts")
+LINKED = ("scenarios", "sweeps", "firmware_bridge", "bench", "docs", "scripts")
 #: seconds one page's runnable blocks may take, all together
 PAGE_TIMEOUT_S = 300
 #: programs that are not ours: documented, but their options are theirs to keep
@@ -73,7 +73,8 @@ SCRIPTS: dict[str, tuple[str, ...] | None] = {
 }
 PYTHONS = frozenset({"python", "python3"})
 #: inline code that is a path in the repository, checked to exist
-REPO_DIRS = ("firmware_bridge", "hil", "tests", "scripts", "bench", "scenarios", "docs")
+REPO_DIRS = ("firmware_bridge", "hil", "tests", "scripts", "bench", "scenarios", "sweeps",
+             "docs")
 REPO_PATH = re.compile(rf"({'|'.join(REPO_DIRS)})/[\w./-]*")
 PLACEHOLDER = re.compile(r"[<>…*{}]|\.\.\.|\bNAME\b|\bname\b")
 MARKER = re.compile(r"^<!--\s*(?P<kind>commands|file):\s*(?P<body>.*?)\s*-->$")
@@ -461,3 +462,62 @@ def test_code_cites_sections_that_exist() -> None:
                         problems.append(f"{path.relative_to(REPO)}:{n}: {m[0]}")
     assert cited >= 20, "no citations found"
     assert not problems, "cited sections that docs/design.md does not have:\n" + "\n".join(problems)
+
+
+# -- the examples in --help texts -------------------------------------------------------------
+#: an example command line in a --help text: indented, starts with one of our programs
+HELP_EXAMPLE = re.compile(r"^\s+(\$ )?(hil|qolo-controller) [^:]")
+#: a word of an example that is a path in the repository (relative to the repository root)
+HELP_PATH = re.compile(rf"^({'|'.join(REPO_DIRS)})/[\w./-]+\.(yaml|csv|mcap|blf|asc|json|toml)$")
+
+
+def _help_programs() -> list[tuple[str, ...]]:
+    return [("hil",), *[("hil", s) for s in sorted(_hil_subcommands())],
+            ("qolo-controller",), ("qolo-controller", "calibrate")]
+
+
+def help_examples(help_: str) -> list[str]:
+    """The example command lines of a --help text (continuations joined), its usage
+    lines aside."""
+    lines, out, cont = help_.splitlines(), [], ""
+    for line in lines:
+        if cont:
+            cont += " " + line.strip()
+        elif (HELP_EXAMPLE.match(line) and not line.lstrip().startswith("usage:")
+              and (" -" in line or "/" in line)):  # prose naming a program has neither
+            cont = line.strip().removeprefix("$ ")
+        else:
+            continue
+        if cont.endswith("\\"):
+            cont = cont[:-1].rstrip()
+            continue
+        out.append(cont)
+        cont = ""
+    return out
+
+
+def test_help_examples_parse_continuations() -> None:
+    text = ("usage: hil x\n\nexamples:\n  hil run runs/a.yaml \\\n      --out b\n"
+            "  qolo-controller as its own process\n")
+    assert help_examples(text) == ["hil run runs/a.yaml --out b"]
+
+
+@pytest.mark.parametrize("argv", _help_programs(), ids=" ".join)
+def test_help_examples_name_real_options_and_paths(argv: tuple[str, ...]) -> None:
+    """Every example in a program's --help names options that exist, and every path in
+    it (a file under one of the repository's folders) resolves."""
+    problems = []
+    for example in help_examples(help_text(*argv)):
+        for words in simple_commands(example):
+            problems += check_command(words)
+            problems += [f"{example}: {w}: no such file in the repository" for w in words
+                         if HELP_PATH.match(w) and not PLACEHOLDER.search(w)
+                         and not (REPO / w).exists()]
+    assert not problems, f"{' '.join(argv)} --help:\n" + "\n".join(problems)
+
+
+def test_help_examples_are_found() -> None:
+    """The collector sees the examples (the bench's first session among them)."""
+    found = [e for argv in _help_programs() for e in help_examples(help_text(*argv))]
+    assert any(e.startswith("hil bench scenarios/bench/forward.yaml") for e in found), found
+    assert len(found) >= 5
