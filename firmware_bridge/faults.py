@@ -48,6 +48,9 @@ class FaultKind(IntEnum):
     DRIVE_NOT_RUNNING = 33     # the drive left closed-loop control / operation enabled
     DRIVE_EMERGENCY = 34       # a CANopen EMCY message
     DRIVE_STARTUP_FAILED = 35  # a drive did not come up (or its configuration failed)
+    DRIVE_SDO_ABORT = 36       # a drive aborted an SDO transfer (value: the abort code)
+    DRIVE_MODE_MISMATCH = 37   # 6061h is not the mode of operation set (value: 6061h)
+    DRIVE_IDENTITY_MISMATCH = 38  # 1018h is not the vehicle file's (value: read, bound: expected)
     # Requested
     ESTOP_REQUESTED = 40
     STOP_REQUESTED = 41        # a controlled stop asked for from outside (SIGTERM/SIGINT to

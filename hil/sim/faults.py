@@ -31,6 +31,9 @@ class FaultKind(StrEnum):
     HEARTBEAT_STOP = "heartbeat_stop"   # CiA 402: the heartbeat producer stops (PDOs go on)
     STAY_DISABLED = "stay_disabled"     # CiA 402: ignores Shutdown (Switch on disabled)
     SDO_ABORT = "sdo_abort"        # CiA 402: [index, code] aborts SDO writes to that object
+    WRONG_MODE = "wrong_mode"      # CiA 402: [mode] in this mode of operation, 6060h ignored
+    RPDO_LOSS = "rpdo_loss"        # CiA 402: receives none of its RPDOs (its deadline passes)
+    NMT_RESET = "nmt_reset"        # CiA 402: [command] a third node resets the drive (once)
 
 
 class NoParams(BaseModel):

@@ -28,6 +28,20 @@ class Cia402PdoConfig(Strict):
     tpdo2: list[OdEntry] = Field(max_length=8)
 
 
+U32 = Annotated[int, Field(ge=0, le=0xFFFFFFFF)]
+
+
+class Cia402Identity(Strict):
+    """The drives' identity object 1018h as the vehicle file expects it, read back over
+    SDO at every start-up: vendor-ID 1018h:01, product code 1018h:02 and, when given,
+    revision number 1018h:03. A drive that answers otherwise is not enabled
+    (``DRIVE_IDENTITY_MISMATCH``)."""
+
+    vendor_id: U32
+    product_code: U32
+    revision_number: U32 | None = None
+
+
 class Cia402DriveConfig(BaseDriveConfig):
     """Two CiA 402 drives over CANopen: the shared drive keys plus the EDS, the mode
     of operation, the velocity unit, the SDO timeout, the feedback and SYNC periods,
@@ -36,7 +50,8 @@ class Cia402DriveConfig(BaseDriveConfig):
     The EDS (``eds_path``, relative to the vehicle file, or a file name shipped in
     ``firmware_bridge/can/cia402/``) is parsed and checked at load. Of the shared
     keys, ``command_watchdog_s`` is the RPDO1 event timer (the drive's deadline) and
-    ``heartbeat_period_s`` the 1017h producer heartbeat time.
+    ``heartbeat_period_s`` the 1017h producer heartbeat time. ``identity`` (optional)
+    is checked against each drive's 1018h at start-up.
     """
 
     node_id_range: ClassVar[tuple[int, int, str]] = (1, 127, "CANopen node id")
@@ -52,6 +67,7 @@ class Cia402DriveConfig(BaseDriveConfig):
     sync_period_s: PosFloat | None     # the SYNC the host produces (cyclic sync velocity)
     pdo: Cia402PdoConfig
     bus_load_max: Annotated[float, Field(gt=0, le=1)]  # worst-case stuffing, fraction
+    identity: Cia402Identity | None = None  # 1018h expected of both drives (None: not read)
 
     @model_validator(mode="after")
     def _check(self) -> Cia402DriveConfig:
@@ -73,4 +89,4 @@ class Cia402DriveConfig(BaseDriveConfig):
         return self
 
 
-__all__ = ["Cia402DriveConfig", "Cia402PdoConfig", "OdEntry"]
+__all__ = ["Cia402DriveConfig", "Cia402Identity", "Cia402PdoConfig", "OdEntry"]

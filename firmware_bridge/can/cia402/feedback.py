@@ -45,6 +45,8 @@ class DriveState:
         "side",
         "started_ns",
         "startup",
+        "stop_logged",
+        "sw",
         "sw_t_ns",
     )
 
@@ -53,6 +55,8 @@ class DriveState:
         self.fb = DriveFeedback(node_id=node_id)
         self.cw = int(f.Controlword.DISABLE_VOLTAGE)
         self.power: f.PowerState | None = None
+        self.sw: int | None = None          # the last statusword 6041h
+        self.stop_logged = False            # the statusword after a stop was logged
         self.hb_state: int | None = None
         self.emcy: FaultCause | None = None
         self.position = 0

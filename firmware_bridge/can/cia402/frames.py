@@ -28,6 +28,8 @@ NMT_START, NMT_STOP, NMT_PRE_OPERATIONAL, NMT_RESET_NODE, NMT_RESET_COMM = (
 HB_BOOTUP, HB_STOPPED, HB_OPERATIONAL, HB_PRE_OPERATIONAL = 0x00, 0x04, 0x05, 0x7F
 #: SDO command specifiers
 SDO_DOWNLOAD_RESPONSE = 0x60
+SDO_UPLOAD_REQUEST = 0x40
+SDO_UPLOAD_RESPONSE = 0x40     # scs 2 (bits 7..5); e (bit 1), s (bit 0), n (bits 3..2)
 SDO_ABORT = 0x80
 _SDO_EXPEDITED = {1: 0x2F, 2: 0x2B, 3: 0x27, 4: 0x23}  # ccs 1, e = s = 1, n = 4 - size
 _SDO_HEAD = struct.Struct("<BHB")
@@ -76,15 +78,6 @@ _STATE_CODING = (
     (0x004F, 0x0008, PowerState.FAULT),
 )
 
-#: the statusword a drive reports in each state (bit 4 "voltage enabled" set where
-#: power is on, bit 5 "quick stop" = 1 when not quick-stopping), for the simulator
-STATUSWORD = {
-    PowerState.NOT_READY_TO_SWITCH_ON: 0x0000, PowerState.SWITCH_ON_DISABLED: 0x0040,
-    PowerState.READY_TO_SWITCH_ON: 0x0031, PowerState.SWITCHED_ON: 0x0033,
-    PowerState.OPERATION_ENABLED: 0x0037, PowerState.QUICK_STOP_ACTIVE: 0x0017,
-    PowerState.FAULT_REACTION_ACTIVE: 0x001F, PowerState.FAULT: 0x0008,
-}
-
 
 def power_state(statusword: int) -> PowerState | None:
     """The power state a statusword encodes (None: no valid coding)."""
@@ -129,6 +122,12 @@ def sdo_download(node_id: int, index: int, sub: int, data: bytes) -> Frame:
     return _frame(COB_SDO_RX + node_id, _SDO_HEAD.pack(cs, index, sub) + data.ljust(4, b"\0"))
 
 
+def sdo_upload(node_id: int, index: int, sub: int) -> Frame:
+    """An SDO upload request (read an object) to a node's SDO server."""
+    return _frame(COB_SDO_RX + node_id, _SDO_HEAD.pack(SDO_UPLOAD_REQUEST, index, sub)
+                  + b"\0\0\0\0")
+
+
 def pdo_frame(cob_id: int, payload: bytes | bytearray) -> Frame:
     """A PDO (RPDO to a drive) with its packed payload."""
     return _frame(cob_id, payload)
@@ -141,6 +140,16 @@ def sdo_reply(data: bytes | bytearray) -> tuple[int, int, int, int | None]:
     if cs == SDO_ABORT:
         return cs, index, sub, _SDO_ABORT.unpack_from(data)[3]
     return cs, index, sub, None
+
+
+def sdo_expedited_data(data: bytes | bytearray) -> bytes | None:
+    """The value bytes of an expedited upload response (None: not one, e.g. the
+    start of a segmented upload)."""
+    cs = data[0]
+    if cs & 0xE0 != SDO_UPLOAD_RESPONSE or not cs & 0x02:
+        return None
+    size = 4 - (cs >> 2 & 0x03) if cs & 0x01 else 4
+    return bytes(data[4:4 + size])
 
 
 def abort_text(code: int) -> str:
@@ -168,7 +177,8 @@ def nmt_state_name(state: int) -> str:
 __all__ = [
     "COB_EMCY", "COB_HEARTBEAT", "COB_NMT", "COB_RPDO1", "COB_SDO_RX", "COB_SDO_TX",
     "COB_SYNC", "COB_TPDO1", "COB_TPDO2", "HB_BOOTUP", "HB_OPERATIONAL", "HB_PRE_OPERATIONAL",
-    "HB_STOPPED", "NMT_PRE_OPERATIONAL", "NMT_START", "STATUSWORD", "Controlword", "PowerState",
+    "HB_STOPPED", "NMT_PRE_OPERATIONAL", "NMT_START", "Controlword", "PowerState",
     "abort_text", "emcy_fields", "emcy_text", "next_controlword", "nmt_frame", "nmt_state_name",
-    "pdo_frame", "power_state", "sdo_download", "sdo_reply", "sync_frame",
+    "pdo_frame", "power_state", "sdo_download", "sdo_expedited_data", "sdo_reply",
+    "sdo_upload", "sync_frame",
 ]

@@ -11,10 +11,13 @@ EMCY and SDO replies. The start-up (:mod:`.startup`) is non-blocking.
 Velocity on the wire: ``round(wheel_radps * gear * sign * U / (2 pi))`` with U =
 60 (rpm) or ``increments_per_rev`` (increments/s), INTEGER32.
 
+No PDO goes to a drive before this master sent it NMT start (:mod:`.startup`).
 Stop: target 0 with the controlword's quick stop (the drive decelerates at its
 quick stop deceleration 6085h, then disables per 605Ah). Emergency stop:
 disable voltage (the bridge switches off at once, as ODrive's Estop disarms).
-Clear errors: fault reset (controlword bit 7, rising edge).
+Both keep the RPDO alive afterwards (:mod:`.stop`): the drive monitors its RPDO
+deadline in every power state. Clear errors: fault reset (controlword bit 7,
+rising edge).
 
 Feedback is protocol-neutral (:class:`DriveFeedback` ``running``, ``faulted``,
 ``error_code``/``error_name``, times); an EMCY with a non-zero code marks the
@@ -24,6 +27,7 @@ drive faulted at once (before its statusword says so) and is kept as a typed
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, ClassVar
 
@@ -33,7 +37,7 @@ import canopen
 from firmware_bridge.can.busload import CyclicFrame
 from firmware_bridge.can.cia402 import frames as f
 from firmware_bridge.can.cia402.config import Cia402DriveConfig
-from firmware_bridge.can.cia402.configure import DriveStartup, config_writes
+from firmware_bridge.can.cia402.configure import DriveStartup, config_steps
 from firmware_bridge.can.cia402.feedback import Cia402Counters, DriveState
 from firmware_bridge.can.cia402.od import (
     check_vehicle,
@@ -42,6 +46,7 @@ from firmware_bridge.can.cia402.od import (
     velocity_per_wheel_radps,
 )
 from firmware_bridge.can.cia402.startup import Cia402StartupMixin
+from firmware_bridge.can.cia402.stop import Cia402StopMixin
 from firmware_bridge.can.drive_state import LinkCounters
 from firmware_bridge.can.frame import Frame
 from firmware_bridge.can.protocol import (
@@ -67,7 +72,7 @@ _NMT_ID, _SYNC_ID = 0x000, 0x080
 _TPDO1, _TPDO2, _HEARTBEAT, _EMCY, _SDO = range(5)
 
 
-class Cia402Drives(Cia402StartupMixin, DriveProtocol):
+class Cia402Drives(Cia402StopMixin, Cia402StartupMixin, DriveProtocol):
     """Two CiA 402 drives (left, right) on one python-can bus.
 
     Built as every :class:`~firmware_bridge.can.protocol.DriveProtocol`:
@@ -94,7 +99,7 @@ class Cia402Drives(Cia402StartupMixin, DriveProtocol):
         for side in DriveSide:
             nid = getattr(d.node_ids, side.value)
             od = canopen.import_od(eds, nid)
-            st = DriveStartup(nid, config_writes(d, model, nid, od), d.sdo_timeout_s)
+            st = DriveStartup(nid, config_steps(d, model, nid, od), d.sdo_timeout_s)
             self._drives[side] = DriveState(side, nid, ks[side.value], st)
         self._left, self._right = self._drives[DriveSide.LEFT], self._drives[DriveSide.RIGHT]
         r = model.rpdo1
@@ -130,6 +135,8 @@ class Cia402Drives(Cia402StartupMixin, DriveProtocol):
         self._result: StartupStatus | None = None
         self._queued: list[Frame] = []
         self._rpdo_sent_ns: int | None = None
+        #: after a stop: the controlword each drive's RPDO keeps carrying (:mod:`.stop`)
+        self._keep: dict[DriveState, int] = {}
 
     # Load-time views and checks (no bus) -------------------------------------------------
     @classmethod
@@ -180,6 +187,10 @@ class Cia402Drives(Cia402StartupMixin, DriveProtocol):
     def emergency(self, side: DriveSide) -> FaultCause | None:
         """The drive's active EMCY as a typed cause (``DRIVE_EMERGENCY``), or None."""
         return self._drives[side].emcy
+
+    def statusword(self, side: DriveSide) -> int | None:
+        """The drive's last statusword 6041h (None before one)."""
+        return self._drives[side].sw
 
     def position(self, side: DriveSide) -> int:
         """The last position actual value 6064h (position units), 0 before one."""
@@ -274,7 +285,8 @@ class Cia402Drives(Cia402StartupMixin, DriveProtocol):
         return [f.sync_frame()]
 
     def command(self, left_wheel_radps: float, right_wheel_radps: float, now_ns: int) -> None:
-        """Send both RPDO1 (and the SYNC when due) as one batch.
+        """Send both RPDO1 (and the SYNC when due) as one batch: each to a drive this
+        master started (NMT start sent), none before.
 
         During start-up the start sequence already sent this tick's RPDO1 (it carries
         the controlword steps); a second call at the same time sends nothing.
@@ -296,12 +308,22 @@ class Cia402Drives(Cia402StartupMixin, DriveProtocol):
         vals[icw], vals[iv] = right.cw, ur
         codec.pack_into(mr.data, 0, *vals)
         self._rpdo_sent_ns = now_ns
+        frames: Sequence[Frame] = (ml, mr)
+        if not (left.startup.started and right.startup.started):
+            frames = [m for m, dr in ((ml, left), (mr, right)) if dr.startup.started]
         if self._csv:
-            self.send_batch([ml, mr, *self._sync_due(now_ns)], now_ns)
-        else:
-            self.send_batch((ml, mr), now_ns)
+            self.send_batch([*frames, *self._sync_due(now_ns)], now_ns)
+        elif frames:
+            self.send_batch(frames, now_ns)
 
     # Receive -------------------------------------------------------------------------
+    def poll(self, now_ns: int) -> None:
+        """Drain received frames (:meth:`DriveProtocol.poll`), then, after a stop, keep
+        each started drive's RPDO alive (:mod:`.stop`). Never raises."""
+        DriveProtocol.poll(self, now_ns)
+        if self._keep:
+            self._keep_alive(now_ns)
+
     def _handle_frame(self, msg: can.Message, now_ns: int) -> None:
         """Classify one received frame (not an error frame), update the feedback,
         count it; never raises."""
@@ -328,7 +350,8 @@ class Cia402Drives(Cia402StartupMixin, DriveProtocol):
                 c.rx_bad_length += 1
                 return
             vals = self._t1_codec.unpack_from(data)
-            dr.power = f.power_state(vals[self._i_sw])
+            dr.sw = sw = vals[self._i_sw]
+            dr.power = f.power_state(sw)
             fb = dr.fb
             fb.wheel_radps = vals[self._i_va] / dr.k
             fb.feedback_t_ns = dr.sw_t_ns = now_ns

@@ -1,10 +1,11 @@
 """The CiA 402 start-up of both drives as a non-blocking state machine.
 
 Per drive: its configuration over SDO (:mod:`.configure`: NMT pre-operational,
-the SDO downloads, NMT start), then the power state machine through the
+the SDO transfers, NMT start), then the power state machine through the
 controlword (Switch on disabled → Ready to switch on → Switched on → Operation
-enabled; Fault → fault reset). An SDO abort ends the start-up of that drive with
-a named cause.
+enabled; Fault → fault reset). No RPDO goes to a drive before its NMT start. An SDO
+abort, a mode display 6061h or an identity 1018h other than expected ends the
+start-up of that drive at once with a typed cause (and one log line).
 
 canopen's own SDO client blocks until the server answers (it waits on a queue
 filled by its Notifier thread), which a 500 Hz tick cannot do: the requests
@@ -15,6 +16,7 @@ the protocol's poll.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -28,6 +30,7 @@ from firmware_bridge.faults import FaultCause, FaultKind
 if TYPE_CHECKING:
     from firmware_bridge.can.cia402.feedback import DriveState
 
+log = logging.getLogger("firmware_bridge.can.cia402")
 _IN_PROGRESS = StartupStatus(StartupPhase.IN_PROGRESS)
 _READY = StartupStatus(StartupPhase.READY)
 _OE = f.PowerState.OPERATION_ENABLED
@@ -44,6 +47,7 @@ class Cia402StartupMixin:
     _result: StartupStatus | None
     _next_sync_ns: int | None
     _rpdo_sent_ns: int | None
+    _keep: dict[DriveState, int]
     _timeout_ns: int
     startup_timeout_s: float
 
@@ -64,6 +68,7 @@ class Cia402StartupMixin:
         self._t0_ns = None
         self._result = None
         self._queued.clear()
+        self._keep.clear()
         self._next_sync_ns = None
         for dr in self._drives.values():
             dr.startup.reset()
@@ -87,6 +92,7 @@ class Cia402StartupMixin:
         self.poll(now_ns)
         if self._t0_ns is None:
             self._t0_ns = now_ns
+            self._keep.clear()    # a stop's keep-alive ends where a new start-up begins
             for dr in self._drives.values():
                 dr.emcy = None
                 dr.power = None
@@ -108,8 +114,9 @@ class Cia402StartupMixin:
                     and dr.hb_t_ns > (dr.started_ns or 0) and dr.hb_state == f.HB_OPERATIONAL):
                 dr.startup.phase = Phase.UP
                 dr.cw = int(f.Controlword.ENABLE_OPERATION)
-        if powering:
-            out += [self._rpdo(dr, dr.cw, 0) for dr in self._drives.values()]
+        if powering:   # RPDOs only to drives this master started (NMT start sent)
+            out += [self._rpdo(dr, dr.cw, 0) for dr in self._drives.values()
+                    if dr.startup.started]
             self._rpdo_sent_ns = now_ns
         out += self._sync_due(now_ns) if powering else []
         try:
@@ -149,11 +156,19 @@ class Cia402StartupMixin:
         return f"stays in {state}, not Operation enabled {within}"
 
     def _failed(self, drives: list[DriveState], now_ns: int) -> StartupStatus:
+        """FAILED naming each drive; the cause is the first drive's, typed where its
+        configuration said why (an abort, a mode, an identity)."""
         texts = [f"{dr.who()}: {self._why(dr)}" for dr in drives]
         first = drives[0]
-        cause = FaultCause(FaultKind.DRIVE_STARTUP_FAILED, first.side.value,
+        st = first.startup
+        typed = st.phase is Phase.FAILED
+        cause = FaultCause(st.kind if typed else FaultKind.DRIVE_STARTUP_FAILED,
+                           first.side.value, value=st.value if typed else None,
+                           bound=st.bound if typed else None,
                            detail=f"node {first.node_id}: {self._why(first)}")
-        return StartupStatus(StartupPhase.FAILED, "; ".join(texts), cause)
+        message = "; ".join(texts)
+        log.error("drive start-up failed: %s", message)
+        return StartupStatus(StartupPhase.FAILED, message, cause)
 
 
 __all__ = ["Cia402StartupMixin"]

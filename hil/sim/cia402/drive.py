@@ -1,33 +1,41 @@
 """One simulated CiA 402 drive built on canopen's own ``LocalNode`` (:class:`SimulatedCia402Drive`).
 
 The drive is a ``canopen.LocalNode`` loading the vehicle's EDS, on a
-``canopen.Network`` of its own: canopen's SDO server answers the controller's
-configuration, its NMT slave follows NMT commands and produces the heartbeat
-(1017h), its RPDO/TPDO maps (read from what the controller wrote, at NMT start)
-decode the commands and send the feedback, its EMCY producer sends
-emergencies. canopen is used unmodified. Around it this module adds what a
-drive does and canopen does not: the CiA 402 power state machine driven by the
-controlword (:mod:`hil.sim.cia402.power`), first-order velocity dynamics, the RPDO
-deadline as its command watchdog (RPDO1 event timer 1400h:05 → EMCY 8250h and
-Fault), SYNC handling in cyclic synchronous velocity, and the faults of
-:data:`FAULT_PARAMS` (:mod:`hil.sim.base` injects them).
+``canopen.Network`` of its own. canopen, unmodified, provides the object dictionary,
+the SDO server, the heartbeat producer (1017h), the boot-up message and the EMCY
+producer. Around it the drive is what CiA 301 and CiA 402 say a drive is (see
+docs/cia402.md, "The simulator", for every clause and its source):
+
+- one value per object: SDO reads of 6040h, 6041h, 6060h, 6061h, 6064h, 606Ch,
+  60FFh, 603Fh and 1001h return what the drive does now, SDO writes to 6040h, 60FFh
+  and 6060h act as the RPDO's do; writes are refused with CiA 301's abort codes
+  (access, value range, PDO mapping: :mod:`.pdo`);
+- NMT (:meth:`_on_nmt`): start, stop, enter pre-operational, reset node (every
+  object back to its default, the application restarted) and reset communication
+  (1000h-1FFFh back to defaults), each reset followed by the boot-up message and
+  Pre-operational; PDOs only in Operational, SDO not in Stopped, EMCY not in
+  Stopped; leaving Operational (and any reset) aborts the connection as 6007h says;
+- PDOs (:mod:`.pdo`): read from the dictionary at NMT start, RPDO deadline
+  monitoring (1400h:05) in Operational whatever the power state, EMCY 8250h and
+  1029h's communication error behaviour; TPDOs on SYNC, on their event timer and,
+  event-driven (254/255), on a change of the statusword or the mode display;
+- the power state machine and motor (:mod:`.stage`), errors and 1001h (:mod:`.errors`).
 
 Simulated time: the drive's network sends on a :class:`~hil.sim.cia402.sim_bus.SimTimeBus`;
-each received frame is fed synchronously to ``Network.notify``.
+each received frame is fed synchronously to ``Network.notify`` (the valid RPDOs are
+decoded by the drive itself, with one ``struct`` each).
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import can
 import canopen
 import numpy as np
 from canopen.sdo.exceptions import SdoAbortedError
-from pydantic import BaseModel, Field
+from pydantic import BaseModel
 
 from firmware_bridge.can.cia402 import frames as f
 from firmware_bridge.can.cia402.config import Cia402DriveConfig
@@ -35,53 +43,35 @@ from firmware_bridge.can.cia402.od import resolve_eds
 from firmware_bridge.can.frame import Frame
 from firmware_bridge.config import VehicleConfig
 from firmware_bridge.errors import ConfigError
-from hil.sim.base import SimBus, SimCounters, SimDriveABC
-from hil.sim.cia402.power import FAULT_RESET, next_state
+from hil.sim.base import SimBus, SimDriveABC
+from hil.sim.cia402 import pdo
+from hil.sim.cia402.errors import EMCY_RPDO_TIMEOUT, ActiveErrors
+from hil.sim.cia402.faults import (
+    EMCY_DEFAULT,
+    FAULT_PARAMS,
+    AbortParams,
+    Cia402SimCounters,
+    ErrorParams,
+    ModeParams,
+    NmtResetParams,
+)
+from hil.sim.cia402.nmt import INITIALISING, OPERATIONAL, PRE_OPERATIONAL, NmtMixin
+from hil.sim.cia402.pdo_run import PdoRunMixin
+from hil.sim.cia402.power import CW_FAULT_RESET
 from hil.sim.cia402.sim_bus import SimTimeBus
-from hil.sim.faults import COMMON_PARAMS, FaultKind, NoParams
+from hil.sim.cia402.stage import OPTION_OBJECTS, PowerStage
+from hil.sim.faults import FaultKind
 from hil.sim.params import SimDriveParams
 
 PS = f.PowerState
-EMCY_RPDO_TIMEOUT = 0x8250   # CiA 301: "RPDO timeout"
-EMCY_DEFAULT = 0x5000        # "Device hardware"
+_I32 = 2**31
 
 
-class ErrorParams(NoParams):
-    """``error``: this EMCY code is sent, the drive enters Fault (velocity coasts)."""
-
-    emcy_code: int = Field(EMCY_DEFAULT, gt=0, le=0xFFFF)
+def _i32(v: float) -> int:
+    return (round(v) + _I32) % (2 * _I32) - _I32
 
 
-class AbortParams(NoParams):
-    """``sdo_abort``: SDO writes to ``index`` are aborted with ``code``."""
-
-    index: int = Field(0x6060, ge=0, le=0xFFFF)
-    code: int = Field(0x06090030, gt=0, le=0xFFFFFFFF)   # value range exceeded
-
-
-#: the fault kinds a CiA 402 drive takes: the common ones (no_feedback: no TPDOs),
-#: error [emcy_code], heartbeat_stop, stay_disabled, sdo_abort [index, code]
-FAULT_PARAMS: dict[FaultKind, type[NoParams]] = {
-    **COMMON_PARAMS, FaultKind.ERROR: ErrorParams, FaultKind.HEARTBEAT_STOP: NoParams,
-    FaultKind.STAY_DISABLED: NoParams, FaultKind.SDO_ABORT: AbortParams,
-}
-
-
-@dataclass(slots=True)
-class Cia402SimCounters(SimCounters):
-    """:class:`~hil.sim.base.SimCounters` (``rx_frames``: handed to canopen) plus EMCY."""
-
-    emcy_sent: int = 0
-
-
-def _maps(pdo: Any) -> list[Any]:
-    """The PdoMap objects of a canopen RPDO/TPDO, in order."""
-    maps = pdo.map
-    assert maps is not None
-    return list(maps.values())
-
-
-class SimulatedCia402Drive(SimDriveABC):
+class SimulatedCia402Drive(PdoRunMixin, NmtMixin, SimDriveABC):
     """One CiA 402 velocity drive: a canopen ``LocalNode`` plus its drive behaviour.
 
     Args:
@@ -110,264 +100,258 @@ class SimulatedCia402Drive(SimDriveABC):
         super().__init__(bus, node_id, rng=rng, params=params, counters=Cia402SimCounters())
         p = self.params
         #: drive velocity units per motor turn/s
-        self._u_per_turn_s = 60.0 if d.velocity_unit == "rpm" else float(d.increments_per_rev or 0)
+        u = 60.0 if d.velocity_unit == "rpm" else float(d.increments_per_rev or 0)
         #: position actual 6064h units per motor turn: increments, else 1/1000 turn
         self._pos_per_turn = float(d.increments_per_rev or 1000)
-        self._vel_limit_u = (p.vel_limit_turns_s or vehicle.geometry.motor_rpm_max / 60.0
-                             ) * self._u_per_turn_s
+        self._u_per_turn_s = u
+        self.power = PowerStage(p, u, (p.vel_limit_turns_s or vehicle.geometry.motor_rpm_max
+                                       / 60.0) * u)
+        self.errors = ActiveErrors()
         self.sim_bus = SimTimeBus(self)
         self.network = canopen.Network(self.sim_bus)  # type: ignore[arg-type]
         self.od = canopen.import_od(str(resolve_eds(d.eds_path, None)), node_id)
         self.node = canopen.LocalNode(node_id, self.od)
         self.network.add_node(self.node)
-        self.network.subscribe(0x000, self._on_nmt)          # after canopen's NMT slave
+        self.network.unsubscribe(0x000, self.node.nmt.on_command)   # NMT is the drive's
+        self.network.subscribe(0x000, self._on_nmt)
         self.network.subscribe(f.COB_SYNC, self._on_sync)
+        self.node.add_read_callback(self._on_sdo_read)
         self.node.add_write_callback(self._on_sdo_write)
-        for m in _maps(self.node.rpdo):
-            m.add_callback(self._on_rpdo)
-        self._subscribed: list[tuple[int, Any]] = []
-        self._rpdo_vars: dict[int, tuple[Any, Any]] = {}
-        self._stay_disabled = False
+        self._sdo_rx = f.COB_SDO_RX + node_id
+        st = self.power
+        #: the objects whose value is the drive's own (SDO and TPDO view)
+        self._readers: dict[int, Callable[[], Any]] = {
+            0x6040: lambda: st.controlword, 0x6041: self._statusword,
+            0x6060: lambda: self._mode_req, 0x6061: lambda: st.mode,
+            0x6064: lambda: _i32(self.pos_turns * self._pos_per_turn),
+            0x606C: lambda: _i32(st.velocity_u), 0x60FF: lambda: st.target_cmd,
+            0x603F: lambda: self.errors.last_code, 0x1001: lambda: self.errors.register}
+        #: the objects an SDO write or an RPDO makes the drive act on
+        self._writers: dict[int, Callable[[Any], None]] = {
+            0x6040: self._set_controlword, 0x60FF: st.set_target, 0x6060: self._set_mode}
+        self._stay_disabled = self._rpdo_loss = False
         self._fault_emcy = 0
         self._abort: AbortParams | None = None
-        self._tpdo_cobs: set[int] = set()
-        # drive state
-        self.state = PS.SWITCH_ON_DISABLED
-        self.controlword = 0
-        self.target_u = 0            # 60FFh, drive velocity units
-        self.velocity_u = 0.0        # actual, drive velocity units
-        self.vel_turns_s = 0.0       # actual, motor turns/s (velocity_u in turns/s)
-        self.pos_turns = 0.0         # motor turns
-        self.emcy_code = 0
-        self._mode_code = 0
-        self._rpdo_sync = False
-        self._pending_rpdo: tuple[int, int] | None = None
-        self._sync_tpdos: list[Any] = []
-        self._sync_count = 0
-        self._deadline_ns = 0
-        self._fed_ns: int | None = None
+        self._wrong_mode: int | None = None
+        self._mode_req = 0
+        self.pos_turns = 0.0
+        self.vel_turns_s = 0.0
         self._last_ns: int | None = None
-        self._booted = False
         self._now_ns = 0
+        self._sw = 0
+        self._init_nmt()
+        self._load_options()
 
-    # -- faults -----------------------------------------------------------------------
+    # -- state ------------------------------------------------------------------------
+    @property
+    def state(self) -> f.PowerState:
+        """The power state."""
+        return self.power.state
+
+    @property
+    def emcy_code(self) -> int:
+        """603Fh: the last error's EMCY code (0: none)."""
+        return self.errors.last_code
+
     @property
     def running(self) -> bool:
-        return self.state is PS.OPERATION_ENABLED
+        return self.power.state is PS.OPERATION_ENABLED
 
     def status_text(self) -> str:
-        return f"{self.state.label} nmt={self.node.nmt.state}"
+        return f"{self.power.state.label} nmt={self.node.nmt.state}"
 
+    def _u8(self, index: int, sub: int, default: int) -> int:
+        try:
+            return int.from_bytes(self.node.get_data(index, sub), "little")
+        except (SdoAbortedError, KeyError):
+            return default
+
+    def _value(self, index: int) -> int:
+        """A sub-index 0 object's value now (default or written)."""
+        return int(pdo.od_variable(self.node, index, 0).decode_raw(self.node.get_data(index, 0)))
+
+    def _load_options(self) -> None:
+        """The option codes and windows from the dictionary (defaults or written)."""
+        o = self.power.options
+        for index, name in OPTION_OBJECTS.items():
+            if index in self.od:
+                setattr(o, name, self._value(index))
+        self._mode_req = self._value(0x6060) if 0x6060 in self.od else 0
+        self.power.mode = self._wrong_mode if self._wrong_mode is not None else self._mode_req
+
+    def _statusword(self) -> int:
+        return self.power.statusword(self._now_ns)
+
+    # -- faults -----------------------------------------------------------------------
     def _apply_protocol_faults(self, faults: Mapping[FaultKind, BaseModel]) -> None:
         self._stay_disabled = FaultKind.STAY_DISABLED in faults
-        err, ab = faults.get(FaultKind.ERROR), faults.get(FaultKind.SDO_ABORT)
+        self._rpdo_loss = FaultKind.RPDO_LOSS in faults
+        err, ab, wm = (faults.get(FaultKind.ERROR), faults.get(FaultKind.SDO_ABORT),
+                       faults.get(FaultKind.WRONG_MODE))
         self._fault_emcy = err.emcy_code if isinstance(err, ErrorParams) else 0
         self._abort = ab if isinstance(ab, AbortParams) else None
+        self._wrong_mode = wm.mode if isinstance(wm, ModeParams) else None
 
     def _on_fault_set(self, kind: FaultKind) -> None:
         if kind is FaultKind.ERROR:
-            self._enter_fault(self._fault_emcy)
-        if kind is FaultKind.HEARTBEAT_STOP:
+            self._fault(self._fault_emcy)
+        elif kind is FaultKind.HEARTBEAT_STOP:
             self.node.nmt.stop_heartbeat()
+        elif kind is FaultKind.WRONG_MODE and self._wrong_mode is not None:
+            self.power.mode = self._wrong_mode
+        elif kind is FaultKind.NMT_RESET:
+            p = self.faults[kind]
+            assert isinstance(p, NmtResetParams)
+            msg = f.nmt_frame(p.command_code, self.node_id)   # from a third node on the bus
+            msg.timestamp = self._now_ns * 1e-9
+            try:
+                self._bus.send(msg)
+            except can.CanError:
+                self.counters.tx_errors += 1
+            self._on_nmt(0x000, msg.data, msg.timestamp)
 
     def _on_fault_cleared(self, kind: FaultKind) -> None:
         """A latched Fault stays until a fault reset, as on a drive."""
-        if kind is FaultKind.HEARTBEAT_STOP and self._booted:
-            self.node.nmt.start_heartbeat(self._od_int(0x1017, 0))
+        if kind is FaultKind.HEARTBEAT_STOP and self._nmt != INITIALISING:
+            self.node.nmt.start_heartbeat(self._u8(0x1017, 0, 0))
 
-    def _od_int(self, index: int, sub: int) -> int:
-        """An unsigned value of the node's dictionary, as canopen's LocalNode holds it."""
-        return int.from_bytes(self.node.get_data(index, sub), "little")
+    def _fault(self, code: int) -> None:
+        """An error that faults the power stage (transition 13), with its EMCY."""
+        if self.errors.raise_(code, fault=True):
+            self._emcy(code)
+        self.power.fault()
 
-    # -- canopen callbacks ------------------------------------------------------------
+    def _emcy(self, code: int) -> None:
+        """The EMCY of ``code`` (0: error reset) with 1001h, where NMT allows an EMCY."""
+        if self._nmt in (PRE_OPERATIONAL, OPERATIONAL):
+            self.counters.emcy_sent += 1
+            self.node.emcy.send(code, self.errors.register)
+
+    # -- the drive's objects ----------------------------------------------------------
+    def _set_controlword(self, cw: int) -> None:
+        st = self.power
+        if st.state is PS.FAULT or st.state is PS.FAULT_REACTION_ACTIVE:
+            rising = cw & CW_FAULT_RESET and not st.controlword & CW_FAULT_RESET
+            st.controlword = cw
+            if rising and st.state is PS.FAULT and not self._fault_emcy:
+                if self.errors.clear_faults():
+                    self._emcy(0)
+                st.state = PS.SWITCH_ON_DISABLED            # 15
+            return
+        st.command(cw, stay_disabled=self._stay_disabled)
+
+    def _set_mode(self, mode: int) -> None:
+        self._mode_req = mode
+        if self._wrong_mode is None:
+            self.power.mode = mode
+
+    def _on_sdo_read(self, index: int, subindex: int, od: Any) -> Any:
+        g = self._readers.get(index)
+        return None if g is None or subindex else g()
+
     def _on_sdo_write(self, index: int, subindex: int, od: Any, data: bytes) -> None:
         ab = self._abort
         if ab is not None and index == ab.index:
             raise SdoAbortedError(ab.code)
-        if index == 0x6060:
-            mode = int(od.decode_raw(data))
-            if mode not in (3, 9):
-                raise SdoAbortedError(0x06090030)  # value range of parameter exceeded
-            self._mode_code = mode
+        value = od.decode_raw(data)
+        if od.min is not None and value < od.min:
+            raise SdoAbortedError(0x06090032)               # value written too low
+        if od.max is not None and value > od.max:
+            raise SdoAbortedError(0x06090031)               # value written too high
+        allowed = self._allowed(index, subindex)
+        if allowed is not None and value not in allowed:
+            raise SdoAbortedError(pdo.ABORT_VALUE_RANGE)
+        if pdo.check_write(self.node, index, subindex, value):
+            self._pdo_dirty = True
+            return
+        w = self._writers.get(index)
+        if w is not None and not subindex:
+            w(value)
+        name = OPTION_OBJECTS.get(index)
+        if name is not None:
+            setattr(self.power.options, name, int(value))
         if index == 0x1017 and FaultKind.HEARTBEAT_STOP in self.faults:
             self.node.nmt.stop_heartbeat()  # canopen's NMT slave just restarted it
 
-    def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        if len(data) != 2 or data[1] not in (0, self.node_id):
-            return
-        if self.node.nmt.state == "OPERATIONAL":
-            self._start_pdos()
-        else:
-            self._stop_pdos()
+    def _allowed(self, index: int, sub: int) -> range | set[int] | None:
+        """The values an enumerated object takes (None: any)."""
+        if index == 0x6060:
+            modes = self._u8(0x6502, 0, 0)
+            return {0} | {m for m in range(1, 11) if modes >> (m - 1) & 1}
+        return {0x605A: range(9), 0x605B: range(2), 0x605C: range(2),
+                0x605E: range(5), 0x6007: range(4)}.get(index) if not sub else (
+            range(3) if index == 0x1029 and sub == 1 else None)
 
-    def _start_pdos(self) -> None:
-        """At NMT start: canopen reads the maps the controller wrote (through its SDO
-        server's data store) and starts event-timer TPDOs on the network."""
-        self._stop_pdos()
-        node = self.node
-        node.rpdo.read()
-        node.tpdo.read()
-        self._rpdo_vars = {}
-        self._subscribed = [(m.cob_id, m.on_message) for m in (
-            *_maps(node.rpdo), *_maps(node.tpdo)) if m.enabled and m.cob_id is not None]
-        rp = _maps(node.rpdo)[0]
-        self._deadline_ns = self._od_int(0x1400, 5) * 1_000_000  # RPDO1 event timer, ms
-        self._rpdo_sync = rp.trans_type is not None and rp.trans_type <= 240
-        self._sync_tpdos = []
-        self._sync_count = 0
-        self._tpdo_cobs = set()
-        for m in _maps(node.tpdo):
-            if not m.enabled:
-                continue
-            self._tpdo_cobs.add(m.cob_id)
-            if m.trans_type is not None and m.trans_type <= 240:
-                self._sync_tpdos.append(m)
-            elif m.event_timer:
-                m.start(m.event_timer / 1000.0)
-        self._fed_ns = self._now_ns
-        self._publish()
-
-    def _stop_pdos(self) -> None:
-        for cob, cb in self._subscribed:
-            self.network.unsubscribe(cob, cb)
-        self._subscribed = []
-        self.node.tpdo.stop()
-        self._sync_tpdos = []
-
-    def _on_rpdo(self, m: Any) -> None:
-        vars_ = self._rpdo_vars.get(id(m))
-        if vars_ is None:  # canopen's map variables for 6040h and 60FFh, found once per read
-            vars_ = self._rpdo_vars[id(m)] = (m[0x6040], m[0x60FF])
-        cw, target = int(vars_[0].raw), int(vars_[1].raw)
-        self._fed_ns = self._now_ns
-        if self._rpdo_sync:
-            self._pending_rpdo = (cw, target)
-        else:
-            self._apply_command(cw, target)
-
-    def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        if self.node.nmt.state != "OPERATIONAL":
-            return
-        if self._pending_rpdo is not None:
-            self._apply_command(*self._pending_rpdo)
-            self._pending_rpdo = None
-        self._sync_count += 1
-        due = [m for m in self._sync_tpdos if self._sync_count % m.trans_type == 0]
-        if due:
-            self._publish()
-            for m in due:
-                m.transmit()
-
-    # -- the power state machine -------------------------------------------------------
-    def _apply_command(self, cw: int, target: int) -> None:
-        rising_reset = cw & FAULT_RESET and not self.controlword & FAULT_RESET
-        self.controlword = cw
-        lim = self._vel_limit_u
-        self.target_u = int(max(-lim, min(lim, target)))
-        if self.state is PS.FAULT:
-            if rising_reset and not self._fault_emcy:
-                self.state = PS.SWITCH_ON_DISABLED
-                self.emcy_code = 0
-                self._emcy(0)  # error reset
-            return
-        self.state = next_state(self.state, cw, stay_disabled=self._stay_disabled)
-
-    def _enter_fault(self, code: int) -> None:
-        if self.state is PS.FAULT:
-            return
-        self.state = PS.FAULT
-        self.emcy_code = code
-        self._emcy(code)
-        self._publish()
-
-    def _emcy(self, code: int) -> None:
-        if not self._booted:
-            return
-        self.counters.emcy_sent += 1
-        self.node.emcy.send(code, 0x01 if code else 0x00)
-
-    def _publish(self) -> None:
-        """The drive's values into its TPDO maps (canopen packs them)."""
-        if not self._tpdo_cobs:
-            return
-        values = {0x6041: f.STATUSWORD[self.state], 0x606C: round(self.velocity_u),
-                  0x6064: round(self.pos_turns * self._pos_per_turn) & 0xFFFFFFFF,
-                  0x6061: self._mode_code}
-        for m in _maps(self.node.tpdo):
-            if not m.enabled:
-                continue
-            for var in m.map:
-                v = values.get(var.index)
-                if v is not None:
-                    if var.index == 0x6064 and v >= 2**31:
-                        v -= 2**32
-                    var.raw = v
+    def _rpdo_timeout(self) -> None:
+        """An RPDO deadline passed: EMCY 8250h, the drive faults, and NMT as 1029h:01
+        says (0 pre-operational, 1 no change, 2 stopped)."""
+        self._fault(EMCY_RPDO_TIMEOUT)
+        self._communication_error(self._u8(0x1029, 1, 1))
 
     # -- periodic ---------------------------------------------------------------------
     def handle(self, msg: can.Message, now_ns: int) -> None:
-        """One received frame at ``now_ns``: through the faults, into canopen."""
+        """One received frame at ``now_ns``: through the faults, into the drive."""
         self._now_ns = now_ns
         if msg.is_error_frame or msg.is_extended_id or msg.is_remote_frame:
             return
         if not self._rx_fast and self._rx_dropped():
             return
         self.counters.rx_frames += 1
+        aid = msg.arbitration_id
+        rp = self._rx.get(aid)
+        if rp is not None:
+            if self._rpdo_loss:
+                self.counters.rx_dropped += 1
+            else:
+                self._on_rpdo(rp, msg.data)
+            return
+        if aid == self._sdo_rx and not self._sdo_served:
+            return                              # no SDO in Stopped
         try:
-            self.network.notify(msg.arbitration_id, msg.data, msg.timestamp)
+            self.network.notify(aid, msg.data, msg.timestamp)
         except Exception:  # noqa: BLE001 - a garbage frame must not stop the drive
             self.counters.rx_dropped += 1
+        if self._pdo_dirty:
+            self._pdo_dirty = False
+            if self._nmt == OPERATIONAL:
+                self._setup_pdos()
 
     def step(self, now_ns: int) -> None:
         """Advance state, watchdog and dynamics to ``now_ns``; fire cyclic frames."""
         self._now_ns = now_ns
-        if not self._booted:
-            self._booted = True
-            self.node.nmt.state = "RESET"          # boot-up message
-            self.node.nmt.state = "PRE-OPERATIONAL"  # starts the heartbeat per 1017h
+        if self._nmt == INITIALISING:
+            self._boot()
         last = self._last_ns
-        dt = 0.0 if last is None else (now_ns - last) * 1e-9
         self._last_ns = now_ns
-        if self._fault_emcy and self.state is not PS.FAULT:
-            self._enter_fault(self._fault_emcy)
-        if (self.state is PS.OPERATION_ENABLED and self._deadline_ns and self._fed_ns is not None
-                and now_ns - self._fed_ns > self._deadline_ns and self._subscribed):
-            # the RPDO deadline is monitored while the PDOs run (NMT operational)
-            self._enter_fault(EMCY_RPDO_TIMEOUT)
-        if dt > 0:
-            self._integrate(dt)
+        if self._fault_emcy and self._fault_emcy not in self.errors.codes:
+            self._fault(self._fault_emcy)
+        if self._nmt == OPERATIONAL:
+            for rp in self._deadlines:
+                t = rp.last_rx_ns
+                if t is not None and not rp.timed_out and now_ns - t > rp.deadline_ns:
+                    rp.timed_out = True
+                    self._rpdo_timeout()
+        st = self.power
+        if last is not None and now_ns > last:
+            dt = (now_ns - last) * 1e-9
+            st.integrate(dt)
+            self.vel_turns_s = vt = st.velocity_u / self._u_per_turn_s
+            self.pos_turns += vt * dt
+        st.update_windows(now_ns)
+        if self._nmt == OPERATIONAL:
+            self._event_pdos(now_ns)
         if self.sim_bus.due(now_ns):
-            self._publish()  # the values canopen's TPDO maps send now
             self.sim_bus.fire(now_ns)
-
-    def _integrate(self, dt: float) -> None:
-        p, u = self.params, self._u_per_turn_s
-        v = self.velocity_u
-        if self.state is PS.OPERATION_ENABLED:
-            dv = (self.target_u - v) * -math.expm1(-dt / p.time_constant_s)
-        elif self.state is PS.QUICK_STOP_ACTIVE:
-            dv = -v * -math.expm1(-dt / p.time_constant_s)
-        else:
-            dv = -v * -math.expm1(-dt / p.coast_time_constant_s)
-        m = p.accel_limit_turns_s2 * u * dt
-        v += max(-m, min(m, dv))
-        self.velocity_u = v
-        self.vel_turns_s = vt = v / u
-        self.pos_turns += vt * dt
-        if self.state is PS.QUICK_STOP_ACTIVE and abs(v) < 1e-3 * u:
-            self.state = PS.SWITCH_ON_DISABLED   # quick stop option code 2
 
     # -- send ---------------------------------------------------------------------------
     def transmit(self, msg: can.Message) -> None:
-        """Every frame canopen sends, through the fault injection (no_feedback drops
-        the TPDOs, after the drop fault's draw), stamped with the drive's time."""
+        """Every frame canopen sends (SDO, heartbeat, boot-up, EMCY), through the fault
+        injection, stamped with the drive's time."""
         if not self._tx_fast and self._tx_dropped():
-            return
-        if self._no_feedback and msg.arbitration_id in self._tpdo_cobs:
-            self.counters.tx_dropped += 1
             return
         self._send_out(Frame(arbitration_id=msg.arbitration_id, is_extended_id=False,
                              data=bytes(msg.data), timestamp=self._now_ns * 1e-9))
 
 
-__all__ = ["EMCY_DEFAULT", "EMCY_RPDO_TIMEOUT", "FAULT_PARAMS", "AbortParams",
-           "Cia402SimCounters", "ErrorParams", "SimulatedCia402Drive"]
+__all__ = ["EMCY_DEFAULT", "EMCY_RPDO_TIMEOUT", "FAULT_PARAMS", "Cia402SimCounters",
+           "SimulatedCia402Drive"]

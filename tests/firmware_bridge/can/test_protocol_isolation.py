@@ -22,6 +22,7 @@ ALLOWED = {
     "hil/sim/odrive/names.py": "the ODrive simulator's Axis_Error and AxisState names",
     "hil/sim/cia402/drive.py": "the CiA 402 drive simulator: speaks the protocol as the drive",
     "hil/sim/cia402/power.py": "the CiA 402 simulator's power state machine",
+    "hil/sim/cia402/stage.py": "the CiA 402 simulator's power stage (its power states)",
     "hil/dut/bus_observer.py": "rebuilds the controller's ticks from the ODrive frames it sees on the bus",
     "bench/process_bench.py": "latency to the first ODrive Set_Input_Vel of the process controller",
     "hil/capture/decode.py": "decodes a captured ODrive log with the vendor's DBC (a capture's peer)",

@@ -95,6 +95,9 @@ class SimPairContract:
     BAD_ERROR_PARAMS: ClassVar[dict[str, int]]
     #: node ids of another pair on the same bus (not the vehicle file's)
     OTHER_NODES: ClassVar[tuple[int, int]]
+    #: speed feedback frames beyond the periodic ones when the drive starts following a
+    #: command (CiA 402: event-driven TPDOs on each change of the statusword)
+    FEEDBACK_EVENTS: ClassVar[int] = 0
 
     @pytest.fixture
     def rig(self) -> Any:
@@ -178,8 +181,9 @@ class SimPairContract:
         for side in DriveSide:
             assert len(rig.of(frames, side, 0)) == pytest.approx(2.0 / self.HEARTBEAT_PERIOD_S,
                                                                   abs=1)
-            assert len(rig.of(frames, side, 1)) == pytest.approx(2.0 / self.FEEDBACK_PERIOD_S,
-                                                                  abs=1)
+            n = len(rig.of(frames, side, 1))
+            assert 2.0 / self.FEEDBACK_PERIOD_S - 1 <= n <= (
+                2.0 / self.FEEDBACK_PERIOD_S + 1 + self.FEEDBACK_EVENTS)
 
     def test_frames_of_other_nodes_change_nothing(self) -> None:
         v = load_vehicle(self.VEHICLE)
@@ -306,7 +310,40 @@ class SimPairContract:
         rig.run(3.0, 0.0)
         st = rig.status
         assert st.failed and st.cause is not None
-        assert st.cause.kind is Cause.DRIVE_STARTUP_FAILED and st.cause.subject == "right"
+        assert st.cause.kind is Cause.DRIVE_SDO_ABORT and st.cause.subject == "right"
+        assert st.cause.value == 0x06090030
+
+    def test_fault_wrong_mode(self, rig: Rig) -> None:
+        self._needs("wrong_mode")
+        rig.pair.set_fault("wrong_mode", "left", mode=1)
+        rig.run(3.0, 0.0)
+        st = rig.status
+        assert st.failed and st.cause is not None and st.cause.subject == "left"
+        assert st.cause.kind is Cause.DRIVE_MODE_MISMATCH
+        assert (st.cause.value, st.cause.bound) == (1, 3)   # 6061h, the mode set (pv)
+        assert not rig.pair.left.running and "drive right" not in st.message
+
+    def test_fault_rpdo_loss(self, rig: Rig) -> None:
+        self._needs("rpdo_loss")
+        rig.start()
+        rig.pair.set_fault("rpdo_loss", "right")
+        rig.run(0.3, 1.0)      # past the RPDO deadline, the command watchdog (0.1 s)
+        cause = rig.proto.emergency(DriveSide.RIGHT)  # type: ignore[attr-defined]
+        assert cause is not None and cause.kind is Cause.DRIVE_EMERGENCY
+        assert cause.value == 0x8250 and rig.proto.feedback(DriveSide.RIGHT).faulted
+        assert rig.pair.left.running
+
+    def test_fault_nmt_reset(self, rig: Rig) -> None:
+        self._needs("nmt_reset")
+        rig.start()
+        n0 = len(rig.frames)
+        rig.pair.set_fault("nmt_reset", "left", command="reset_node")
+        frames = rig.run(0.05, 1.0)
+        boot = [m for m in rig.frames[n0:] if m.arbitration_id == 0x700 + rig.pair.left.node_id]
+        assert boot and bytes(boot[0].data) == b"\x00"   # boot-up, then no heartbeat (1017h 0)
+        assert not rig.pair.left.running and rig.pair.right.running
+        assert not rig.proto.feedback(DriveSide.LEFT).running
+        assert rig.of(frames, DriveSide.LEFT, 1) == []   # Pre-operational: no TPDO
 
 
 class TestOdrivePair(SimPairContract):
@@ -325,10 +362,11 @@ class TestCia402Pair(SimPairContract):
     VEHICLE = "qolo_cia402"
     PAIR = Cia402SimPair
     FAULT_KINDS = ("silent", "error", "drop", "corrupt", "no_feedback", "heartbeat_stop",
-                   "stay_disabled", "sdo_abort")
+                   "stay_disabled", "sdo_abort", "wrong_mode", "rpdo_loss", "nmt_reset")
     HEARTBEAT_PERIOD_S = 0.1
     FEEDBACK_PERIOD_S = 0.01
     ERROR_PARAMS: ClassVar[dict[str, int]] = {"emcy_code": 0x2310}
     ERROR_CODE = 0x2310
     BAD_ERROR_PARAMS: ClassVar[dict[str, int]] = {"emcy_code": 0x10000}
     OTHER_NODES = (5, 6)
+    FEEDBACK_EVENTS = 4     # statusword bits 10 (target reached) and 12 (speed = 0)

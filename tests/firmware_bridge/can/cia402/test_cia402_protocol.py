@@ -19,6 +19,7 @@ import pytest
 from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.cia402 import Cia402Drives
 from firmware_bridge.can.cia402 import frames as f
+from firmware_bridge.can.cia402.configure import SdoRead, SdoWrite
 from firmware_bridge.can.protocol import DriveSide
 from firmware_bridge.config import load_vehicle
 from firmware_bridge.errors import CanLinkError
@@ -94,7 +95,12 @@ def test_cia301_frame_builders() -> None:
 
 def test_startup_writes_in_order() -> None:
     proto = Cia402Drives(can.Bus(interface="virtual", channel="nobus-3"), VEHICLE)
-    w = proto._left.startup._writes
+    steps = proto._left.startup._steps
+    last = steps[-1]   # before NMT start: 6061h read back, which must be 3 (profile velocity)
+    assert isinstance(last, SdoRead) and (last.index, last.sub, last.expected) == (0x6061, 0, 3)
+    assert last.kind is FaultKind.DRIVE_MODE_MISMATCH
+    w = [x for x in steps if isinstance(x, SdoWrite)]
+    assert len(w) == len(steps) - 1      # no identity in the vehicle file: no 1018h read
     head = [(x.index, x.sub, x.data) for x in w[:4]]
     assert head == [(0x1017, 0, b"\x64\x00"), (0x6060, 0, b"\x03"),
                     (0x1400, 1, (0x80000201).to_bytes(4, "little")), (0x1600, 0, b"\x00")]
@@ -173,7 +179,8 @@ def test_sdo_abort_is_a_named_startup_failure(link) -> None:  # type: ignore[no-
     sims.set_fault("sdo_abort", "right", index=0x6060, code=0x06090030)
     st, _ = run_startup(proto, sims)
     assert st.failed and st.cause is not None
-    assert st.cause.kind is FaultKind.DRIVE_STARTUP_FAILED and st.cause.subject == "right"
+    assert st.cause.kind is FaultKind.DRIVE_SDO_ABORT and st.cause.subject == "right"
+    assert st.cause.value == 0x06090030   # typed: the abort code (the object in the text)
     assert "drive right (node 2): SDO abort writing 6060h:00 (mode of operation)" in st.message
     assert "0x06090030" in st.message and "drive left" not in st.message
 
@@ -240,9 +247,16 @@ def test_send_failure_raises_can_link_error() -> None:
 
     proto = make_drive_protocol(VEHICLE, Dead())
     assert isinstance(proto, Cia402Drives)  # the factory's table entry "cia402"
+    proto.command(0.0, 0.0, 0)   # no PDO before NMT start: nothing sent, nothing failed
+    assert proto.counters.tx_errors == 0
+    with pytest.raises(CanLinkError, match=r"NMT to drive left \(node 1\)"):
+        proto.startup_step(0)    # NMT pre-operational and the first SDO to each drive
+    assert proto.counters.tx_errors == 4
+    for dr in proto._drives.values():
+        dr.startup.started = True   # as after NMT start
     with pytest.raises(CanLinkError, match="0x201") as info:
-        proto.command(0.0, 0.0, 0)
-    assert proto.counters.tx_errors == 2
+        proto.command(0.0, 0.0, TICK_NS)
+    assert proto.counters.tx_errors == 6
     cause = info.value.cause  # typed: the first frame that failed, its drive
     assert cause is not None and cause.kind is FaultKind.CAN_SEND_FAILED
     assert cause.subject == "left" and cause.detail.startswith("RPDO1 to drive left (node 1)")
