@@ -223,6 +223,11 @@ def reaction_bound_s(kind: str, vehicle: VehicleConfig) -> float | None:
         # scenario refuses them at any other time): it fails by startup_timeout_s
         "drive_stays_disabled": d.startup_timeout_s + 2 * tick_s,
         "drive_sdo_abort": d.startup_timeout_s + 2 * tick_s,
+        "drive_wrong_mode": d.startup_timeout_s + 2 * tick_s,
+        # the drive's RPDO deadline (command_watchdog_s), then its EMCY 8250h
+        "drive_rpdo_timeout": d.command_watchdog_s + 3 * tick_s,
+        # the boot-up message says so at once: the drive is not running
+        "drive_nmt_reset": 2 * tick_s,
     }
     return bounds.get(kind)
 

@@ -244,7 +244,10 @@ EXPECTED_CAUSES: dict[str, frozenset[FaultKind]] = {
     "drive_emcy": frozenset({K.DRIVE_ERROR, K.DRIVE_EMERGENCY}),
     "drive_heartbeat_stop": frozenset({K.DRIVE_HEARTBEAT_MISSING}),
     "drive_stays_disabled": frozenset({K.DRIVE_STARTUP_FAILED}),
-    "drive_sdo_abort": frozenset({K.DRIVE_STARTUP_FAILED}),
+    "drive_sdo_abort": frozenset({K.DRIVE_SDO_ABORT}),
+    "drive_wrong_mode": frozenset({K.DRIVE_MODE_MISMATCH}),
+    "drive_rpdo_timeout": frozenset({K.DRIVE_EMERGENCY, K.DRIVE_ERROR}),
+    "drive_nmt_reset": frozenset({K.DRIVE_NOT_RUNNING}),
 }
 
 

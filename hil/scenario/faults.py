@@ -124,11 +124,35 @@ class DriveSdoAbort(_DriveFault):
     abort_code: int = Field(0x06090030, gt=0, le=0xFFFFFFFF)
 
 
+class DriveWrongMode(_DriveFault):
+    """CiA 402: the drive boots in mode of operation ``mode`` (1 profile position, ...)
+    and ignores 6060h writes, so 6061h shows it (acts at start-up)."""
+
+    kind: Literal["drive_wrong_mode"]
+    mode: int = Field(1, ge=-128, le=127)
+
+
+class DriveRpdoTimeout(_DriveFault):
+    """CiA 402: the drive receives none of its RPDOs (the controller's commands are
+    sent but lost on the drive's side): its RPDO deadline passes, EMCY 8250h, Fault."""
+
+    kind: Literal["drive_rpdo_timeout"]
+
+
+class DriveNmtReset(_DriveFault):
+    """CiA 402: a third node on the bus sends the drive NMT reset node (or reset
+    communication), once, at ``t_s``: the drive boots up again, Pre-operational."""
+
+    kind: Literal["drive_nmt_reset"]
+    command: Literal["reset_node", "reset_communication"] = "reset_node"
+
+
 #: fault kinds only a CiA 402 drive has
 CIA402_FAULT_KINDS = ("drive_emcy", "drive_heartbeat_stop", "drive_stays_disabled",
-                      "drive_sdo_abort")
+                      "drive_sdo_abort", "drive_wrong_mode", "drive_rpdo_timeout",
+                      "drive_nmt_reset")
 #: fault kinds that act at the drives' start-up (injected at t = 0)
-STARTUP_FAULT_KINDS = ("drive_stays_disabled", "drive_sdo_abort")
+STARTUP_FAULT_KINDS = ("drive_stays_disabled", "drive_sdo_abort", "drive_wrong_mode")
 
 
 class CanSendFailure(_Fault):
@@ -140,7 +164,8 @@ class CanSendFailure(_Fault):
 SensorFault = SensorStuck | SensorNan | SensorOutOfRange | SensorStale
 SENSOR_FAULTS = (SensorStuck, SensorNan, SensorOutOfRange, SensorStale)
 DriveFault = (DriveSilent | DriveErrorFault | DriveNoFeedback | FrameLoss | FrameCorrupt
-              | DriveEmcy | DriveHeartbeatStop | DriveStaysDisabled | DriveSdoAbort)
+              | DriveEmcy | DriveHeartbeatStop | DriveStaysDisabled | DriveSdoAbort
+              | DriveWrongMode | DriveRpdoTimeout | DriveNmtReset)
 Fault = Annotated[SensorFault | DriveFault | CanSendFailure, Field(discriminator="kind")]
 FAULT_KINDS: tuple[str, ...] = (
     "sensor_stuck", "sensor_nan", "sensor_out_of_range", "sensor_stale", "drive_silent",
@@ -163,6 +188,12 @@ def drive_sim_fault(f: DriveFault, firmware: str | None) -> tuple[str, str, dict
         return "error", f.side, {"emcy_code": f.emcy_code}
     if isinstance(f, DriveSdoAbort):
         return "sdo_abort", f.side, {"index": f.index, "code": f.abort_code}
+    if isinstance(f, DriveWrongMode):
+        return "wrong_mode", f.side, {"mode": f.mode}
+    if isinstance(f, DriveRpdoTimeout):
+        return "rpdo_loss", f.side, {}
+    if isinstance(f, DriveNmtReset):
+        return "nmt_reset", f.side, {"command": f.command}
     if isinstance(f, DriveHeartbeatStop | DriveStaysDisabled):
         return ("heartbeat_stop" if isinstance(f, DriveHeartbeatStop) else "stay_disabled"
                 ), f.side, {}
@@ -171,8 +202,9 @@ def drive_sim_fault(f: DriveFault, firmware: str | None) -> tuple[str, str, dict
 
 __all__ = [
     "CIA402_FAULT_KINDS", "FAULT_KINDS", "SENSOR_FAULTS", "STARTUP_FAULT_KINDS", "CanSendFailure",
-    "DriveEmcy", "DriveErrorFault", "DriveFault", "DriveHeartbeatStop", "DriveNoFeedback",
-    "DriveSdoAbort", "DriveSilent", "DriveStaysDisabled", "Fault", "FrameCorrupt", "FrameLoss",
+    "DriveEmcy", "DriveErrorFault", "DriveFault", "DriveHeartbeatStop", "DriveNmtReset",
+    "DriveNoFeedback", "DriveRpdoTimeout", "DriveSdoAbort", "DriveSilent", "DriveStaysDisabled",
+    "DriveWrongMode", "Fault", "FrameCorrupt", "FrameLoss",
     "SensorFault", "SensorNan", "SensorOutOfRange", "SensorStale", "SensorStuck",
     "drive_sim_fault",
 ]

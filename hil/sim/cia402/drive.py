@@ -167,16 +167,19 @@ class SimulatedCia402Drive(PdoRunMixin, NmtMixin, SimDriveABC):
             return default
 
     def _value(self, index: int) -> int:
-        """A sub-index 0 object's value now (default or written)."""
+        """A sub-index 0 object's value now (default or written; not a live object)."""
         return int(pdo.od_variable(self.node, index, 0).decode_raw(self.node.get_data(index, 0)))
 
     def _load_options(self) -> None:
-        """The option codes and windows from the dictionary (defaults or written)."""
+        """The option codes and windows from the dictionary (defaults or written), and
+        the mode of operation from 6060h's default (at boot and after a reset node)."""
         o = self.power.options
         for index, name in OPTION_OBJECTS.items():
             if index in self.od:
                 setattr(o, name, self._value(index))
-        self._mode_req = self._value(0x6060) if 0x6060 in self.od else 0
+        var = pdo.od_variable(self.node, 0x6060, 0) if 0x6060 in self.od else None
+        self._mode_req = int((var.value if var.value is not None else var.default) or 0
+                             ) if var is not None else 0
         self.power.mode = self._wrong_mode if self._wrong_mode is not None else self._mode_req
 
     def _statusword(self) -> int:

@@ -1,7 +1,8 @@
 """Bad CiA 402 vehicle files are refused at load with one line naming the file,
-the key (or object) and why: an EDS that does not parse, a missing mandatory
-object, a PDO mapping over 8 bytes, a node id clash, a bus load over the bound,
-a velocity unit the EDS contradicts. ``hil run`` exits 2 on each."""
+the key (or object) and why: an EDS that does not parse or cannot be read, a missing
+object, an object the master uses with the wrong access or data type, a mapped object
+that is not PDO-mappable, a PDO mapping over 8 bytes, a node id clash, a bus load over
+the bound, a velocity unit the EDS contradicts. ``hil run`` exits 2 on each."""
 
 from __future__ import annotations
 
@@ -92,6 +93,104 @@ def test_missing_mandatory_object(tmp_path: Path, index: str, name: str) -> None
         d["drive"]["eds_path"] = str(eds)
     _refused(tmp_path, mutate, rf"drive\.eds_path: EDS no_{index}\.eds lacks the mandatory "
              rf"object {index}h \({name}\)")
+
+
+def _eds_with(tmp: Path, index: str, key: str, value: str) -> Path:
+    """The shipped EDS with one key of one object's section changed."""
+    text = EDS.read_text()
+    head = text.index(f"[{index}]\n")
+    end = text.index("\n\n", head)
+    section = re.sub(rf"^{key}=.*$", f"{key}={value}", text[head:end], flags=re.MULTILINE)
+    p = tmp / f"{index}_{key}.eds"
+    p.write_text(text[:head] + section + text[end:])
+    return p
+
+
+#: (object, EDS key, value, what the one line says): every object the master uses must
+#: be present, accessible as it is used and of the data type CiA 301/402 give it
+EDS_REFUSALS = [
+    ("6041", "AccessType", "wo", r"object 6041h:00 \(Statusword\) must be readable "
+     r"\(AccessType ro/rw/rwr/rww/const\), is wo"),
+    ("6040", "AccessType", "ro", r"object 6040h:00 \(Controlword\) must be writable "
+     r"\(AccessType rw/wo/rwr/rww\), is ro"),
+    ("60FF", "DataType", "0x0003", r"object 60FFh:00 \(Target velocity\) must be INTEGER32 "
+     r"\(DataType 0x0004\), is INTEGER16 \(DataType 0x0003\)"),
+    ("6061", "DataType", "0x0005", r"object 6061h:00 \(Modes of operation display\) must be "
+     r"INTEGER8"),
+    ("1017", "AccessType", "ro", r"object 1017h:00 \(Producer heartbeat time\) must be "
+     r"writable"),
+]
+
+
+@pytest.mark.parametrize("index,key,value,pattern", EDS_REFUSALS)
+def test_eds_object_with_the_wrong_access_or_type(tmp_path: Path, index: str, key: str,
+                                                  value: str, pattern: str) -> None:
+    eds = _eds_with(tmp_path, index, key, value)
+
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["eds_path"] = str(eds)
+    _refused(tmp_path, mutate, r"drive\.eds_path: EDS " + re.escape(eds.name) + ": " + pattern)
+
+
+def test_mapped_object_not_pdo_mappable(tmp_path: Path) -> None:
+    eds = _eds_with(tmp_path, "606C", "PDOMapping", "0")
+
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["eds_path"] = str(eds)
+    _refused(tmp_path, mutate, r"drive\.pdo\.tpdo1: object 606Ch:00 \(Velocity actual value\) "
+             r"is not PDO-mappable in the EDS \(PDOMapping=0\)")
+
+
+def test_rpdo_maps_a_read_only_object(tmp_path: Path) -> None:
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["pdo"]["rpdo1"] = ["6040:00", "60FF:00", "6041:00"]
+    _refused(tmp_path, mutate, r"drive\.pdo\.rpdo1: object 6041h:00 \(Statusword\) must be "
+             r"writable to be mapped")
+
+
+def test_identity_needs_1018h_in_the_eds(tmp_path: Path) -> None:
+    eds = _eds_with(tmp_path, "1018sub2", "DataType", "0x0006")
+
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["eds_path"] = str(eds)
+        d["drive"]["identity"] = {"vendor_id": 0, "product_code": 0x402}
+    _refused(tmp_path, mutate, r"drive\.identity: EDS .*: object 1018h:02 \(Product code\) "
+             r"must be UNSIGNED32")
+    ok = _write(tmp_path, lambda d: d["drive"].update(identity={"vendor_id": 0,
+                                                              "product_code": 0x402}))
+    assert load_vehicle(ok).drive.identity.product_code == 0x402  # type: ignore[union-attr]
+
+
+def test_unreadable_eds(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    locked = tmp_path / "locked.eds"
+    locked.write_text(EDS.read_text())
+    real_open = Path.open
+
+    def deny(self: Path, *a, **k):  # type: ignore[no-untyped-def]
+        if self == locked:
+            raise PermissionError(13, "Permission denied")
+        return real_open(self, *a, **k)
+    monkeypatch.setattr(Path, "open", deny)   # root reads any file: refuse it here
+
+    def mutate(d):  # type: ignore[no-untyped-def]
+        d["drive"]["eds_path"] = str(locked)
+    _refused(tmp_path, mutate, r"drive\.eds_path: EDS file .*locked\.eds cannot be read: "
+             r"Permission denied")
+
+
+def test_hil_run_refuses_a_bad_eds_with_one_line(tmp_path: Path) -> None:
+    eds = _eds_with(tmp_path, "6041", "AccessType", "wo")
+    vpath = _write(tmp_path, lambda d: d["drive"].update(eds_path=str(eds)))
+    scn = tmp_path / "s.yaml"
+    scn.write_text(f"description: x\nvehicle: {vpath}\nduration_s: 1\n"
+                   "input:\n  - {t_s: 0, posture: neutral}\n")
+    r = subprocess.run([sys.executable, "-m", "hil.cli.main", "run", str(scn), "--out",
+                        str(tmp_path / "out"), "--no-trace"], capture_output=True, text=True,
+                       timeout=120, check=False)
+    assert r.returncode == 2, r.stderr
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and "6041h:00 (Statusword) must be readable" in lines[0]
+    assert "Traceback" not in r.stderr
 
 
 def test_pdo_mapping_over_8_bytes(tmp_path: Path) -> None:
@@ -200,7 +299,10 @@ def test_cia402_fault_kinds_load_and_are_refused_on_an_odrive(tmp_path: Path) ->
     faults = ("faults:\n  - {t_s: 0, kind: drive_stays_disabled, side: left}\n"
               "  - {t_s: 0, kind: drive_sdo_abort, side: right, index: 0x6060}\n"
               "  - {t_s: 1, kind: drive_emcy, side: left, emcy_code: 0x2310}\n"
-              "  - {t_s: 1.5, kind: drive_heartbeat_stop, side: right}\n")
+              "  - {t_s: 1.5, kind: drive_heartbeat_stop, side: right}\n"
+              "  - {t_s: 0, kind: drive_wrong_mode, side: left, mode: 1}\n"
+              "  - {t_s: 1, kind: drive_rpdo_timeout, side: right}\n"
+              "  - {t_s: 1, kind: drive_nmt_reset, side: left, command: reset_node}\n")
     body = "description: x\nduration_s: 2\ninput:\n  - {t_s: 0, posture: neutral}\n" + faults
     good = tmp_path / "good.yaml"
     good.write_text("vehicle: qolo_cia402\n" + body)
