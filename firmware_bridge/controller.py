@@ -1,8 +1,9 @@
 """The vehicle controller: the state machine and its two periodic tasks.
 
 ``BOOT → WAIT_NEUTRAL → READY ⇄ DRIVING → FAULT``, plus ``CALIBRATING`` and
-``ESTOP`` (docs/design.md, the safety chain). :meth:`Controller.intent_task` runs at the
-intent rate (150 Hz): ADC sample → sensor health → intent law → start
+``ESTOP`` (docs/design.md, the safety chain). :meth:`Controller.intent_step` runs on
+each ADC sample (:mod:`firmware_bridge.intent_trigger`; or at fixed intent ticks,
+:meth:`Controller.intent_task`): ADC sample → sensor health → intent law → start
 interlock → backward gate → hold-to-run → reference (v_ref, ω_ref).
 :meth:`Controller.motion_task` runs at the motion rate (500 Hz): drive
 feedback → link watchdog → limits → wheel speeds → one batch of CAN commands.
@@ -43,6 +44,7 @@ from firmware_bridge.safety import (
     SensorHealth,
     StartInterlock,
 )
+from firmware_bridge.safety.health import seconds_to_ns
 from firmware_bridge.safety.limits import LimitedCommand
 from firmware_bridge.states import ControllerState
 from firmware_bridge.transitions import TRANSITION_HISTORY, Transition, TransitionHistory
@@ -53,7 +55,7 @@ _ZERO_CMD = LimitedCommand(0.0, 0.0, 0.0, 0.0, 1.0)
 _MOVING_STATES = (S.READY, S.DRIVING)
 _STOPPING_STATES = (S.FAULT, S.ESTOP)
 # Module constants for the 500 Hz path (saves the enum class attribute lookups).
-_BOOT, _READY, _DRIVING = S.BOOT, S.READY, S.DRIVING
+_BOOT, _READY, _DRIVING, _CALIBRATING = S.BOOT, S.READY, S.DRIVING, S.CALIBRATING
 _BUS_OFF, _BUS_PASSIVE = can.BusState.ERROR, can.BusState.PASSIVE
 
 
@@ -128,6 +130,8 @@ class Controller:
         self.gate = BackwardGate.from_config(vehicle)
         self.limiter = MotionLimiter.from_config(vehicle)
         self.watchdog = LinkWatchdog.from_config(vehicle, start_ns)
+        #: until this time (ns) no sample yet is a wait, not a missing stream
+        self.first_sample_by_ns = start_ns + seconds_to_ns(vehicle.safety.first_sample_timeout_s)
         self.latch = FaultLatch()
         self.on_transition = on_transition
         self._p_neutral = (vehicle.intent.p_neutral if self.joystick is None
@@ -151,8 +155,11 @@ class Controller:
         self.cmd: LimitedCommand = _ZERO_CMD
         self.cmd_frames: tuple[int, int] = (0, 0)
         self.sample_age_ns = 0
+        #: no sample yet, within the first-sample wait (:meth:`intent_step`)
+        self.waiting_for_sample = False
         self._send_failures = 0
         self._drives_idle = False
+        self._idle_calibration = False
 
     # State changes -----------------------------------------------------------
     def _go(self, t_ns: int, dst: ControllerState, reason: str,
@@ -210,14 +217,22 @@ class Controller:
         self.health.reset()
         self.drives.reset_startup()
         self._drives_idle = False
+        self._idle_calibration = False
         self._send_failures = 0
         self._go(t_ns, S.BOOT, "fault reset (neutral seen, reset requested)")
         return True
 
-    def begin_calibration(self, t_ns: int) -> bool:
-        """Enter CALIBRATING (only from WAIT_NEUTRAL or READY, at standstill)."""
+    def begin_calibration(self, t_ns: int, *, idle_drives: bool = False) -> bool:
+        """Enter CALIBRATING (only from WAIT_NEUTRAL or READY, at standstill).
+
+        ``idle_drives``: the next motion tick sends zero velocity and IDLE to both drives
+        and CALIBRATING then only watches the link (heartbeat and feedback, the bus); the
+        drives start again (BOOT) when the calibration ends. Otherwise they are kept
+        fed with zero velocity.
+        """
         if self.state not in (S.WAIT_NEUTRAL, S.READY) or self.cmd.v_mps or self.cmd.omega_radps:
             return False
+        self._idle_calibration = idle_drives
         self._go(t_ns, S.CALIBRATING, "calibration started")
         return True
 
@@ -229,22 +244,39 @@ class Controller:
             self.params = IntentParams.from_config(self.vehicle, profile)
             self.profile = profile
         self.interlock.reset(t_ns)
-        self._go(t_ns, S.WAIT_NEUTRAL, "calibration ended" if profile else "calibration aborted")
+        why = "calibration ended" if profile else "calibration aborted"
+        if self._idle_calibration:  # the drives were sent IDLE: start them again
+            self._idle_calibration = False
+            self.drives.reset_startup()
+            self._drives_idle = False
+            self._go(t_ns, S.BOOT, f"{why} (drives starting)")
+            return
+        self._go(t_ns, S.WAIT_NEUTRAL, why)
 
-    # The 150 Hz task -----------------------------------------------------------
+    # The intent step -------------------------------------------------------------
     def _sensor_cause(self, t_ns: int) -> FaultCause | None:
         return self.health.check_sample(self.adc.read(t_ns), t_ns)
 
     def intent_task(self, t_ns: int) -> None:
-        """One intent tick at ``t_ns``: sample → health → intent → gate → reference."""
-        sample = self.adc.read(t_ns)
+        """One fixed-rate intent tick at ``t_ns``: :meth:`intent_step` on the newest
+        sample (``intent.trigger: fixed_rate``)."""
+        self.intent_step(self.adc.read(t_ns), t_ns)
+
+    def intent_step(self, sample: AdcSample | None, t_ns: int) -> None:
+        """One intent step at ``t_ns`` on ``sample`` (the source's newest, or None):
+        health → intent → gate → reference. Without any sample yet, until
+        :attr:`first_sample_by_ns` (power-up + ``safety.first_sample_timeout_s``) the
+        controller waits (:attr:`waiting_for_sample`); after it, the stream is missing
+        (``SENSOR_NO_SAMPLE``)."""
         cause = self.health.check_sample(sample, t_ns)
         if sample is not None:
             self.sample = sample
+        self.waiting_for_sample = sample is None and t_ns <= self.first_sample_by_ns
         if cause is not None:
             self.intent = _ZERO_INTENT
             self.neutral = False
-            if self.state not in _STOPPING_STATES and self.state != S.BOOT:
+            if (self.state not in _STOPPING_STATES and self.state != S.BOOT
+                    and not self.waiting_for_sample):
                 self.trip(cause, t_ns)
             return
         assert sample is not None  # health passed
@@ -280,7 +312,7 @@ class Controller:
         if state == S.READY and (v != 0.0 or w != 0.0):
             self._go(t_ns, S.DRIVING, "rider intent")
 
-    # The 500 Hz task -------------------------------------------------------------
+    # The motion task (500 Hz) -------------------------------------------------------------
     def motion_task(self, t_ns: int) -> None:
         """One motion tick at ``t_ns``: feedback → watchdog → limits → CAN batch,
         then the status frame when one is due."""
@@ -298,6 +330,9 @@ class Controller:
         drives.poll(t_ns)
         if state in _STOPPING_STATES:
             self._stop_step(t_ns)
+            return
+        if state == _CALIBRATING and self._idle_calibration:
+            self._idle_step(t_ns)
             return
         if state in _MOVING_STATES:
             v, w = self.v_ref_mps, self.omega_ref_radps
@@ -361,6 +396,27 @@ class Controller:
                 self.trip(send_failure_cause(err), t_ns)
                 return
             self.cmd_frames = (1, 1)
+
+    def _idle_step(self, t_ns: int) -> None:
+        """CALIBRATING with the drives held IDLE: zero velocity and IDLE once, then only
+        the link is watched (a drive idle is no fault; a silent one is)."""
+        cause = self.watchdog.check(t_ns, self._alive[0], self._alive[1],
+                                    send_failures=self._send_failures, **self._bus_flags())
+        if cause is not None:
+            self._send_failures = 0
+            self.trip(cause, t_ns)
+            self._stop_step(t_ns)
+            return
+        if self._drives_idle:
+            return
+        try:
+            self.drives.stop(t_ns)
+        except CanLinkError as err:
+            self._send_failures += 1
+            self.trip(send_failure_cause(err), t_ns)
+            return
+        self._drives_idle = True
+        self.cmd_frames = (1, 1)
 
     def _stop_step(self, t_ns: int) -> None:
         """Controlled stop at the emergency decelerations, then drives to idle."""

@@ -69,6 +69,7 @@ SCRIPTS: dict[str, tuple[str, ...] | None] = {
     "scripts/vm-socketcan": ("pytest",),
     "scripts/mutation": ("python", "scripts/mutation_report.py"),
     "scripts/screenshot": None,  # takes an output path, no options
+    "scripts/stress-wallclock": ("pytest",),
 }
 PYTHONS = frozenset({"python", "python3"})
 #: inline code that is a path in the repository, checked to exist
@@ -296,7 +297,8 @@ def check_command(words: list[str]) -> list[str]:
     if name in {"qolo-controller", "rerun", "mkdocs"}:
         if name == "mkdocs" and not (BIN / "mkdocs").exists():
             return []  # the docs extra is not installed here; .ci/run builds the site
-        verb = [a for a in args[:1] if name == "mkdocs" and not a.startswith("-")]
+        verb = [a for a in args[:1] if not a.startswith("-") and (
+            name == "mkdocs" or (name, a) == ("qolo-controller", "calibrate"))]
         return _check_options(label, args[len(verb):], help_text(name, *verb))
     if name == "pytest":
         return _check_options(label, args, help_text("pytest"))

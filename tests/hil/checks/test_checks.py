@@ -20,6 +20,7 @@ from hil.checks.always_on import run_checks
 from hil.checks.base import CheckContext
 from hil.record.results import CheckResult, InjectedFault
 from hil.record.signals import BASE_COLUMNS, Signals
+from tests.support.properties import slow_property
 
 V_MAX, V_BACK, W_MAX = 1.5, 0.7, 1.178
 A_MAX, ALPHA_MAX, A_EM, ALPHA_EM = 1.5, 4.5, 3.0, 9.0
@@ -235,6 +236,33 @@ def test_slow_stop_after_fault_fails() -> None:
     assert r.bound == pytest.approx(0.8 / A_EM + T)
 
 
+def _lose_ticks(sig: Signals, at_s: float, n: int) -> Signals:
+    """``sig`` as a loaded wall-clock host runs it: ``n`` ticks from ``at_s`` on are
+    lost (their rows gone, every later row one tick later per lost tick: the ramp
+    steps once per tick that ran)."""
+    t = sig.columns["t_s"]
+    i = int(np.searchsorted(t, at_s - 1e-9))
+    cols = {k: np.concatenate([v[:i], v[i:-n]]) for k, v in sig.columns.items()}
+    cols["t_s"] = np.concatenate([t[:i], t[i:-n] + n * T])
+    return Signals(columns=cols, adc_channels=())
+
+
+@pytest.mark.parametrize("lost", [2, 5])
+def test_a_lost_tick_is_the_clocks_failure_not_the_stops(lost: int) -> None:
+    """A wall-clock run that loses ticks during the stop: the law still stopped within
+    its bound on the ticks that ran. Judged in simulated time (every row one period
+    apart) the same rows are a slow stop; in a wall-clock run the stop passes, names
+    the lost ticks, and the slow ramp of a wrong deceleration still fails."""
+    sig = _lose_ticks(CLEAN, FAULT_AT + 4 * T, lost)
+    r_sim = results(sig)["stop.fault"]
+    assert r_sim.verdict == "fail", r_sim
+    r_wall = results(sig, ctx(realtime=True))["stop.fault"]
+    assert r_wall.passed, r_wall
+    assert f"{lost} motion tick(s) lost" in r_wall.detail
+    slow = _lose_ticks(clean_drive(fault_decel=A_MAX), FAULT_AT + 4 * T, lost)
+    assert results(slow, ctx(realtime=True))["stop.fault"].verdict == "fail"
+
+
 def test_accel_uses_normal_limit_outside_faults() -> None:
     sig = doctored(state=(12.0, 14.0, float(S.DRIVING)), fault_latched=(12.0, 14.0, 0.0))
     r = results(sig, ctx(faults=[]))["accel.v"]
@@ -280,6 +308,7 @@ def test_nan_command_fails() -> None:
     assert r["speed.v_max"].verdict == "fail" and r["accel.v"].verdict == "fail"
 
 
+@slow_property
 @given(
     v=st.floats(0.05, V_MAX),
     frac=st.floats(-1.0, 1.0),
@@ -312,11 +341,11 @@ def test_ten_minutes_checked_fast() -> None:
         faults=[InjectedFault(16.002 * k + 11.95, None, "drive_silent", 0.1) for k in range(reps)]
     )
     run_checks(big, c)  # warm up
-    t0 = time.perf_counter()
-    res = run_checks(big, c)
-    elapsed = time.perf_counter() - t0
+    t0 = time.process_time()   # CPU time of this process: what the checks cost, however
+    res = run_checks(big, c)   # loaded the machine is (waiting for a CPU is not counted)
+    cpu_s = time.process_time() - t0
     assert all(r.passed for r in res), [r for r in res if not r.passed]
-    assert elapsed < 0.2, elapsed
+    assert cpu_s < 0.2, cpu_s
 
 
 def test_fault_latched_to_the_end_of_the_run() -> None:
