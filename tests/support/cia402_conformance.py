@@ -13,6 +13,7 @@ EDS (a second specification), never read from the simulator.
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -50,6 +51,7 @@ EMCY_RPDO_TIMEOUT, REG_GENERIC, REG_CURRENT, REG_COMMUNICATION = 0x8250, 0x01, 0
 # the shipped EDS's defaults
 PDO_NOT_VALID = 0x8000_0000
 DEFAULTS = {(0x6060, 0): 0, (0x605A, 0): 2, (0x1400, 5): 0, (0x1017, 0): 0, (0x1800, 5): 0}
+LATENCY_S = 0.005            # a frame from the drives to the client, at most
 WAIT_S = 5.0                 # generous: the machine may be loaded
 
 
@@ -123,12 +125,26 @@ class Bench:
         t0 = self.nmt(RESET_NODE, node_id)
         assert self.rec.wait(t0, 0x700 + node_id, lambda d: d == b"\x00"), "no boot-up"
         if heartbeat_ms:
+            t1 = time.monotonic()
             node.sdo[0x1017].raw = heartbeat_ms
+            assert self.heartbeat(node_id, t1) == HB_PRE_OPERATIONAL   # seen, then on
         return node
 
+    def setup(self, node: BaseNode402) -> None:
+        """canopen's ``setup_402_state_machine`` (the PDO maps read by SDO). A bus that
+        echoes the client's own frames (udp_multicast) would feed its RPDOs back to
+        canopen, which then takes them for periodic and stops sending them on a
+        change: the RPDO maps do not listen."""
+        node.setup_402_state_machine()
+        for m in node.rpdo.map.values():
+            if m.cob_id is not None and m.on_message in self.net.subscribers.get(m.cob_id, []):
+                self.net.unsubscribe(m.cob_id, m.on_message)
+            m.period = None
+
     def heartbeat(self, node_id: int, t0: float) -> int | None:
-        """The first heartbeat state after ``t0`` that is not the boot-up."""
-        s = self.rec.wait(t0, 0x700 + node_id, lambda d: d != b"\x00")
+        """The first heartbeat state, not the boot-up, sent at least :data:`LATENCY_S`
+        after ``t0`` (one sent before a command was served may still be on its way)."""
+        s = self.rec.wait(t0 + LATENCY_S, 0x700 + node_id, lambda d: d != b"\x00")
         return None if s is None else s.data[0]
 
     def start(self, node: BaseNode402) -> None:
@@ -248,9 +264,9 @@ class Cia402Conformance:
         node = bench.fresh()
         t0 = bench.nmt(STOP, NODE)
         assert bench.heartbeat(NODE, t0) == HB_STOPPED
-        node.sdo.RESPONSE_TIMEOUT, node.sdo.MAX_RETRIES = 0.3, 0
+        node.sdo.RESPONSE_TIMEOUT, node.sdo.MAX_RETRIES = 0.3, 1   # one request, no retry
         with pytest.raises(SdoCommunicationError):
-            node.sdo[0x6041].raw
+            node.sdo.upload(0x6041, 0)
         node.sdo.RESPONSE_TIMEOUT = 2.0
         t0 = bench.nmt(PRE_OP, NODE)
         assert bench.heartbeat(NODE, t0) == HB_PRE_OPERATIONAL
@@ -259,7 +275,7 @@ class Cia402Conformance:
     def test_nmt_pdos_only_in_operational(self, bench: Bench) -> None:
         node = bench.fresh()
         node.sdo[0x1800][5].raw = 10          # TPDO1 every 10 ms
-        node.setup_402_state_machine()
+        bench.setup(node)
         t0 = time.monotonic()
         node.rpdo[1][0x6040].raw = SHUTDOWN
         node.rpdo[1].transmit()               # an RPDO in Pre-operational: not processed
@@ -282,7 +298,7 @@ class Cia402Conformance:
         time.sleep(0.1)
         bench.nmt(PRE_OP, NODE)               # SDO again (Stopped serves none)
         assert bench.until(lambda: abs(node.sdo[0x606C].raw) <= 2), "the motor still turns"
-        assert in_state(bench.sw(node), "SOD")
+        assert bench.until(lambda: in_state(bench.sw(node), "SOD"))   # then transition 12
 
     def test_nmt_reset_node_while_running_powers_off(self, bench: Bench) -> None:
         node = bench.fresh()
@@ -298,7 +314,7 @@ class Cia402Conformance:
     def test_sdo_reads_are_the_drives_live_values(self, bench: Bench) -> None:
         node = bench.fresh()
         node.sdo[0x1800][5].raw = 10
-        node.setup_402_state_machine()
+        bench.setup(node)
         bench.running(node, target=300)
         sw = bench.sw(node)
         assert in_state(sw, "OE") and in_state(node.statusword, "OE")
@@ -395,7 +411,7 @@ class Cia402Conformance:
     # -- RPDO deadline (CiA 301 §7.5.2.35, event timer of an RPDO) ----------------------
     def _deadline(self, bench: Bench, node: BaseNode402, ms: int = 100) -> float:
         node.sdo[0x1400][5].raw = ms
-        node.setup_402_state_machine()
+        bench.setup(node)
         bench.start(node)
         t0 = time.monotonic()
         node.rpdo[1][0x6040].raw = DISABLE_VOLTAGE
@@ -450,7 +466,7 @@ class Cia402Conformance:
     def test_power_state_machine_driven_by_basenode402(self, bench: Bench) -> None:
         node = bench.fresh()
         node.sdo[0x1800][5].raw = 10           # periodic TPDO1: canopen waits on it
-        node.setup_402_state_machine()
+        bench.setup(node)
         node.op_mode = "PROFILED VELOCITY"
         assert node.op_mode == "PROFILED VELOCITY"
         bench.start(node)
@@ -464,7 +480,7 @@ class Cia402Conformance:
     def test_switch_on_and_enable_operation_take_transitions_3_and_4_at_once(
             self, bench: Bench) -> None:
         node = bench.fresh()
-        node.setup_402_state_machine()
+        bench.setup(node)
         node.sdo[0x6060].raw = 3
         bench.start(node)
         node.controlword = SHUTDOWN
@@ -574,7 +590,7 @@ class Cia402Conformance:
         time.sleep(0.6)
         bench.net.sync.stop()
         seen = bench.rec.since(t0, 0x181)      # one on every 2nd SYNC: 20 ms apart
-        gaps = sorted(b.t - a.t for a, b in zip(seen, seen[1:], strict=False))
+        gaps = sorted(b.t - a.t for a, b in itertools.pairwise(seen))
         assert len(seen) >= 15 and 0.015 <= gaps[len(gaps) // 2] <= 0.03, gaps
 
     # -- EMCY and the error register 1001h (CiA 301 §7.2.7, §7.5.2.2) -------------------

@@ -172,14 +172,18 @@ class SimulatedCia402Drive(PdoRunMixin, NmtMixin, SimDriveABC):
 
     def _load_options(self) -> None:
         """The option codes and windows from the dictionary (defaults or written), and
-        the mode of operation from 6060h's default (at boot and after a reset node)."""
+        the mode of operation 6060h as stored (its default at boot and after a reset
+        node, which empties the application area; kept by a reset communication)."""
         o = self.power.options
         for index, name in OPTION_OBJECTS.items():
             if index in self.od:
                 setattr(o, name, self._value(index))
-        var = pdo.od_variable(self.node, 0x6060, 0) if 0x6060 in self.od else None
-        self._mode_req = int((var.value if var.value is not None else var.default) or 0
-                             ) if var is not None else 0
+        self._mode_req = 0
+        if 0x6060 in self.od:
+            var = pdo.od_variable(self.node, 0x6060, 0)
+            stored = self.node.data_store.get(0x6060, {}).get(0)
+            self._mode_req = int(var.decode_raw(stored) if stored is not None else
+                                 (var.value if var.value is not None else var.default) or 0)
         self.power.mode = self._wrong_mode if self._wrong_mode is not None else self._mode_req
 
     def _statusword(self) -> int:

@@ -109,16 +109,16 @@ def _eds_with(tmp: Path, index: str, key: str, value: str) -> Path:
 #: (object, EDS key, value, what the one line says): every object the master uses must
 #: be present, accessible as it is used and of the data type CiA 301/402 give it
 EDS_REFUSALS = [
-    ("6041", "AccessType", "wo", r"object 6041h:00 \(Statusword\) must be readable "
-     r"\(AccessType ro/rw/rwr/rww/const\), is wo"),
-    ("6040", "AccessType", "ro", r"object 6040h:00 \(Controlword\) must be writable "
-     r"\(AccessType rw/wo/rwr/rww\), is ro"),
-    ("60FF", "DataType", "0x0003", r"object 60FFh:00 \(Target velocity\) must be INTEGER32 "
-     r"\(DataType 0x0004\), is INTEGER16 \(DataType 0x0003\)"),
-    ("6061", "DataType", "0x0005", r"object 6061h:00 \(Modes of operation display\) must be "
-     r"INTEGER8"),
-    ("1017", "AccessType", "ro", r"object 1017h:00 \(Producer heartbeat time\) must be "
-     r"writable"),
+    ("6041", "AccessType", "wo", (r"object 6041h:00 \(Statusword\) must be readable "
+     r"\(AccessType ro/rw/rwr/rww/const\), is wo")),
+    ("6040", "AccessType", "ro", (r"object 6040h:00 \(Controlword\) must be writable "
+     r"\(AccessType rw/wo/rwr/rww\), is ro")),
+    ("60FF", "DataType", "0x0003", (r"object 60FFh:00 \(Target velocity\) must be INTEGER32 "
+     r"\(DataType 0x0004\), is INTEGER16 \(DataType 0x0003\)")),
+    ("6061", "DataType", "0x0005", (r"object 6061h:00 \(Modes of operation display\) must be "
+     r"INTEGER8")),
+    ("1017", "AccessType", "ro", (r"object 1017h:00 \(Producer heartbeat time\) must be "
+     r"writable")),
 ]
 
 
