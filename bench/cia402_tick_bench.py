@@ -34,23 +34,29 @@ ROOT = Path(__file__).resolve().parent.parent
 TICK_NS = 2_000_000
 
 
-def worker(ticks: int) -> float:
-    """µs per ``Cia402SimPair.tick`` (median of 10 blocks) with the master driving."""
+def _from_master(cob: int) -> bool:
+    """NMT, SYNC, an RPDO1 or an SDO request: the master's frames, not the pair's."""
+    return cob in (0x000, 0x080) or 0x200 < cob < 0x280 or 0x600 < cob < 0x680
+
+
+def worker(ticks: int) -> tuple[float, float]:
+    """µs per ``Cia402SimPair.tick`` (median of 10 blocks) with the master driving, and
+    the frames the pair sent per tick (the same work before and after)."""
     import time
     import uuid
 
     import can
     import numpy as np
 
-    from firmware_bridge.can.cia402 import Cia402Drives
+    from firmware_bridge.can import make_drive_protocol
     from firmware_bridge.config import load_vehicle
     from hil.sim.cia402 import Cia402SimPair
 
     veh = load_vehicle("qolo_cia402")
     ch = f"bench-cia-tick-{uuid.uuid4().hex}"
-    a, b = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
+    a, b, wire = (can.Bus(interface="virtual", channel=ch) for _ in range(3))
     try:
-        proto = Cia402Drives(a, veh)
+        proto = make_drive_protocol(veh, a)   # the vehicle's: CiA 402
         pair = Cia402SimPair(b, veh, rng=np.random.default_rng(0), tick_rate_hz=500)
         t = 0
         for _ in range(2000):
@@ -63,6 +69,9 @@ def worker(ticks: int) -> float:
             raise RuntimeError(f"start-up failed: {st.message}")
         block = max(ticks // 10, 1)
         per_block: list[float] = []
+        while wire.recv(0) is not None:
+            pass
+        sent = 0
         for _ in range(10):
             spent = 0
             for _ in range(block):
@@ -72,12 +81,14 @@ def worker(ticks: int) -> float:
                 pair.tick(t)
                 spent += time.perf_counter_ns() - t0
                 proto.poll(t)
+                while (m := wire.recv(0)) is not None:
+                    sent += not _from_master(m.arbitration_id)
                 t += TICK_NS
             per_block.append(spent / block / 1000.0)
-        return statistics.median(per_block)
+        return statistics.median(per_block), sent / (10 * block)
     finally:
-        a.shutdown()
-        b.shutdown()
+        for bus in (a, b, wire):
+            bus.shutdown()
 
 
 def _export(rev: str, dest: Path) -> None:
@@ -90,7 +101,7 @@ def _export(rev: str, dest: Path) -> None:
     tar.unlink()
 
 
-def _run(src: Path | None, ticks: int) -> float:
+def _run(src: Path | None, ticks: int) -> tuple[float, float]:
     env = dict(os.environ)
     if src is not None:
         env["PYTHONPATH"] = str(src) + (os.pathsep + env["PYTHONPATH"]
@@ -98,7 +109,8 @@ def _run(src: Path | None, ticks: int) -> float:
     out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker",
                           "--ticks", str(ticks)], env=env, cwd=src or ROOT, check=True,
                          capture_output=True, text=True)
-    return float(out.stdout.strip().splitlines()[-1])
+    us, frames = out.stdout.strip().splitlines()[-1].split()
+    return float(us), float(frames)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -112,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
-        print(f"{worker(args.ticks):.3f}")
+        us, frames = worker(args.ticks)
+        print(f"{us:.3f} {frames:.3f}")
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         before_src = Path(tmp)
@@ -120,13 +133,17 @@ def main(argv: list[str] | None = None) -> int:
         before: list[float] = []
         after: list[float] = []
         for _ in range(args.rounds):
-            before.append(_run(before_src, args.ticks))
-            after.append(_run(None, args.ticks))
+            us, fb = _run(before_src, args.ticks)
+            before.append(us)
+            us, fa = _run(None, args.ticks)
+            after.append(us)
     b, a = statistics.median(before), statistics.median(after)
     ratio = a / b
     print(f"CiA 402 pair tick, {args.ticks} ticks x {args.rounds} rounds (µs per tick)")
-    print(f"  before ({args.before}): median {b:.1f}  " + " ".join(f"{x:.1f}" for x in before))
-    print(f"  after (this tree):   median {a:.1f}  " + " ".join(f"{x:.1f}" for x in after))
+    print(f"  before ({args.before}): median {b:.1f}  " + " ".join(f"{x:.1f}" for x in before)
+          + f"  ({fb:.2f} frames sent per tick)")
+    print(f"  after (this tree):   median {a:.1f}  " + " ".join(f"{x:.1f}" for x in after)
+          + f"  ({fa:.2f} frames sent per tick)")
     print(f"  ratio after/before: {ratio:.2f} (bound {args.max_ratio})")
     return 0 if ratio <= args.max_ratio else 1
 
