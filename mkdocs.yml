@@ -45,6 +45,7 @@ nav:
       - Deploying: deploy.md
       - The injection port: inject.md
       - Observing from the bus: observing.md
+      - Nobody else drives the wheels: security.md
   - Quality:
       - Strict input: strict_input.md
       - Mutation testing: mutation.md

@@ -39,6 +39,11 @@ Checks (name: rule):
 - ``stop.fault``: at each ``fault_latched`` 0→1, zero by
   ``max(|v|/a_emergency, |ω|/α_emergency) + T + TIME_EPS``; once zero, it stays
   zero while the fault is latched.
+- ``stop.distance``: after each fault latch and each release (as ``stop.release``)
+  the plant's distance (m, from the measured wheel speeds) and time (s) to
+  standstill, within the bounds of :mod:`hil.checks.stopping` (the emergency
+  deceleration after a fault, ``a_max`` after a release):
+  :mod:`hil.checks.rules.stopping`.
 - ``cycle.frames``: ``cmd_frames_left == cmd_frames_right == 1`` on every row
   whose state and previous row's state are WAIT_NEUTRAL/READY/DRIVING (the
   entry tick of such a stretch is exempt). ``cycle.jitter`` (wall clock only):
@@ -76,6 +81,7 @@ from hil.checks.rules.motion import (
     StandstillRule,
 )
 from hil.checks.rules.safety import FaultCauseRule, InterlockRule, StopsRule, WatchdogRule
+from hil.checks.rules.stopping import StopDistanceRule
 from hil.record.results import CheckResult
 from hil.record.signals import Event, Signals
 
@@ -97,6 +103,9 @@ CHECKS: tuple[tuple[tuple[str, ...], tuple[str, ...], type[Rule]], ...] = (
     (("stop.release", "stop.fault"),
      ("t_s", "v_cmd_mps", "omega_cmd_radps", "intent_active", "fault_latched", "backward_gate"),
      StopsRule),
+    (("stop.distance",),
+     ("t_s", "v_cmd_mps", "omega_cmd_radps", "x_m", "y_m", "heading_rad",
+      "intent_active", "fault_latched", "backward_gate"), StopDistanceRule),
     (("cycle.frames",), ("t_s", "state", "cmd_frames_left", "cmd_frames_right"), CycleRule),
     (("watchdog.reaction",), ("t_s", "fault_latched"), WatchdogRule),
     (("watchdog.cause",), ("t_s",), FaultCauseRule),

@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from firmware_bridge.config import VehicleConfig
+from hil.checks.stopping import StoppingParams
 from hil.record.results import CheckResult, InjectedFault
 
 #: tolerance on commands, in their own units (m/s, rad/s, wheel rad/s):
@@ -52,6 +53,9 @@ class CheckContext:
     #: stamped on receipt, samples delivered over a socket). Widens the time
     #: interval a change is judged over, never a limit.
     time_tolerance_s: float = 0.0
+    #: what the stopping-distance bounds add to the vehicle file (``stop.distance``;
+    #: the bench config's ``stopping:`` section)
+    stopping: StoppingParams = field(default_factory=StoppingParams)
 
     @classmethod
     def from_vehicle(
@@ -63,6 +67,7 @@ class CheckContext:
         jitter_p99_ns: float | None = None,
         jitter_bound_ns: float | None = None,
         time_tolerance_s: float = 0.0,
+        stopping: StoppingParams | None = None,
     ) -> CheckContext:
         """A context with p_neutral and periods taken from the vehicle file."""
         fs = tuple(f if isinstance(f, InjectedFault) else InjectedFault(*f) for f in faults)
@@ -79,6 +84,7 @@ class CheckContext:
             jitter_p99_ns=jitter_p99_ns,
             jitter_bound_ns=jitter_bound_ns,
             time_tolerance_s=time_tolerance_s,
+            stopping=StoppingParams() if stopping is None else stopping,
         )
 
 

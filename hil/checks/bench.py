@@ -56,6 +56,7 @@ from firmware_bridge.states import ControllerState as S
 from firmware_bridge.task_stats import LatencyStats, TaskStats
 from firmware_bridge.yamlio import load_model
 from hil.checks.observation import ObservationParams
+from hil.checks.stopping import StoppingParams
 from hil.record.results import CheckResult
 from hil.record.signals import Signals
 
@@ -108,6 +109,8 @@ class BenchParams(BaseModel):
     mode, plus observation.send_spread_ns (vehicle files held it as motion.jitter_bound_ns)"""
     observation: ObservationParams = Field(default_factory=ObservationParams)
     """how the bench sees a controller running as its own process (``--dut process``)"""
+    stopping: StoppingParams = Field(default_factory=StoppingParams)
+    """what the stopping-distance bounds (``stop.distance``) add to the vehicle file"""
 
 
 def load_bench_params(path: str | Path | None) -> BenchParams:

@@ -15,7 +15,7 @@ from typing import Any
 
 from hil.campaign.fuzz import DEFAULT_DURATION_S, make_spec
 from hil.campaign.fuzz_campaign import run_fuzz
-from hil.campaign.reports import write_reports
+from hil.campaign.reports import worst_stop, write_reports
 from hil.campaign.shrink import DEFAULT_MAX_RUNS
 from hil.outputs.console import print_summary
 from hil.outputs.outdir import add_output_arguments, claim_output_dir
@@ -99,9 +99,14 @@ def _do_fuzz(args: argparse.Namespace) -> int:
             "duration_s": list(spec.duration_s), "faults": list(spec.faults),
             "riders": list(spec.riders), "checks_vehicle": args.checks_vehicle,
             "out": str(out), **executor.describe(), "wall_s": round(time.monotonic() - t0, 3)}
+    stop = worst_stop(outcome.results)
     write_reports(out, outcome.results, meta, interrupted=outcome.interrupted,
-                  total=outcome.total, shrunk=[s.as_dict() for s in outcome.shrunk])
+                  total=outcome.total, shrunk=[s.as_dict() for s in outcome.shrunk], stop=stop)
     print_summary(outcome.results)
+    if stop["scenario"] is not None:
+        print(f"worst stopping distance: {stop['distance_m']:.4g} m (bound "
+              f"{stop['bound_m']:.4g} m) in {stop['scenario']} at t = {stop['t_s']:.4g} s, "
+              f"over {stop['scenarios']} scenario(s) with a stop")
     for s in outcome.shrunk:
         print(f"shrunk: {s.name} fails {s.check}: {s.yaml_path} (run: {s.run_dir}/)")
     print(f"outputs: {out}/ (report.json, junit.xml, scenarios/, shrunk/)")

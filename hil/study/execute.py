@@ -57,7 +57,8 @@ def read_run(run: Run, res: ScenarioResult, course: Course, rate_hz: float
                            "verdict": res.verdict, "error": res.error,
                            "failed_checks": [f"{c.name}: {c.detail}" for c in res.failures],
                            "duration_s": res.duration_s, "wall_time_s": res.wall_time_s,
-                           "circuits_finished": 0, "course_passed": False}
+                           "circuits_finished": 0, "course_passed": False,
+                           **stop_distance_fields(res)}
     if res.verdict == "error" or not sig:
         return row, []
     cols = Signals.read_csv(sig).columns
@@ -76,6 +77,14 @@ def read_run(run: Run, res: ScenarioResult, course: Course, rate_hz: float
              "T": c.T_s, "J": c.J, "F": 100.0 * c.F, "J_record": c.J_record,
              "F_record": 100.0 * c.F_record, "t0_s": c.t0_s, "tf_s": c.tf_s} for c in cms]
     return row, rows
+
+
+def stop_distance_fields(res: ScenarioResult) -> dict[str, float | None]:
+    """The run's longest stopping distance (m) and its bound (m), from its
+    ``stop.distance`` check (None where the run has none)."""
+    c = next((c for c in res.checks if c.name == "stop.distance"), None)
+    return {"stop_distance_m": None if c is None else c.value,
+            "stop_distance_bound_m": None if c is None else c.bound}
 
 
 def run_plan(runs: Sequence[Run], out: Path, course: Course, rate_hz: float, *, jobs: int,
@@ -129,4 +138,5 @@ def run_study(course: str, riders: Sequence[str], interfaces: Sequence[str],
     spec = course_spec({"name": course, **(course_over or {}), "laps": circuits})
     return runs, run_plan(runs, out / "runs", build_course(spec), rate_hz, jobs=jobs,
                           trace=trace, progress=progress)
-__all__ = ["PlanOutcome", "read_run", "run_plan", "run_profile", "run_study"]
+__all__ = ["PlanOutcome", "read_run", "run_plan", "run_profile", "run_study",
+           "stop_distance_fields"]

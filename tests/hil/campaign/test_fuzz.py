@@ -171,6 +171,15 @@ def test_cli_campaign_reports_every_scenario(tmp_path: Path,
     assert rep["meta"]["seed"] == 2 and rep["summary"]["planned"] == 3
     assert all(len(s["metrics"]["command_sha256"]) == 64 for s in rep["scenarios"])
     assert (out / "junit.xml").is_file() and len(list((out / "scenarios").glob("*.yaml"))) == 3
+    # the worst stopping distance over the campaign is that of one scenario's stop.distance
+    worst = rep["worst_stop"]
+    stops = {s["name"]: c for s in rep["scenarios"] for c in s["checks"]
+             if c["name"] == "stop.distance" and c["value"] is not None}
+    assert worst["scenarios"] == len(stops)
+    if stops:
+        assert worst["distance_m"] == max(c["value"] for c in stops.values())
+        assert stops[worst["scenario"]]["value"] == worst["distance_m"]
+        assert "worst stopping distance:" in capsys.readouterr().out
 
 
 def test_checks_vehicle_must_share_channels_and_rates(tmp_path: Path) -> None:

@@ -175,6 +175,7 @@ def test_clean_drive_passes_every_check() -> None:
         "interlock.start",
         "stop.release",
         "stop.fault",
+        "stop.distance",
         "cycle.frames",
         "watchdog.reaction",
         "watchdog.cause",

@@ -351,3 +351,14 @@ def test_out_that_is_a_file_is_refused_with_one_line(tmp_path: Path,
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "--out" in err and "not a folder" in err
     assert "Traceback" not in err
+
+
+def test_every_report_judges_the_stopping_distance_after_a_fault(tmp_path: Path) -> None:
+    # a sensor fault at cruise: the report names the stop, its distance and its bound
+    out = tmp_path / "out"
+    assert main(["run", str(REPO / "scenarios" / "faults" / "sensor_nan.yaml"), "--out", str(out), "-q",
+                 "--no-trace", "--can-log", "none"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    (c,) = [c for c in rep["scenarios"][0]["checks"] if c["name"] == "stop.distance"]
+    assert c["verdict"] == "pass" and c["detail"].startswith("1 stop(s) within bounds")
+    assert 0.1 < c["value"] < c["bound"] and c["t_s"] == pytest.approx(4.0)

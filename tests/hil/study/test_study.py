@@ -90,6 +90,9 @@ def test_cells_of_the_table_are_recomputed_from_the_traces(
     vehicle = load_vehicle("qolo")
     got: dict[str, list[float]] = {"T": [], "J": [], "F": []}
     for run in doc["runs"]:
+        # each run's longest stopping distance (stop.distance) is among its metrics
+        d = run["stop_distance_m"]
+        assert d is None or 0.0 <= d <= run["stop_distance_bound_m"]
         if run["interface"] != "torso" or run["session"] != 1:
             continue
         cols = Signals.read_csv(run["signals"]).columns
@@ -123,3 +126,16 @@ def test_the_documented_table_is_what_the_study_prints_from_its_summary() -> Non
         encoding="utf-8")
     again = summarise(doc["circuits"], doc["sessions"], doc["interfaces"])
     assert json.loads(json.dumps(again["table"])) == doc["table"]  # the figures are the rows'
+
+
+def test_a_runs_row_carries_its_longest_stopping_distance() -> None:
+    from hil.outputs.report import ScenarioResult
+    from hil.record.results import CheckResult
+    from hil.study.execute import stop_distance_fields
+
+    res = ScenarioResult.from_checks("r", "r.yaml", [
+        CheckResult("stop.fault", "pass", "ok", 1.0, 0.2, 0.3),
+        CheckResult("stop.distance", "pass", "1 stop(s)", 4.0, 0.26, 0.42)])
+    assert stop_distance_fields(res) == {"stop_distance_m": 0.26, "stop_distance_bound_m": 0.42}
+    none = ScenarioResult.from_checks("r", "r.yaml", [])
+    assert stop_distance_fields(none) == {"stop_distance_m": None, "stop_distance_bound_m": None}
