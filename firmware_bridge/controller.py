@@ -158,6 +158,8 @@ class Controller:
         #: no sample yet, within the first-sample wait (:meth:`intent_step`)
         self.waiting_for_sample = False
         self._send_failures = 0
+        #: foreign frames (``rx_foreign``) already turned into a fault
+        self._foreign_seen = drives.counters.rx_foreign
         self._drives_idle = False
         self._idle_calibration = False
 
@@ -328,6 +330,9 @@ class Controller:
             self._boot_step(t_ns)
             return
         drives.poll(t_ns)
+        if drives.counters.rx_foreign != self._foreign_seen:
+            self._foreign(t_ns)
+            return
         if state in _STOPPING_STATES:
             self._stop_step(t_ns)
             return
@@ -366,6 +371,17 @@ class Controller:
         if state == _DRIVING and cmd.v_mps == 0.0 and cmd.omega_radps == 0.0 and (
                 self.v_ref_mps == 0.0 and self.omega_ref_radps == 0.0):
             self._go(t_ns, _READY, "released, stopped")
+
+    def _foreign(self, t_ns: int) -> None:
+        """Another node sent on our command ids: latch ``CAN_FOREIGN_COMMAND`` (the latest
+        such frame's id, data and time) unless a fault is latched already, then the
+        controlled stop, as for a drive fault."""
+        drives = self.drives
+        self._foreign_seen = drives.counters.rx_foreign
+        frame = drives.foreign_last
+        if frame is not None and not self.latch.latched:
+            self.trip(frame.cause(), t_ns)
+        self._stop_step(t_ns)
 
     def _bus_flags(self) -> dict[str, bool]:
         """python-can reports bus-off as ``BusState.ERROR``, error-passive as ``PASSIVE``."""

@@ -57,7 +57,7 @@ class LinkCounters:
 
     Every received frame is counted once in ``rx_frames`` and exactly once in one
     class: ``rx_frames == rx_heartbeat + rx_feedback + rx_emergency + rx_unknown
-    + rx_bad_length + rx_bad_value + rx_error_frames + rx_remote + rx_echo``.
+    + rx_bad_length + rx_bad_value + rx_error_frames + rx_remote + rx_echo + rx_foreign``.
     """
 
     tx_frames: int = 0       # frames handed to the bus successfully
@@ -72,6 +72,7 @@ class LinkCounters:
     rx_error_frames: int = 0  # CAN error frames
     rx_remote: int = 0       # remote (RTR) frames not sent by us
     rx_echo: int = 0         # host-to-drive frames (our own, echoed back)
+    rx_foreign: int = 0      # host-to-drive frames on our ids that we did not send
     rx_recv_errors: int = 0  # bus.recv() raised (undecodable datagram, closed bus)
 
     def as_dict(self) -> dict[str, int]:
@@ -82,7 +83,7 @@ class LinkCounters:
         """Sum of the per-class rx counters (equals ``rx_frames``)."""
         return (self.rx_heartbeat + self.rx_feedback + self.rx_emergency + self.rx_unknown
                 + self.rx_bad_length + self.rx_bad_value + self.rx_error_frames
-                + self.rx_remote + self.rx_echo)
+                + self.rx_remote + self.rx_echo + self.rx_foreign)
 
 
 class StartupPhase(StrEnum):

@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
+from collections import deque
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, ClassVar, Protocol, Self
 
@@ -44,6 +46,7 @@ from firmware_bridge.can.frame import Frame
 from firmware_bridge.can.status import check_status_config
 from firmware_bridge.config.drive import BaseDriveConfig
 from firmware_bridge.errors import CanLinkError, DriveStartupError
+from firmware_bridge.faults import FaultCause, FaultKind
 
 if TYPE_CHECKING:
     from firmware_bridge.config.vehicle import VehicleConfig
@@ -52,6 +55,27 @@ if TYPE_CHECKING:
 FrameLog = Callable[[can.Message], None]
 
 _ACTIVE = can.BusState.ACTIVE
+#: how many of its latest frames per id a protocol remembers to recognise their echoes
+#: (a backend that loops a sender's frames back delivers them by the next poll)
+ECHO_MEMORY_FRAMES = 16
+
+
+@dataclass(frozen=True, slots=True)
+class ForeignFrame:
+    """A frame received on one of our host-to-drive ids that we did not send: its
+    arbitration id, its data and when it was received (ns of run time)."""
+
+    arbitration_id: int
+    data: bytes
+    t_ns: int
+
+    def cause(self) -> FaultCause:
+        """The typed cause the controller latches (``CAN_FOREIGN_COMMAND``; value: the
+        id; the detail names the id, the data and the time)."""
+        return FaultCause(FaultKind.CAN_FOREIGN_COMMAND, "bus", float(self.arbitration_id),
+                          None, "id", f"id 0x{self.arbitration_id:03X} data "
+                          f"{self.data.hex() or '-'} at t = {self.t_ns / 1e9:.6f} s, not sent "
+                          "by this controller")
 
 
 class ClockLike(Protocol):
@@ -98,6 +122,12 @@ class DriveProtocol(ABC):
     #: the start-up timeout in force (s): ``drive.startup_timeout_s`` unless
     #: :meth:`reset_startup` was given another for this sequence
     startup_timeout_s: float
+    #: the host-to-drive arbitration ids (11-bit) this protocol sends its drives (set
+    #: by each implementation): a data frame received on one that this instance did not
+    #: send is foreign (``rx_foreign``, :attr:`foreign_last`)
+    _tx_ids: set[int]
+    #: the latest foreign frame received (None: none yet)
+    foreign_last: ForeignFrame | None
 
     def __init__(self, bus: can.BusABC, vehicle: VehicleConfig, *,
                  log: FrameLog | None = None, max_frames_per_poll: int = 4096) -> None:
@@ -115,6 +145,10 @@ class DriveProtocol(ABC):
         self.startup_timeout_s = self._default_timeout_s
         #: the step period of :meth:`start_blocking`, s
         self._startup_poll_s = drive.feedback_interval_s
+        self._tx_ids = set()
+        #: per host-to-drive id, the data of the latest frames sent (their echoes)
+        self._sent: dict[int, deque[bytes]] = {}
+        self.foreign_last = None
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleConfig, bus: can.BusABC, *,
@@ -206,6 +240,12 @@ class DriveProtocol(ABC):
                     failed = (msg, err)
                 continue
             c.tx_frames += 1
+            aid = msg.arbitration_id
+            if aid in self._tx_ids:
+                q = self._sent.get(aid)
+                if q is None:
+                    q = self._sent[aid] = deque(maxlen=ECHO_MEMORY_FRAMES)
+                q.append(bytes(msg.data))
             if log is not None:
                 log(msg)
         if failed is not None:
@@ -340,8 +380,13 @@ class DriveProtocol(ABC):
         """Classify one received frame, update the feedback, count it; never raises.
 
         Every frame counts in ``rx_frames``; an error frame in ``rx_error_frames``
-        (and the bus state it reports is kept); any other goes to the protocol's
-        :meth:`_handle_frame`.
+        (and the bus state it reports is kept). A standard data frame on one of our
+        host-to-drive ids is our own echo (``rx_echo``) when the backend marks it as
+        ours (``is_rx`` False: ``virtual``, SocketCAN) or it repeats the data of one of
+        our latest frames on that id not echoed yet (``udp_multicast`` hands a sender
+        its frames back unmarked); any other is foreign (``rx_foreign``, kept in
+        :attr:`foreign_last`: the controller latches ``CAN_FOREIGN_COMMAND``). Every
+        other frame goes to the protocol's :meth:`_handle_frame`.
         """
         c = self.counters
         c.rx_frames += 1
@@ -349,7 +394,29 @@ class DriveProtocol(ABC):
             c.rx_error_frames += 1
             self._note_error_frame(msg)
             return
+        aid = msg.arbitration_id
+        if (aid in self._tx_ids and not msg.is_remote_frame and not msg.is_extended_id
+                and not msg.is_fd):
+            if not msg.is_rx or self._take_echo(aid, msg.data):
+                c.rx_echo += 1
+            else:
+                c.rx_foreign += 1
+                self.foreign_last = ForeignFrame(aid, bytes(msg.data), now_ns)
+            return
         self._handle_frame(msg, now_ns)
+
+    def _take_echo(self, aid: int, data: bytearray) -> bool:
+        """Whether ``data`` on ``aid`` is the echo of one of our latest frames (that one,
+        and any older not echoed, are forgotten: echoes come back in order)."""
+        q = self._sent.get(aid)
+        if not q:
+            return False
+        raw = bytes(data)
+        if raw not in q:
+            return False
+        while q.popleft() != raw:
+            pass
+        return True
 
     @abstractmethod
     def _handle_frame(self, msg: can.Message, now_ns: int) -> None:
@@ -395,5 +462,6 @@ class DriveProtocol(ABC):
                 fb.feedback_t_ns -= offset_ns
 
 
-__all__ = ["ClockLike", "DriveFeedback", "DriveProtocol", "DriveSide", "FrameLog",
+__all__ = ["ECHO_MEMORY_FRAMES", "ClockLike", "DriveFeedback", "DriveProtocol", "DriveSide",
+           "ForeignFrame", "FrameLog",
            "LinkCounters", "StartupPhase", "StartupStatus"]

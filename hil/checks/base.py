@@ -272,6 +272,8 @@ def reaction_bound_s(kind: str, vehicle: VehicleConfig) -> float | None:
         "drive_no_feedback": d.feedback_timeout_s + 2 * tick_s,
         "drive_error": d.heartbeat_period_s + 2 * tick_s,
         "can_send_failure": 2 * tick_s,
+        # the frame is received by the next poll of the motion tick
+        "rogue_sender": 2 * tick_s,
         # CiA 402: an EMCY is sent at once; a stopped heartbeat is missed after its timeout
         "drive_emcy": 2 * tick_s,
         "drive_heartbeat_stop": d.heartbeat_timeout_s + 2 * tick_s,

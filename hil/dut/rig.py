@@ -21,7 +21,7 @@ import math
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import can
 import numpy as np
@@ -105,6 +105,13 @@ class SendFailureBus:
         return getattr(self._bus, name)
 
 
+class Ticker(Protocol):
+    """Ticked with the time (ns) at the start of every motion tick; closed at the end."""
+
+    def tick(self, t_ns: int) -> None: ...
+    def close(self) -> None: ...
+
+
 @dataclass(frozen=True)
 class TimedAction:
     """Something the fault timeline does at ``t_ns``."""
@@ -184,6 +191,9 @@ class Rig:
         self.plant = Plant(vehicle.geometry)
         self._actions: list[TimedAction] = []
         self._next_action = 0
+        #: called at the start of every motion tick with the fault timeline (a rogue
+        #: sender's frames), each closed at :meth:`shutdown`
+        self._tickers: list[Ticker] = []
         g = vehicle.geometry
         s = vehicle.drive.wheel_signs
         self._sim_k = (TWO_PI / (g.gear_ratio * s.left), TWO_PI / (g.gear_ratio * s.right))
@@ -200,10 +210,15 @@ class Rig:
         """Timed fault injections (applied at the start of their motion tick)."""
         self._actions = sorted([*self._actions, *actions], key=lambda a: a.t_ns)
 
+    def add_ticker(self, ticker: Ticker) -> None:
+        """Something to tick at the start of every motion tick, before the controller's,
+        and to close at :meth:`shutdown` (a rogue node's sender)."""
+        self._tickers.append(ticker)
+
     def add_tasks(self) -> None:
         """Put every task of the rig on the scheduler."""
         sched, rate = self.scheduler, self.vehicle.motion.rate_hz
-        if self._actions:
+        if self._actions or self._tickers:
             sched.add_task("faults", rate, self._fault_task, order=5)
         self.intent_trigger = add_intent_task(sched, self.controller, order=20)
         if self.sims is not None and self.sims.tick_rate_hz == rate:
@@ -237,6 +252,8 @@ class Rig:
                             level, f"{tr.src.name} -> {tr.dst.name}: {tr.reason}", tr.fault)
 
     def _fault_task(self, t_ns: int) -> None:
+        for tk in self._tickers:
+            tk.tick(t_ns)
         acts = self._actions
         while self._next_action < len(acts) and acts[self._next_action].t_ns <= t_ns:
             a = acts[self._next_action]
@@ -282,6 +299,9 @@ class Rig:
             return
         self._closed = True
         self.link_bus.failing = False
+        for tk in self._tickers:
+            with contextlib.suppress(Exception):
+                tk.close()
         # Shutdown must go on whatever the bus says (a failed bus is why we may be here).
         with contextlib.suppress(Exception):
             self.drives.stop(t_ns)

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from firmware_bridge.adc import AdcSource
+from firmware_bridge.can.bus import open_bus
 from firmware_bridge.clock import SimClock, WallClock
 from firmware_bridge.config import (
     RiderProfile,
@@ -34,6 +35,7 @@ from hil.checks.golden import stream_digest
 from hil.checks.judge import RunJudge
 from hil.dut.faults import sim_fault
 from hil.dut.rig import Rig, TimedAction
+from hil.dut.rogue import Rogue
 from hil.outputs.report import Metrics, ScenarioResult, fault_records
 from hil.record.results import CheckResult, InjectedFault
 from hil.record.signals import CsvSink, Event, Signals, violation_event
@@ -92,6 +94,13 @@ def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
     sims = rig.sims
     for f in scn.faults:
         if isinstance(f, sf.SENSOR_FAULTS):
+            continue
+        if isinstance(f, sf.RogueSender):
+            acts.append(TimedAction(_ns(f.t_s), f"rogue sender: {len(f.frames)} frame(s) at "
+                                    f"{f.rate_hz:g} Hz on id(s) "
+                                    f"{', '.join(sorted({f'0x{r.id:03X}' for r in f.frames}))}",
+                                    lambda: None))
+            rig.add_ticker(Rogue(f, open_bus(rig.can_cfg)))
             continue
         if isinstance(f, sf.CanSendFailure):
             def on(r: Rig = rig) -> None:

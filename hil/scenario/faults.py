@@ -2,7 +2,7 @@
 
 Sensor faults act on the ADC samples the stimulus makes; drive faults on the drive
 simulator (or, on the bench, are refused); ``can_send_failure`` on the controller's
-CAN sends. Times are seconds of run time: a fault acts from ``t_s`` until
+CAN sends; ``rogue_sender`` is another node sending on the bus (its own handle). Times are seconds of run time: a fault acts from ``t_s`` until
 ``until_s`` (default: the end of the run). :func:`drive_sim_fault` turns a drive
 fault into the simulator's ``set_fault`` arguments.
 """
@@ -137,11 +137,44 @@ class CanSendFailure(_Fault):
     kind: Literal["can_send_failure"]
 
 
+class RogueFrame(Strict):
+    """One frame a rogue node sends: a standard 11-bit id and 0..8 data bytes as hex
+    (spaces allowed)."""
+
+    id: int = Field(ge=0, le=0x7FF)
+    data: str = Field("", max_length=32, pattern=r"^[0-9a-fA-F ]*$")
+
+    @pydantic.field_validator("data")
+    @classmethod
+    def _bytes(cls, v: str) -> str:
+        raw = v.replace(" ", "")
+        if len(raw) % 2 or len(raw) > 16:
+            raise ValueError("expected 0 to 8 bytes as pairs of hex digits")
+        return raw.lower()
+
+    @property
+    def payload(self) -> bytes:
+        """The data bytes."""
+        return bytes.fromhex(self.data)
+
+
+class RogueSender(_Fault):
+    """Another node on the bus sends ``frames`` in turn, ``rate_hz`` frames per second,
+    from its own bus handle (so they are truly foreign to the controller)."""
+
+    kind: Literal["rogue_sender"]
+    rate_hz: float = Field(100.0, gt=0, le=20_000, allow_inf_nan=False)
+    frames: list[RogueFrame] = Field(min_length=1, max_length=64)
+
+
 SensorFault = SensorStuck | SensorNan | SensorOutOfRange | SensorStale
 SENSOR_FAULTS = (SensorStuck, SensorNan, SensorOutOfRange, SensorStale)
 DriveFault = (DriveSilent | DriveErrorFault | DriveNoFeedback | FrameLoss | FrameCorrupt
               | DriveEmcy | DriveHeartbeatStop | DriveStaysDisabled | DriveSdoAbort)
-Fault = Annotated[SensorFault | DriveFault | CanSendFailure, Field(discriminator="kind")]
+#: faults on the bus or the controller's side of it, not of a simulated drive
+LINK_FAULTS = (CanSendFailure, RogueSender)
+Fault = Annotated[SensorFault | DriveFault | CanSendFailure | RogueSender,
+                  Field(discriminator="kind")]
 FAULT_KINDS: tuple[str, ...] = (
     "sensor_stuck", "sensor_nan", "sensor_out_of_range", "sensor_stale", "drive_silent",
     "drive_error", "drive_no_feedback", "frame_loss", "frame_corrupt", "can_send_failure",
@@ -170,9 +203,29 @@ def drive_sim_fault(f: DriveFault, firmware: str | None) -> tuple[str, str, dict
 
 
 __all__ = [
-    "CIA402_FAULT_KINDS", "FAULT_KINDS", "SENSOR_FAULTS", "STARTUP_FAULT_KINDS", "CanSendFailure",
-    "DriveEmcy", "DriveErrorFault", "DriveFault", "DriveHeartbeatStop", "DriveNoFeedback",
-    "DriveSdoAbort", "DriveSilent", "DriveStaysDisabled", "Fault", "FrameCorrupt", "FrameLoss",
-    "SensorFault", "SensorNan", "SensorOutOfRange", "SensorStale", "SensorStuck",
+    "CIA402_FAULT_KINDS",
+    "FAULT_KINDS",
+    "LINK_FAULTS",
+    "SENSOR_FAULTS",
+    "STARTUP_FAULT_KINDS",
+    "CanSendFailure",
+    "DriveEmcy",
+    "DriveErrorFault",
+    "DriveFault",
+    "DriveHeartbeatStop",
+    "DriveNoFeedback",
+    "DriveSdoAbort",
+    "DriveSilent",
+    "DriveStaysDisabled",
+    "Fault",
+    "FrameCorrupt",
+    "FrameLoss",
+    "RogueFrame",
+    "RogueSender",
+    "SensorFault",
+    "SensorNan",
+    "SensorOutOfRange",
+    "SensorStale",
+    "SensorStuck",
     "drive_sim_fault",
 ]

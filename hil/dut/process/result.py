@@ -143,7 +143,8 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     seen = obs.run.params.observation
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
               for f in scn.faults]
-    ctx = CheckContext.from_vehicle(judge, faults, time_tolerance_s=seen.delivery_tolerance_s)
+    ctx = CheckContext.from_vehicle(judge, faults, time_tolerance_s=seen.delivery_tolerance_s,
+                                    stopping=obs.run.params.stopping)
     # first: when the program never came up, this says why (nothing else can be judged)
     checks = [_started_check(obs.run), *run_checks(obs.signals, ctx)]
     # the period as the bus shows it (the program's loop statistics are not on the bus)

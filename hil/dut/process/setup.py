@@ -50,6 +50,8 @@ def process_unsupported(scn: sc.Scenario) -> str | None:
         if isinstance(f, sf.CanSendFailure):
             return (f"faults: {f.kind} needs the controller's own bus object "
                     "(in-process only)")
+        if isinstance(f, sf.RogueSender):
+            return f"faults: {f.kind} runs on the rig's simulated bus (in-process only)"
     if scn.calibrate is not None:
         return "calibrate: runs the calibration in the bench's process (in-process only)"
     return None

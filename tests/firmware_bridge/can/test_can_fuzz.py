@@ -58,7 +58,7 @@ def test_fuzz_frame_handler_100k() -> None:
     c = proto.counters
     assert c.rx_frames == N_FRAMES == c.rx_classified()
     for name in ("rx_heartbeat", "rx_feedback", "rx_unknown", "rx_bad_length", "rx_bad_value",
-                 "rx_error_frames", "rx_remote", "rx_echo"):
+                 "rx_error_frames", "rx_remote", "rx_foreign"):
         assert getattr(c, name) > 0, name          # every class was exercised
     for side in DriveSide:
         assert math.isfinite(proto.feedback(side).wheel_radps)

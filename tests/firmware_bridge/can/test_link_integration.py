@@ -33,7 +33,8 @@
    that (the healthy one through our zero velocity + IDLE frames, a silent or
    unreachable one through its own command watchdog). Garbage frames (unknown
    ids, wrong lengths, non-finite values, extended ids, foreign RTRs) never
-   fault and are each counted in their class.
+   fault and are each counted in their class (a frame on our own command ids that we
+   did not send is a foreign command, a fault: test_foreign_frames.py).
 """
 
 
@@ -260,13 +261,13 @@ def _garbage(rng: np.random.Generator, n: int) -> tuple[list[can.Message], dict[
     """Frames that are not well-formed traffic of our drives, and the counter each hits."""
     ours_fb = [oc.arbitration_id(i, c) for i in (0, 1)
                for c in (oc.CMD_HEARTBEAT, oc.CMD_GET_ENCODER_ESTIMATES)]
-    ours_host = [oc.arbitration_id(i, c) for i in (0, 1)
-                 for c in (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE, oc.CMD_CLEAR_ERRORS)]
     msgs: list[can.Message] = []
+    # (frames on our drives' host-command ids are foreign commands, a fault:
+    # tests/firmware_bridge/can/test_foreign_frames.py)
     expect = {"rx_unknown": 0, "rx_bad_length": 0, "rx_bad_value": 0, "rx_remote": 0,
-              "rx_echo": 0}
+              "rx_foreign": 0}
     for _ in range(n):
-        k = int(rng.integers(0, 6))
+        k = int(rng.integers(0, 5))
         dlc = int(rng.integers(0, 9))
         data = rng.integers(0, 256, dlc, dtype=np.uint8).tobytes()
         if k == 0:  # foreign nodes 2..63, any command
@@ -288,18 +289,11 @@ def _garbage(rng: np.random.Generator, n: int) -> tuple[list[can.Message], dict[
             msgs.append(can.Message(arbitration_id=int(rng.integers(0, 2**29)),
                                     is_extended_id=True, data=data))
             expect["rx_unknown"] += 1
-        elif k == 4:  # foreign RTR
+        else:  # foreign RTR
             aid = int(rng.integers(2, 64)) << 5 | int(rng.integers(0, 32))
             msgs.append(can.Message(arbitration_id=aid, is_extended_id=False,
                                     is_remote_frame=True, dlc=dlc))
             expect["rx_remote"] += 1
-        else:  # host-command ids of our drives with a wrong length: the drives refuse them
-            aid = int(rng.choice(ours_host))
-            good = oc.DLC[aid & 0x1F]
-            dlc = (good + 1 + int(rng.integers(0, 8))) % 9
-            msgs.append(can.Message(arbitration_id=aid, is_extended_id=False, data=data[:dlc]
-                                    if dlc <= len(data) else bytes(dlc)))
-            expect["rx_echo"] += 1
     return msgs, expect
 
 def test_garbage_frames_are_counted_and_never_fault() -> None:

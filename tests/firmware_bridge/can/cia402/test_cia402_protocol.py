@@ -280,11 +280,14 @@ def test_rebase_time_moves_every_time_the_protocol_keeps(link) -> None:  # type:
 def test_own_frames_echoed_are_counted_not_used() -> None:
     a, b = _bus_pair()
     proto = Cia402Drives(a, VEHICLE)
-    for m in [*proto.make_command(1.0, 1.0), f.nmt_frame(1, 1), f.sync_frame(),
-              f.sdo_download(1, 0x6060, 0, b"\x03")]:
+    frames = [*proto.make_command(1.0, 1.0), f.nmt_frame(1, 1), f.sync_frame(),
+              f.sdo_download(1, 0x6060, 0, b"\x03")]
+    proto.send_batch(frames, 0)
+    for m in frames:  # handed back unmarked, as udp_multicast does: echoes by their data
         b.send(m)
     proto.poll(0)
     assert proto.counters.rx_echo == 5 and proto.feedback(DriveSide.LEFT).feedback_t_ns is None
+    assert proto.counters.rx_foreign == 0 and proto.foreign_last is None
     a.shutdown()
     b.shutdown()
 
@@ -309,7 +312,7 @@ def test_random_frames_never_raise_and_are_all_counted() -> None:
     c = proto.counters
     assert c.rx_frames == n == c.rx_classified()
     assert min(c.rx_feedback, c.rx_heartbeat, c.rx_emergency, c.rx_bad_length,
-               c.rx_unknown, c.rx_echo, c.rx_sdo, c.rx_error_frames, c.rx_remote) > 0
+               c.rx_unknown, c.rx_foreign, c.rx_sdo, c.rx_error_frames, c.rx_remote) > 0
     for side in DriveSide:
         fb = proto.feedback(side)
         assert math.isfinite(fb.wheel_radps)
