@@ -52,6 +52,13 @@ def add_program_options(p: argparse.ArgumentParser) -> None:
                    "injection port), or one an installed package adds")
     p.add_argument("--adc-address", default=None, metavar="HOST:PORT",
                    help="injection port address (default: adc_driver.inject.address)")
+    p.add_argument("--adc-allow-remote", action="store_true",
+                   help="the injection port may bind an address that is not loopback "
+                   "(then only HMAC-authenticated datagrams; default: "
+                   "adc_driver.inject.allow_remote)")
+    p.add_argument("--adc-key-file", default=None, metavar="FILE",
+                   help="HMAC-SHA256 key of the injection port, a file of mode 0600 "
+                   "(default: adc_driver.inject.key_file)")
     p.add_argument("--interface", default=None,
                    help="python-can interface (default: the vehicle file's can.interface)")
     p.add_argument("--channel", default=None, help="CAN channel (default: can.channel)")
@@ -120,6 +127,12 @@ def program_options(args: argparse.Namespace) -> ProgramOptions:
     if args.cpu is not None and not 0 <= args.cpu < (os.cpu_count() or 1):
         raise ConfigError("--cpu", "", f"expected 0..{(os.cpu_count() or 1) - 1}, "
                           f"got {args.cpu}")
+    if args.adc != "inject":
+        for flag, given in (("--adc-allow-remote", args.adc_allow_remote),
+                            ("--adc-key-file", args.adc_key_file is not None)):
+            if given:
+                raise ConfigError(flag, "", f"only with --adc inject (--adc {args.adc} "
+                                  "opens no injection port)")
     if args.adc_address is not None:
         from firmware_bridge.config import split_host_port
 
@@ -150,7 +163,8 @@ def run_program(args: argparse.Namespace, opts: ProgramOptions,
     clock = WallClock(opts.vehicle.motion.wall_spin_ns)
     try:
         adc = open_adc(args.adc, AdcOptions(opts.vehicle, str(args.vehicle), clock,
-                                            args.adc_address))
+                                            args.adc_address, args.adc_allow_remote,
+                                            args.adc_key_file))
     except (ConfigError, AdcAddressError) as err:
         return fail(err, EXIT_BAD_INPUT)
     except AdcError as err:

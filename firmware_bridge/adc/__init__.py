@@ -164,12 +164,17 @@ class AdcOptions:
         clock: the program's run clock; sample times are on it (reading it starts it).
         address: ``--adc-address HOST:PORT`` (already checked), or None: the
             vehicle file's address, for a source that has one.
+        allow_remote: ``--adc-allow-remote``: the injection port may bind an address
+            that is not loopback (or the vehicle file's ``allow_remote``).
+        key_file: ``--adc-key-file FILE``, or None: the vehicle file's ``key_file``.
     """
 
     vehicle: VehicleConfig
     vehicle_file: str
     clock: Clock
     address: str | None = None
+    allow_remote: bool = False
+    key_file: str | None = None
 
 
 class ProgramAdcSource(AdcSource):

@@ -13,7 +13,12 @@ versioned and documented in ``docs/inject.md``::
     8      8     sample time, int64 ns, CLOCK_MONOTONIC of the sending host
     16     4·n   values, float32, in vehicle.channels order (ADC units, mV)
 
-all little-endian. A datagram of the wrong size, magic, version or channel
+all little-endian. With a key (``adc_driver.inject.key_file`` or ``--adc-key-file``,
+required to bind an address that is not loopback) every datagram is followed by
+its 32-byte HMAC-SHA256 tag under that key (:func:`sign_datagram`); one without a
+valid tag is counted (``unauthenticated``) and dropped, and an authenticated one
+whose sequence number is not newer than the last accepted is a replay
+(``replayed``), dropped. A datagram of the wrong size, magic, version or channel
 count, or with a non-finite value, is counted and dropped; so is one whose
 sequence number is not newer than the last accepted (a reordered, late one).
 Nothing here raises for received bytes. Lost samples (a sequence gap) are
@@ -40,9 +45,14 @@ mean rate by their sample times.
 from __future__ import annotations
 
 import errno
+import hashlib
+import hmac
+import ipaddress
 import logging
 import math
+import os
 import socket
+import stat
 import struct
 import time
 from collections import deque
@@ -62,6 +72,10 @@ HEADER = struct.Struct("<2sBBIq")
 MAX_DATAGRAM = 65_535
 #: datagrams drained per read() at most (a flood cannot stall the intent tick)
 MAX_PER_READ = 256
+#: the HMAC-SHA256 tag after an authenticated datagram, bytes
+TAG_SIZE = 32
+#: the longest key file read, bytes
+MAX_KEY_BYTES = 4096
 
 
 @dataclass(slots=True)
@@ -77,11 +91,14 @@ class InjectCounters:
     bad_channel_count: int = 0
     non_finite: int = 0
     out_of_order: int = 0
+    unauthenticated: int = 0  # with a key: no valid HMAC tag
+    replayed: int = 0        # with a key: authenticated, but its sequence number not newer
     lost: int = 0            # samples missing in sequence gaps (not a datagram class)
 
     def classified(self) -> int:
         return (self.accepted + self.bad_size + self.bad_magic + self.bad_version
-                + self.bad_channel_count + self.non_finite + self.out_of_order)
+                + self.bad_channel_count + self.non_finite + self.out_of_order
+                + self.unauthenticated + self.replayed)
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -100,6 +117,45 @@ def encode_datagram(seq: int, t_mono_ns: int, values: tuple[float, ...] | list[f
         f"<{n}f", *values)
 
 
+def sign_datagram(datagram: bytes, key: bytes) -> bytes:
+    """``datagram`` followed by its HMAC-SHA256 tag under ``key`` (the sender's side)."""
+    return datagram + hmac.new(key, datagram, hashlib.sha256).digest()
+
+
+def load_key(path: str) -> bytes:
+    """The injection port's HMAC key: the bytes of a file of mode 0600 (no access for
+    group or others).
+
+    Raises:
+        AdcAddressError: the file is missing or unreadable, its mode lets others read
+            or write it, or it is empty or longer than :data:`MAX_KEY_BYTES`.
+    """
+    try:
+        st = os.stat(path)
+    except OSError as err:
+        raise AdcAddressError(f"inject: key file {path}: {err.strerror or err}") from None
+    mode = stat.S_IMODE(st.st_mode)
+    if mode & 0o077:
+        raise AdcAddressError(f"inject: key file {path}: mode {mode:04o}, expected 0600 "
+                              "(chmod 600; the key must not be readable by others)")
+    try:
+        with open(path, "rb") as fh:
+            key = fh.read(MAX_KEY_BYTES + 1)
+    except OSError as err:
+        raise AdcAddressError(f"inject: key file {path}: {err.strerror or err}") from None
+    if not 0 < len(key) <= MAX_KEY_BYTES:
+        raise AdcAddressError(f"inject: key file {path}: expected 1 to {MAX_KEY_BYTES} "
+                              f"bytes, got {len(key)}")
+    return key
+
+
+def _is_loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host.split("%")[0]).is_loopback
+    except ValueError:
+        return False
+
+
 def monotonic_origin_ns(clock: Clock) -> int:
     """CLOCK_MONOTONIC ns at the clock's run time 0 (reads the clock: a
     :class:`~firmware_bridge.clock.WallClock` starts now)."""
@@ -116,13 +172,18 @@ class InjectAdc(ProgramAdcSource):
         address: ``HOST:PORT`` to bind (UDP; port 0: any free port, see
             :attr:`bound_address`).
         mono_origin_ns: CLOCK_MONOTONIC ns of the controller's run time 0.
+        allow_remote: an address that is not loopback may be bound (else refused).
+        key: the HMAC key every datagram must be signed with (required for an address
+            that is not loopback); None: datagrams are not authenticated.
 
     Raises:
-        AdcAddressError: the address cannot be bound (in use, not local, malformed).
+        AdcAddressError: the address cannot be bound (in use, not local, malformed),
+            is not loopback and not allowed, or is remote without a key.
     """
 
     def __init__(self, channels: tuple[str, ...] | list[str], address: str,
-                 mono_origin_ns: int) -> None:
+                 mono_origin_ns: int, *, allow_remote: bool = False,
+                 key: bytes | None = None) -> None:
         self.channels = tuple(channels)
         self._n = len(self.channels)
         self._size = HEADER.size + 4 * self._n
@@ -136,6 +197,7 @@ class InjectAdc(ProgramAdcSource):
         #: accepted samples stamped after the reading tick's time (sent while it ran)
         self._ahead: deque[AdcSample] = deque(maxlen=MAX_PER_READ)
         self.address = address
+        self._key = key
         try:
             host, port = split_host_port(address, ephemeral=True)
             infos = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
@@ -143,6 +205,19 @@ class InjectAdc(ProgramAdcSource):
             sock = socket.socket(family, socket.SOCK_DGRAM)
         except (ValueError, OSError) as err:
             raise AdcAddressError(f"inject: cannot use address {address!r}: {err}") from err
+        if not _is_loopback(str(sockaddr[0])):
+            why = None
+            if not allow_remote:
+                why = ("not loopback: the injection port stays on the bench unless "
+                       "adc_driver.inject.allow_remote or --adc-allow-remote allows it")
+            elif key is None:
+                why = ("not loopback: a remote injection port takes only authenticated "
+                       "datagrams (adc_driver.inject.key_file or --adc-key-file)")
+            if why is not None:
+                sock.close()
+                raise AdcAddressError(f"inject: refusing to bind UDP {address}: {why}")
+        if key is not None:
+            self.origin += " (HMAC-SHA256)"
         try:
             sock.bind(sockaddr)
         except OSError as err:
@@ -187,6 +262,13 @@ class InjectAdc(ProgramAdcSource):
     def _accept(self, data: bytes) -> None:
         c = self.counters
         c.received += 1
+        key = self._key
+        if key is not None:  # first the tag: nothing of an unauthenticated datagram is read
+            data, tag = data[:-TAG_SIZE], data[-TAG_SIZE:]
+            if len(tag) < TAG_SIZE or not hmac.compare_digest(
+                    hmac.new(key, data, hashlib.sha256).digest(), tag):
+                c.unauthenticated += 1
+                return
         if len(data) < HEADER.size:
             c.bad_size += 1
             return
@@ -211,7 +293,10 @@ class InjectAdc(ProgramAdcSource):
         if last is not None:
             ahead = (seq - last) & 0xFFFFFFFF
             if ahead == 0 or ahead >= 0x80000000:
-                c.out_of_order += 1
+                if key is not None:
+                    c.replayed += 1
+                else:
+                    c.out_of_order += 1
                 return
             c.lost += ahead - 1
         self._last_seq = seq
@@ -238,9 +323,13 @@ class InjectAdc(ProgramAdcSource):
             AdcAddressError: the address cannot be bound.
         """
         v = options.vehicle
-        address = options.address or v.adc_driver.inject.address
-        return cls(v.channels, address, monotonic_origin_ns(options.clock))
+        cfg = v.adc_driver.inject
+        address = options.address or cfg.address
+        path = options.key_file or cfg.key_file
+        key = None if path is None else load_key(path)
+        return cls(v.channels, address, monotonic_origin_ns(options.clock),
+                   allow_remote=options.allow_remote or cfg.allow_remote, key=key)
 
 
-__all__ = ["HEADER", "MAGIC", "VERSION", "InjectAdc", "InjectCounters", "encode_datagram",
-           "monotonic_origin_ns"]
+__all__ = ["HEADER", "MAGIC", "TAG_SIZE", "VERSION", "InjectAdc", "InjectCounters",
+           "encode_datagram", "load_key", "monotonic_origin_ns", "sign_datagram"]

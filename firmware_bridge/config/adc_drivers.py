@@ -15,6 +15,12 @@ class InjectConfig(Strict):
     """The HIL injection port (``qolo-controller --adc inject``, docs/inject.md)."""
 
     address: str = "127.0.0.1:47110"   # HOST:PORT of the UDP socket the controller binds
+    #: bind an address that is not loopback (the port then takes only datagrams
+    #: authenticated with ``key_file``); default False: loopback only
+    allow_remote: bool = False
+    #: the HMAC-SHA256 key (a file of mode 0600, its bytes the key; a relative path is
+    #: from the program's working directory): every datagram must carry its tag
+    key_file: Annotated[str, Field(min_length=1, max_length=4096)] | None = None
 
     @field_validator("address")
     @classmethod

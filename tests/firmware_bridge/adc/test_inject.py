@@ -222,7 +222,8 @@ class TestInjectContract(AdcSourceContract):
     pytestmark = pytest.mark.wallclock   # a real socket
     CHANNELS = tuple(VEHICLE.channels)
     FIGURE_KEYS = frozenset({"received", "accepted", "bad_size", "bad_magic", "bad_version",
-                             "bad_channel_count", "non_finite", "out_of_order", "lost",
+                             "bad_channel_count", "non_finite", "out_of_order", "unauthenticated",
+                             "replayed", "lost",
                              "sample_rate_hz"})
     #: three samples 1 µs apart, one of them lost, one a duplicate
     FIGURES_AFTER: ClassVar[Mapping[str, float]] = {"received": 4, "accepted": 3, "out_of_order": 1, "lost": 1,
