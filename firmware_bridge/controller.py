@@ -31,6 +31,7 @@ import can
 
 from firmware_bridge.adc import AdcSample, AdcSource
 from firmware_bridge.can.protocol import DriveProtocol, DriveSide
+from firmware_bridge.can.status import STATUS_FRAME_ID
 from firmware_bridge.config import RiderProfile, VehicleConfig
 from firmware_bridge.errors import CanLinkError
 from firmware_bridge.faults import FaultCause, FaultKind
@@ -136,6 +137,8 @@ class Controller:
         self.on_transition = on_transition
         self._p_neutral = (vehicle.intent.p_neutral if self.joystick is None
                            else self.joystick.p_neutral)
+        # another controller's status frame on our bus is a second master (its own cause)
+        drives.watch_id(STATUS_FRAME_ID, FaultKind.CAN_SECOND_CONTROLLER)
         self._fb_left = drives.feedback(DriveSide.LEFT)
         self._fb_right = drives.feedback(DriveSide.RIGHT)
         self._alive = (_AliveView(self._fb_left), _AliveView(self._fb_right))
@@ -373,9 +376,10 @@ class Controller:
             self._go(t_ns, _READY, "released, stopped")
 
     def _foreign(self, t_ns: int) -> None:
-        """Another node sent on our command ids: latch ``CAN_FOREIGN_COMMAND`` (the latest
-        such frame's id, data and time) unless a fault is latched already, then the
-        controlled stop, as for a drive fault."""
+        """Another node sent on our command ids (``CAN_FOREIGN_COMMAND``) or another
+        controller's status frame is on the bus (``CAN_SECOND_CONTROLLER``): latch it (the
+        latest such frame's id, data and time) unless a fault is latched already, then
+        the controlled stop, as for a drive fault."""
         drives = self.drives
         self._foreign_seen = drives.counters.rx_foreign
         frame = drives.foreign_last

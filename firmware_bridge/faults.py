@@ -42,6 +42,7 @@ class FaultKind(IntEnum):
     CAN_ERROR_PASSIVE = 21
     CAN_SEND_FAILED = 22
     CAN_FOREIGN_COMMAND = 23   # a frame on one of our command ids that we did not send
+    CAN_SECOND_CONTROLLER = 24  # another controller's status frame on our bus
     # The drives
     DRIVE_HEARTBEAT_MISSING = 30
     DRIVE_FEEDBACK_MISSING = 31

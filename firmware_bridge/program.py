@@ -38,11 +38,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+import can
+
 from firmware_bridge.adc import AdcSource
 from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.bus import open_bus
+from firmware_bridge.can.peers import listen_for_peers
 from firmware_bridge.can.protocol import DriveProtocol, DriveSide
 from firmware_bridge.can.status import (
+    STATUS_FRAME_ID,
     StatusPublisher,
     fault_kind_of,
     status_event_gap_ticks,
@@ -62,6 +66,8 @@ from firmware_bridge.states import ControllerState as S
 log = logging.getLogger("qolo.controller")
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: another controller is on the bus at start-up: refused (one per bus)
+EXIT_BUS_TAKEN = 3
 #: generation-0 collections are tried this often, and only with this much slack
 GC_PERIOD_HZ = 10
 GC_MIN_SLACK_NS = 500_000
@@ -100,6 +106,14 @@ class ProgramOptions:
     #: the flight recorder: off with False; its folder (None: recorder.directory)
     record: bool = True
     record_dir: str | None = None
+
+
+def _tee(*fns: Callable[[can.Message], None]) -> Callable[[can.Message], None]:
+    """One callback calling each of ``fns``."""
+    def call(msg: can.Message) -> None:
+        for f in fns:
+            f(msg)
+    return call
 
 
 def _fields(**kw: Any) -> dict[str, Any]:
@@ -220,8 +234,19 @@ class Program:
         rec = self.recorder = self._open_recorder()
         try:
             drives = make_drive_protocol(v, bus, log=None if rec is None else rec.on_frame)
-            status = StatusPublisher(bus, status_period_ticks(v),
-                                     log=None if rec is None else rec.on_tx,
+            drives.watch_id(STATUS_FRAME_ID, FaultKind.CAN_SECOND_CONTROLLER)
+            peer = listen_for_peers(bus, drives.own_ids(), v.status.peer_listen_ns,
+                                    self.clock.now_ns)
+            if peer is not None:
+                self.end_reason = (f"another controller on the bus: {peer.cause()}")
+                log.error("start-up: another controller on the bus (id 0x%03X heard within "
+                          "%.3f s): refusing to start", peer.arbitration_id,
+                          v.status.peer_listen_ns / 1e9,
+                          extra=_fields(event="exit", code=EXIT_BUS_TAKEN,
+                                        reason=self.end_reason))
+                return EXIT_BUS_TAKEN
+            tx = drives.note_sent if rec is None else _tee(rec.on_tx, drives.note_sent)
+            status = StatusPublisher(bus, status_period_ticks(v), log=tx,
                                      event_gap_ticks=status_event_gap_ticks(v))
             now = self.clock.now_ns()
             c = self.controller = Controller(v, opts.profile, self.adc, drives, start_ns=now,
@@ -307,5 +332,5 @@ class Program:
                                adc=dict(self.adc.figures())))
 
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "Program",
+__all__ = ["EXIT_BAD_INPUT", "EXIT_BUS_TAKEN", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "Program",
            "ProgramHooks", "ProgramOptions"]

@@ -24,9 +24,7 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
-from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, ClassVar, Protocol, Self
 
@@ -42,11 +40,12 @@ from firmware_bridge.can.drive_state import (
     StartupStatus,
 )
 from firmware_bridge.can.error_frames import error_frame_state, worse_state
+from firmware_bridge.can.foreign import ECHO_MEMORY_FRAMES, EchoMemory, ForeignFrame
 from firmware_bridge.can.frame import Frame
 from firmware_bridge.can.status import check_status_config
 from firmware_bridge.config.drive import BaseDriveConfig
 from firmware_bridge.errors import CanLinkError, DriveStartupError
-from firmware_bridge.faults import FaultCause, FaultKind
+from firmware_bridge.faults import FaultKind
 
 if TYPE_CHECKING:
     from firmware_bridge.config.vehicle import VehicleConfig
@@ -55,29 +54,6 @@ if TYPE_CHECKING:
 FrameLog = Callable[[can.Message], None]
 
 _ACTIVE = can.BusState.ACTIVE
-#: how many of its latest frames per id a protocol remembers to recognise their echoes
-#: (a backend that loops a sender's frames back delivers them by the next poll)
-ECHO_MEMORY_FRAMES = 16
-
-
-@dataclass(frozen=True, slots=True)
-class ForeignFrame:
-    """A frame received on one of our host-to-drive ids that we did not send: its
-    arbitration id, its data and when it was received (ns of run time)."""
-
-    arbitration_id: int
-    data: bytes
-    t_ns: int
-
-    def cause(self) -> FaultCause:
-        """The typed cause the controller latches (``CAN_FOREIGN_COMMAND``; value: the
-        id; the detail names the id, the data and the time)."""
-        return FaultCause(FaultKind.CAN_FOREIGN_COMMAND, "bus", float(self.arbitration_id),
-                          None, "id", f"id 0x{self.arbitration_id:03X} data "
-                          f"{self.data.hex() or '-'} at t = {self.t_ns / 1e9:.6f} s, not sent "
-                          "by this controller")
-
-
 class ClockLike(Protocol):
     def now_ns(self) -> int: ...
     def sleep_until(self, deadline_ns: int) -> None: ...
@@ -146,8 +122,8 @@ class DriveProtocol(ABC):
         #: the step period of :meth:`start_blocking`, s
         self._startup_poll_s = drive.feedback_interval_s
         self._tx_ids = set()
-        #: per host-to-drive id, the data of the latest frames sent (their echoes)
-        self._sent: dict[int, deque[bytes]] = {}
+        #: the latest frames sent per id (their echoes), the cause a foreign frame is
+        self._echo = EchoMemory()
         self.foreign_last = None
 
     @classmethod
@@ -240,12 +216,8 @@ class DriveProtocol(ABC):
                     failed = (msg, err)
                 continue
             c.tx_frames += 1
-            aid = msg.arbitration_id
-            if aid in self._tx_ids:
-                q = self._sent.get(aid)
-                if q is None:
-                    q = self._sent[aid] = deque(maxlen=ECHO_MEMORY_FRAMES)
-                q.append(bytes(msg.data))
+            if msg.arbitration_id in self._tx_ids:
+                self.note_sent(msg)
             if log is not None:
                 log(msg)
         if failed is not None:
@@ -397,26 +369,31 @@ class DriveProtocol(ABC):
         aid = msg.arbitration_id
         if (aid in self._tx_ids and not msg.is_remote_frame and not msg.is_extended_id
                 and not msg.is_fd):
-            if not msg.is_rx or self._take_echo(aid, msg.data):
+            if not msg.is_rx or self._echo.take(aid, msg.data):
                 c.rx_echo += 1
             else:
                 c.rx_foreign += 1
-                self.foreign_last = ForeignFrame(aid, bytes(msg.data), now_ns)
+                self.foreign_last = self._echo.foreign(aid, msg.data, now_ns)
             return
         self._handle_frame(msg, now_ns)
 
-    def _take_echo(self, aid: int, data: bytearray) -> bool:
-        """Whether ``data`` on ``aid`` is the echo of one of our latest frames (that one,
-        and any older not echoed, are forgotten: echoes come back in order)."""
-        q = self._sent.get(aid)
-        if not q:
-            return False
-        raw = bytes(data)
-        if raw not in q:
-            return False
-        while q.popleft() != raw:
-            pass
-        return True
+    def watch_id(self, aid: int, kind: FaultKind) -> None:
+        """Also treat a frame on ``aid`` (11-bit) that this controller did not send as
+        foreign, latched as ``kind`` (the controller's own status frame id: another
+        controller's status is ``CAN_SECOND_CONTROLLER``); frames this controller sends
+        on it outside :meth:`send_batch` go through :meth:`note_sent`."""
+        self._tx_ids.add(aid)
+        self._echo.kinds[aid] = kind
+
+    def note_sent(self, msg: can.Message) -> None:
+        """A frame this controller sent on a watched id (its echo is not foreign)."""
+        if msg.arbitration_id in self._tx_ids:
+            self._echo.note(msg.arbitration_id, msg.data)
+
+    def own_ids(self) -> frozenset[int]:
+        """The ids this controller sends on (host-to-drive and watched): a frame on one
+        from another node is foreign; at start-up, another controller's."""
+        return frozenset(self._tx_ids)
 
     @abstractmethod
     def _handle_frame(self, msg: can.Message, now_ns: int) -> None:

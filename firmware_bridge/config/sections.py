@@ -259,6 +259,9 @@ class StatusConfig(Strict):
     #: the bus-load budget (fraction of can.bitrate, worst-case stuffing) that the
     #: drives' cyclic traffic plus the status frames must stay within
     bus_load_max: Annotated[float, Field(gt=0, le=1)] = 0.35
+    #: at start-up the program listens this long for another controller (its status
+    #: frames, commands to our drives) before starting the drives (ns; 0: not at all)
+    peer_listen_ns: Annotated[int, Field(ge=0, le=10_000_000_000)] = 60_000_000
 
 
 __all__ = ["CENTRE_TOLERANCE_M", "MAX_FIRST_SAMPLE_TIMEOUT_S", "AdcConfig", "CalibrationConfig", "CanConfig", "ColumnConfig",

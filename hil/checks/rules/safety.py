@@ -251,7 +251,7 @@ EXPECTED_CAUSES: dict[str, frozenset[FaultKind]] = {
     "drive_no_feedback": frozenset({K.DRIVE_FEEDBACK_MISSING}),
     "drive_error": frozenset({K.DRIVE_ERROR}),
     "can_send_failure": frozenset({K.CAN_SEND_FAILED}),
-    "rogue_sender": frozenset({K.CAN_FOREIGN_COMMAND}),
+    "rogue_sender": frozenset({K.CAN_FOREIGN_COMMAND, K.CAN_SECOND_CONTROLLER}),
     # CiA 402: an EMCY marks the drive faulted (the watchdog's drive error)
     "drive_emcy": frozenset({K.DRIVE_ERROR, K.DRIVE_EMERGENCY}),
     "drive_heartbeat_stop": frozenset({K.DRIVE_HEARTBEAT_MISSING}),
