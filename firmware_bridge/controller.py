@@ -163,6 +163,8 @@ class Controller:
         self._send_failures = 0
         #: foreign frames (``rx_foreign``) already turned into a fault
         self._foreign_seen = drives.counters.rx_foreign
+        self._stall_ns = seconds_to_ns(vehicle.motion.stall_s)
+        self._last_motion_ns: int | None = None
         self._drives_idle = False
         self._idle_calibration = False
 
@@ -273,6 +275,8 @@ class Controller:
         :attr:`first_sample_by_ns` (power-up + ``safety.first_sample_timeout_s``) the
         controller waits (:attr:`waiting_for_sample`); after it, the stream is missing
         (``SENSOR_NO_SAMPLE``)."""
+        if self.state != S.BOOT:
+            self._check_stall(t_ns)
         cause = self.health.check_sample(sample, t_ns)
         if sample is not None:
             self.sample = sample
@@ -327,6 +331,7 @@ class Controller:
 
     def _motion(self, t_ns: int) -> None:
         drives = self.drives
+        self._check_stall(t_ns)
         state = self.state
         self.cmd_frames = (0, 0)
         if state == _BOOT:
@@ -374,6 +379,17 @@ class Controller:
         if state == _DRIVING and cmd.v_mps == 0.0 and cmd.omega_radps == 0.0 and (
                 self.v_ref_mps == 0.0 and self.omega_ref_radps == 0.0):
             self._go(t_ns, _READY, "released, stopped")
+
+    def _check_stall(self, t_ns: int) -> None:
+        """Called first by every intent and motion step: when none ran for longer than
+        ``motion.stall_s`` (the process was stopped or starved; the motion loop runs
+        every motion period) latch ``CONTROLLER_STALLED`` (value: the gap, s) before this
+        step uses what it knew; the motion tick then does the controlled stop."""
+        last, self._last_motion_ns = self._last_motion_ns, max(t_ns, self._last_motion_ns or t_ns)
+        gap = t_ns - last if last is not None else 0
+        if gap > self._stall_ns and not self.latch.latched:
+            self.trip(FaultCause(FaultKind.CONTROLLER_STALLED, "motion", gap / 1e9,
+                                 self._stall_ns / 1e9, "s", "no step ran"), t_ns)
 
     def _foreign(self, t_ns: int) -> None:
         """Another node sent on our command ids (``CAN_FOREIGN_COMMAND``) or another

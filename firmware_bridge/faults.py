@@ -54,10 +54,13 @@ class FaultKind(IntEnum):
     ESTOP_REQUESTED = 40
     STOP_REQUESTED = 41        # a controlled stop asked for from outside (SIGTERM/SIGINT to
                                # qolo-controller, an interrupted bench)
+    # The controller itself
+    CONTROLLER_STALLED = 50    # the motion loop did not run for longer than motion.stall_s
+                               # (the process was stopped or starved): its state is stale
 
     @property
     def family(self) -> str:
-        """``sensor``, ``can``, ``drive``, ``estop`` or ``none``."""
+        """``sensor``, ``can``, ``drive``, ``estop``, ``controller`` or ``none``."""
         v = int(self)
         if v == 0:
             return "none"
@@ -67,7 +70,9 @@ class FaultKind(IntEnum):
             return "can"
         if v < 40:
             return "drive"
-        return "estop"
+        if v < 50:
+            return "estop"
+        return "controller"
 
 
 @dataclass(frozen=True, slots=True)

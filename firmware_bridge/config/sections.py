@@ -135,6 +135,9 @@ class MotionConfig(Strict):
     rate_hz: RateHz
     # WallClock busy-wait margin before a deadline (at most 1 s)
     wall_spin_ns: Annotated[int, Field(ge=0, le=1_000_000_000)]
+    #: a motion tick that comes longer than this after the previous one (the process was
+    #: stopped or starved) latches CONTROLLER_STALLED: what it knew is stale, s
+    stall_s: Timeout = 0.05
 
 
 class LimitsConfig(Strict):

@@ -95,6 +95,8 @@ def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
     for f in scn.faults:
         if isinstance(f, sf.SENSOR_FAULTS):
             continue
+        if isinstance(f, sf.DutFreeze):
+            continue  # the controller's own process: process mode only (refused here)
         if isinstance(f, sf.RogueSender):
             acts.append(TimedAction(_ns(f.t_s), f"rogue sender: {len(f.frames)} frame(s) at "
                                     f"{f.rate_hz:g} Hz on id(s) "
@@ -126,6 +128,10 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
         KeyboardInterrupt: after the outputs recorded so far are written.
     """
     res = scn.resolved
+    for i, f in enumerate(scn.faults):
+        if isinstance(f, sf.DutFreeze):
+            raise ConfigError(str(res.file), f"faults[{i}].kind", "dut_freeze only with hil "
+                              "run --dut process (stops the controller's own process)")
     if scn.dut_kill_s is not None:
         raise ConfigError(str(res.file), "dut_kill_s", "only with hil run --dut process "
                           "(kills the controller's own process)")

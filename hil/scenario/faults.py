@@ -171,9 +171,25 @@ SensorFault = SensorStuck | SensorNan | SensorOutOfRange | SensorStale
 SENSOR_FAULTS = (SensorStuck, SensorNan, SensorOutOfRange, SensorStale)
 DriveFault = (DriveSilent | DriveErrorFault | DriveNoFeedback | FrameLoss | FrameCorrupt
               | DriveEmcy | DriveHeartbeatStop | DriveStaysDisabled | DriveSdoAbort)
+class DutFreeze(Strict):
+    """``hil run --dut process`` only: the controller's process is stopped (SIGSTOP) at
+    ``t_s`` and resumed (SIGCONT) at ``until_s``; the drives must stop by their own
+    command watchdog, and the controller latch ``controller_stalled`` on resume."""
+
+    kind: Literal["dut_freeze"]
+    t_s: NonNegFloat
+    until_s: NonNegFloat
+
+    @pydantic.model_validator(mode="after")
+    def _order(self) -> DutFreeze:
+        if not self.until_s > self.t_s:
+            raise ValueError("until_s must be after t_s (the time the process resumes)")
+        return self
+
+
 #: faults on the bus or the controller's side of it, not of a simulated drive
-LINK_FAULTS = (CanSendFailure, RogueSender)
-Fault = Annotated[SensorFault | DriveFault | CanSendFailure | RogueSender,
+LINK_FAULTS = (CanSendFailure, RogueSender, DutFreeze)
+Fault = Annotated[SensorFault | DriveFault | CanSendFailure | RogueSender | DutFreeze,
                   Field(discriminator="kind")]
 FAULT_KINDS: tuple[str, ...] = (
     "sensor_stuck", "sensor_nan", "sensor_out_of_range", "sensor_stale", "drive_silent",
@@ -217,6 +233,7 @@ __all__ = [
     "DriveSdoAbort",
     "DriveSilent",
     "DriveStaysDisabled",
+    "DutFreeze",
     "Fault",
     "FrameCorrupt",
     "FrameLoss",

@@ -30,6 +30,7 @@ from hil.dut.faults import sim_faults
 from hil.dut.process.setup import NS_PER_S, STOP_WITHIN_S
 from hil.dut.process.table import observed_signals
 from hil.record.signals import Signals
+from hil.scenario import faults as sf
 from hil.scenario import schema as sc
 from hil.sim.base import SimPairABC
 from hil.sim.faults import FaultStep
@@ -119,6 +120,11 @@ class ProcessRun:
         self.killed_t_s: float | None = None      # when the bench sent SIGKILL
         self.died_t_s: float | None = None        # when the bench saw the process gone
         self.drives_idle_t_s: float | None = None  # both simulated drives IDLE after the kill
+        #: a dut_freeze: (SIGSTOP at, SIGCONT at) s of run time, from the scenario
+        self.freeze: tuple[float, float] | None = next(
+            ((f.t_s, f.until_s) for f in scn.faults if isinstance(f, sf.DutFreeze)), None)
+        self.frozen_t_s: float | None = None       # when the bench sent SIGSTOP
+        self.resumed_t_s: float | None = None      # when the bench sent SIGCONT
         self.sent_t_s: list[float] = []
         self.sent_idx: list[int] = []
         self.observer_drops: int | None = None
@@ -133,6 +139,21 @@ class ProcessRun:
         vals = self.stim.values[i]
         self.tx.sendto(encode_datagram(self.seq, t_mono_ns, vals.tolist()), self.addr)
         self.seq = (self.seq + 1) & 0xFFFFFFFF
+
+    def _freeze_step(self, rel_ns: int) -> None:
+        """A dut_freeze: SIGSTOP the program at its start, SIGCONT it at its end."""
+        if self.freeze is None or self.proc is None:
+            return
+        t_stop, t_cont = self.freeze
+        if self.frozen_t_s is None and rel_ns >= t_stop * NS_PER_S:
+            self.proc.send_signal(signal.SIGSTOP)
+            self.frozen_t_s = rel_ns / NS_PER_S
+            self.events.append((self.frozen_t_s, "controller frozen (SIGSTOP)"))
+        elif (self.frozen_t_s is not None and self.resumed_t_s is None
+                and rel_ns >= t_cont * NS_PER_S):
+            self.proc.send_signal(signal.SIGCONT)
+            self.resumed_t_s = rel_ns / NS_PER_S
+            self.events.append((self.resumed_t_s, "controller resumed (SIGCONT)"))
 
     def _drain(self) -> None:
         msg = self.spy.recv(0.0)
@@ -205,7 +226,9 @@ class ProcessRun:
                         self.proc.send_signal(signal.SIGKILL)
                         self.killed_t_s = rel / NS_PER_S
                         self.events.append((self.killed_t_s, "controller killed (SIGKILL)"))
-                    if (self.killed_t_s is not None and self.drives_idle_t_s is None
+                    self._freeze_step(rel)
+                    if ((self.killed_t_s is not None or self.frozen_t_s is not None)
+                            and self.drives_idle_t_s is None
                             and self.sims is not None
                             and not any(d.running for d in self.sims.drives)):
                         self.drives_idle_t_s = rel / NS_PER_S
@@ -276,6 +299,10 @@ class ProcessRun:
                 "killed_t_s": None if self.killed_t_s is None else round(self.killed_t_s, 4),
                 "drives_idle_t_s": (None if self.drives_idle_t_s is None
                                     else round(self.drives_idle_t_s, 4)),
+                **({} if self.freeze is None else {
+                    "frozen_t_s": None if self.frozen_t_s is None else round(self.frozen_t_s, 4),
+                    "resumed_t_s": (None if self.resumed_t_s is None
+                                    else round(self.resumed_t_s, 4))}),
                 "start_s": None if self.start_s is None else round(self.start_s, 4),
                 "samples_sent": len(self.sent_idx), "frames_observed": len(self.frames),
                 # frames the kernel dropped before the bench read them (None: not known)

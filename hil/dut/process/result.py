@@ -27,6 +27,7 @@ from hil.checks.expectations import evaluate
 from hil.checks.latency import check_sample_to_command, intent_changes
 from hil.checks.metrics import metrics_from_columns
 from hil.checks.observed_cycle import observed_cycle_check
+from hil.dut.process.freeze import freeze_check
 from hil.dut.process.observation import ProcessRun
 from hil.dut.process.setup import (
     DUT_RT_PRIORITY,
@@ -154,6 +155,11 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     checks += evaluate(scn.expect, obs.signals)
     if scn.dut_kill_s is not None:
         checks.append(_drive_watchdog_check(obs.run, obs.vehicle))
+    if obs.run.freeze is not None:
+        r = obs.run
+        checks.append(freeze_check(r.frozen_t_s, r.resumed_t_s, r.drives_idle_t_s,
+                                   obs.frames, obs.t0_real, obs.signals.events, obs.vehicle,
+                                   r.params))
     return checks
 
 
