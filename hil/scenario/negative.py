@@ -33,7 +33,7 @@ ALWAYS_ON_CHECKS: tuple[str, ...] = (
     "speed.v_max", "speed.v_back_max", "speed.omega_max", "speed.wheel_max",
     "accel.v", "accel.omega", "gate.v_ref", "gate.reverse_stop", "gate.standstill",
     "interlock.start",
-    "stop.release", "stop.fault", "cycle.frames", "cycle.jitter", "watchdog.reaction",
+    "stop.release", "stop.fault", "stop.distance", "cycle.frames", "cycle.jitter", "watchdog.reaction",
     "watchdog.cause", "golden",
 )
 #: the course checks of a scenario on a named course (hil.sim.course)
