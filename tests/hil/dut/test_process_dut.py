@@ -37,7 +37,7 @@ def _hil(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
 
 @pytest.fixture(scope="module")
 def process_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, Path, dict]:
-    """All six scenarios of scenarios/process/ run once for the module (the slow part):
+    """All seven scenarios of scenarios/process/ run once for the module (the slow part):
     (exit code, stderr, out folder, report.json)."""
     why = udp_multicast_unusable(unique_udp_group(0x13))
     if why is not None:
@@ -70,7 +70,8 @@ def test_process_scenarios_meet_their_expectations(
                       for n, f in failed.items())
     assert code == 0 or (code == 1 and timing_only), (failed, stderr[-2000:])
     assert set(results) == {"forward", "backward_one_thumb", "lean_at_power_up",
-                            "sensor_out_of_range", "drive_error", "sigkill_driving"}
+                            "sensor_out_of_range", "drive_error", "sigkill_driving",
+                            "freeze_driving"}
     assert report["meta"]["dut"] == "process"
     for name, s in results.items():
         folder = out / name
