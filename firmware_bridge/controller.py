@@ -31,6 +31,7 @@ import can
 
 from firmware_bridge.adc import AdcSample, AdcSource
 from firmware_bridge.can.protocol import DriveProtocol, DriveSide
+from firmware_bridge.can.status import STATUS_FRAME_ID
 from firmware_bridge.config import RiderProfile, VehicleConfig
 from firmware_bridge.errors import CanLinkError
 from firmware_bridge.faults import FaultCause, FaultKind
@@ -136,6 +137,8 @@ class Controller:
         self.on_transition = on_transition
         self._p_neutral = (vehicle.intent.p_neutral if self.joystick is None
                            else self.joystick.p_neutral)
+        # another controller's status frame on our bus is a second master (its own cause)
+        drives.watch_id(STATUS_FRAME_ID, FaultKind.CAN_SECOND_CONTROLLER)
         self._fb_left = drives.feedback(DriveSide.LEFT)
         self._fb_right = drives.feedback(DriveSide.RIGHT)
         self._alive = (_AliveView(self._fb_left), _AliveView(self._fb_right))
@@ -158,6 +161,10 @@ class Controller:
         #: no sample yet, within the first-sample wait (:meth:`intent_step`)
         self.waiting_for_sample = False
         self._send_failures = 0
+        #: foreign frames (``rx_foreign``) already turned into a fault
+        self._foreign_seen = drives.counters.rx_foreign
+        self._stall_ns = seconds_to_ns(vehicle.motion.stall_s)
+        self._last_motion_ns: int | None = None
         self._drives_idle = False
         self._idle_calibration = False
 
@@ -268,6 +275,8 @@ class Controller:
         :attr:`first_sample_by_ns` (power-up + ``safety.first_sample_timeout_s``) the
         controller waits (:attr:`waiting_for_sample`); after it, the stream is missing
         (``SENSOR_NO_SAMPLE``)."""
+        if self.state != S.BOOT:
+            self._check_stall(t_ns)
         cause = self.health.check_sample(sample, t_ns)
         if sample is not None:
             self.sample = sample
@@ -322,12 +331,16 @@ class Controller:
 
     def _motion(self, t_ns: int) -> None:
         drives = self.drives
+        self._check_stall(t_ns)
         state = self.state
         self.cmd_frames = (0, 0)
         if state == _BOOT:
             self._boot_step(t_ns)
             return
         drives.poll(t_ns)
+        if drives.counters.rx_foreign != self._foreign_seen:
+            self._foreign(t_ns)
+            return
         if state in _STOPPING_STATES:
             self._stop_step(t_ns)
             return
@@ -366,6 +379,29 @@ class Controller:
         if state == _DRIVING and cmd.v_mps == 0.0 and cmd.omega_radps == 0.0 and (
                 self.v_ref_mps == 0.0 and self.omega_ref_radps == 0.0):
             self._go(t_ns, _READY, "released, stopped")
+
+    def _check_stall(self, t_ns: int) -> None:
+        """Called first by every intent and motion step: when none ran for longer than
+        ``motion.stall_s`` (the process was stopped or starved; the motion loop runs
+        every motion period) latch ``CONTROLLER_STALLED`` (value: the gap, s) before this
+        step uses what it knew; the motion tick then does the controlled stop."""
+        last, self._last_motion_ns = self._last_motion_ns, max(t_ns, self._last_motion_ns or t_ns)
+        gap = t_ns - last if last is not None else 0
+        if gap > self._stall_ns and not self.latch.latched:
+            self.trip(FaultCause(FaultKind.CONTROLLER_STALLED, "motion", gap / 1e9,
+                                 self._stall_ns / 1e9, "s", "no step ran"), t_ns)
+
+    def _foreign(self, t_ns: int) -> None:
+        """Another node sent on our command ids (``CAN_FOREIGN_COMMAND``) or another
+        controller's status frame is on the bus (``CAN_SECOND_CONTROLLER``): latch it (the
+        latest such frame's id, data and time) unless a fault is latched already, then
+        the controlled stop, as for a drive fault."""
+        drives = self.drives
+        self._foreign_seen = drives.counters.rx_foreign
+        frame = drives.foreign_last
+        if frame is not None and not self.latch.latched:
+            self.trip(frame.cause(), t_ns)
+        self._stop_step(t_ns)
 
     def _bus_flags(self) -> dict[str, bool]:
         """python-can reports bus-off as ``BusState.ERROR``, error-passive as ``PASSIVE``."""

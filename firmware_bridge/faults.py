@@ -41,6 +41,8 @@ class FaultKind(IntEnum):
     CAN_BUS_OFF = 20
     CAN_ERROR_PASSIVE = 21
     CAN_SEND_FAILED = 22
+    CAN_FOREIGN_COMMAND = 23   # a frame on one of our command ids that we did not send
+    CAN_SECOND_CONTROLLER = 24  # another controller's status frame on our bus
     # The drives
     DRIVE_HEARTBEAT_MISSING = 30
     DRIVE_FEEDBACK_MISSING = 31
@@ -55,10 +57,13 @@ class FaultKind(IntEnum):
     ESTOP_REQUESTED = 40
     STOP_REQUESTED = 41        # a controlled stop asked for from outside (SIGTERM/SIGINT to
                                # qolo-controller, an interrupted bench)
+    # The controller itself
+    CONTROLLER_STALLED = 50    # the motion loop did not run for longer than motion.stall_s
+                               # (the process was stopped or starved): its state is stale
 
     @property
     def family(self) -> str:
-        """``sensor``, ``can``, ``drive``, ``estop`` or ``none``."""
+        """``sensor``, ``can``, ``drive``, ``estop``, ``controller`` or ``none``."""
         v = int(self)
         if v == 0:
             return "none"
@@ -68,7 +73,9 @@ class FaultKind(IntEnum):
             return "can"
         if v < 40:
             return "drive"
-        return "estop"
+        if v < 50:
+            return "estop"
+        return "controller"
 
 
 @dataclass(frozen=True, slots=True)

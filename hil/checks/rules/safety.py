@@ -251,6 +251,7 @@ EXPECTED_CAUSES: dict[str, frozenset[FaultKind]] = {
     "drive_no_feedback": frozenset({K.DRIVE_FEEDBACK_MISSING}),
     "drive_error": frozenset({K.DRIVE_ERROR}),
     "can_send_failure": frozenset({K.CAN_SEND_FAILED}),
+    "rogue_sender": frozenset({K.CAN_FOREIGN_COMMAND, K.CAN_SECOND_CONTROLLER}),
     # CiA 402: an EMCY marks the drive faulted (the watchdog's drive error)
     "drive_emcy": frozenset({K.DRIVE_ERROR, K.DRIVE_EMERGENCY}),
     "drive_heartbeat_stop": frozenset({K.DRIVE_HEARTBEAT_MISSING}),
@@ -258,7 +259,9 @@ EXPECTED_CAUSES: dict[str, frozenset[FaultKind]] = {
     "drive_sdo_abort": frozenset({K.DRIVE_SDO_ABORT}),
     "drive_wrong_mode": frozenset({K.DRIVE_MODE_MISMATCH}),
     "drive_rpdo_timeout": frozenset({K.DRIVE_EMERGENCY, K.DRIVE_ERROR}),
-    "drive_nmt_reset": frozenset({K.DRIVE_NOT_RUNNING}),
+    # a third node's NMT command is a foreign frame on the master's own NMT id (caught
+    # on arrival); the drive's boot-up then says it is not running
+    "drive_nmt_reset": frozenset({K.CAN_FOREIGN_COMMAND, K.DRIVE_NOT_RUNNING}),
 }
 
 

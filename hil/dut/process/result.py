@@ -27,6 +27,7 @@ from hil.checks.expectations import evaluate
 from hil.checks.latency import check_sample_to_command, intent_changes
 from hil.checks.metrics import metrics_from_columns
 from hil.checks.observed_cycle import observed_cycle_check
+from hil.dut.process.freeze import freeze_check
 from hil.dut.process.observation import ProcessRun
 from hil.dut.process.setup import (
     DUT_RT_PRIORITY,
@@ -148,7 +149,8 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     seen = obs.run.params.observation
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
               for f in scn.faults]
-    ctx = CheckContext.from_vehicle(judge, faults, time_tolerance_s=seen.delivery_tolerance_s)
+    ctx = CheckContext.from_vehicle(judge, faults, time_tolerance_s=seen.delivery_tolerance_s,
+                                    stopping=obs.run.params.stopping)
     # first: when the program never came up, this says why (nothing else can be judged)
     checks = [_started_check(obs.run), *run_checks(obs.signals, ctx)]
     # the period as the bus shows it (the program's loop statistics are not on the bus)
@@ -158,6 +160,11 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     checks += evaluate(scn.expect, obs.signals)
     if scn.dut_kill_s is not None:
         checks.append(_drive_watchdog_check(obs.run, obs.vehicle))
+    if obs.run.freeze is not None:
+        r = obs.run
+        checks.append(freeze_check(r.frozen_t_s, r.resumed_t_s, r.drives_idle_t_s,
+                                   obs.frames, obs.t0_real, obs.signals.events, obs.vehicle,
+                                   r.params))
     return checks
 
 

@@ -2,9 +2,10 @@ description: >-
   CiA 402: NMT reset by a third node. Driving forward, another node on the bus
   sends the left drive NMT reset node (81h). The drive restarts as CiA 301 says:
   power stage off, every object back to its default, the boot-up message (701h,
-  00h), Pre-operational, no PDO. The boot-up tells the controller at once that
-  the drive is no longer running (drive_not_running); it latches the fault and
-  stops.
+  00h), Pre-operational, no PDO. The controller sees the NMT frame on its own
+  NMT id, not sent by it, and latches can_foreign_command on arrival (the
+  boot-up would also tell it the drive is no longer running: drive_not_running);
+  it stops.
 vehicle: qolo_cia402
 duration_s: 6
 seed: 51
