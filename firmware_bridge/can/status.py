@@ -129,9 +129,10 @@ def decode_status(data: bytes | bytearray) -> ControllerStatus:
 
 
 def build_status_frame(st: ControllerStatus, t_ns: int) -> Frame:
-    """The status frame (timestamp = run time ``t_ns / 1e9`` s); no I/O."""
+    """The status frame (timestamp = run time ``t_ns / 1e9`` s), marked as sent
+    (``is_rx`` False: a log or a recorder tapping it files it as transmitted); no I/O."""
     return Frame(arbitration_id=STATUS_FRAME_ID, is_extended_id=False, data=encode_status(st),
-                 timestamp=t_ns / 1e9)
+                 timestamp=t_ns / 1e9, is_rx=False)
 
 
 # -- fault causes as codes -------------------------------------------------------------

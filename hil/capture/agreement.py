@@ -32,6 +32,9 @@ NOT_FROM_A_CAPTURE: dict[str, str] = {
               "bus does not carry",
     "dut": "the program's start, kill and exit are what the bench saw of its process, not "
            "frames on the bus",
+    "stop.distance": "the stopping distance is the plant's travel in the run; a capture "
+                     "rebuilds motion from the drives' reported velocities, which a silent "
+                     "or faulted drive stops reporting",
     "bench": "the bench's own records (drive start-up, the stop's confirmation, the loop's "
              "statistics, the link counters) are not frames on the bus",
 }
@@ -42,6 +45,9 @@ FAULTS_OFF_THE_BUS: dict[str, str] = {
     "can_send_failure": "the injected send failure keeps the controller's frames (commands "
                         "and status) off the bus while it lasts: the run judges ticks the "
                         "capture never saw",
+    "rogue_sender": "the rogue's frames on the drives' command ids (or the controller's "
+                    "status id) are on the bus too: a capture cannot tell them from the "
+                    "controller's own",
 }
 
 
@@ -85,7 +91,8 @@ def _why_not(name: str) -> str | None:
 def compare_verdicts(name: str, run: Iterable[CheckResult],
                      capture: Iterable[CheckResult]) -> Agreement:
     """Check by check: the run's verdicts against the capture's (both ``pass``/``fail``:
-    they must be equal; the capture's ``not_run`` or a check it lacks: why)."""
+    they must be equal; the capture's ``not_run``, a check it lacks, or one a capture
+    cannot judge (:data:`NOT_FROM_A_CAPTURE`, whatever check-log made of it): why)."""
     got = {c.name: c for c in capture}
     agree: list[str] = []
     disagree: list[tuple[str, str, str]] = []
@@ -96,7 +103,7 @@ def compare_verdicts(name: str, run: Iterable[CheckResult],
             not_judged.append(c.name)
             continue
         other = got.get(c.name)
-        if other is None or other.verdict == "not_run":
+        if other is None or other.verdict == "not_run" or c.name in NOT_FROM_A_CAPTURE:
             why = _why_not(c.name)
             if why is None:
                 why = (other.detail if other is not None

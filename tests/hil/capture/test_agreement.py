@@ -55,7 +55,7 @@ def test_a_runs_own_capture_agrees(run: tuple[list[CheckResult], Path]) -> None:
     a = check_own_capture(load_scenario(SCENARIO), checks, log)
     assert a.ok, a.summary()
     assert len(a.agree) >= 15 and "watchdog.reaction" in a.agree   # the faults are known
-    assert set(a.cannot_judge) == {"golden", "gate.v_ref"}
+    assert set(a.cannot_judge) == {"golden", "gate.v_ref", "stop.distance"}
 
 
 def _rewrite(src: Path, dst: Path, edit: object) -> Path:
