@@ -191,8 +191,11 @@ class Rig:
                                           log=frame_log)
         #: the controller's status frames, as the program sends them (the same bus, so an
         #: injected send failure hits them too; the same log, so a capture has them)
+        #: and the link notes each as its own, so a bus that hands it back (udp_multicast)
+        #: does not show it as another controller's
         self.status = StatusPublisher(self.link_bus,  # type: ignore[arg-type]
-                                      status_period_ticks(vehicle), log=frame_log,
+                                      status_period_ticks(vehicle),
+                                      log=_tee(frame_log, self.drives.note_sent),
                                       event_gap_ticks=status_event_gap_ticks(vehicle))
         self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk, keep=keep_signals)
         if self.frame_stats is not None:  # with every chunk of rows, the frames go to disk

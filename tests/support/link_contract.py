@@ -177,7 +177,10 @@ class LinkContract:
         bus = open_bus(can_cfg, receive_own_messages=True)
         try:
             drives = make_drive_protocol(self.VEHICLE, bus, log=logged.append)
-            status = StatusPublisher(bus, 1, log=logged.append)
+            def sent_status(msg: can.Message) -> None:   # as the program wires it
+                logged.append(msg)
+                drives.note_sent(msg)
+            status = StatusPublisher(bus, 1, log=sent_status)
             c = Controller(self.VEHICLE, PROFILE, rider_adc(self.VEHICLE, (1.0, 2.0), 0.0, 1.0),
                            drives)
             drives.command(1.0, -1.0, 0)
