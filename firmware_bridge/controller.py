@@ -275,8 +275,7 @@ class Controller:
         :attr:`first_sample_by_ns` (power-up + ``safety.first_sample_timeout_s``) the
         controller waits (:attr:`waiting_for_sample`); after it, the stream is missing
         (``SENSOR_NO_SAMPLE``)."""
-        if self.state != S.BOOT:
-            self._check_stall(t_ns)
+        self._check_stall(t_ns, judge=self.state != S.BOOT)
         cause = self.health.check_sample(sample, t_ns)
         if sample is not None:
             self.sample = sample
@@ -331,8 +330,8 @@ class Controller:
 
     def _motion(self, t_ns: int) -> None:
         drives = self.drives
-        self._check_stall(t_ns)
         state = self.state
+        self._check_stall(t_ns, judge=state != _BOOT)
         self.cmd_frames = (0, 0)
         if state == _BOOT:
             self._boot_step(t_ns)
@@ -380,14 +379,16 @@ class Controller:
                 self.v_ref_mps == 0.0 and self.omega_ref_radps == 0.0):
             self._go(t_ns, _READY, "released, stopped")
 
-    def _check_stall(self, t_ns: int) -> None:
+    def _check_stall(self, t_ns: int, *, judge: bool = True) -> None:
         """Called first by every intent and motion step: when none ran for longer than
         ``motion.stall_s`` (the process was stopped or starved; the motion loop runs
         every motion period) latch ``CONTROLLER_STALLED`` (value: the gap, s) before this
-        step uses what it knew; the motion tick then does the controlled stop."""
+        step uses what it knew; the motion tick then does the controlled stop. In BOOT
+        (``judge`` False) the step's time is noted but a gap is not judged: while the
+        drives start the command is zero and a slow start-up is the drives' check."""
         last, self._last_motion_ns = self._last_motion_ns, max(t_ns, self._last_motion_ns or t_ns)
         gap = t_ns - last if last is not None else 0
-        if gap > self._stall_ns and not self.latch.latched:
+        if judge and gap > self._stall_ns and not self.latch.latched:
             self.trip(FaultCause(FaultKind.CONTROLLER_STALLED, "motion", gap / 1e9,
                                  self._stall_ns / 1e9, "s", "no step ran"), t_ns)
 

@@ -33,6 +33,7 @@ intent:
 motion:
   rate_hz: 50                 # emulation (qolo: 500): ~140 frames/s on the bus in all
   wall_spin_ns: 0             # emulation (qolo: 200 us): no busy-wait; 2 vCPUs for 3 processes
+  stall_s: 1.0                # emulation (qolo: 0.05): the guest stalls ~0.5 s on a busy host
 limits:
   v_max_mps: 1.5
   v_back_max_mps: 0.7

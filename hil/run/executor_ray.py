@@ -38,6 +38,7 @@ import ray
 
 import firmware_bridge
 from firmware_bridge.errors import ConfigError, QoloError
+from firmware_bridge.rt import StopRequest
 from hil.checks.golden import golden_path
 from hil.outputs.report import ScenarioResult
 from hil.run.executors import ExecOutcome, Executor, ExecutorInfo, Progress, Task
@@ -180,25 +181,18 @@ class RayExecutor(Executor):
 
     def run(self, tasks: Sequence[Task], opts: RunOptions,
             progress: Progress | None = None) -> ExecOutcome:
-        local = self.address is None
         store: dict[str, Any] = {}
         pending: dict[Any, Task] = {}
         outcome = ExecOutcome()
         by_index: dict[int, ScenarioResult] = {}
-        try:
-            for t in tasks:
-                rel, refs = _bundle(t.path, store)
-                ref = _run_remote.remote(rel, refs, opts, str(t.out_dir) if local else None)
-                pending[ref] = t
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1, timeout=_WAIT_S)
-                for ref in ready:
-                    t = pending.pop(ref)
-                    by_index[t.index] = self._take(ref, t)
-                    if progress:
-                        progress(len(by_index), len(tasks), by_index[t.index])
+        stop = StopRequest()   # a flag polled between waits: Ray's waits may swallow an
+        try:                   # exception a handler raises inside them (a lost Ctrl-C)
+            with stop.installed():
+                self._submit_and_collect(tasks, opts, progress, store, pending, by_index,
+                                         stop)
         except KeyboardInterrupt:
             outcome.interrupted = True
+            outcome.signame = stop.name or "SIGINT"
             for ref in pending:
                 ray.cancel(ref)
             for ref, t in pending.items():  # those that finished (not cancelled) meanwhile
@@ -213,6 +207,27 @@ class RayExecutor(Executor):
         if not outcome.interrupted and len(outcome.results) < len(tasks):
             outcome.interrupted = True
         return outcome
+
+    def _submit_and_collect(self, tasks: Sequence[Task], opts: RunOptions,
+                            progress: Progress | None, store: dict[str, Any],
+                            pending: dict[Any, Task], by_index: dict[int, ScenarioResult],
+                            stop: StopRequest) -> None:
+        """Submit every task, then take results as they come; a stop request (the flag
+        ``stop``, checked every :data:`_WAIT_S`) raises KeyboardInterrupt."""
+        local = self.address is None
+        for t in tasks:
+            rel, refs = _bundle(t.path, store)
+            ref = _run_remote.remote(rel, refs, opts, str(t.out_dir) if local else None)
+            pending[ref] = t
+        while pending:
+            if stop.requested:
+                raise KeyboardInterrupt(stop.name)
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=_WAIT_S)
+            for ref in ready:
+                t = pending.pop(ref)
+                by_index[t.index] = self._take(ref, t)
+                if progress:
+                    progress(len(by_index), len(tasks), by_index[t.index])
 
     @staticmethod
     def _take(ref: Any, task: Task, failed_as_error: bool = True) -> ScenarioResult:

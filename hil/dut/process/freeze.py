@@ -7,8 +7,14 @@ SIGKILL), and the wheels (the plant: the drives' encoder frames on the bus, as t
 observed table has no rows while the program sends nothing) must stand still
 within the coasting bound of :func:`hil.checks.stopping.coasting_bounds` (the drives
 hold the last command for their watchdog, then coast). On resume the program has lost
-time: its status frames must show ``controller_stalled`` latched within two motion
-ticks and one status period (plus the delivery tolerance) of the SIGCONT.
+time: its status frames must show a fault latched within two motion ticks and one
+status period (plus the delivery tolerance) of the SIGCONT, rather than the program
+carrying on. The cause is ``controller_stalled`` (its first step sees the gap), or one
+of the drive causes of :data:`STOPPED_DRIVE_CAUSES` when the SIGSTOP fell inside a
+step: that step resumes past its stall check with the frames that came in during the
+freeze (the drives' own stop) and latches what they say first. Which of the two is a
+matter of where the signal landed, not of the program; the stall detection itself is
+pinned by the controller's own tests.
 The check's value is the time from the freeze to standstill (s), its bound the
 coasting bound.
 """
@@ -29,6 +35,11 @@ from hil.record.results import CheckResult
 from hil.record.signals import Event
 
 NAME = "dut.freeze"
+#: what a step the SIGSTOP interrupted latches on resume: the drives stopped meanwhile
+STOPPED_DRIVE_CAUSES = frozenset({FaultKind.DRIVE_ERROR, FaultKind.DRIVE_NOT_RUNNING,
+                                  FaultKind.DRIVE_HEARTBEAT_MISSING,
+                                  FaultKind.DRIVE_FEEDBACK_MISSING})
+RESUME_CAUSES = STOPPED_DRIVE_CAUSES | {FaultKind.CONTROLLER_STALLED}
 
 
 def standstill_after(frames: Sequence[can.Message], t0_real: float, t0_s: float,
@@ -99,20 +110,23 @@ def freeze_check(frozen_t_s: float | None, resumed_t_s: float | None,
     latch_bound = 2 * tick + vehicle.status.period_ns / 1e9 + tol
     latched = [e for e in events if e.fault is not None and e.t_s >= resumed_t_s - tol]
     first = latched[0] if latched else None
-    if (first is None or first.fault is None or first.fault.kind is not
-            FaultKind.CONTROLLER_STALLED or first.t_s - resumed_t_s > latch_bound):
+    if (first is None or first.fault is None or first.fault.kind not in RESUME_CAUSES
+            or first.t_s - resumed_t_s > latch_bound):
         got = ("no fault" if first is None or first.fault is None else
                f"{first.fault.kind.name.lower()} {first.t_s - resumed_t_s:.4f} s after it")
         return CheckResult(NAME, "fail", f"resumed at t = {resumed_t_s:.4f} s: {got} "
-                           f"(expected controller_stalled within {latch_bound:.4f} s)",
-                           resumed_t_s, None, latch_bound)
+                           f"(expected controller_stalled, or a stopped drive's cause, "
+                           f"within {latch_bound:.4f} s)", resumed_t_s, None, latch_bound)
+    cause = first.fault.kind.name.lower()
+    if first.fault.kind is not FaultKind.CONTROLLER_STALLED:
+        cause += " (the freeze fell inside a step)"
     return CheckResult(
         NAME, "pass", f"frozen at t = {frozen_t_s:.4f} s from {v0:.3f} m/s: drives IDLE "
         f"{drives_idle_t_s - frozen_t_s:.4f} s later (<= {idle_bound:.4f} s), standstill "
         f"after {stop[1]:.4f} s (<= {bound_s:.4f} s), {stop[2]:.4f} m (<= {bound_m:.4f} m); "
-        f"resumed at t = {resumed_t_s:.4f} s: controller_stalled latched "
+        f"resumed at t = {resumed_t_s:.4f} s: {cause} latched "
         f"{max(0.0, first.t_s - resumed_t_s):.4f} s later", frozen_t_s, stop[1],
         bound_s if math.isfinite(bound_s) else None)
 
 
-__all__ = ["NAME", "freeze_check", "standstill_after"]
+__all__ = ["NAME", "RESUME_CAUSES", "STOPPED_DRIVE_CAUSES", "freeze_check", "standstill_after"]

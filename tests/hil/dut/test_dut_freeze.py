@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from hil.cli.main import main
+from hil.dut.process.freeze import RESUME_CAUSES
 
 REPO = Path(__file__).resolve().parents[3]
 SCN = REPO / "scenarios" / "process" / "freeze_driving.yaml"
@@ -25,13 +26,17 @@ def test_a_frozen_controller_is_stopped_by_the_drives_and_latches_on_resume(
     checks = {c["name"]: c for c in rep["checks"]}
     frz = checks["dut.freeze"]
     assert frz["verdict"] == "pass", frz
-    assert "controller_stalled latched" in frz["detail"]
+    # the first step after the SIGCONT sees the gap; a SIGSTOP that fell inside a step
+    # resumes that step past its stall check, and it latches the stopped drives' cause
+    first = rep["faults"][0]["cause"]["kind"]
+    assert first in {k.name.lower() for k in RESUME_CAUSES}, rep["faults"]
+    assert f"{first}" in frz["detail"] and " latched " in frz["detail"]
     assert 0.0 < frz["value"] <= frz["bound"]  # time to standstill from the freeze
     dut = rep["metrics"]["dut"]
     assert dut["frozen_t_s"] == pytest.approx(3.5, abs=0.05)
     assert dut["resumed_t_s"] == pytest.approx(6.0, abs=0.05)
     assert dut["drives_idle_t_s"] - dut["frozen_t_s"] <= 0.1 + 0.004 + 0.004
-    assert [f["cause"]["kind"] for f in rep["faults"]] == ["controller_stalled"]
+    assert len(rep["faults"]) == 1   # one latch, held to the end
 
 
 def test_dut_freeze_in_process_is_an_error_naming_the_fault(tmp_path: Path) -> None:
