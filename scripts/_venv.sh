@@ -17,7 +17,11 @@ for extra in ${EXTRAS//,/ }; do
   grep -qx "$extra" "$stamp" 2>/dev/null || missing=1
 done
 if [ -n "$missing" ] || [ pyproject.toml -nt "$stamp" ]; then
-  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -e ".[$EXTRAS]"
+  # --no-compile: a module's bytecode is written when it is first imported, not every
+  # module of every package at install (most of ray's, mypy's and the docs' are never
+  # imported by a test); scripts/vm-socketcan compiles what its read-only guest imports
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-compile \
+    -e ".[$EXTRAS]"
   { tr ',' '\n' <<<"$EXTRAS"; cat "$stamp" 2>/dev/null || true; } | sort -u >"$stamp.new"
   mv "$stamp.new" "$stamp"
 fi

@@ -188,16 +188,17 @@ def drive_sim(procs: list[Proc], channel: str, node_ids: str | None = None,
     return p
 
 
-def wait_driving(sim: Proc, side: str, timeout_s: float, bench: Proc) -> None:
-    """Until the simulator's status line shows drive ``side`` ("L"/"R") turning; fails at
-    once when ``bench`` ends first."""
+def wait_driving(sim: Proc, side: str, timeout_s: float, bench: Proc, since: int = 0) -> None:
+    """Until the simulator's status line shows drive ``side`` ("L"/"R") turning, in its
+    lines from index ``since`` on (a simulator shared by the tests of a class printed
+    earlier tests' driving before); fails at once when ``bench`` ends first."""
     rx = re.compile(rf"\b{side}\[\d+\] CLOSED_LOOP_CONTROL \S+ vel=([+-][\d.]+)t/s")
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         if bench.p.poll() is not None:
             pytest.fail(f"hil bench ended (exit {bench.p.returncode}) before drive {side} "
                         f"drove: {bench.stderr()[-1500:]} {bench.lines[-8:]}")
-        for line in list(sim.lines):
+        for line in sim.lines[since:]:
             m = rx.search(line)
             if m and abs(float(m.group(1))) > DRIVING_TURNS_S:
                 return
@@ -388,8 +389,9 @@ def vcan0_drives() -> Iterator[Proc]:
 
 
 class TestOnTheSameDrives:
-    """The bench forward and backward, then the program as its own process, against one
-    drive simulator (the other tests kill, cut off or starve theirs)."""
+    """The bench forward and backward, then the program as its own process, then the
+    kernel's netem dropping every frame, against one drive simulator (the other tests
+    kill or cut off theirs)."""
 
     def test_bench_forward_backward_witnessed_by_candump(
             self, tmp_path: Path, procs: list[Proc], candump: Callable[..., Candump],
@@ -478,6 +480,42 @@ class TestOnTheSameDrives:
             assert_stopped(host_cmds(witness.frames, node)[-2:], f"node {node} (candump)")
             assert heartbeats(witness.frames, node)[-1].axis_state == oc.AxisState.IDLE
 
+    def test_kernel_netem_loss_stops_safely(self, tmp_path: Path, procs: list[Proc],
+                                            candump: Callable[..., Candump],
+                                            vcan0_drives: Proc) -> None:
+        """Last of the class: its drives end IDLE with their watchdog's error."""
+        dump = candump("vcan0")
+        sim = vcan0_drives
+        assert sim.p.poll() is None, "the class's drive-sim ended"
+        out = tmp_path / "out"
+        since = len(sim.lines)     # this bench's driving, not the earlier tests'
+        b = bench(procs, ["lean_long.yaml"], out)
+        wait_driving(sim, "R", BENCH_TIMEOUT_S, b, since)
+        subprocess.run(["tc", "qdisc", "add", "dev", "vcan0", "root", "netem", "loss", "100%"],
+                       check=True, timeout=10)
+        try:
+            time.sleep(OUTAGE_S)
+        finally:
+            subprocess.run(["tc", "qdisc", "del", "dev", "vcan0", "root"], check=True, timeout=10)
+        rc, stderr = finish(b)
+        time.sleep(0.5)       # heartbeats after the bench ended
+        witness = dump.stop()
+        keep(out, "netem_loss")
+        keep(dump.path, "netem_loss/candump.log")
+        assert rc == 1, stderr[-2000:]
+        scn = report(out)["scenarios"][0]
+        c = checks(scn)
+        assert c["bench.drive_fault"]["verdict"] == "fail", c["bench.drive_fault"]
+        assert "missing" in c["bench.drive_fault"]["detail"], c["bench.drive_fault"]
+        assert c["stop.fault"]["verdict"] == "pass", (c["stop.fault"], stderr[-2000:])
+        assert_stop_reached_zero(scenario_dir(out, scn))
+        # the controller's stop frames were lost with everything else: each drive stopped by
+        # its own command watchdog (IDLE with WATCHDOG_TIMER_EXPIRED once the bus is back)
+        for node in (0, 1):
+            hb = heartbeats(witness.frames, node)[-1]
+            assert hb.axis_state == oc.AxisState.IDLE, hb
+            assert hb.axis_error & int(oc.AxisError.WATCHDOG_TIMER_EXPIRED), hb
+
 
 # -- 2. a drive killed mid-run ----------------------------------------------------------------
 def test_bench_drive_killed_mid_run_stops_safely(tmp_path: Path, procs: list[Proc],
@@ -560,39 +598,6 @@ def test_kernel_gateway_drops_the_right_drive_frames(tmp_path: Path, procs: list
     for node in (0, 1):
         assert_stopped(host_cmds(witness.frames, node)[-2:], f"node {node} on vcan1 (candump)")
         assert heartbeats(witness.frames, node)[-1].axis_state == oc.AxisState.IDLE
-
-
-def test_kernel_netem_loss_stops_safely(tmp_path: Path, procs: list[Proc],
-                                       candump: Callable[..., Candump]) -> None:
-    dump = candump("vcan0")
-    sim = drive_sim(procs, "vcan0")
-    out = tmp_path / "out"
-    b = bench(procs, ["lean_long.yaml"], out)
-    wait_driving(sim, "R", BENCH_TIMEOUT_S, b)
-    subprocess.run(["tc", "qdisc", "add", "dev", "vcan0", "root", "netem", "loss", "100%"],
-                   check=True, timeout=10)
-    try:
-        time.sleep(OUTAGE_S)
-    finally:
-        subprocess.run(["tc", "qdisc", "del", "dev", "vcan0", "root"], check=True, timeout=10)
-    rc, stderr = finish(b)
-    time.sleep(0.5)       # heartbeats after the bench ended
-    witness = dump.stop()
-    keep(out, "netem_loss")
-    keep(dump.path, "netem_loss/candump.log")
-    assert rc == 1, stderr[-2000:]
-    scn = report(out)["scenarios"][0]
-    c = checks(scn)
-    assert c["bench.drive_fault"]["verdict"] == "fail", c["bench.drive_fault"]
-    assert "missing" in c["bench.drive_fault"]["detail"], c["bench.drive_fault"]
-    assert c["stop.fault"]["verdict"] == "pass", (c["stop.fault"], stderr[-2000:])
-    assert_stop_reached_zero(scenario_dir(out, scn))
-    # the controller's stop frames were lost with everything else: each drive stopped by
-    # its own command watchdog (IDLE with WATCHDOG_TIMER_EXPIRED once the bus is back)
-    for node in (0, 1):
-        hb = heartbeats(witness.frames, node)[-1]
-        assert hb.axis_state == oc.AxisState.IDLE, hb
-        assert hb.axis_error & int(oc.AxisError.WATCHDOG_TIMER_EXPIRED), hb
 
 
 # -- 4. canplayer replays a log that our link reads ---------------------------------------------
