@@ -6,9 +6,13 @@
 Method. The real controller with the real ODrive link and two simulated drives
 (:class:`hil.dut.rig.Rig`, a ``virtual`` bus) rides a replayed figure-8 session
 (scenarios/endurance/figure8_10min.yaml) on a **wall clock** at 500/150 Hz, as the
-program runs, without the recorder and with it (the program's taps on the control
-thread, the writer thread writing zstd MCAP to a temporary folder), in ``--rounds``
-alternating pairs of runs so that a change in the shared host's load falls on both:
+program runs, in three modes: without the recorder, with it as the program runs it
+(the taps on the control thread, the writer in a process of its own writing zstd MCAP
+to a temporary folder) and with its writer on a thread of the program (``in_process``:
+the design before, which shares the interpreter), in ``--rounds`` rounds of one run of
+each mode (the order turning from round to round) so that a change in the shared
+host's load falls on all; each round's figures with the recorder are also given as
+ratios to that round's without (paired):
 
 * the program's motion task's cost and the intent task's, around each call: the
   control thread's CPU time (``thread_time_ns``: its own work, the taps included, not
@@ -17,9 +21,10 @@ alternating pairs of runs so that a change in the shared host's load falls on bo
   simulated drives' tick and the bench's plant are not timed); a tick is the motion
   task plus 150/500 of the intent task; the recorder's cost is the tick's p50 with it
   minus without, as a share of the tick and of the 2 ms period;
-* the writer thread's CPU time over the run, as a share of one core;
-* the loop's start jitter p99 and its overruns from the scheduler (a writer thread
-  that held the interpreter too long would show here).
+* the writer's CPU time over the run (its process's, or its thread's), as a share of
+  one core;
+* the loop's start jitter p99 and its overruns from the scheduler (a writer that
+  held the interpreter too long would show here).
 
 Disk per hour: the first ``--disk-seconds`` of the session recorded in simulated time
 (the same bytes as on a wall clock: the content is per tick; the run waits for the
@@ -34,7 +39,6 @@ import gc
 import json
 import os
 import tempfile
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -76,14 +80,6 @@ class _Timed:
             self.wall_ns.append(w1 - w0)
 
 
-def _writer_cpu_ns() -> int:
-    """The recorder's writer thread's CPU time so far (0 if it is not running)."""
-    for t in threading.enumerate():
-        if t.name == "qolo-recorder" and t.ident is not None:
-            return time.clock_gettime_ns(time.pthread_getcpuclockid(t.ident))
-    return 0
-
-
 def _session(folder: Path, vehicle: Any, vpath: Path) -> SessionInfo:
     return SessionInfo(session_id="b" * 32, origin_unix_ns=time.time_ns(), vehicle_name=vehicle.name,
                        vehicle_text=vpath.read_text(), profile_text="bench\n", rider="bench",
@@ -91,7 +87,12 @@ def _session(folder: Path, vehicle: Any, vpath: Path) -> SessionInfo:
                        intent_rate_hz=vehicle.intent.rate_hz, program="bench")
 
 
-def _run(seconds: float, record: bool, wall: bool, folder: Path) -> dict[str, Any]:
+#: the modes: no recorder, the writer in its own process, the writer on a thread
+MODES = ("without", "process", "thread")
+
+
+def _run(seconds: float, mode: str, wall: bool, folder: Path) -> dict[str, Any]:
+    record = mode != "without"
     scn = load_scenario(SCENARIO)
     res = scn.resolved
     vehicle = res.vehicle
@@ -99,7 +100,7 @@ def _run(seconds: float, record: bool, wall: bool, folder: Path) -> dict[str, An
     clock = WallClock(spin_ns=vehicle.motion.wall_spin_ns) if wall else SimClock()
     sched = Scheduler(clock)
     rec = (FlightRecorder(vehicle.recorder, folder, _session(folder, vehicle, res.vehicle_path),
-                          vehicle.geometry) if record else None)
+                          vehicle.geometry, in_process=mode == "thread") if record else None)
     rig = Rig(vehicle, profile, adc, sched, frame_tap=None if rec is None else rec.on_frame,
               frame_stats=False, keep_signals=False, rng=rng)
     c = rig.controller
@@ -129,16 +130,16 @@ def _run(seconds: float, record: bool, wall: bool, folder: Path) -> dict[str, An
     writer_ns = 0
     try:
         sched.run(until_ns=round(seconds * NS))
-        writer_ns = _writer_cpu_ns()
     finally:
         gc.enable()
         rig.shutdown(sched.clock.now_ns())
         if rec is not None:
             rec.close()
+            writer_ns = rec.writer_cpu_ns
     wall_s = time.perf_counter() - t0
     st = sched.stats()["motion"]
     out: dict[str, Any] = {
-        "record": record, "seconds": seconds, "wall_s": round(wall_s, 2),
+        "mode": mode, "seconds": seconds, "wall_s": round(wall_s, 2),
         "motion_cpu": tm.cpu_ns, "motion_wall": tm.wall_ns,
         "intent_cpu": ti.cpu_ns, "intent_wall": ti.wall_ns,
         "jitter_p99_us": round(st.jitter_p99_ns / 1e3, 1), "overruns": st.overruns,
@@ -153,15 +154,16 @@ def _pct(ns: list[int], q: float) -> float:
     return round(float(np.percentile(ns, q)) / 1e3, 2) if ns else float("nan")
 
 
-def _pooled(runs: list[dict[str, Any]], intent_per_motion: float) -> dict[str, Any]:
-    """The figures of one mode's rounds together (µs; jitter: the worst round's)."""
+def _figures(runs: list[dict[str, Any]], intent_per_motion: float) -> dict[str, Any]:
+    """The figures of runs together (µs; jitter: the worst run's)."""
     out: dict[str, Any] = {"driving_ticks": sum(len(r["motion_cpu"]) for r in runs)}
     for k in ("motion_cpu", "motion_wall", "intent_cpu", "intent_wall"):
         xs = [x for r in runs for x in r[k]]
         out[f"{k}_p50_us"], out[f"{k}_p99_us"] = _pct(xs, 50), _pct(xs, 99)
     for kind in ("cpu", "wall"):
-        out[f"tick_{kind}_p50_us"] = round(out[f"motion_{kind}_p50_us"]
-                                           + out[f"intent_{kind}_p50_us"] * intent_per_motion, 2)
+        for q in ("p50", "p99"):
+            out[f"tick_{kind}_{q}_us"] = round(
+                out[f"motion_{kind}_{q}_us"] + out[f"intent_{kind}_{q}_us"] * intent_per_motion, 2)
     out["jitter_p99_us"] = max(r["jitter_p99_us"] for r in runs)
     out["overruns"] = sum(r["overruns"] for r in runs)
     out["writer_cpu_share"] = max(r["writer_cpu_share"] for r in runs)
@@ -169,46 +171,46 @@ def _pooled(runs: list[dict[str, Any]], intent_per_motion: float) -> dict[str, A
     return out
 
 
+#: the figures compared round by round (with / without the recorder)
+PAIRED = ("tick_cpu_p50_us", "tick_cpu_p99_us", "tick_wall_p99_us", "jitter_p99_us")
+
+
 def run(seconds: float = 30.0, rounds: int = 3, disk_seconds: float = 180.0,
         rt_priority: int | None = None, cpu: int | None = None) -> dict[str, Any]:
-    """The figures (µs, bytes) of both modes and the disk per hour.
+    """The figures (µs, bytes) of the three modes, the paired ratios, the disk per hour.
 
-    ``seconds``: wall-clock seconds of each mode, split into ``rounds`` alternating
-    runs; ``disk_seconds``: simulated seconds of the session recorded for the disk rate
+    ``seconds``: wall-clock seconds of each mode, split into ``rounds`` rounds;
+    ``disk_seconds``: simulated seconds of the session recorded for the disk rate
     (first, at the caller's policy: simulated time never sleeps, so never at FIFO);
     ``rt_priority``, ``cpu``: the wall-clock runs at SCHED_FIFO / pinned, where permitted.
     """
     with tempfile.TemporaryDirectory() as d:
-        disk = _run(disk_seconds, True, False, Path(d))
+        disk = _run(disk_seconds, "process", False, Path(d))
     policy = os.sched_getscheduler(0), os.sched_getparam(0)
     rt = apply_realtime(rt_priority, cpu)
     scn = load_scenario(SCENARIO)
     v = scn.resolved.vehicle
     per = v.intent.rate_hz / v.motion.rate_hz
-    period_us = 1e6 / v.motion.rate_hz
-    runs: dict[bool, list[dict[str, Any]]] = {False: [], True: []}
+    runs: dict[str, list[dict[str, Any]]] = {m: [] for m in MODES}
     try:
-        for _ in range(rounds):
-            for record in (False, True):
+        for i in range(rounds):
+            for mode in MODES[i % 3:] + MODES[:i % 3]:
                 with tempfile.TemporaryDirectory() as d:
-                    runs[record].append(_run(seconds / rounds, record, True, Path(d)))
+                    runs[mode].append(_run(seconds / rounds, mode, True, Path(d)))
     finally:
         if rt_priority is not None:
             os.sched_setscheduler(0, *policy)
-    without, with_rec = _pooled(runs[False], per), _pooled(runs[True], per)
-    out: dict[str, Any] = {"without": without, "with": with_rec, "rounds": rounds,
-                           "realtime": rt,
-                           "seconds_each": seconds,
-                           "disk_bytes_per_hour": round(disk["bytes"] * 3600 / disk_seconds),
-                           "disk_session_s": disk_seconds,
-                           "disk_records": disk["recorder"]["written"],
-                           "disk_dropped": disk["recorder"]["dropped"]}
-    for kind in ("cpu", "wall"):
-        base = without[f"tick_{kind}_p50_us"]
-        cost = with_rec[f"tick_{kind}_p50_us"] - base
-        out[f"cost_{kind}_us"] = round(cost, 2)
-        out[f"cost_{kind}_share_of_tick"] = round(cost / base, 4)
-        out[f"cost_{kind}_share_of_period"] = round(cost / period_us, 5)
+    out: dict[str, Any] = {m: _figures(runs[m], per) for m in MODES}
+    for m in MODES[1:]:  # paired: each round's figure with the recorder / without
+        rows = [(_figures([w], per), _figures([o], per))
+                for w, o in zip(runs[m], runs["without"], strict=True)]
+        out[f"{m}_ratios"] = {k: [round(w[k] / o[k], 3) if o[k] else float("nan")
+                                  for w, o in rows] for k in PAIRED}
+        out[f"{m}_overruns"] = [(o["overruns"], w["overruns"]) for w, o in rows]
+    out.update({"rounds": rounds, "realtime": rt, "seconds_each": seconds,
+                "disk_bytes_per_hour": round(disk["bytes"] * 3600 / disk_seconds),
+                "disk_session_s": disk_seconds, "disk_records": disk["recorder"]["written"],
+                "disk_dropped": disk["recorder"]["dropped"]})
     return out
 
 
@@ -217,13 +219,13 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0,
                     help="wall-clock seconds of each mode, all rounds together (default 30)")
     ap.add_argument("--rounds", type=int, default=3,
-                    help="alternating runs without and with the recorder (default 3)")
+                    help="rounds of one run of each mode (default 3)")
     ap.add_argument("--disk-seconds", type=float, default=180.0,
                     help="simulated seconds of the session recorded for the disk rate "
                          "(default 180; at most 600)")
     ap.add_argument("--rt-priority", type=int, default=None, metavar="N",
                     help="run the control loop at SCHED_FIFO N, as qolo-controller "
-                    "--rt-priority does (the writer thread leaves it for SCHED_OTHER)")
+                    "--rt-priority does (the writer leaves it for SCHED_OTHER)")
     ap.add_argument("--cpu", type=int, default=None, metavar="N",
                     help="pin to CPU N, as qolo-controller --cpu does")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
@@ -232,20 +234,16 @@ def main() -> None:
         ap.error("--seconds > 0, --rounds >= 1, 0 < --disk-seconds <= 600")
     r = run(args.seconds, args.rounds, args.disk_seconds, args.rt_priority, args.cpu)
     print(f"real time: {r['realtime']['sched_fifo']}; {r['realtime']['affinity']}")
-    w, o = r["with"], r["without"]
-    print(f"{'(us; DRIVING ticks)':28}{'without':>10}{'with':>10}")
-    for k in ("motion_cpu_p50_us", "motion_cpu_p99_us", "motion_wall_p50_us",
-              "motion_wall_p99_us", "intent_cpu_p50_us", "intent_cpu_p99_us",
-              "intent_wall_p50_us", "intent_wall_p99_us", "tick_cpu_p50_us",
-              "tick_wall_p50_us", "jitter_p99_us", "overruns", "writer_cpu_share",
-              "driving_ticks"):
-        print(f"{k:28}{o[k]:>10}{w[k]:>10}")
-    for kind in ("cpu", "wall"):
-        print(f"the recorder's cost a tick ({kind}, p50 with - without): "
-              f"{r[f'cost_{kind}_us']} us = {r[f'cost_{kind}_share_of_tick']:.1%} of the tick, "
-              f"{r[f'cost_{kind}_share_of_period']:.3%} of the 2 ms period")
-    print(f"records dropped (queue full): {w['dropped']}; writer thread: "
-          f"{w['writer_cpu_share']:.1%} of a core")
+    print(f"{'(us; DRIVING ticks)':28}" + "".join(f"{m:>10}" for m in MODES))
+    for k in ("motion_cpu_p50_us", "motion_cpu_p99_us", "motion_wall_p99_us",
+              "intent_cpu_p50_us", "intent_cpu_p99_us", "tick_cpu_p50_us", "tick_cpu_p99_us",
+              "tick_wall_p99_us", "jitter_p99_us", "overruns", "writer_cpu_share",
+              "dropped", "driving_ticks"):
+        print(f"{k:28}" + "".join(f"{r[m][k]:>10}" for m in MODES))
+    for m in MODES[1:]:
+        print(f"paired, {m} / without, per round: " + "; ".join(
+            f"{k} {r[f'{m}_ratios'][k]}" for k in PAIRED)
+            + f"; overruns (without, with) {r[f'{m}_overruns']}")
     print(f"disk per hour of driving: {r['disk_bytes_per_hour'] / 2**20:.1f} MiB "
           f"(the figure-8 session's first {r['disk_session_s']:g} s, zstd; "
           f"{r['disk_records']} records, {r['disk_dropped']} dropped)")

@@ -43,8 +43,11 @@ class Frame:
 
 
 def recorder(folder: Path, opener: object = None, **cfg: object) -> FlightRecorder:
+    """A recorder; with ``opener`` (a faked disk) its writer runs on a thread of this
+    process (a function does not cross to the writer process)."""
     c = VEHICLE.recorder.model_copy(update={"fsync": False, "flush_period_s": 0.05, **cfg})
-    return FlightRecorder(c, folder, info(), VEHICLE.geometry, opener=opener)  # type: ignore[arg-type]
+    return FlightRecorder(c, folder, info(), VEHICLE.geometry,  # type: ignore[arg-type]
+                          in_process=opener is not None, opener=opener)
 
 
 def feed(rec: FlightRecorder, n: int, t0: int = 0) -> None:
@@ -88,7 +91,8 @@ def test_files_rotate_by_size_and_the_budget_deletes_the_oldest(tmp_path: Path) 
 def test_files_rotate_by_age(tmp_path: Path) -> None:
     now = [0.0]
     c = VEHICLE.recorder.model_copy(update={"fsync": False, "max_file_age_s": 10.0})
-    rec = FlightRecorder(c, tmp_path, info(), VEHICLE.geometry, clock_s=lambda: now[0])
+    rec = FlightRecorder(c, tmp_path, info(), VEHICLE.geometry, in_process=True,
+                         clock_s=lambda: now[0])
     rec.start()
     for i in range(3):
         feed(rec, 10, i * 10)
@@ -216,20 +220,89 @@ def test_corrupt_truncated_to_nothing_foreign_and_mixed_files_are_refused(tmp_pa
         open_recording([tmp_path / "missing.mcap"])
 
 
-def test_the_writer_thread_leaves_the_programs_real_time_class(tmp_path: Path) -> None:
+def _policy_settles(tid: int) -> int:
+    deadline = time.monotonic() + 5.0
+    while os.sched_getscheduler(tid) != os.SCHED_OTHER and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return os.sched_getscheduler(tid)
+
+
+@pytest.mark.parametrize("in_process", [False, True])
+def test_the_writer_leaves_the_programs_real_time_class(tmp_path: Path, in_process: bool) -> None:
     with realtime_here(5) as granted:
         if not granted:
             pytest.skip("SCHED_FIFO is not permitted here")
-        rec = recorder(tmp_path)
+        c = VEHICLE.recorder.model_copy(update={"fsync": False})
+        rec = FlightRecorder(c, tmp_path, info(), VEHICLE.geometry, in_process=in_process)
         rec.start()  # started from a SCHED_FIFO thread, as the program starts it
         try:
-            writer = next(t for t in threading.enumerate() if t.name == "qolo-recorder")
-            assert writer.native_id is not None
-            deadline = time.monotonic() + 5.0
-            while (os.sched_getscheduler(writer.native_id) != os.SCHED_OTHER
-                   and time.monotonic() < deadline):
-                time.sleep(0.01)
-            assert os.sched_getscheduler(writer.native_id) == os.SCHED_OTHER
+            if in_process:
+                writer = next(t for t in threading.enumerate() if t.name == "qolo-recorder")
+                assert writer.native_id is not None
+                tid = writer.native_id
+            else:
+                assert rec.writer_pid is not None and rec.writer_pid != os.getpid()
+                tid = rec.writer_pid
+            assert _policy_settles(tid) == os.SCHED_OTHER
             assert os.sched_getscheduler(0) == os.SCHED_FIFO  # the control thread stays
         finally:
             rec.close()
+
+
+_KILLED = """
+import sys, time
+from pathlib import Path
+from firmware_bridge.config import load_vehicle
+from firmware_bridge.recorder import FlightRecorder, SessionInfo
+v = load_vehicle("qolo")
+info = SessionInfo(session_id="ef" * 16, origin_unix_ns=10**18, vehicle_name="qolo",
+                   vehicle_text="", profile_text="", rider="r", channels=tuple(v.channels),
+                   motion_rate_hz=500, intent_rate_hz=150, program="tests")
+cfg = v.recorder.model_copy(update={"fsync": False, "flush_period_s": 30.0})
+rec = FlightRecorder(cfg, Path(sys.argv[1]), info, v.geometry)
+rec.start()
+n = int(sys.argv[2])
+for k in range(n):
+    rec.note(k * 2_000_000, f"line {k}")
+rec.backlog  # the last batch handed over
+print(rec.writer_pid, flush=True)
+time.sleep(600)
+"""
+
+
+def _gone(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True
+    return stat[stat.rindex(")") + 2] in "ZX"
+
+
+def test_a_program_killed_leaves_no_writer_and_a_whole_file(tmp_path: Path) -> None:
+    """SIGKILL of the program (no close, the chunk in progress never flushed by it): the
+    writer process reads to the pipe's end, writes every record, closes the file with
+    its summary and exits (no orphan)."""
+    import signal
+    import subprocess
+    import sys
+
+    from tests.support import processes
+    root = Path(__file__).resolve().parents[3]
+    n = 20000
+    proc = processes.start([sys.executable, "-c", _KILLED, str(tmp_path), str(n)], cwd=root,
+                           stdout=subprocess.PIPE)
+    try:
+        assert proc.stdout is not None
+        pid = int(proc.stdout.readline())
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+        deadline = time.monotonic() + 30.0
+        while not _gone(pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert _gone(pid), "the writer outlived the program by 30 s"
+    finally:
+        processes.end(proc, signal.SIGKILL)
+    rec = open_recording(recording_files(tmp_path))
+    got = [r.t_ns for r in rec.records()]
+    assert got == [k * 2_000_000 for k in range(n)]
+    assert not rec.notes  # closed with its summary: nothing read chunk by chunk
