@@ -19,7 +19,6 @@ from __future__ import annotations
 import logging
 import math
 import os
-import select
 import struct
 import time
 from collections.abc import Callable
@@ -39,7 +38,7 @@ from firmware_bridge.recorder.files import (
 )
 from firmware_bridge.recorder.mcapfile import McapFile
 
-#: the writer's wait for records before its housekeeping (flush, rotation), s
+#: the writer's pause between reads of the pipe (records gather there meanwhile), s
 IDLE_PAUSE_S = 0.02
 #: bytes read from the pipe at once
 READ_BYTES = 1 << 20
@@ -128,12 +127,14 @@ class RecordWriter:
         self._open_next()
         buf = b""
         eof = False
+        os.set_blocking(fd, False)
         while not eof:
-            ready, _, _ = select.select([fd], [], [], IDLE_PAUSE_S)
-            if ready:
+            try:
                 data = os.read(fd, READ_BYTES)
                 eof = not data
-                buf += data
+            except BlockingIOError:
+                data = b""
+            buf += data
             used = taken = 0
             for kind, rec in wire.records(buf):
                 self._handle(kind, rec)
@@ -143,8 +144,11 @@ class RecordWriter:
                 buf = buf[used:]
                 self.n.add(TAKEN, taken)
             self._housekeeping()
-            if not ready and not alive():
-                break
+            if len(data) < READ_BYTES and not eof:
+                if not data and not alive():
+                    break
+                # records wait in the pipe meanwhile: a write into it wakes nobody
+                time.sleep(IDLE_PAUSE_S)
         self.close()
 
     def close(self) -> None:
