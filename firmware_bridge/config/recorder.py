@@ -35,7 +35,7 @@ class RecorderConfig(Strict):
         disk_budget_bytes: all recordings in ``directory`` together; beyond it the
             oldest files are deleted (a full disk deletes the oldest too).
         queue_records: records held between the control thread and the writer
-            thread; when full, records are dropped and counted (never waited for).
+            process; when full, records are dropped and counted (never waited for).
         chunk_bytes: uncompressed MCAP chunk size, bytes.
         flush_period_s: a chunk is finished and written at least this often, s: a
             crash or power cut loses at most the last this many seconds.

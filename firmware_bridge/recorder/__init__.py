@@ -1,7 +1,8 @@
 """The flight recorder: every run of ``qolo-controller`` recorded as MCAP (docs/recorder.md).
 
 :class:`~firmware_bridge.recorder.recorder.FlightRecorder` takes the program's taps
-on the control thread and writes on its own thread;
+on the control thread and feeds the writer, a process of its own
+(:mod:`~firmware_bridge.recorder.writer`, :mod:`~firmware_bridge.recorder.host`);
 :mod:`~firmware_bridge.recorder.schemas` holds the topics and their ROS 2 types;
 :mod:`~firmware_bridge.recorder.reader` reads a run back (also one cut short by a
 crash). :func:`open_recorder` builds the recorder of one program start.

@@ -41,6 +41,7 @@ from firmware_bridge.recorder.writer import (
     DELETED,
     FILES,
     LOST,
+    SERVING,
     TAKEN,
     WRITE_ERRORS,
     WRITTEN,
@@ -53,6 +54,8 @@ log = logging.getLogger("qolo.recorder")
 DROPPED_NOTE = "recorder: records dropped from run time"
 #: a batch is written once it holds this many bytes (else at the end of the tick)
 BATCH_BYTES = 4096
+#: how long :meth:`FlightRecorder.start` waits for the writer to serve, s
+START_WAIT_S = 10.0
 #: the pipe's size asked for (Linux grants up to /proc/sys/fs/pipe-max-size), bytes
 PIPE_BYTES = 1 << 20
 
@@ -267,7 +270,8 @@ class FlightRecorder:
 
     # -- life ----------------------------------------------------------------------------
     def start(self) -> None:
-        """Start the writer (it opens the first file; a failure is a warning)."""
+        """Start the writer and wait (up to :data:`START_WAIT_S`) until it serves (it
+        opens the first file; a failure is a warning)."""
         r, w = os.pipe()
         try:
             fcntl.fcntl(w, fcntl.F_SETPIPE_SZ, PIPE_BYTES)
@@ -282,11 +286,21 @@ class FlightRecorder:
             return
         self._fd = w
         self._push()
+        deadline = time.monotonic() + START_WAIT_S  # the loop starts once the writer runs
+        while not self._n.get(SERVING) and time.monotonic() < deadline:
+            time.sleep(0.005)
 
     def close(self, timeout_s: float = 10.0) -> None:
         """Hand the writer what is batched, close the pipe (the writer writes the rest and
         closes its file, summary included), wait up to ``timeout_s`` for it."""
         deadline = time.monotonic() + timeout_s
+        t_drop = self._drop_from_ns
+        if t_drop is not None and not self._gone:  # drops not yet noted: the note goes last
+            self._drop_from_ns = None
+            n = self.dropped - self._drops_noted
+            self._pending += wire.note(t_drop, f"{DROPPED_NOTE} {t_drop} ns: {n} record(s) "
+                                       "(the queue was full)")
+            self._accepted += 1
         while self._fd is not None and (self._out or self._pending):
             self._push()
             left = deadline - time.monotonic()

@@ -46,7 +46,7 @@ READ_BYTES = 1 << 20
 RETRY_S = 5.0
 
 #: the shared counters, int64 each, in this order
-TAKEN, WRITTEN, LOST, WRITE_ERRORS, FILES, DELETED, CPU_NS = range(7)
+TAKEN, WRITTEN, LOST, WRITE_ERRORS, FILES, DELETED, CPU_NS, SERVING = range(8)
 COUNTERS_BYTES = 8 * 8
 _Q = struct.Struct("<q")
 
@@ -125,6 +125,7 @@ class RecordWriter:
         except OSError as err:
             self._warn(f"cannot create {self.folder}: {err}")
         self._open_next()
+        self.n.set(SERVING, 1)
         buf = b""
         eof = False
         os.set_blocking(fd, False)
