@@ -1,8 +1,9 @@
 """The vehicle controller: the state machine and its two periodic tasks.
 
 ``BOOT → WAIT_NEUTRAL → READY ⇄ DRIVING → FAULT``, plus ``CALIBRATING`` and
-``ESTOP`` (docs/design.md, the safety chain). :meth:`Controller.intent_task` runs at the
-intent rate (150 Hz): ADC sample → sensor health → intent law → start
+``ESTOP`` (docs/design.md, the safety chain). :meth:`Controller.intent_step` runs on
+each ADC sample (:mod:`firmware_bridge.intent_trigger`; or at fixed intent ticks,
+:meth:`Controller.intent_task`): ADC sample → sensor health → intent law → start
 interlock → backward gate → hold-to-run → reference (v_ref, ω_ref).
 :meth:`Controller.motion_task` runs at the motion rate (500 Hz): drive
 feedback → link watchdog → limits → wheel speeds → one batch of CAN commands.
@@ -30,6 +31,7 @@ import can
 
 from firmware_bridge.adc import AdcSample, AdcSource
 from firmware_bridge.can.protocol import DriveProtocol, DriveSide
+from firmware_bridge.can.status import STATUS_FRAME_ID
 from firmware_bridge.config import RiderProfile, VehicleConfig
 from firmware_bridge.errors import CanLinkError
 from firmware_bridge.faults import FaultCause, FaultKind
@@ -43,6 +45,7 @@ from firmware_bridge.safety import (
     SensorHealth,
     StartInterlock,
 )
+from firmware_bridge.safety.health import seconds_to_ns
 from firmware_bridge.safety.limits import LimitedCommand
 from firmware_bridge.states import ControllerState
 from firmware_bridge.transitions import TRANSITION_HISTORY, Transition, TransitionHistory
@@ -128,10 +131,14 @@ class Controller:
         self.gate = BackwardGate.from_config(vehicle)
         self.limiter = MotionLimiter.from_config(vehicle)
         self.watchdog = LinkWatchdog.from_config(vehicle, start_ns)
+        #: until this time (ns) no sample yet is a wait, not a missing stream
+        self.first_sample_by_ns = start_ns + seconds_to_ns(vehicle.safety.first_sample_timeout_s)
         self.latch = FaultLatch()
         self.on_transition = on_transition
         self._p_neutral = (vehicle.intent.p_neutral if self.joystick is None
                            else self.joystick.p_neutral)
+        # another controller's status frame on our bus is a second master (its own cause)
+        drives.watch_id(STATUS_FRAME_ID, FaultKind.CAN_SECOND_CONTROLLER)
         self._fb_left = drives.feedback(DriveSide.LEFT)
         self._fb_right = drives.feedback(DriveSide.RIGHT)
         self._alive = (_AliveView(self._fb_left), _AliveView(self._fb_right))
@@ -151,7 +158,13 @@ class Controller:
         self.cmd: LimitedCommand = _ZERO_CMD
         self.cmd_frames: tuple[int, int] = (0, 0)
         self.sample_age_ns = 0
+        #: no sample yet, within the first-sample wait (:meth:`intent_step`)
+        self.waiting_for_sample = False
         self._send_failures = 0
+        #: foreign frames (``rx_foreign``) already turned into a fault
+        self._foreign_seen = drives.counters.rx_foreign
+        self._stall_ns = seconds_to_ns(vehicle.motion.stall_s)
+        self._last_motion_ns: int | None = None
         self._drives_idle = False
         self._idle_calibration = False
 
@@ -247,20 +260,31 @@ class Controller:
             return
         self._go(t_ns, S.WAIT_NEUTRAL, why)
 
-    # The 150 Hz task -----------------------------------------------------------
+    # The intent step -------------------------------------------------------------
     def _sensor_cause(self, t_ns: int) -> FaultCause | None:
         return self.health.check_sample(self.adc.read(t_ns), t_ns)
 
     def intent_task(self, t_ns: int) -> None:
-        """One intent tick at ``t_ns``: sample → health → intent → gate → reference."""
-        sample = self.adc.read(t_ns)
+        """One fixed-rate intent tick at ``t_ns``: :meth:`intent_step` on the newest
+        sample (``intent.trigger: fixed_rate``)."""
+        self.intent_step(self.adc.read(t_ns), t_ns)
+
+    def intent_step(self, sample: AdcSample | None, t_ns: int) -> None:
+        """One intent step at ``t_ns`` on ``sample`` (the source's newest, or None):
+        health → intent → gate → reference. Without any sample yet, until
+        :attr:`first_sample_by_ns` (power-up + ``safety.first_sample_timeout_s``) the
+        controller waits (:attr:`waiting_for_sample`); after it, the stream is missing
+        (``SENSOR_NO_SAMPLE``)."""
+        self._check_stall(t_ns, judge=self.state != S.BOOT)
         cause = self.health.check_sample(sample, t_ns)
         if sample is not None:
             self.sample = sample
+        self.waiting_for_sample = sample is None and t_ns <= self.first_sample_by_ns
         if cause is not None:
             self.intent = _ZERO_INTENT
             self.neutral = False
-            if self.state not in _STOPPING_STATES and self.state != S.BOOT:
+            if (self.state not in _STOPPING_STATES and self.state != S.BOOT
+                    and not self.waiting_for_sample):
                 self.trip(cause, t_ns)
             return
         assert sample is not None  # health passed
@@ -296,7 +320,7 @@ class Controller:
         if state == S.READY and (v != 0.0 or w != 0.0):
             self._go(t_ns, S.DRIVING, "rider intent")
 
-    # The 500 Hz task -------------------------------------------------------------
+    # The motion task (500 Hz) -------------------------------------------------------------
     def motion_task(self, t_ns: int) -> None:
         """One motion tick at ``t_ns``: feedback → watchdog → limits → CAN batch,
         then the status frame when one is due."""
@@ -307,11 +331,15 @@ class Controller:
     def _motion(self, t_ns: int) -> None:
         drives = self.drives
         state = self.state
+        self._check_stall(t_ns, judge=state != _BOOT)
         self.cmd_frames = (0, 0)
         if state == _BOOT:
             self._boot_step(t_ns)
             return
         drives.poll(t_ns)
+        if drives.counters.rx_foreign != self._foreign_seen:
+            self._foreign(t_ns)
+            return
         if state in _STOPPING_STATES:
             self._stop_step(t_ns)
             return
@@ -350,6 +378,31 @@ class Controller:
         if state == _DRIVING and cmd.v_mps == 0.0 and cmd.omega_radps == 0.0 and (
                 self.v_ref_mps == 0.0 and self.omega_ref_radps == 0.0):
             self._go(t_ns, _READY, "released, stopped")
+
+    def _check_stall(self, t_ns: int, *, judge: bool = True) -> None:
+        """Called first by every intent and motion step: when none ran for longer than
+        ``motion.stall_s`` (the process was stopped or starved; the motion loop runs
+        every motion period) latch ``CONTROLLER_STALLED`` (value: the gap, s) before this
+        step uses what it knew; the motion tick then does the controlled stop. In BOOT
+        (``judge`` False) the step's time is noted but a gap is not judged: while the
+        drives start the command is zero and a slow start-up is the drives' check."""
+        last, self._last_motion_ns = self._last_motion_ns, max(t_ns, self._last_motion_ns or t_ns)
+        gap = t_ns - last if last is not None else 0
+        if judge and gap > self._stall_ns and not self.latch.latched:
+            self.trip(FaultCause(FaultKind.CONTROLLER_STALLED, "motion", gap / 1e9,
+                                 self._stall_ns / 1e9, "s", "no step ran"), t_ns)
+
+    def _foreign(self, t_ns: int) -> None:
+        """Another node sent on our command ids (``CAN_FOREIGN_COMMAND``) or another
+        controller's status frame is on the bus (``CAN_SECOND_CONTROLLER``): latch it (the
+        latest such frame's id, data and time) unless a fault is latched already, then
+        the controlled stop, as for a drive fault."""
+        drives = self.drives
+        self._foreign_seen = drives.counters.rx_foreign
+        frame = drives.foreign_last
+        if frame is not None and not self.latch.latched:
+            self.trip(frame.cause(), t_ns)
+        self._stop_step(t_ns)
 
     def _bus_flags(self) -> dict[str, bool]:
         """python-can reports bus-off as ``BusState.ERROR``, error-passive as ``PASSIVE``."""

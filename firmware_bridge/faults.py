@@ -41,6 +41,8 @@ class FaultKind(IntEnum):
     CAN_BUS_OFF = 20
     CAN_ERROR_PASSIVE = 21
     CAN_SEND_FAILED = 22
+    CAN_FOREIGN_COMMAND = 23   # a frame on one of our command ids that we did not send
+    CAN_SECOND_CONTROLLER = 24  # another controller's status frame on our bus
     # The drives
     DRIVE_HEARTBEAT_MISSING = 30
     DRIVE_FEEDBACK_MISSING = 31
@@ -48,14 +50,20 @@ class FaultKind(IntEnum):
     DRIVE_NOT_RUNNING = 33     # the drive left closed-loop control / operation enabled
     DRIVE_EMERGENCY = 34       # a CANopen EMCY message
     DRIVE_STARTUP_FAILED = 35  # a drive did not come up (or its configuration failed)
+    DRIVE_SDO_ABORT = 36       # a drive aborted an SDO transfer (value: the abort code)
+    DRIVE_MODE_MISMATCH = 37   # 6061h is not the mode of operation set (value: 6061h)
+    DRIVE_IDENTITY_MISMATCH = 38  # 1018h is not the vehicle file's (value: read, bound: expected)
     # Requested
     ESTOP_REQUESTED = 40
     STOP_REQUESTED = 41        # a controlled stop asked for from outside (SIGTERM/SIGINT to
                                # qolo-controller, an interrupted bench)
+    # The controller itself
+    CONTROLLER_STALLED = 50    # the motion loop did not run for longer than motion.stall_s
+                               # (the process was stopped or starved): its state is stale
 
     @property
     def family(self) -> str:
-        """``sensor``, ``can``, ``drive``, ``estop`` or ``none``."""
+        """``sensor``, ``can``, ``drive``, ``estop``, ``controller`` or ``none``."""
         v = int(self)
         if v == 0:
             return "none"
@@ -65,7 +73,9 @@ class FaultKind(IntEnum):
             return "can"
         if v < 40:
             return "drive"
-        return "estop"
+        if v < 50:
+            return "estop"
+        return "controller"
 
 
 @dataclass(frozen=True, slots=True)

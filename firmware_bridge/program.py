@@ -16,8 +16,15 @@ A supervisor task after each motion tick:
   drives; then the loop ends, exit 0;
 * a drive start-up failure: once the controlled stop has sent zero + IDLE, the
   loop ends, exit 1 (the log names the drive);
-* logs one line per start-up step (heartbeat of each drive first seen) and per
-  start interlock refusal (rider not neutral while WAIT_NEUTRAL, once per episode).
+* logs one line per start-up step (heartbeat of each drive first seen), per
+  start interlock refusal (rider not neutral while WAIT_NEUTRAL, once per episode)
+  and, when the drives are up before any ADC sample came, one line while it waits
+  for the first (up to ``safety.first_sample_timeout_s`` from power-up; after it
+  the stream is missing: ``SENSOR_NO_SAMPLE``).
+
+The intent step runs on each ADC sample as it arrives (the loop waits for "the next
+motion deadline or a sample, whichever first"; :mod:`firmware_bridge.intent_trigger`),
+or at fixed intent ticks with ``intent.trigger: fixed_rate``.
 
 Memory: nothing grows per tick (scheduler statistics are fixed rings, the
 controller's transition history a bounded ring, the log goes to the handler).
@@ -31,11 +38,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+import can
+
 from firmware_bridge.adc import AdcSource
 from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.bus import open_bus
+from firmware_bridge.can.peers import listen_for_peers
 from firmware_bridge.can.protocol import DriveProtocol, DriveSide
 from firmware_bridge.can.status import (
+    STATUS_FRAME_ID,
     StatusPublisher,
     fault_kind_of,
     status_event_gap_ticks,
@@ -46,14 +57,24 @@ from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
 from firmware_bridge.errors import CanLinkError
 from firmware_bridge.faults import FaultCause, FaultKind
+from firmware_bridge.intent_trigger import IntentTrigger, add_intent_task, intent_mode
 from firmware_bridge.recorder import FlightRecorder, open_recorder
-from firmware_bridge.rt import SlackGc, StopRequest, apply_realtime, gc_paused, lock_memory
+from firmware_bridge.rt import (
+    SlackGc,
+    StopRequest,
+    apply_realtime,
+    describe_realtime,
+    gc_paused,
+    lock_memory,
+)
 from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState as S
 
 log = logging.getLogger("qolo.controller")
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: another controller is on the bus at start-up: refused (one per bus)
+EXIT_BUS_TAKEN = 3
 #: generation-0 collections are tried this often, and only with this much slack
 GC_PERIOD_HZ = 10
 GC_MIN_SLACK_NS = 500_000
@@ -94,6 +115,14 @@ class ProgramOptions:
     record_dir: str | None = None
 
 
+def _tee(*fns: Callable[[can.Message], None]) -> Callable[[can.Message], None]:
+    """One callback calling each of ``fns``."""
+    def call(msg: can.Message) -> None:
+        for f in fns:
+            f(msg)
+    return call
+
+
 def _fields(**kw: Any) -> dict[str, Any]:
     return {"fields": kw}
 
@@ -121,8 +150,10 @@ class Program:
         self.end_reason = ""
         self._stopping = False
         self._refusing = False
+        self._waiting_logged = False
         self._hb_seen = {s: False for s in DriveSide}
         self.controller: Controller | None = None
+        self.intent_trigger: IntentTrigger | None = None
         self.recorder: FlightRecorder | None = None
 
     # -- logging of the controller's life -----------------------------------------------
@@ -134,9 +165,11 @@ class Program:
                                dst=tr.dst.name, cause=tr.reason))
         if tr.fault is not None:
             kind = tr.fault.kind
-            log.error("fault %s (code %d): %s", kind.name, int(kind), tr.fault,
-                      extra=_fields(event="fault", t_s=tr.t_ns / NS_PER_S, kind=kind.name,
-                                    code=int(kind), cause=tr.fault.as_dict()))
+            # a requested stop (SIGINT/SIGTERM) latches like a fault but is no error
+            level = logging.INFO if kind is FaultKind.STOP_REQUESTED else logging.ERROR
+            log.log(level, "fault %s (code %d): %s", kind.name, int(kind), tr.fault,
+                    extra=_fields(event="fault", t_s=tr.t_ns / NS_PER_S, kind=kind.name,
+                                  code=int(kind), cause=tr.fault.as_dict()))
 
     def _supervise(self, t_ns: int) -> None:
         c = self.controller
@@ -149,7 +182,15 @@ class Program:
                     log.info("start-up: drive %s (node %d) heartbeat seen", side.value,
                              fb.node_id, extra=_fields(event="startup", drive=side.value,
                                                        node=fb.node_id, step="heartbeat"))
-        elif c.state == S.WAIT_NEUTRAL and c.sample is not None:
+        elif c.state == S.WAIT_NEUTRAL and c.sample is None:
+            if not self._waiting_logged:
+                self._waiting_logged = True
+                wait_s = self.opts.vehicle.safety.first_sample_timeout_s
+                log.info("start-up: drives up, waiting for the first ADC sample (at most %g s "
+                         "from power-up: safety.first_sample_timeout_s)", wait_s,
+                         extra=_fields(event="startup", step="first_sample_wait",
+                                       timeout_s=wait_s))
+        elif c.state == S.WAIT_NEUTRAL:
             if not c.neutral and not self._refusing:
                 self._refusing = True
                 p = c.intent.pressure
@@ -192,7 +233,7 @@ class Program:
         v, opts = self.opts.vehicle, self.opts
         rt = apply_realtime(opts.rt_priority, opts.cpu)
         rt["mlockall"] = lock_memory()
-        log.info("real time: %s; %s; %s", rt["sched_fifo"], rt["affinity"], rt["mlockall"],
+        log.info("real time: %s", describe_realtime(rt),
                  extra=_fields(event="startup", step="realtime", **rt))
         bus = open_bus(opts.can_cfg)
         log.info("start-up: CAN bus %s:%s open", opts.can_cfg.interface, opts.can_cfg.channel,
@@ -202,32 +243,50 @@ class Program:
         rec = self.recorder = self._open_recorder()
         try:
             drives = make_drive_protocol(v, bus, log=None if rec is None else rec.on_frame)
-            status = StatusPublisher(bus, status_period_ticks(v),
-                                     log=None if rec is None else rec.on_tx,
+            drives.watch_id(STATUS_FRAME_ID, FaultKind.CAN_SECOND_CONTROLLER)
+            peer = listen_for_peers(bus, drives.own_ids(), v.status.peer_listen_ns,
+                                    self.clock.now_ns)
+            if peer is not None:
+                self.end_reason = (f"another controller on the bus: {peer.cause()}")
+                log.error("start-up: another controller on the bus (id 0x%03X heard within "
+                          "%.3f s): refusing to start", peer.arbitration_id,
+                          v.status.peer_listen_ns / 1e9,
+                          extra=_fields(event="exit", code=EXIT_BUS_TAKEN,
+                                        reason=self.end_reason))
+                return EXIT_BUS_TAKEN
+            tx = drives.note_sent if rec is None else _tee(rec.on_tx, drives.note_sent)
+            status = StatusPublisher(bus, status_period_ticks(v), log=tx,
                                      event_gap_ticks=status_event_gap_ticks(v))
             now = self.clock.now_ns()
             c = self.controller = Controller(v, opts.profile, self.adc, drives, start_ns=now,
                                              on_transition=self._on_transition, status=status)
             supervise = self._supervise
-            intent = c.intent_task if rec is None else rec.tap_intent(c)
-            if self.hooks is not None:
-                intent = self.hooks.attach(c, bus, rec, intent)
+            hooks = self.hooks
+
+            def wrap_intent(task: Callable[[int], None]) -> Callable[[int], None]:
+                """The intent task (on each sample, or at fixed ticks), then its record
+                and the job's own step."""
+                intent = task if rec is None else rec.tap_intent(c, task)
+                return intent if hooks is None else hooks.attach(c, bus, rec, intent)
             motion = c.motion_task if rec is None else rec.tap_motion(c)
 
             def motion_then_supervise(t_ns: int) -> None:
                 motion(t_ns)
                 supervise(t_ns)
 
-            sched.add_task("intent", v.intent.rate_hz, intent, order=20,
-                           phase_ns=now)
+            self.intent_trigger = add_intent_task(sched, c, phase_ns=now, order=20,
+                                                  wrap=wrap_intent)
             sched.add_task("motion", v.motion.rate_hz, motion_then_supervise, order=30,
                            phase_ns=now)
             slack = SlackGc(self.clock, (v.motion.rate_hz, v.intent.rate_hz), GC_MIN_SLACK_NS)
             sched.add_task("gc", GC_PERIOD_HZ, slack.task, order=99, phase_ns=now)
-            log.info("start-up: drives starting (%s, nodes %d/%d), profile %s (rider %s)",
-                     v.drive.protocol, v.drive.node_ids.left, v.drive.node_ids.right,
-                     opts.profile_path, opts.profile.rider,
-                     extra=_fields(event="startup", step="drives", profile=opts.profile_path))
+            mode = intent_mode(c)
+            log.info("start-up: drives starting (%s, nodes %d/%d), profile %s (rider %s); "
+                     "intent %s", v.drive.protocol, v.drive.node_ids.left,
+                     v.drive.node_ids.right, opts.profile_path, opts.profile.rider,
+                     "on each sample" if mode == "sample" else f"at {v.intent.rate_hz} Hz",
+                     extra=_fields(event="startup", step="drives", profile=opts.profile_path,
+                                   intent=mode))
             try:
                 with self.stop.installed(), gc_paused():
                     sched.run()
@@ -267,16 +326,20 @@ class Program:
 
     def _report(self, status: StatusPublisher, drives: DriveProtocol, slack: SlackGc) -> None:
         st = self.scheduler.stats()
-        m = st["motion"]
-        log.info("loop: motion %d ticks, jitter p99 %.0f us, %d overruns; status frames %d "
-                 "(%d failed); link %s", m.calls, m.jitter_p99_ns / 1e3, m.overruns,
-                 status.tx_frames, status.tx_errors, drives.counters.as_dict(),
+        m, i = st["motion"], st["intent"]
+        trig = self.intent_trigger
+        intent = {"mode": "fixed_rate" if trig is None else "sample", "calls": i.calls,
+                  **({} if trig is None else trig.figures())}
+        log.info("loop: motion %d ticks, jitter p99 %.0f us, %d overruns; intent %d steps; "
+                 "status frames %d (%d failed); link %s", m.calls, m.jitter_p99_ns / 1e3,
+                 m.overruns, i.calls, status.tx_frames, status.tx_errors,
+                 drives.counters.as_dict(),
                  extra=_fields(event="summary", motion_calls=m.calls,
                                motion_jitter_p99_ns=m.jitter_p99_ns, overruns=m.overruns,
-                               status_frames=status.tx_frames, gc=slack.figures(),
-                               link=drives.counters.as_dict(),
+                               intent=intent, status_frames=status.tx_frames,
+                               gc=slack.figures(), link=drives.counters.as_dict(),
                                adc=dict(self.adc.figures())))
 
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "Program",
+__all__ = ["EXIT_BAD_INPUT", "EXIT_BUS_TAKEN", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "Program",
            "ProgramHooks", "ProgramOptions"]

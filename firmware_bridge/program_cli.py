@@ -11,15 +11,18 @@ import argparse
 import json
 import logging
 import math
-import os
 import sys
 import time
 from pathlib import Path
 from typing import Any, NoReturn
 
+import pydantic
+
+from firmware_bridge import argtypes
 from firmware_bridge.adc import AdcOptions
 from firmware_bridge.adc.sources import ADC_SOURCES, open_adc
-from firmware_bridge.can.bus import parse_can_options
+from firmware_bridge.bounds import MAX_BITRATE
+from firmware_bridge.can.bus import check_bus, parse_can_options
 from firmware_bridge.clock import WallClock
 from firmware_bridge.config import CanConfig, load_profile, resolve_vehicle_path
 from firmware_bridge.errors import AdcAddressError, AdcError, CanLinkError, ConfigError
@@ -31,7 +34,7 @@ from firmware_bridge.program import (
     ProgramHooks,
     ProgramOptions,
 )
-from firmware_bridge.yamlio import load_model
+from firmware_bridge.yamlio import load_model, validation_error
 
 PROG = "qolo-controller"
 log = logging.getLogger("qolo.controller")
@@ -52,15 +55,24 @@ def add_program_options(p: argparse.ArgumentParser) -> None:
                    "injection port), or one an installed package adds")
     p.add_argument("--adc-address", default=None, metavar="HOST:PORT",
                    help="injection port address (default: adc_driver.inject.address)")
+    p.add_argument("--adc-allow-remote", action="store_true",
+                   help="the injection port may bind an address that is not loopback "
+                   "(then only HMAC-authenticated datagrams; default: "
+                   "adc_driver.inject.allow_remote)")
+    p.add_argument("--adc-key-file", default=None, metavar="FILE",
+                   help="HMAC-SHA256 key of the injection port, a file of mode 0600 "
+                   "(default: adc_driver.inject.key_file)")
     p.add_argument("--interface", default=None,
                    help="python-can interface (default: the vehicle file's can.interface)")
     p.add_argument("--channel", default=None, help="CAN channel (default: can.channel)")
-    p.add_argument("--bitrate", type=int, default=None, help="bit/s (default: can.bitrate)")
+    p.add_argument("--bitrate", type=argtypes.bitrate, default=None,
+                   help=f"bit/s, 1..{MAX_BITRATE} (default: can.bitrate)")
     p.add_argument("--can-option", action="append", default=[], metavar="KEY=VALUE",
                    help="python-can interface option (validated), repeatable")
-    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+    p.add_argument("--rt-priority", type=argtypes.rt_priority, default=None, metavar="N",
                    help="SCHED_FIFO priority N (1..99), where permitted")
-    p.add_argument("--cpu", type=int, default=None, metavar="N", help="pin to CPU N")
+    p.add_argument("--cpu", type=argtypes.cpu, default=None, metavar="N",
+                   help="pin to CPU N (0..CPUs - 1)")
     p.add_argument("--log-level", default="INFO",
                    choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="default INFO")
     p.add_argument("--log-format", default="text", choices=["text", "json"],
@@ -115,11 +127,12 @@ def program_options(args: argparse.Namespace) -> ProgramOptions:
         args.profile = str((vpath.parent / vehicle.nominal_profile).resolve())
     profile = load_profile(args.profile, vehicle)
     can = vehicle.can
-    if args.rt_priority is not None and not 1 <= args.rt_priority <= 99:
-        raise ConfigError("--rt-priority", "", f"expected 1..99, got {args.rt_priority}")
-    if args.cpu is not None and not 0 <= args.cpu < (os.cpu_count() or 1):
-        raise ConfigError("--cpu", "", f"expected 0..{(os.cpu_count() or 1) - 1}, "
-                          f"got {args.cpu}")
+    if args.adc != "inject":
+        for flag, given in (("--adc-allow-remote", args.adc_allow_remote),
+                            ("--adc-key-file", args.adc_key_file is not None)):
+            if given:
+                raise ConfigError(flag, "", f"only with --adc inject (--adc {args.adc} "
+                                  "opens no injection port)")
     if args.adc_address is not None:
         from firmware_bridge.config import split_host_port
 
@@ -127,10 +140,17 @@ def program_options(args: argparse.Namespace) -> ProgramOptions:
             split_host_port(args.adc_address)
         except ValueError as err:
             raise ConfigError("--adc-address", "", str(err)) from None
-    can_cfg = CanConfig(interface=args.interface or can.interface,
-                        channel=args.channel if args.channel is not None else can.channel,
-                        bitrate=args.bitrate or can.bitrate,
-                        options={**can.options, **parse_can_options(args.can_option)})
+    cli_options = parse_can_options(args.can_option)
+    try:
+        can_cfg = CanConfig(interface=args.interface or can.interface,
+                            channel=args.channel if args.channel is not None else can.channel,
+                            bitrate=args.bitrate if args.bitrate is not None else can.bitrate,
+                            options={**can.options, **cli_options})
+    except pydantic.ValidationError as err:
+        raise validation_error("command line", err) from None
+    # the options' names, before the ADC or the bus is opened (open_bus checks again)
+    check_bus(can_cfg.model_copy(update={"options": cli_options}), command_line=True)
+    check_bus(can_cfg)
     log.info("start-up: vehicle %s (%s), profile %s", vehicle.name, vpath, args.profile,
              extra={"fields": {"event": "startup", "step": "config", "vehicle": str(vpath)}})
     return ProgramOptions(vehicle=vehicle, profile=profile, profile_path=str(args.profile),
@@ -150,7 +170,8 @@ def run_program(args: argparse.Namespace, opts: ProgramOptions,
     clock = WallClock(opts.vehicle.motion.wall_spin_ns)
     try:
         adc = open_adc(args.adc, AdcOptions(opts.vehicle, str(args.vehicle), clock,
-                                            args.adc_address))
+                                            args.adc_address, args.adc_allow_remote,
+                                            args.adc_key_file))
     except (ConfigError, AdcAddressError) as err:
         return fail(err, EXIT_BAD_INPUT)
     except AdcError as err:

@@ -40,10 +40,12 @@ from firmware_bridge.can.drive_state import (
     StartupStatus,
 )
 from firmware_bridge.can.error_frames import error_frame_state, worse_state
+from firmware_bridge.can.foreign import ECHO_MEMORY_FRAMES, EchoMemory, ForeignFrame
 from firmware_bridge.can.frame import Frame
-from firmware_bridge.can.status import check_status_config
+from firmware_bridge.can.status import CONTROLLER_FRAME_IDS, check_status_config
 from firmware_bridge.config.drive import BaseDriveConfig
 from firmware_bridge.errors import CanLinkError, DriveStartupError
+from firmware_bridge.faults import FaultKind
 
 if TYPE_CHECKING:
     from firmware_bridge.config.vehicle import VehicleConfig
@@ -52,8 +54,6 @@ if TYPE_CHECKING:
 FrameLog = Callable[[can.Message], None]
 
 _ACTIVE = can.BusState.ACTIVE
-
-
 class ClockLike(Protocol):
     def now_ns(self) -> int: ...
     def sleep_until(self, deadline_ns: int) -> None: ...
@@ -98,6 +98,12 @@ class DriveProtocol(ABC):
     #: the start-up timeout in force (s): ``drive.startup_timeout_s`` unless
     #: :meth:`reset_startup` was given another for this sequence
     startup_timeout_s: float
+    #: the host-to-drive arbitration ids (11-bit) this protocol sends its drives (set
+    #: by each implementation): a data frame received on one that this instance did not
+    #: send is foreign (``rx_foreign``, :attr:`foreign_last`)
+    _tx_ids: set[int]
+    #: the latest foreign frame received (None: none yet)
+    foreign_last: ForeignFrame | None
 
     def __init__(self, bus: can.BusABC, vehicle: VehicleConfig, *,
                  log: FrameLog | None = None, max_frames_per_poll: int = 4096) -> None:
@@ -115,6 +121,10 @@ class DriveProtocol(ABC):
         self.startup_timeout_s = self._default_timeout_s
         #: the step period of :meth:`start_blocking`, s
         self._startup_poll_s = drive.feedback_interval_s
+        self._tx_ids = set()
+        #: the latest frames sent per id (their echoes), the cause a foreign frame is
+        self._echo = EchoMemory()
+        self.foreign_last = None
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleConfig, bus: can.BusABC, *,
@@ -206,6 +216,8 @@ class DriveProtocol(ABC):
                     failed = (msg, err)
                 continue
             c.tx_frames += 1
+            if msg.arbitration_id in self._tx_ids:
+                self.note_sent(msg)
             if log is not None:
                 log(msg)
         if failed is not None:
@@ -318,30 +330,44 @@ class DriveProtocol(ABC):
     def _drain(self, bus: can.BusABC, log: FrameLog | None, max_frames: int,
                handle: Callable[[can.Message, int], None], now_ns: int) -> None:
         """The receive loop of :meth:`poll`: at most ``max_frames`` frames from ``bus``,
-        each stamped with ``now_ns`` and logged (when ``log``), then
-        ``handle(msg, now_ns)``; a failing ``recv`` (undecodable datagram, closed bus)
-        is counted in ``rx_recv_errors``, kept in ``last_rx_error`` and ends the drain."""
-        recv = bus.recv
+        each stamped with ``now_ns``, ``handle(msg, now_ns)``, then logged (when ``log``)
+        unless ``handle`` counted it as an echo (``rx_echo``: a frame only this host
+        sends, which a bus such as ``udp_multicast`` hands back; it was logged when sent,
+        so a log, a trace or a bus-load figure counts it once); a failing ``recv``
+        (undecodable datagram, closed bus) is counted in ``rx_recv_errors``, kept in
+        ``last_rx_error`` and ends the drain."""
+        recv, c = bus.recv, self.counters
         for _ in range(max_frames):
             try:
                 msg = recv(0.0)
             except Exception as err:  # noqa: BLE001 - any backend failure is counted
-                self.counters.rx_recv_errors += 1
+                c.rx_recv_errors += 1
                 self.last_rx_error = f"{type(err).__name__}: {err}"
                 return
             if msg is None:
                 return
-            if log is not None:
-                msg.timestamp = now_ns * 1e-9
-                log(msg)
+            if log is None:
+                handle(msg, now_ns)
+                continue
+            msg.timestamp = now_ns * 1e-9
+            echoes = c.rx_echo
             handle(msg, now_ns)
+            if c.rx_echo == echoes:  # our own frame handed back: logged once, when sent
+                log(msg)
 
     def handle_frame(self, msg: can.Message, now_ns: int) -> None:
         """Classify one received frame, update the feedback, count it; never raises.
 
         Every frame counts in ``rx_frames``; an error frame in ``rx_error_frames``
-        (and the bus state it reports is kept); any other goes to the protocol's
-        :meth:`_handle_frame`.
+        (and the bus state it reports is kept). A standard data frame on one of our
+        host-to-drive ids (or a watched id: :meth:`watch_id`) is our own echo
+        (``rx_echo``) when the backend marks it as ours (``is_rx`` False: ``virtual``,
+        SocketCAN) or it repeats the data of one of our latest frames on that id not
+        echoed yet (``udp_multicast`` hands a sender its frames back unmarked); any other
+        is foreign (``rx_foreign``, kept in :attr:`foreign_last`: the controller latches
+        ``CAN_FOREIGN_COMMAND``). The controller's own status and prompt frames
+        (:data:`~firmware_bridge.can.status.CONTROLLER_FRAME_IDS`) on an id not watched
+        count in ``rx_echo``. Every other frame goes to the protocol's :meth:`_handle_frame`.
         """
         c = self.counters
         c.rx_frames += 1
@@ -349,7 +375,37 @@ class DriveProtocol(ABC):
             c.rx_error_frames += 1
             self._note_error_frame(msg)
             return
+        aid = msg.arbitration_id
+        if (aid in self._tx_ids and not msg.is_remote_frame and not msg.is_extended_id
+                and not msg.is_fd):
+            if not msg.is_rx or self._echo.take(aid, msg.data):
+                c.rx_echo += 1
+            else:
+                c.rx_foreign += 1
+                self.foreign_last = self._echo.foreign(aid, msg.data, now_ns)
+            return
+        if aid in CONTROLLER_FRAME_IDS and not msg.is_extended_id:
+            c.rx_echo += 1   # the controller's own status frame, handed back
+            return
         self._handle_frame(msg, now_ns)
+
+    def watch_id(self, aid: int, kind: FaultKind) -> None:
+        """Also treat a frame on ``aid`` (11-bit) that this controller did not send as
+        foreign, latched as ``kind`` (the controller's own status frame id: another
+        controller's status is ``CAN_SECOND_CONTROLLER``); frames this controller sends
+        on it outside :meth:`send_batch` go through :meth:`note_sent`."""
+        self._tx_ids.add(aid)
+        self._echo.kinds[aid] = kind
+
+    def note_sent(self, msg: can.Message) -> None:
+        """A frame this controller sent on a watched id (its echo is not foreign)."""
+        if msg.arbitration_id in self._tx_ids:
+            self._echo.note(msg.arbitration_id, msg.data)
+
+    def own_ids(self) -> frozenset[int]:
+        """The ids this controller sends on (host-to-drive and watched): a frame on one
+        from another node is foreign; at start-up, another controller's."""
+        return frozenset(self._tx_ids)
 
     @abstractmethod
     def _handle_frame(self, msg: can.Message, now_ns: int) -> None:
@@ -395,5 +451,6 @@ class DriveProtocol(ABC):
                 fb.feedback_t_ns -= offset_ns
 
 
-__all__ = ["ClockLike", "DriveFeedback", "DriveProtocol", "DriveSide", "FrameLog",
+__all__ = ["ECHO_MEMORY_FRAMES", "ClockLike", "DriveFeedback", "DriveProtocol", "DriveSide",
+           "ForeignFrame", "FrameLog",
            "LinkCounters", "StartupPhase", "StartupStatus"]

@@ -197,10 +197,13 @@ class FlightRecorder:
                     "goes on)", err, extra={"fields": {"event": "recorder",
                                                        "step": "writer_gone"}})
 
-    def tap_intent(self, c: Any) -> Callable[[int], None]:
-        """Controller ``c``'s intent task followed by its record (the program's task):
+    def tap_intent(self, c: Any, task: Callable[[int], None] | None = None,
+                   ) -> Callable[[int], None]:
+        """Controller ``c``'s intent task (``task``: the one the program schedules, the
+        sample-driven trigger's step; default ``c.intent_task``) followed by its record:
         the intent, the references, the thumb pads, and the ADC sample when it is new."""
-        task, pack, head = c.intent_task, _INTENT_REC.pack, _SAMPLE_HEAD.pack
+        task = c.intent_task if task is None else task
+        pack, head = _INTENT_REC.pack, _SAMPLE_HEAD.pack
         size = _INTENT_REC.size
 
         def intent(t_ns: int) -> None:

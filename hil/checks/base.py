@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from firmware_bridge.config import VehicleConfig
+from hil.checks.stopping import StoppingParams
 from hil.record.results import CheckResult, InjectedFault
 
 #: tolerance on commands, in their own units (m/s, rad/s, wheel rad/s):
@@ -52,6 +53,9 @@ class CheckContext:
     #: stamped on receipt, samples delivered over a socket). Widens the time
     #: interval a change is judged over, never a limit.
     time_tolerance_s: float = 0.0
+    #: what the stopping-distance bounds add to the vehicle file (``stop.distance``;
+    #: the bench config's ``stopping:`` section)
+    stopping: StoppingParams = field(default_factory=StoppingParams)
 
     @classmethod
     def from_vehicle(
@@ -63,6 +67,7 @@ class CheckContext:
         jitter_p99_ns: float | None = None,
         jitter_bound_ns: float | None = None,
         time_tolerance_s: float = 0.0,
+        stopping: StoppingParams | None = None,
     ) -> CheckContext:
         """A context with p_neutral and periods taken from the vehicle file."""
         fs = tuple(f if isinstance(f, InjectedFault) else InjectedFault(*f) for f in faults)
@@ -79,6 +84,7 @@ class CheckContext:
             jitter_p99_ns=jitter_p99_ns,
             jitter_bound_ns=jitter_bound_ns,
             time_tolerance_s=time_tolerance_s,
+            stopping=StoppingParams() if stopping is None else stopping,
         )
 
 
@@ -116,23 +122,25 @@ class ArgMin:
 class TickClock:
     """The time a wall-clock run's motion loop actually ran (s), row by row.
 
-    On a loaded host a motion tick can be lost: the scheduler runs the late tick and
-    skips the ones it can no longer meet, so a row is missing from the tick grid.
-    The controller's ramps step once per tick run, so a stop spanning a lost tick
-    takes one period longer in wall time. That lost period is the host's timing
-    failure, judged by ``cycle.jitter`` and the overrun checks; a stop is judged on
-    the ticks that ran. ``ticks_run_time(t)`` is ``t`` less the periods lost up to
-    each row: the rows' grid index (``floor((t - t_first) / T + 1/4)``, a row
-    being at or a little after its tick) less the number of rows seen before it.
-    Exactly ``t`` when no tick is lost (every simulated-time run). Fed in order,
-    chunk by chunk.
+    On a loaded host a motion tick can be lost: a tick that starts after the next
+    deadline has passed makes the scheduler skip that deadline, so a row is missing
+    from the tick grid. The controller's ramps step once per tick run, so a stop
+    spanning a lost tick takes one period longer in wall time. That lost period is the
+    host's timing failure, judged by ``cycle.jitter`` and the overrun checks; a stop is
+    judged on the ticks that ran. ``ticks_run_time(t)`` is ``t`` less the periods lost
+    up to each row. A row starts at or after its deadline and before the next one (else
+    that one is skipped), so its deadline is ``floor(t / T)`` on the grid anchored at
+    t = 0, in whole ns; the periods lost up to it are that index less the first row's,
+    less the rows before it (never fewer than before: a skipped deadline stays
+    skipped). Exactly ``t`` when no tick is lost (every simulated-time run). Fed in
+    order, chunk by chunk.
     """
 
-    __slots__ = ("_period_s", "_rows", "_t_first", "lost_ticks")
+    __slots__ = ("_first", "_period_ns", "_rows", "lost_ticks")
 
     def __init__(self, period_ns: int) -> None:
-        self._period_s = period_ns / NS_PER_S
-        self._t_first: float | None = None
+        self._period_ns = int(period_ns)
+        self._first: int | None = None  # the first row's deadline index
         self._rows = 0
         self.lost_ticks = 0
 
@@ -140,14 +148,14 @@ class TickClock:
         """The chunk's times with the lost periods taken out (s)."""
         if t.size == 0:
             return t
-        if self._t_first is None:
-            self._t_first = float(t[0])
-        grid = np.floor((t - self._t_first) / self._period_s + 0.25)
-        lost = grid - (self._rows + np.arange(t.size))
-        lost = np.maximum.accumulate(np.maximum(lost, float(self.lost_ticks)))
+        index = np.floor_divide(np.round(t * NS_PER_S).astype(np.int64), self._period_ns)
+        if self._first is None:
+            self._first = int(index[0])
+        lost = index - self._first - (self._rows + np.arange(t.size))
+        lost = np.maximum.accumulate(np.maximum(lost, self.lost_ticks))
         self._rows += int(t.size)
         self.lost_ticks = int(lost[-1])
-        return t - lost * self._period_s
+        return t - lost * (self._period_ns / NS_PER_S)
 
 
 class Latency:
@@ -264,6 +272,8 @@ def reaction_bound_s(kind: str, vehicle: VehicleConfig) -> float | None:
         "drive_no_feedback": d.feedback_timeout_s + 2 * tick_s,
         "drive_error": d.heartbeat_period_s + 2 * tick_s,
         "can_send_failure": 2 * tick_s,
+        # the frame is received by the next poll of the motion tick
+        "rogue_sender": 2 * tick_s,
         # CiA 402: an EMCY is sent at once; a stopped heartbeat is missed after its timeout
         "drive_emcy": 2 * tick_s,
         "drive_heartbeat_stop": d.heartbeat_timeout_s + 2 * tick_s,
@@ -271,6 +281,11 @@ def reaction_bound_s(kind: str, vehicle: VehicleConfig) -> float | None:
         # scenario refuses them at any other time): it fails by startup_timeout_s
         "drive_stays_disabled": d.startup_timeout_s + 2 * tick_s,
         "drive_sdo_abort": d.startup_timeout_s + 2 * tick_s,
+        "drive_wrong_mode": d.startup_timeout_s + 2 * tick_s,
+        # the drive's RPDO deadline (command_watchdog_s), then its EMCY 8250h
+        "drive_rpdo_timeout": d.command_watchdog_s + 3 * tick_s,
+        # the boot-up message says so at once: the drive is not running
+        "drive_nmt_reset": 2 * tick_s,
     }
     return bounds.get(kind)
 

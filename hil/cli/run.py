@@ -16,6 +16,7 @@ import argparse
 import sys
 import time
 import traceback
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,7 @@ from hil.outputs.report import write_report_json
 from hil.run.executor_choice import add_executor_args, make_executor
 from hil.run.interruption import exit_code, interrupted_result, signal_name, stop_signals_interrupt
 from hil.run.runner import RunOptions, suite_meets_expectations
-from hil.run.suite import load_suite, run_suite, timestamp_dir
+from hil.run.suite import display_names, load_suite, run_suite, timestamp_dir
 
 
 def add_subparser(sub: Any) -> None:
@@ -61,6 +62,10 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--bench-config", type=Path, default=None, metavar="FILE",
                    help="the bench's settings (BenchParams, as hil bench): with --realtime "
                    "its jitter_bound_ns, with --dut process also its observation: section")
+    p.add_argument("--skip-unsupported", action="store_true",
+                   help="with --dut process: skip the scenarios the mode cannot run (each "
+                   "named with its reason, and listed in report.json) instead of refusing "
+                   "the run")
     add_live_arguments(p)
     p.set_defaults(func=_do_run)
 
@@ -85,6 +90,9 @@ def validate_options(args: argparse.Namespace) -> None:
     if args.bench_config is not None and not (args.realtime or args.dut == "process"):
         raise ConfigError("--bench-config", "", "only with --realtime or --dut process (a "
                           "run in simulated time reads none of the bench's settings)")
+    if args.skip_unsupported and args.dut != "process":
+        raise ConfigError("--skip-unsupported", "", "only with --dut process (in-process, "
+                          "every scenario runs)")
 
 
 def _do_run(args: argparse.Namespace) -> int:
@@ -152,12 +160,20 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any],
         if given:
             print(f"hil run: error: {flag}: not with --dut process ({why})", file=sys.stderr)
             return 2
+    skipped: list[dict[str, str]] = []
     for e in entries:
         refused = process_unsupported(e.scenario)
-        if refused is not None:
-            print(f"hil run: error: {e.path}: {refused}; not with --dut process",
-                  file=sys.stderr)
+        if refused is not None and not args.skip_unsupported:
+            print(f"hil run: error: {e.path}: {refused}; not with --dut process "
+                  "(--skip-unsupported runs the others)", file=sys.stderr)
             return 2
+        if refused is not None:
+            print(f"hil run: skipped {e.path}: {refused}", file=sys.stderr)
+            skipped.append({"file": str(e.path), "why": refused})
+    entries = [e for e in entries if str(e.path) not in {k["file"] for k in skipped}]
+    if not entries:
+        print("hil run: error: --dut process: every scenario was skipped", file=sys.stderr)
+        return 2
     out = args.out if args.out is not None else timestamp_dir(Path("runs"))
     claim_output_dir(out, force=args.force)
     suffix = None if args.can_log == "none" else "." + args.can_log
@@ -165,6 +181,7 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any],
     interrupted = False
     t0 = time.monotonic()
     signame = "SIGINT"
+    names = display_names(entries)
     with SuiteProgress(len(entries), quiet=args.quiet) as progress, stop_signals_interrupt():
         for e in entries:
             try:
@@ -175,21 +192,24 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any],
                 interrupted, signame = True, signal_name(exc)
                 break
             except QoloError as err:
-                res = ScenarioResult(name=e.scenario.name or e.path.stem, file=str(e.path),
+                res = ScenarioResult(name=names[str(e.path)], file=str(e.path),
                                      verdict="error", expected_verdict=e.scenario.expected_verdict,
                                      error=str(err))
             except Exception:  # noqa: BLE001 - a crashing scenario must not stop the suite
-                res = ScenarioResult(name=e.scenario.name or e.path.stem, file=str(e.path),
+                res = ScenarioResult(name=names[str(e.path)], file=str(e.path),
                                      verdict="error", expected_verdict=e.scenario.expected_verdict,
                                      error=traceback.format_exc())
+            if res.name != names[str(e.path)]:
+                res = replace(res, name=names[str(e.path)])
             results.append(res)
             progress(len(results), len(entries), res)
     for e in entries[len(results):] if interrupted else ():  # never reported as OK
         results.append(interrupted_result(
-            e.scenario.name or e.path.stem, e.path, e.scenario.expected_verdict,
+            names[str(e.path)], e.path, e.scenario.expected_verdict,
             f"interrupted by {signame} (this scenario did not finish or did not start)",
             out / e.out_name))
     meta = {"paths": [str(p) for p in args.paths], "out": str(out), "jobs": 1, "dut": "process",
+            "skipped": skipped,
             "realtime": True, "seed": args.seed, "interrupted": interrupted, "signal": signame,
             "wall_s": round(time.monotonic() - t0, 3)}
     write_report_json(out / "report.json", results, meta)

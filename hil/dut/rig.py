@@ -4,7 +4,8 @@ plant and the recorder, wired onto one scheduler.
 :class:`Rig` is shared by ``hil run`` (simulated drives on a ``virtual`` bus,
 simulated time by default) and ``hil bench`` (real drives on any python-can
 bus, wall-clock time). Task order at one instant (docs/internals.md): fault
-timeline 5, controller intent 20, motion 30: the simulated drives' tick (when
+timeline 5, controller intent 20 (on each sample, or at fixed ticks:
+:func:`~firmware_bridge.intent_trigger.add_intent_task`), motion 30: the simulated drives' tick (when
 simulated), the controller's motion tick, then :attr:`Rig.after_motion`, then
 the plant and the signal row of that same tick (one row per motion tick,
 stamped with the tick's time, even when a wall-clock loop overruns). The
@@ -20,7 +21,7 @@ import math
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import can
 import numpy as np
@@ -29,8 +30,14 @@ from firmware_bridge.adc import AdcSource
 from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.log import CanLog
+from firmware_bridge.can.status import (
+    StatusPublisher,
+    status_event_gap_ticks,
+    status_period_ticks,
+)
 from firmware_bridge.config import CanConfig, RiderProfile, VehicleConfig
 from firmware_bridge.controller import Controller, Transition
+from firmware_bridge.intent_trigger import IntentTrigger, add_intent_task
 from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState
 from hil.record.can_stats import FrameStats
@@ -103,6 +110,13 @@ class SendFailureBus:
         return getattr(self._bus, name)
 
 
+class Ticker(Protocol):
+    """Ticked with the time (ns) at the start of every motion tick; closed at the end."""
+
+    def tick(self, t_ns: int) -> None: ...
+    def close(self) -> None: ...
+
+
 @dataclass(frozen=True)
 class TimedAction:
     """Something the fault timeline does at ``t_ns``."""
@@ -172,21 +186,35 @@ class Rig:
         #: every frame the protocol sends or receives, for the trace's bus statistics
         self.frame_stats = FrameStats() if frame_stats else None
         tap = _tee(self.frame_stats, frame_tap)
+        frame_log = _tee(self.can_log, tap)
         self.drives = make_drive_protocol(vehicle, self.link_bus,  # type: ignore[arg-type]
-                                          log=_tee(self.can_log, tap))
+                                          log=frame_log)
+        #: the controller's status frames, as the program sends them (the same bus, so an
+        #: injected send failure hits them too; the same log, so a capture has them)
+        #: and the link notes each as its own, so a bus that hands it back (udp_multicast)
+        #: does not show it as another controller's
+        self.status = StatusPublisher(self.link_bus,  # type: ignore[arg-type]
+                                      status_period_ticks(vehicle),
+                                      log=_tee(frame_log, self.drives.note_sent),
+                                      event_gap_ticks=status_event_gap_ticks(vehicle))
         self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk, keep=keep_signals)
         if self.frame_stats is not None:  # with every chunk of rows, the frames go to disk
             self.recorder.add_sink(self.frame_stats.spill)
         self.controller = Controller(vehicle, profile, adc, self.drives,
-                                     on_transition=self._on_transition)
+                                     on_transition=self._on_transition, status=self.status)
         self.plant = Plant(vehicle.geometry)
         self._actions: list[TimedAction] = []
         self._next_action = 0
+        #: called at the start of every motion tick with the fault timeline (a rogue
+        #: sender's frames), each closed at :meth:`shutdown`
+        self._tickers: list[Ticker] = []
         g = vehicle.geometry
         s = vehicle.drive.wheel_signs
         self._sim_k = (TWO_PI / (g.gear_ratio * s.left), TWO_PI / (g.gear_ratio * s.right))
         self._zeros = (0.0,) * len(vehicle.channels)
         self._closed = False
+        #: the sample-driven intent step once :meth:`add_tasks` ran (None: fixed ticks)
+        self.intent_trigger: IntentTrigger | None = None
         #: called with the tick time (ns) right after each controller motion tick
         #: (frames handed to the bus), before the signal row is recorded
         self.after_motion: Callable[[int], None] | None = None
@@ -196,13 +224,17 @@ class Rig:
         """Timed fault injections (applied at the start of their motion tick)."""
         self._actions = sorted([*self._actions, *actions], key=lambda a: a.t_ns)
 
+    def add_ticker(self, ticker: Ticker) -> None:
+        """Something to tick at the start of every motion tick, before the controller's,
+        and to close at :meth:`shutdown` (a rogue node's sender)."""
+        self._tickers.append(ticker)
+
     def add_tasks(self) -> None:
         """Put every task of the rig on the scheduler."""
         sched, rate = self.scheduler, self.vehicle.motion.rate_hz
-        if self._actions:
+        if self._actions or self._tickers:
             sched.add_task("faults", rate, self._fault_task, order=5)
-        sched.add_task("intent", self.vehicle.intent.rate_hz, self.controller.intent_task,
-                       order=20)
+        self.intent_trigger = add_intent_task(sched, self.controller, order=20)
         if self.sims is not None and self.sims.tick_rate_hz == rate:
             # one scheduler task per motion tick: simulators first, as a drive's frames
             # are on the bus before the controller polls (the same order as two tasks)
@@ -234,6 +266,8 @@ class Rig:
                             level, f"{tr.src.name} -> {tr.dst.name}: {tr.reason}", tr.fault)
 
     def _fault_task(self, t_ns: int) -> None:
+        for tk in self._tickers:
+            tk.tick(t_ns)
         acts = self._actions
         while self._next_action < len(acts) and acts[self._next_action].t_ns <= t_ns:
             a = acts[self._next_action]
@@ -279,6 +313,9 @@ class Rig:
             return
         self._closed = True
         self.link_bus.failing = False
+        for tk in self._tickers:
+            with contextlib.suppress(Exception):
+                tk.close()
         # Shutdown must go on whatever the bus says (a failed bus is why we may be here).
         with contextlib.suppress(Exception):
             self.drives.stop(t_ns)

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from firmware_bridge.adc import AdcSource
+from firmware_bridge.can.bus import open_bus
 from firmware_bridge.clock import SimClock, WallClock
 from firmware_bridge.config import (
     RiderProfile,
@@ -34,6 +35,7 @@ from hil.checks.golden import stream_digest
 from hil.checks.judge import RunJudge
 from hil.dut.faults import sim_fault
 from hil.dut.rig import Rig, TimedAction
+from hil.dut.rogue import Rogue
 from hil.outputs.report import Metrics, ScenarioResult, fault_records
 from hil.record.results import CheckResult, InjectedFault
 from hil.record.signals import CsvSink, Event, Signals, violation_event
@@ -93,6 +95,15 @@ def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
     for f in scn.faults:
         if isinstance(f, sf.SENSOR_FAULTS):
             continue
+        if isinstance(f, sf.DutFreeze):
+            continue  # the controller's own process: process mode only (refused here)
+        if isinstance(f, sf.RogueSender):
+            acts.append(TimedAction(_ns(f.t_s), f"rogue sender: {len(f.frames)} frame(s) at "
+                                    f"{f.rate_hz:g} Hz on id(s) "
+                                    f"{', '.join(sorted({f'0x{r.id:03X}' for r in f.frames}))}",
+                                    lambda: None))
+            rig.add_ticker(Rogue(f, open_bus(rig.can_cfg)))
+            continue
         if isinstance(f, sf.CanSendFailure):
             def on(r: Rig = rig) -> None:
                 r.link_bus.failing = True
@@ -117,6 +128,10 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
         KeyboardInterrupt: after the outputs recorded so far are written.
     """
     res = scn.resolved
+    for i, f in enumerate(scn.faults):
+        if isinstance(f, sf.DutFreeze):
+            raise ConfigError(str(res.file), f"faults[{i}].kind", "dut_freeze only with hil "
+                              "run --dut process (stops the controller's own process)")
     if scn.dut_kill_s is not None:
         raise ConfigError(str(res.file), "dut_kill_s", "only with hil run --dut process "
                           "(kills the controller's own process)")
@@ -213,6 +228,27 @@ def prepare_inputs(scn: sc.Scenario, vehicle: VehicleConfig, out_dir: Path,
     stim = build_stimulus(scn, vehicle, profile, rng_stim)  # a recording is held whole
     adc = ReplayAdc(vehicle.channels, stim.t_ns, stim.values, stim.frozen)
     return profile, adc, rng_sim
+
+
+def stimulus_samples(scn: sc.Scenario, vehicle: VehicleConfig, profile: RiderProfile,
+                     seed: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The samples :func:`prepare_inputs`' ADC serves for ``seed`` (made again, the same
+    generator): (times ns, values (T, n)) of the samples taken (not frozen), or None for
+    a closed-loop rider (its samples are made in the loop)."""
+    res = scn.resolved
+    if res.closed_loop is not None:
+        return None
+    rng_stim = np.random.default_rng(seed).spawn(3)[1]
+    if res.recording is None:
+        blocks = list(StreamedStimulus(scn, vehicle, profile, rng_stim))
+        t = np.concatenate([b[0] for b in blocks]) if blocks else np.empty(0, np.int64)
+        values = (np.concatenate([b[1] for b in blocks]) if blocks
+                  else np.empty((0, len(vehicle.channels))))
+        frozen = np.concatenate([b[2] for b in blocks]) if blocks else np.empty(0, bool)
+    else:
+        stim = build_stimulus(scn, vehicle, profile, rng_stim)
+        t, values, frozen = stim.t_ns, stim.values, stim.frozen
+    return t[~frozen], values[~frozen]
 
 
 def open_trace(scn: sc.Scenario, out_dir: Path, name: str, vehicle: VehicleConfig,

@@ -2,7 +2,7 @@
 
 Sensor faults act on the ADC samples the stimulus makes; drive faults on the drive
 simulator (or, on the bench, are refused); ``can_send_failure`` on the controller's
-CAN sends. Times are seconds of run time: a fault acts from ``t_s`` until
+CAN sends; ``rogue_sender`` is another node sending on the bus (its own handle). Times are seconds of run time: a fault acts from ``t_s`` until
 ``until_s`` (default: the end of the run). :func:`drive_sim_fault` turns a drive
 fault into the simulator's ``set_fault`` arguments.
 """
@@ -124,11 +124,35 @@ class DriveSdoAbort(_DriveFault):
     abort_code: int = Field(0x06090030, gt=0, le=0xFFFFFFFF)
 
 
+class DriveWrongMode(_DriveFault):
+    """CiA 402: the drive boots in mode of operation ``mode`` (1 profile position, ...)
+    and ignores 6060h writes, so 6061h shows it (acts at start-up)."""
+
+    kind: Literal["drive_wrong_mode"]
+    mode: int = Field(1, ge=-128, le=127)
+
+
+class DriveRpdoTimeout(_DriveFault):
+    """CiA 402: the drive receives none of its RPDOs (the controller's commands are
+    sent but lost on the drive's side): its RPDO deadline passes, EMCY 8250h, Fault."""
+
+    kind: Literal["drive_rpdo_timeout"]
+
+
+class DriveNmtReset(_DriveFault):
+    """CiA 402: a third node on the bus sends the drive NMT reset node (or reset
+    communication), once, at ``t_s``: the drive boots up again, Pre-operational."""
+
+    kind: Literal["drive_nmt_reset"]
+    command: Literal["reset_node", "reset_communication"] = "reset_node"
+
+
 #: fault kinds only a CiA 402 drive has
 CIA402_FAULT_KINDS = ("drive_emcy", "drive_heartbeat_stop", "drive_stays_disabled",
-                      "drive_sdo_abort")
+                      "drive_sdo_abort", "drive_wrong_mode", "drive_rpdo_timeout",
+                      "drive_nmt_reset")
 #: fault kinds that act at the drives' start-up (injected at t = 0)
-STARTUP_FAULT_KINDS = ("drive_stays_disabled", "drive_sdo_abort")
+STARTUP_FAULT_KINDS = ("drive_stays_disabled", "drive_sdo_abort", "drive_wrong_mode")
 
 
 class CanSendFailure(_Fault):
@@ -137,11 +161,63 @@ class CanSendFailure(_Fault):
     kind: Literal["can_send_failure"]
 
 
+class RogueFrame(Strict):
+    """One frame a rogue node sends: a standard 11-bit id and 0..8 data bytes as hex
+    (spaces allowed)."""
+
+    id: int = Field(ge=0, le=0x7FF)
+    data: str = Field("", max_length=32, pattern=r"^[0-9a-fA-F ]*$")
+
+    @pydantic.field_validator("data")
+    @classmethod
+    def _bytes(cls, v: str) -> str:
+        raw = v.replace(" ", "")
+        if len(raw) % 2 or len(raw) > 16:
+            raise ValueError("expected 0 to 8 bytes as pairs of hex digits")
+        return raw.lower()
+
+    @property
+    def payload(self) -> bytes:
+        """The data bytes."""
+        return bytes.fromhex(self.data)
+
+
+class RogueSender(_Fault):
+    """Another node on the bus sends ``frames`` in turn, ``rate_hz`` frames per second,
+    from its own bus handle (so they are truly foreign to the controller)."""
+
+    kind: Literal["rogue_sender"]
+    rate_hz: float = Field(100.0, gt=0, le=20_000, allow_inf_nan=False)
+    frames: list[RogueFrame] = Field(min_length=1, max_length=64)
+
+
 SensorFault = SensorStuck | SensorNan | SensorOutOfRange | SensorStale
 SENSOR_FAULTS = (SensorStuck, SensorNan, SensorOutOfRange, SensorStale)
 DriveFault = (DriveSilent | DriveErrorFault | DriveNoFeedback | FrameLoss | FrameCorrupt
-              | DriveEmcy | DriveHeartbeatStop | DriveStaysDisabled | DriveSdoAbort)
-Fault = Annotated[SensorFault | DriveFault | CanSendFailure, Field(discriminator="kind")]
+              | DriveEmcy | DriveHeartbeatStop | DriveStaysDisabled | DriveSdoAbort
+              | DriveWrongMode | DriveRpdoTimeout | DriveNmtReset)
+
+
+class DutFreeze(Strict):
+    """``hil run --dut process`` only: the controller's process is stopped (SIGSTOP) at
+    ``t_s`` and resumed (SIGCONT) at ``until_s``; the drives must stop by their own
+    command watchdog, and the controller latch ``controller_stalled`` on resume."""
+
+    kind: Literal["dut_freeze"]
+    t_s: NonNegFloat
+    until_s: NonNegFloat
+
+    @pydantic.model_validator(mode="after")
+    def _order(self) -> DutFreeze:
+        if not self.until_s > self.t_s:
+            raise ValueError("until_s must be after t_s (the time the process resumes)")
+        return self
+
+
+#: faults on the bus or the controller's side of it, not of a simulated drive
+LINK_FAULTS = (CanSendFailure, RogueSender, DutFreeze)
+Fault = Annotated[SensorFault | DriveFault | CanSendFailure | RogueSender | DutFreeze,
+                  Field(discriminator="kind")]
 FAULT_KINDS: tuple[str, ...] = (
     "sensor_stuck", "sensor_nan", "sensor_out_of_range", "sensor_stale", "drive_silent",
     "drive_error", "drive_no_feedback", "frame_loss", "frame_corrupt", "can_send_failure",
@@ -163,6 +239,12 @@ def drive_sim_fault(f: DriveFault, firmware: str | None) -> tuple[str, str, dict
         return "error", f.side, {"emcy_code": f.emcy_code}
     if isinstance(f, DriveSdoAbort):
         return "sdo_abort", f.side, {"index": f.index, "code": f.abort_code}
+    if isinstance(f, DriveWrongMode):
+        return "wrong_mode", f.side, {"mode": f.mode}
+    if isinstance(f, DriveRpdoTimeout):
+        return "rpdo_loss", f.side, {}
+    if isinstance(f, DriveNmtReset):
+        return "nmt_reset", f.side, {"command": f.command}
     if isinstance(f, DriveHeartbeatStop | DriveStaysDisabled):
         return ("heartbeat_stop" if isinstance(f, DriveHeartbeatStop) else "stay_disabled"
                 ), f.side, {}
@@ -170,9 +252,33 @@ def drive_sim_fault(f: DriveFault, firmware: str | None) -> tuple[str, str, dict
 
 
 __all__ = [
-    "CIA402_FAULT_KINDS", "FAULT_KINDS", "SENSOR_FAULTS", "STARTUP_FAULT_KINDS", "CanSendFailure",
-    "DriveEmcy", "DriveErrorFault", "DriveFault", "DriveHeartbeatStop", "DriveNoFeedback",
-    "DriveSdoAbort", "DriveSilent", "DriveStaysDisabled", "Fault", "FrameCorrupt", "FrameLoss",
-    "SensorFault", "SensorNan", "SensorOutOfRange", "SensorStale", "SensorStuck",
+    "CIA402_FAULT_KINDS",
+    "FAULT_KINDS",
+    "LINK_FAULTS",
+    "SENSOR_FAULTS",
+    "STARTUP_FAULT_KINDS",
+    "CanSendFailure",
+    "DriveEmcy",
+    "DriveErrorFault",
+    "DriveFault",
+    "DriveHeartbeatStop",
+    "DriveNmtReset",
+    "DriveNoFeedback",
+    "DriveRpdoTimeout",
+    "DriveSdoAbort",
+    "DriveSilent",
+    "DriveStaysDisabled",
+    "DriveWrongMode",
+    "DutFreeze",
+    "Fault",
+    "FrameCorrupt",
+    "FrameLoss",
+    "RogueFrame",
+    "RogueSender",
+    "SensorFault",
+    "SensorNan",
+    "SensorOutOfRange",
+    "SensorStale",
+    "SensorStuck",
     "drive_sim_fault",
 ]

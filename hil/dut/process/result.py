@@ -24,8 +24,10 @@ from hil.checks.always_on import run_checks
 from hil.checks.base import CheckContext, reaction_bound_s
 from hil.checks.bench import BenchParams
 from hil.checks.expectations import evaluate
+from hil.checks.latency import check_sample_to_command, intent_changes
 from hil.checks.metrics import metrics_from_columns
 from hil.checks.observed_cycle import observed_cycle_check
+from hil.dut.process.freeze import freeze_check
 from hil.dut.process.observation import ProcessRun
 from hil.dut.process.setup import (
     DUT_RT_PRIORITY,
@@ -37,6 +39,7 @@ from hil.dut.process.setup import (
     fresh_group,
     process_unsupported,
     realtime_priority,
+    write_vehicle_file,
 )
 from hil.dut.process.trace import write_observed_trace
 from hil.outputs.report import ScenarioResult, fault_records
@@ -91,6 +94,10 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     res = scn.resolved
     vehicle = setup.vehicle or res.vehicle
     vehicle_path = setup.vehicle_path or res.vehicle_path
+    if setup.vehicle_path is None and scn.limits_scale != 1.0:
+        # the program runs the scenario's limits, as every mode does: its scaled vehicle
+        out_dir.mkdir(parents=True, exist_ok=True)
+        vehicle_path = write_vehicle_file(vehicle, out_dir / "dut_vehicle.yaml")
     name = scn.name or res.file.stem
     seed = scn.seed if seed is None else seed
     rng = np.random.default_rng(seed)
@@ -135,22 +142,41 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     judged against ``judge`` (default: the scenario's ``checks_vehicle`` or the vehicle
     that ran), with the run's delivery tolerance (the bench config's observation);
     ``cycle.jitter`` from the command frames' receive times
-    (:mod:`hil.checks.observed_cycle`, the vehicle that ran); ``dut.started`` (first) and
-    the SIGKILL scenario's ``dut.drive_watchdog``."""
+    (:mod:`hil.checks.observed_cycle`, the vehicle that ran); ``latency.sample_to_command``
+    (:mod:`hil.checks.latency`); ``dut.started`` (first) and the SIGKILL scenario's
+    ``dut.drive_watchdog``."""
     judge = judge or scn.resolved.checks_vehicle or obs.vehicle
     seen = obs.run.params.observation
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
               for f in scn.faults]
-    ctx = CheckContext.from_vehicle(judge, faults, time_tolerance_s=seen.delivery_tolerance_s)
+    ctx = CheckContext.from_vehicle(judge, faults, time_tolerance_s=seen.delivery_tolerance_s,
+                                    stopping=obs.run.params.stopping)
     # first: when the program never came up, this says why (nothing else can be judged)
     checks = [_started_check(obs.run), *run_checks(obs.signals, ctx)]
     # the period as the bus shows it (the program's loop statistics are not on the bus)
     checks.append(observed_cycle_check(obs.signals, obs.vehicle, obs.controller_log,
                                        obs.run.params))
+    checks.append(sample_latency_check(obs, judge))
     checks += evaluate(scn.expect, obs.signals)
     if scn.dut_kill_s is not None:
         checks.append(_drive_watchdog_check(obs.run, obs.vehicle))
+    if obs.run.freeze is not None:
+        r = obs.run
+        checks.append(freeze_check(r.frozen_t_s, r.resumed_t_s, r.drives_idle_t_s,
+                                   obs.frames, obs.t0_real, obs.signals.events, obs.vehicle,
+                                   r.params))
     return checks
+
+
+def sample_latency_check(obs: ObservedRun, judge: VehicleConfig) -> CheckResult:
+    """``latency.sample_to_command`` (:mod:`hil.checks.latency`): the samples as the bench
+    sent them (its send times), the commands as the bus showed them (receive stamps),
+    against ``judge``'s bound."""
+    run = obs.run
+    values = np.asarray(run.stim.values, dtype=np.float64)[np.asarray(run.sent_idx, dtype=np.int64)]
+    changes = intent_changes(np.asarray(run.sent_t_s), values.reshape(-1, values.shape[-1]),
+                             obs.vehicle, obs.profile)
+    return check_sample_to_command(obs.signals, changes, judge)[0]
 
 
 def finish_process_result(scn: sc.Scenario, obs: ObservedRun, out_dir: Path,

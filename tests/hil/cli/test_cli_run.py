@@ -223,6 +223,24 @@ def test_k_filters_by_name_or_path_case_insensitively(tmp_path: Path) -> None:
     assert names("spin", "_c") == ["spin_b", "forward_c"]
 
 
+def test_scenarios_of_one_name_in_two_folders_are_told_apart(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Two files named alike in two folders: the table, report.json and JUnit name each
+    by its path below the suite (as their output folders are); a unique name stays."""
+    folder = tmp_path / "suite"
+    _write(folder / "a", "twin", GOOD)
+    _write(folder / "b", "twin", GOOD)
+    _write(folder, "single", GOOD)
+    out = tmp_path / "out"
+    assert main(["run", str(folder), "--out", str(out), "--no-trace", "-q"]) == 0
+    got = sorted(s["name"] for s in json.loads((out / "report.json").read_text())["scenarios"])
+    assert got == ["a/twin", "b/twin", "single"]
+    table = capsys.readouterr().out
+    assert "a/twin" in table and "b/twin" in table
+    cases = {c.get("name") for c in ET.parse(out / "junit.xml").iter("testcase")}
+    assert {"a/twin", "b/twin", "single"} <= cases
+
+
 def test_negative_scenarios_fail_as_expected_and_the_suite_exits_0(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
@@ -351,3 +369,14 @@ def test_out_that_is_a_file_is_refused_with_one_line(tmp_path: Path,
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "--out" in err and "not a folder" in err
     assert "Traceback" not in err
+
+
+def test_every_report_judges_the_stopping_distance_after_a_fault(tmp_path: Path) -> None:
+    # a sensor fault at cruise: the report names the stop, its distance and its bound
+    out = tmp_path / "out"
+    assert main(["run", str(REPO / "scenarios" / "faults" / "sensor_nan.yaml"), "--out", str(out), "-q",
+                 "--no-trace", "--can-log", "none"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    (c,) = [c for c in rep["scenarios"][0]["checks"] if c["name"] == "stop.distance"]
+    assert c["verdict"] == "pass" and c["detail"].startswith("1 stop(s) within bounds")
+    assert 0.1 < c["value"] < c["bound"] and c["t_s"] == pytest.approx(4.0)

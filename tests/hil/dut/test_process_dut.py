@@ -26,7 +26,7 @@ pytestmark = pytest.mark.wallclock
 REPO = Path(__file__).resolve().parents[3]
 PROCESS_DIR = REPO / "scenarios" / "process"
 #: judged from the bus, machine-dependent (hil/checks/observed_cycle.py): reported, not required
-TIMING = {"cycle.jitter"}
+TIMING = {"cycle.jitter", "latency.sample_to_command"}
 
 
 def _hil(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
@@ -37,7 +37,7 @@ def _hil(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
 
 @pytest.fixture(scope="module")
 def process_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, Path, dict]:
-    """All six scenarios of scenarios/process/ run once for the module (the slow part):
+    """All seven scenarios of scenarios/process/ run once for the module (the slow part):
     (exit code, stderr, out folder, report.json)."""
     why = udp_multicast_unusable(unique_udp_group(0x13))
     if why is not None:
@@ -70,7 +70,8 @@ def test_process_scenarios_meet_their_expectations(
                       for n, f in failed.items())
     assert code == 0 or (code == 1 and timing_only), (failed, stderr[-2000:])
     assert set(results) == {"forward", "backward_one_thumb", "lean_at_power_up",
-                            "sensor_out_of_range", "drive_error", "sigkill_driving"}
+                            "sensor_out_of_range", "drive_error", "sigkill_driving",
+                            "freeze_driving"}
     assert report["meta"]["dut"] == "process"
     for name, s in results.items():
         folder = out / name
@@ -96,6 +97,10 @@ def test_process_scenarios_meet_their_expectations(
         assert jitter["verdict"] in ("pass", "fail") and jitter["bound"] == 1_000_000
         assert (jitter["verdict"] == "pass") == (jitter["value"] <= jitter["bound"])
         assert "seen on the bus" in jitter["detail"]
+        # judged from the bench's send times and the bus (timing: reported, not required)
+        lat = next(c for c in s["checks"] if c["name"] == "latency.sample_to_command")
+        assert lat["verdict"] in ("pass", "fail") and lat["bound"] == pytest.approx(0.0025)
+        assert lat["verdict"] == "fail" or lat["value"] is None or lat["value"] <= lat["bound"]
     assert (out / "junit.xml").is_file()
 
 
@@ -226,6 +231,20 @@ def test_a_scenario_with_a_bench_side_bus_fault_is_refused(tmp_path: Path) -> No
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "can_send_failure" in lines[0] and "in-process only" in lines[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_skip_unsupported_runs_the_others_and_lists_the_skipped(tmp_path: Path) -> None:
+    """--skip-unsupported: a scenario the mode cannot run is named with its reason and
+    listed in report.json; the others run (their verdicts are the wall clock's)."""
+    out = tmp_path / "x"
+    r = _hil("--dut", "process", "--skip-unsupported", "--no-trace", "-q",
+             str(PROCESS_DIR / "forward.yaml"), "scenarios/faults/sensor_nan.yaml",
+             "--out", str(out))
+    assert r.returncode in (0, 1), r.stderr
+    assert "skipped scenarios/faults/sensor_nan.yaml: faults: sensor_nan" in r.stderr
+    rep = json.loads((out / "report.json").read_text())
+    assert [s["name"] for s in rep["scenarios"]] == ["forward"]
+    assert [k["file"] for k in rep["meta"]["skipped"]] == ["scenarios/faults/sensor_nan.yaml"]
 
 
 def test_dut_kill_s_is_validated_and_refused_in_process(tmp_path: Path) -> None:

@@ -54,7 +54,8 @@ pytestmark = pytest.mark.wallclock
 ROOT = Path(__file__).resolve().parents[3]
 V_MAX_MPS = 1.5          # qolo.yaml limits.v_max_mps, restated
 SCALE = 0.25             # the bench's default limits scale, restated
-TIMING_CHECKS = {"cycle.jitter", "bench.loop.overruns", "bench.loop.sample_to_frame"}
+TIMING_CHECKS = {"cycle.jitter", "bench.loop.overruns", "bench.loop.sample_to_frame",
+                 "latency.sample_to_command"}
 RT_PRIORITY = 20         # SCHED_FIFO for the bench and the simulators, where permitted
 
 
@@ -81,6 +82,7 @@ def _scenario(tmp: Path, duration_s: float, name: str = "bench_fwd") -> Path:
     p.write_text(f"""name: {name}
 description: neutral, full forward lean, release
 vehicle: qolo
+limits_scale: 0.25
 golden: none
 duration_s: {duration_s}
 input:
@@ -167,13 +169,17 @@ def _assert_stopped(last_two: list[object]) -> None:
 
 
 # -- the emulated bench, end to end ------------------------------------------------------
+#: the documented first session's scenario (README, docs/bench.md): written for the
+#: bench's default limits scale, so its expectations are pass criteria too
+FIRST_SESSION = ROOT / "scenarios" / "bench" / "forward.yaml"
+
+
 def test_emulated_bench_end_to_end(group: str, listener: FrameListener, tmp_path: Path,
                                    procs: list[subprocess.Popen[str]]) -> None:
     procs.append(_sim(group))
     out = tmp_path / "out"
-    b = _bench([str(_scenario(tmp_path, 4.0)), *_udp_args(group, out, "--wheels-lifted")],
-               procs)
-    _stdout, stderr = b.communicate(timeout=40)
+    b = _bench([str(FIRST_SESSION), *_udp_args(group, out, "--wheels-lifted")], procs)
+    _stdout, stderr = b.communicate(timeout=60)
     assert b.returncode in (0, 1), stderr
     scn = _report(out)["scenarios"][0]
     failed = {n for n, c in _checks(scn).items() if c["verdict"] != "pass"}
@@ -193,20 +199,35 @@ def test_emulated_bench_end_to_end(group: str, listener: FrameListener, tmp_path
     assert bench["drives"]["right"]["latency"]["steps"], "the forward lean is a step"
     assert "sched_fifo" in bench["realtime"] and bench["realtime"]["gc"]["collections"] > 0
     # scaled limits enforced: the rider asks for more than 25 % of v_max
-    cols = np.genfromtxt(out / "bench_fwd" / "signals.csv", delimiter=",", names=True,
+    folder = out / "forward"
+    cols = np.genfromtxt(folder / "signals.csv", delimiter=",", names=True,
                          dtype=None, encoding="utf-8")
     v = np.abs(cols["v_cmd_mps"].astype(float))
     assert v.max() <= SCALE * V_MAX_MPS + 1e-9
     assert v.max() >= 0.9 * SCALE * V_MAX_MPS
     # the CAN log is readable by python-can and holds both drives' traffic
-    ids = {m.arbitration_id for m in can.LogReader(out / "bench_fwd" / "can.blf")}
+    log = list(can.LogReader(folder / "can.blf"))
+    ids = {m.arbitration_id for m in log}
     for node in (0, 1):
         for cmd in (oc.CMD_HEARTBEAT, oc.CMD_GET_ENCODER_ESTIMATES, oc.CMD_SET_INPUT_VEL):
             assert oc.arbitration_id(node, cmd) in ids
-    assert (out / "bench_fwd" / "trace.rrd").stat().st_size > 0
+    # udp_multicast hands the bench its own frames back: each is logged once, when sent
+    vel = [m for m in log if m.arbitration_id == oc.arbitration_id(0, oc.CMD_SET_INPUT_VEL)]
+    assert all(not m.is_rx for m in vel)
+    assert len(vel) <= motion["calls"] + 300   # one per tick (+ the drive start-up's)
+    assert (folder / "trace.rrd").stat().st_size > 0
     assert (out / "junit.xml").exists()
     for node in (0, 1):
-        _assert_stopped(_last_two_from_log(out / "bench_fwd" / "can.blf", node))
+        _assert_stopped(_last_two_from_log(folder / "can.blf", node))
+    # the bench's own capture gives the run's verdicts (hil check-log --scenario)
+    from hil.capture.agreement import check_own_capture
+    from hil.record.results import CheckResult
+    from hil.scenario.load import load_scenario
+
+    run = [CheckResult(c["name"], c["verdict"], c["detail"]) for c in scn["checks"]]
+    agreement = check_own_capture(load_scenario(FIRST_SESSION), run, folder / "can.blf",
+                                  wall_clock=True)
+    assert agreement.ok, agreement.summary()
 
 
 # -- interlocks ---------------------------------------------------------------------------
@@ -471,8 +492,10 @@ def test_bench_live_view_streams_to_a_grpc_server(group: str, tmp_path: Path,
     # the CAN log this bench session wrote goes through hil check-log
     from hil.cli.main import main as hil_main
 
-    assert hil_main(["check-log", str(out / "bench_fwd" / "can.blf"), "--vehicle", "qolo",
-                     "--out", str(tmp_path / "checked"), "--no-trace"]) == 0
+    # (its agreement with the run is test_emulated_bench_end_to_end's: here it is read)
+    assert hil_main(["check-log", str(out / "bench_fwd" / "can.blf"), "--scenario",
+                     str(tmp_path / "bench_fwd.yaml"), "--wall-clock",
+                     "--out", str(tmp_path / "checked"), "--no-trace"]) in (0, 1)
     checked = _checks(_report(tmp_path / "checked")["scenarios"][0])
     assert all(checked[n]["verdict"] == "pass" for n in
                ("speed.v_max", "speed.v_back_max", "speed.omega_max", "speed.wheel_max"))

@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[3]
 VEHICLE = ROOT / "scenarios" / "process" / "vehicles" / "qolo_process.yaml"
 V_MAX_MPS, SCALE = 1.5, 0.25     # qolo limits.v_max_mps and the bench's default scale, restated
 RT_PRIORITY = 20                 # the simulators, where permitted (as tests/hil/run/test_bench.py)
-TIMING = {"cycle.jitter"}   # judged from the bus, machine-dependent: reported, not required
+TIMING = {"cycle.jitter", "latency.sample_to_command"}   # judged from the bus, machine-dependent: reported, not required
 
 
 @pytest.fixture
@@ -69,6 +69,7 @@ def _scenario(tmp: Path) -> Path:
     p.write_text(f"""name: bench_forward
 description: process mode on the bench; neutral until READY (the start-up margin of scenarios/process/), forward lean, release
 vehicle: {VEHICLE}
+limits_scale: 0.25
 golden: none
 duration_s: 5.4
 input:

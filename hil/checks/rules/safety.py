@@ -4,7 +4,7 @@
 ``stop.release`` / ``stop.fault`` (stop latency, s, after a release and after a
 fault; the command stays zero while latched), ``watchdog.reaction`` (each injected
 fault latches in time) and ``watchdog.cause`` (it latches a cause of its kind:
-:data:`EXPECTED_CAUSES`). Streaming: :mod:`hil.checks.rules`.
+:data:`EXPECTED_CAUSES`). Streaming: :mod:`hil.checks.rules.base`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from firmware_bridge.faults import FaultKind
 from firmware_bridge.states import ControllerState as S
 from hil.checks.base import NS_PER_S, TIME_EPS, CheckContext, Latency, TickClock
 from hil.checks.base import fmt as _f
-from hil.checks.rules import Chunk, Rule, column, with_prev, zero_cmd
+from hil.checks.rules.base import Chunk, Rule, column, with_prev, zero_cmd
 from hil.record.results import CheckResult
 from hil.record.signals import Event
 
@@ -251,11 +251,17 @@ EXPECTED_CAUSES: dict[str, frozenset[FaultKind]] = {
     "drive_no_feedback": frozenset({K.DRIVE_FEEDBACK_MISSING}),
     "drive_error": frozenset({K.DRIVE_ERROR}),
     "can_send_failure": frozenset({K.CAN_SEND_FAILED}),
+    "rogue_sender": frozenset({K.CAN_FOREIGN_COMMAND, K.CAN_SECOND_CONTROLLER}),
     # CiA 402: an EMCY marks the drive faulted (the watchdog's drive error)
     "drive_emcy": frozenset({K.DRIVE_ERROR, K.DRIVE_EMERGENCY}),
     "drive_heartbeat_stop": frozenset({K.DRIVE_HEARTBEAT_MISSING}),
     "drive_stays_disabled": frozenset({K.DRIVE_STARTUP_FAILED}),
-    "drive_sdo_abort": frozenset({K.DRIVE_STARTUP_FAILED}),
+    "drive_sdo_abort": frozenset({K.DRIVE_SDO_ABORT}),
+    "drive_wrong_mode": frozenset({K.DRIVE_MODE_MISMATCH}),
+    "drive_rpdo_timeout": frozenset({K.DRIVE_EMERGENCY, K.DRIVE_ERROR}),
+    # a third node's NMT command is a foreign frame on the master's own NMT id (caught
+    # on arrival); the drive's boot-up then says it is not running
+    "drive_nmt_reset": frozenset({K.CAN_FOREIGN_COMMAND, K.DRIVE_NOT_RUNNING}),
 }
 
 
