@@ -97,10 +97,12 @@ def _run(seconds: float, mode: str, wall: bool, folder: Path) -> dict[str, Any]:
     res = scn.resolved
     vehicle = res.vehicle
     profile, adc, rng = prepare_inputs(scn, vehicle, folder / "inputs", scn.seed)
-    clock = WallClock(spin_ns=vehicle.motion.wall_spin_ns) if wall else SimClock()
-    sched = Scheduler(clock)
     rec = (FlightRecorder(vehicle.recorder, folder, _session(folder, vehicle, res.vehicle_path),
                           vehicle.geometry, in_process=mode == "thread") if record else None)
+    if rec is not None:  # before the clock: the writer's start-up is not the run's time
+        rec.start()
+    clock = WallClock(spin_ns=vehicle.motion.wall_spin_ns) if wall else SimClock()
+    sched = Scheduler(clock)
     rig = Rig(vehicle, profile, adc, sched, frame_tap=None if rec is None else rec.on_frame,
               frame_stats=False, keep_signals=False, rng=rng)
     c = rig.controller
@@ -122,8 +124,6 @@ def _run(seconds: float, mode: str, wall: bool, folder: Path) -> dict[str, Any]:
             while rec.backlog > DRAIN_BELOW:
                 time.sleep(0.002)
         sched.add_task("drain", 50, drain, order=99)
-    if rec is not None:
-        rec.start()
     gc.collect()
     gc.disable()
     t0 = time.perf_counter()
@@ -147,6 +147,88 @@ def _run(seconds: float, mode: str, wall: bool, folder: Path) -> dict[str, Any]:
     if rec is not None:
         out.update({"recorder": rec.figures(),
                     "bytes": sum(p.stat().st_size for p in recording_files(folder))})
+    return out
+
+
+#: motion ticks of each block of the interleaved run (with the taps, then without, ...)
+BLOCK_TICKS = 50
+
+
+def _interleaved(seconds: float, folder: Path, wall: bool = True) -> dict[str, Any]:
+    """One wall-clock run with the writer process, its taps on and off in alternate
+    blocks of :data:`BLOCK_TICKS` motion ticks (the program's frame, status and task
+    taps all switched together), so the host's load falls on both alike: the CPU time
+    of each task call, kept per block kind (DRIVING ticks)."""
+    scn = load_scenario(SCENARIO)
+    res = scn.resolved
+    vehicle = res.vehicle
+    profile, adc, rng = prepare_inputs(scn, vehicle, folder / "inputs", scn.seed)
+    rec = FlightRecorder(vehicle.recorder, folder, _session(folder, vehicle, res.vehicle_path),
+                         vehicle.geometry)
+    rec.start()
+    sched = Scheduler(WallClock(spin_ns=vehicle.motion.wall_spin_ns) if wall else SimClock())
+    rig = Rig(vehicle, profile, adc, sched, frame_stats=False, keep_signals=False, rng=rng)
+    c, drives, status, sims = rig.controller, rig.drives, rig.status, rig.sims
+    assert sims is not None and drives._log is None  # nothing else taps the frames
+    note_sent, on_tx = drives.note_sent, rec.on_tx
+
+    def status_tapped(msg: Any) -> None:  # as the program tees the status frames
+        on_tx(msg)
+        note_sent(msg)
+    plain = (c.intent_task, c.motion_task, None, note_sent)
+    tapped = (rec.tap_intent(c), rec.tap_motion(c), rec.on_frame, status_tapped)
+    _parts = os.environ.get("PARTS", "imfs")
+    tapped = tuple(t if k in _parts else p for k, t, p in zip("imfs", tapped, plain))
+    cpu: dict[str, dict[str, list[int]]] = {k: {"motion": [], "intent": []}
+                                            for k in ("without", "with")}
+    mode = ["with", *tapped]
+    n_tick = [0]
+
+    def switch(on: bool) -> None:
+        mode[:] = ["with", *tapped] if on else ["without", *plain]
+        drives._log = mode[3]
+        status._log = mode[4]
+
+    def timed(kind: str) -> Callable[[int], None]:
+        i = 1 if kind == "intent" else 2
+
+        def call(t: int) -> None:
+            fn, label = mode[i], mode[0]
+            c0 = time.thread_time_ns()
+            fn(t)  # type: ignore[operator]
+            c1 = time.thread_time_ns()
+            if c.state == ControllerState.DRIVING:
+                cpu[label][kind].append(c1 - c0)  # type: ignore[index]
+        return call
+    t_intent, t_motion = timed("intent"), timed("motion")
+
+    def bench_motion(t: int) -> None:
+        n_tick[0] += 1
+        if n_tick[0] % BLOCK_TICKS == 0:
+            switch(mode[0] == "without")
+        sims.tick(t)
+        t_motion(t)
+        rig.record_task(t)
+    switch(True)
+    sched.add_task("intent", vehicle.intent.rate_hz, t_intent, order=20)
+    sched.add_task("motion", vehicle.motion.rate_hz, bench_motion, order=30)
+    gc.collect()
+    gc.disable()
+    try:
+        sched.run(until_ns=round(seconds * NS))
+    finally:
+        gc.enable()
+        switch(True)
+        rig.shutdown(sched.clock.now_ns())
+        rec.close()
+    per = vehicle.intent.rate_hz / vehicle.motion.rate_hz
+    out: dict[str, Any] = {"block_ticks": BLOCK_TICKS, "seconds": seconds,
+                           "dropped": rec.dropped}
+    for label in ("without", "with"):
+        m, i = cpu[label]["motion"], cpu[label]["intent"]
+        out[label] = {"driving_ticks": len(m), **{
+            f"tick_cpu_{q}_us": round(_pct(m, float(q[1:])) + per * _pct(i, float(q[1:])), 2)
+            for q in ("p50", "p99")}}
     return out
 
 
@@ -176,13 +258,16 @@ PAIRED = ("tick_cpu_p50_us", "tick_cpu_p99_us", "tick_wall_p99_us", "jitter_p99_
 
 
 def run(seconds: float = 30.0, rounds: int = 3, disk_seconds: float = 180.0,
-        rt_priority: int | None = None, cpu: int | None = None) -> dict[str, Any]:
+        rt_priority: int | None = None, cpu: int | None = None,
+        interleaved_s: float = 0.0) -> dict[str, Any]:
     """The figures (µs, bytes) of the three modes, the paired ratios, the disk per hour.
 
     ``seconds``: wall-clock seconds of each mode, split into ``rounds`` rounds;
     ``disk_seconds``: simulated seconds of the session recorded for the disk rate
     (first, at the caller's policy: simulated time never sleeps, so never at FIFO);
-    ``rt_priority``, ``cpu``: the wall-clock runs at SCHED_FIFO / pinned, where permitted.
+    ``rt_priority``, ``cpu``: the wall-clock runs at SCHED_FIFO / pinned, where permitted;
+    ``interleaved_s``: wall-clock seconds of the interleaved run (:func:`_interleaved`),
+    split over the rounds (0: none).
     """
     with tempfile.TemporaryDirectory() as d:
         disk = _run(disk_seconds, "process", False, Path(d))
@@ -192,11 +277,15 @@ def run(seconds: float = 30.0, rounds: int = 3, disk_seconds: float = 180.0,
     v = scn.resolved.vehicle
     per = v.intent.rate_hz / v.motion.rate_hz
     runs: dict[str, list[dict[str, Any]]] = {m: [] for m in MODES}
+    inter: list[dict[str, Any]] = []
     try:
         for i in range(rounds):
             for mode in MODES[i % 3:] + MODES[:i % 3]:
                 with tempfile.TemporaryDirectory() as d:
                     runs[mode].append(_run(seconds / rounds, mode, True, Path(d)))
+            if interleaved_s > 0:
+                with tempfile.TemporaryDirectory() as d:
+                    inter.append(_interleaved(interleaved_s / rounds, Path(d)))
     finally:
         if rt_priority is not None:
             os.sched_setscheduler(0, *policy)
@@ -207,6 +296,7 @@ def run(seconds: float = 30.0, rounds: int = 3, disk_seconds: float = 180.0,
         out[f"{m}_ratios"] = {k: [round(w[k] / o[k], 3) if o[k] else float("nan")
                                   for w, o in rows] for k in PAIRED}
         out[f"{m}_overruns"] = [(o["overruns"], w["overruns"]) for w, o in rows]
+    out["interleaved"] = inter
     out.update({"rounds": rounds, "realtime": rt, "seconds_each": seconds,
                 "disk_bytes_per_hour": round(disk["bytes"] * 3600 / disk_seconds),
                 "disk_session_s": disk_seconds, "disk_records": disk["recorder"]["written"],
@@ -228,11 +318,15 @@ def main() -> None:
                     "--rt-priority does (the writer leaves it for SCHED_OTHER)")
     ap.add_argument("--cpu", type=int, default=None, metavar="N",
                     help="pin to CPU N, as qolo-controller --cpu does")
+    ap.add_argument("--interleaved", type=float, default=0.0, metavar="S",
+                    help="also S wall-clock seconds (all rounds) of one run with the taps "
+                    "on and off in alternate blocks of 50 ticks (default 0: none)")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = ap.parse_args()
     if not 0 < args.disk_seconds <= 600 or args.rounds < 1 or args.seconds <= 0:
         ap.error("--seconds > 0, --rounds >= 1, 0 < --disk-seconds <= 600")
-    r = run(args.seconds, args.rounds, args.disk_seconds, args.rt_priority, args.cpu)
+    r = run(args.seconds, args.rounds, args.disk_seconds, args.rt_priority, args.cpu,
+            args.interleaved)
     print(f"real time: {r['realtime']['sched_fifo']}; {r['realtime']['affinity']}")
     print(f"{'(us; DRIVING ticks)':28}" + "".join(f"{m:>10}" for m in MODES))
     for k in ("motion_cpu_p50_us", "motion_cpu_p99_us", "motion_wall_p99_us",
@@ -244,6 +338,14 @@ def main() -> None:
         print(f"paired, {m} / without, per round: " + "; ".join(
             f"{k} {r[f'{m}_ratios'][k]}" for k in PAIRED)
             + f"; overruns (without, with) {r[f'{m}_overruns']}")
+    for k, x in enumerate(r["interleaved"]):
+        w, o = x["with"], x["without"]
+        print(f"interleaved round {k + 1} (blocks of {x['block_ticks']} ticks): tick CPU "
+              f"p50 {o['tick_cpu_p50_us']} -> {w['tick_cpu_p50_us']} us "
+              f"(ratio {w['tick_cpu_p50_us'] / o['tick_cpu_p50_us']:.3f}), "
+              f"p99 {o['tick_cpu_p99_us']} -> {w['tick_cpu_p99_us']} us "
+              f"(ratio {w['tick_cpu_p99_us'] / o['tick_cpu_p99_us']:.3f}); "
+              f"{o['driving_ticks']} / {w['driving_ticks']} ticks, {x['dropped']} dropped")
     print(f"disk per hour of driving: {r['disk_bytes_per_hour'] / 2**20:.1f} MiB "
           f"(the figure-8 session's first {r['disk_session_s']:g} s, zstd; "
           f"{r['disk_records']} records, {r['disk_dropped']} dropped)")

@@ -1,8 +1,9 @@
 """Where the recorder's writer runs: a process of its own, or (tests) a thread.
 
 :class:`ProcessHost` starts ``python -c`` :func:`child_main` with two descriptors: the
-read end of the records' pipe and a ``memfd`` holding the shared counters
-(:class:`~firmware_bridge.recorder.writer.Counters`); its setup (the bounds, the
+read end of the hand-over pipe and a ``memfd`` holding the shared counters
+(:class:`~firmware_bridge.recorder.writer.Counters`) and the records' ring
+(:mod:`~firmware_bridge.recorder.ring`); its setup (the bounds, the
 folder, the session) comes pickled on its standard input, once; its log lines and,
 at its end, the names of the files it wrote and deleted come back as JSON lines on
 its standard output, read by a thread of the program that sleeps in ``read`` (it
@@ -38,6 +39,7 @@ from typing import IO, Any
 
 from firmware_bridge.config import GeometryConfig, RecorderConfig
 from firmware_bridge.recorder.files import SessionInfo
+from firmware_bridge.recorder.ring import RingConsumer, block_bytes
 from firmware_bridge.recorder.writer import (
     COUNTERS_BYTES,
     Counters,
@@ -63,7 +65,10 @@ class ThreadHost:
                  geometry: GeometryConfig, *,
                  opener: Callable[[Path], IO[bytes]] | None = None,
                  clock_s: Callable[[], float] = time.monotonic) -> None:
-        self.counters = Counters(bytearray(COUNTERS_BYTES))
+        shared = memoryview(bytearray(COUNTERS_BYTES + block_bytes(cfg.queue_records)))
+        self.counters = Counters(shared[:COUNTERS_BYTES])
+        #: the records' ring (:mod:`.ring`), shared with the writer
+        self.ring = shared[COUNTERS_BYTES:]
         self._writer = RecordWriter(cfg, folder, info, geometry, self.counters, _log,
                                     opener=opener, clock_s=clock_s,
                                     cpu_ns=time.thread_time_ns)
@@ -75,11 +80,15 @@ class ThreadHost:
         def run() -> None:
             leave_real_time()
             try:
-                self._writer.serve(read_fd)
+                self._writer.serve(read_fd, RingConsumer(self.ring))
             finally:
                 os.close(read_fd)
         self._thread = threading.Thread(target=run, name="qolo-recorder", daemon=True)
         self._thread.start()
+
+    def alive(self) -> bool:
+        """The writer serves (started and not ended)."""
+        return self._thread is not None and self._thread.is_alive()
 
     def join(self, timeout_s: float) -> Report:
         """Wait for the writer's end (after the pipe is closed); what it wrote."""
@@ -94,10 +103,13 @@ class ProcessHost:
     def __init__(self, cfg: RecorderConfig, folder: Path, info: SessionInfo,
                  geometry: GeometryConfig) -> None:
         self._setup = (cfg, folder, info, geometry)
-        self._memfd = os.memfd_create("qolo-recorder-counters", os.MFD_CLOEXEC)
-        os.ftruncate(self._memfd, COUNTERS_BYTES)
-        self._mm = mmap.mmap(self._memfd, COUNTERS_BYTES)
+        size = COUNTERS_BYTES + block_bytes(cfg.queue_records)
+        self._memfd = os.memfd_create("qolo-recorder", os.MFD_CLOEXEC)
+        os.ftruncate(self._memfd, size)
+        self._mm = mmap.mmap(self._memfd, size)
         self.counters = Counters(self._mm)
+        #: the records' ring (:mod:`.ring`), shared with the writer process
+        self.ring = memoryview(self._mm)[COUNTERS_BYTES:]
         self._proc: subprocess.Popen[bytes] | None = None
         self._reader: threading.Thread | None = None
         self._report: Report = ([], [])
@@ -135,6 +147,10 @@ class ProcessHost:
                                         daemon=True)
         self._reader.start()
 
+    def alive(self) -> bool:
+        """The writer process runs (started and not ended)."""
+        return self._proc is not None and self._proc.poll() is None
+
     def _read(self) -> None:
         proc = self._proc
         assert proc is not None and proc.stdout is not None
@@ -169,12 +185,12 @@ class ProcessHost:
 
 
 def child_main() -> None:
-    """The writer process: setup from stdin, records from the pipe, JSON lines out."""
+    """The writer process: setup from stdin, records from the ring, JSON lines out."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     leave_real_time()
     cfg, folder, info, geometry, fd, memfd = pickle.load(sys.stdin.buffer)
-    mm = mmap.mmap(memfd, COUNTERS_BYTES)
+    mm = mmap.mmap(memfd, COUNTERS_BYTES + block_bytes(cfg.queue_records))
     out = sys.stdout
     parent = os.getppid()
 
@@ -185,7 +201,8 @@ def child_main() -> None:
         except (OSError, ValueError):  # the program is gone: nobody to tell
             pass
     writer = RecordWriter(cfg, folder, info, geometry, Counters(mm), emit)
-    writer.serve(fd, alive=lambda: os.getppid() == parent)
+    writer.serve(fd, RingConsumer(memoryview(mm)[COUNTERS_BYTES:]),
+                 alive=lambda: os.getppid() == parent)
     try:
         out.write(json.dumps({"report": {"files": writer.files,
                                          "deleted": writer.deleted}}) + "\n")

@@ -3,30 +3,30 @@
 The program wraps its tasks with the taps (:meth:`FlightRecorder.tap_intent`,
 :meth:`~FlightRecorder.tap_motion`) and hands :meth:`~FlightRecorder.on_transition`
 and :meth:`~FlightRecorder.on_frame` to the controller and the link. On the control
-thread each tap packs its record into raw bytes (:mod:`.wire`: a ``struct`` each, no
-object kept, nothing pickled) and appends them to a batch; the tick's taps write the
-batch to a non-blocking pipe, one ``write`` a tick, and return: no encoding, no file
-I/O, no lock, never an exception, never a wait. More than ``recorder.queue_records``
-records not yet taken by the writer (or a pipe that is full) and the record is
-kept back, then dropped and counted (``dropped``); the first record after drops is
-preceded by a ``/qolo/log`` note (:data:`DROPPED_NOTE`: a replay stops there).
+thread each tap packs its record straight into a ring of shared memory
+(:mod:`.ring`, :mod:`.wire`: one ``struct.pack_into`` at a reserved offset, then an
+8-byte store that publishes it; no bytes object for the common records, nothing
+pickled, no lock, no system call) and returns; every :data:`HAND_OVER_TICKS` motion
+ticks the ring's index goes to the writer through a non-blocking pipe (one 8-byte
+``write``). A ring without room (the writer behind by about
+``recorder.queue_records`` records) drops the record and counts it (``dropped``),
+never waits; the first record after drops is preceded by a ``/qolo/log`` note
+(:data:`DROPPED_NOTE`: a replay stops there).
 
-The writer (:class:`~firmware_bridge.recorder.writer.RecordWriter`: encoding,
-rotation, the disk budget, a full disk) runs in a process of its own
-(:class:`~firmware_bridge.recorder.host.ProcessHost`, SCHED_OTHER), so the control
+The writer (:class:`~firmware_bridge.recorder.writer.RecordWriter`: decoding the
+records, encoding, rotation, the disk budget, a full disk) runs in a process of its
+own (:class:`~firmware_bridge.recorder.host.ProcessHost`, SCHED_OTHER), so the control
 loop never waits for it, not even for the interpreter; it ends when the pipe ends,
-that is when the program closes it or dies. Nothing here ever stops the vehicle.
+that is when the program closes it or dies (then it takes every record published).
+Nothing here ever stops the vehicle.
 """
 
 from __future__ import annotations
 
-import fcntl
 import logging
 import os
-import select
 import struct
 import time
-from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
@@ -36,13 +36,13 @@ from firmware_bridge.config import GeometryConfig, RecorderConfig
 from firmware_bridge.recorder import wire
 from firmware_bridge.recorder.files import SessionInfo
 from firmware_bridge.recorder.host import ProcessHost, ThreadHost
+from firmware_bridge.recorder.ring import RingProducer
 from firmware_bridge.recorder.writer import (
     CPU_NS,
     DELETED,
     FILES,
     LOST,
     SERVING,
-    TAKEN,
     WRITE_ERRORS,
     WRITTEN,
 )
@@ -52,14 +52,15 @@ log = logging.getLogger("qolo.recorder")
 #: the ``/qolo/log`` note of records lost to a full queue, then the run time of the
 #: first of them: the recording is incomplete from there (a replay stops at it)
 DROPPED_NOTE = "recorder: records dropped from run time"
-#: a batch is written once it holds this many bytes (else at the end of the tick)
-BATCH_BYTES = 4096
+#: the ring's index goes to the writer every this many motion ticks (and at close)
+HAND_OVER_TICKS = 16
 #: how long :meth:`FlightRecorder.start` waits for the writer to serve, s
 START_WAIT_S = 10.0
-#: the pipe's size asked for (Linux grants up to /proc/sys/fs/pipe-max-size), bytes
-PIPE_BYTES = 1 << 20
 
 _INTENT_REC, _SAMPLE_HEAD, _MOTION_REC = wire.INTENT_REC, wire.SAMPLE_HEAD, wire.MOTION_REC
+_FRAME8, _FRAME8_SIZE = wire.FRAME8_REC.pack_into, wire.FRAME8_REC.size
+_TX, _RX, _INTENT, _MOTION = wire.TX, wire.RX, wire.INTENT, wire.MOTION
+_INDEX = struct.Struct("<q")
 
 
 class FlightRecorder:
@@ -92,14 +93,9 @@ class FlightRecorder:
                        clock_s=clock_s or time.monotonic)
             if in_process else ProcessHost(cfg, folder, info, geometry))
         self._n = self._host.counters
-        self._cap = cfg.queue_records
-        self._pending = bytearray()       # this tick's batch
-        self._out: deque[bytes] = deque()  # batches the pipe had no room for
-        self._fd: int | None = None
+        self._ring = RingProducer(self._host.ring)
+        self._fd: int | None = None  # the hand-over pipe's write end
         self._gone = False
-        self._accepted = self._taken_seen = 0
-        self._last_sample: object = None
-        self._values: dict[int, struct.Struct] = {}
         self._drop_from_ns: int | None = None  # the first record dropped since the last note
         self._drops_noted = 0
         #: records dropped (queue full, or the writer gone)
@@ -107,6 +103,9 @@ class FlightRecorder:
         #: the files begun and those deleted (the budget, a full disk): known after close
         self.files: list[str] = []
         self.deleted: list[str] = []
+        #: each CAN frame sent (``is_rx`` False) or received (a ``can.Message``, stamped
+        #: with run time, s): the link's log tap
+        self.on_frame: Callable[[Any], None] = self._frame_tap()
 
     # -- figures the writer keeps -----------------------------------------------------
     @property
@@ -132,67 +131,57 @@ class FlightRecorder:
         """The writer process's id (None: in process, or not started)."""
         return self._host.pid
 
-    # -- the control thread's taps: pack, append, write the tick's batch, return ---------
-    def _accept(self, rec: bytes) -> bool:
-        """``rec`` appended to the batch; False when it is dropped (counted by the caller)."""
+    # -- the control thread's taps: pack into the ring, return -----------------------------
+    # Each tap inlines the ring's hot path (firmware_bridge.recorder.ring.RingProducer):
+    # pos = [W reserved, room until]; a record of n bytes at w & mask when it fits
+    # before the ring's end and the room, else where _make_room says (-1: dropped).
+    def _make_room(self, n: int) -> int:
+        """The ring's slow path: the drop note first after drops, then the room for an
+        ``n``-byte record (its offset, or -1)."""
+        ring = self._ring
         if self._gone:
-            return False
-        if self._accepted - self._taken_seen >= self._cap:
-            self._taken_seen = self._n.get(TAKEN)
-            if self._accepted - self._taken_seen >= self._cap:
-                return False
+            return -1
         t_drop = self._drop_from_ns
         if t_drop is not None:
+            if not ring.put(self._drop_note(t_drop)):
+                ring.pos[1] = -1  # still full: every record comes here
+                return -1
             self._drop_from_ns = None
-            n, self._drops_noted = self.dropped - self._drops_noted, self.dropped
-            self._pending += wire.note(t_drop, f"{DROPPED_NOTE} {t_drop} ns: {n} record(s) "
-                                       "(the queue was full)")
-            self._accepted += 1
-        self._pending += rec
-        self._accepted += 1
-        return True
+        return ring.make_room(n)
+
+    def _drop_note(self, t_drop: int) -> bytes:
+        n, self._drops_noted = self.dropped - self._drops_noted, self.dropped
+        return wire.note(t_drop, f"{DROPPED_NOTE} {t_drop} ns: {n} record(s) "
+                         "(the queue was full)")
 
     def _drop(self, t_ns: int) -> None:
         """A record lost at run time ``t_ns`` (the first of a run of them is noted in the
         file: a replay stops there)."""
         self.dropped += 1
-        if self._drop_from_ns is None:
+        self._ring.pos[1] = -1  # the next record takes the slow path (the note first)
+        if self._drop_from_ns is None and not self._gone:
             self._drop_from_ns = t_ns
 
-    def _push(self) -> None:
-        """Write what is batched to the pipe, as far as it takes it (never waits)."""
-        fd, out, pending = self._fd, self._out, self._pending
+    def _hand_over(self) -> None:
+        """Publish the ring's records and tell the writer how far they go (never waits)."""
+        ring = self._ring
+        ring.publish()
+        fd = self._fd
         if fd is None:
             return
         try:
-            while out:
-                n = os.write(fd, out[0])
-                if n < len(out[0]):
-                    out[0] = out[0][n:]
-                    break
-                out.popleft()
-            if pending and not out:
-                n = os.write(fd, pending)
-                if n == len(pending):
-                    pending.clear()
-                    return
-                del pending[:n]
+            os.write(fd, _INDEX.pack(ring.pos[0]))
         except BlockingIOError:
-            pass
+            pass  # the pipe is full: the writer is behind; the next hand-over says more
         except OSError as err:  # the writer is gone
             self._writer_gone(err)
-            return
-        if pending:
-            out.append(bytes(pending))
-            pending.clear()
 
     def _writer_gone(self, err: OSError) -> None:
         self._gone = True
+        self._ring.pos[1] = -1
         fd, self._fd = self._fd, None
         if fd is not None:
             os.close(fd)
-        self._out.clear()
-        self._pending.clear()
         log.warning("recorder: the writer ended (%s); recording stopped (the controller "
                     "goes on)", err, extra={"fields": {"event": "recorder",
                                                        "step": "writer_gone"}})
@@ -203,69 +192,134 @@ class FlightRecorder:
         sample-driven trigger's step; default ``c.intent_task``) followed by its record:
         the intent, the references, the thumb pads, and the ADC sample when it is new."""
         task = c.intent_task if task is None else task
-        pack, head = _INTENT_REC.pack, _SAMPLE_HEAD.pack
-        size = _INTENT_REC.size
+        ring = self._ring
+        pos, data, mask, size = ring.pos, ring.data, ring.mask, ring.size
+        make_room, drop = self._make_room, self._drop
+        pack, n_plain = _INTENT_REC.pack_into, _INTENT_REC.size
+        last: object = None
+        n_vals, pack_s, n_s = -1, pack, 0  # the record with a sample of n_vals values
 
         def intent(t_ns: int) -> None:
+            nonlocal last, n_vals, pack_s, n_s
             task(t_ns)
             it, th, sample = c.intent, c.thumbs, c.sample
-            if sample is not self._last_sample and sample is not None:
+            w = pos[0]
+            at = w & mask
+            if sample is not last and sample is not None:
+                last = sample
                 vals = sample.values
-                st = self._values.get(len(vals))
-                if st is None:
-                    st = self._values[len(vals)] = struct.Struct(f"<{len(vals)}d")
-                tail = head(sample.t_ns, len(vals)) + st.pack(*vals)
-                rec = pack(size + len(tail), wire.INTENT, t_ns, it.pressure, it.cop,
-                           c.v_ref_mps, c.omega_ref_radps, th[0], th[1], it.active,
-                           c.neutral, c.gate_open, True) + tail
+                if len(vals) != n_vals:
+                    n_vals = len(vals)
+                    st = struct.Struct(f"{_INTENT_REC.format}{_SAMPLE_HEAD.format[1:]}"
+                                       f"{n_vals}d")
+                    pack_s, n_s = st.pack_into, st.size
+                n = n_s
+                if w + n > pos[1] or at > size - n:
+                    at = make_room(n)
+                    if at < 0:
+                        drop(t_ns)
+                        return
+                pack_s(data, at, n, _INTENT, t_ns, it.pressure, it.cop, c.v_ref_mps,
+                       c.omega_ref_radps, th[0], th[1], it.active, c.neutral, c.gate_open,
+                       True, sample.t_ns, n_vals, *vals)
             else:
-                rec = pack(size, wire.INTENT, t_ns, it.pressure, it.cop, c.v_ref_mps,
-                           c.omega_ref_radps, th[0], th[1], it.active, c.neutral,
-                           c.gate_open, False)
-            self._last_sample = sample
-            if not self._accept(rec):
-                self._drop(t_ns)
-            self._push()
+                last = sample
+                n = n_plain
+                if w + n > pos[1] or at > size - n:
+                    at = make_room(n)
+                    if at < 0:
+                        drop(t_ns)
+                        return
+                pack(data, at, n, _INTENT, t_ns, it.pressure, it.cop, c.v_ref_mps,
+                     c.omega_ref_radps, th[0], th[1], it.active, c.neutral, c.gate_open,
+                     False)
+            pos[0] += n  # published at the next hand-over
         return intent
 
     def tap_motion(self, c: Any) -> Callable[[int], None]:
         """Controller ``c``'s motion task followed by its record (the state, the command,
-        the drives' measured wheel speeds, rad/s, read from their feedback objects);
-        the tick's batch (its frames too) goes to the writer here."""
-        task, pack, size = c.motion_task, _MOTION_REC.pack, _MOTION_REC.size
+        the drives' measured wheel speeds, rad/s, read from their feedback objects); the
+        tick's records published; every :data:`HAND_OVER_TICKS` ticks the ring's index
+        goes to the writer."""
+        task, pack, n = c.motion_task, _MOTION_REC.pack_into, _MOTION_REC.size
+        ring = self._ring
+        pos, data, mask = ring.pos, ring.data, ring.mask
+        last_at = ring.size - n
+        make_room, hand_over = self._make_room, self._hand_over
         fl, fr = c.drives.feedback(DriveSide.LEFT), c.drives.feedback(DriveSide.RIGHT)
+        ticks = HAND_OVER_TICKS
 
         def motion(t_ns: int) -> None:
+            nonlocal ticks
             task(t_ns)
             cmd, (nl, nr) = c.cmd, c.cmd_frames
-            if not self._accept(pack(size, wire.MOTION, t_ns, int(c.state), cmd.v_mps,
-                                     cmd.omega_radps, cmd.left_radps, cmd.right_radps,
-                                     fl.wheel_radps, fr.wheel_radps, nl, nr)):
+            w = pos[0]
+            at = w & mask
+            if w + n > pos[1] or at > last_at:
+                at = make_room(n)
+            if at < 0:
                 self._drop(t_ns)
-            self._push()
+            else:
+                pack(data, at, n, _MOTION, t_ns, c.state, cmd.v_mps, cmd.omega_radps,
+                     cmd.left_radps, cmd.right_radps, fl.wheel_radps, fr.wheel_radps, nl, nr)
+                pos[0] += n
+            ticks -= 1
+            if not ticks:
+                ticks = HAND_OVER_TICKS
+                hand_over()
         return motion
 
     def _put(self, rec: bytes, t_ns: int) -> None:
-        if not self._accept(rec):
-            self._drop(t_ns)
-        if len(self._pending) >= BATCH_BYTES:
-            self._push()
+        """A record packed elsewhere (a note, a transition, a long frame), published."""
+        n, ring = len(rec), self._ring
+        pos = ring.pos
+        w = pos[0]
+        at = w & ring.mask
+        if w + n > pos[1] or at > ring.size - n:
+            at = self._make_room(n)
+            if at < 0:
+                self._drop(t_ns)
+                return
+        ring.data[at:at + n] = rec
+        pos[0] += n
+        ring.publish()
 
-    def on_transition(self, tr: Any) -> None:
-        """Each state change (a :class:`~firmware_bridge.transitions.Transition`)."""
-        self._put(wire.transition(tr), tr.t_ns)
+    def _frame_tap(self) -> Callable[[Any], None]:
+        ring = self._ring
+        pos, data, mask, last_at = ring.pos, ring.data, ring.mask, ring.size - _FRAME8_SIZE
+        make_room, put, pack, n = self._make_room, self._put, _FRAME8, _FRAME8_SIZE
 
-    def on_frame(self, msg: Any) -> None:
-        """Each CAN frame sent (``is_rx`` False) or received, stamped with run time (s)."""
-        self._put(wire.frame(msg.timestamp, msg.arbitration_id, msg.is_remote_frame,
-                             msg.is_extended_id, msg.is_error_frame, bytes(msg.data),
-                             msg.is_rx), round(msg.timestamp * 1e9))
+        def on_frame(msg: Any) -> None:
+            """Each CAN frame sent (``is_rx`` False) or received, stamped with run time
+            (s); published at the next hand-over."""
+            payload = msg.data
+            dlc = len(payload)
+            if dlc > 8:  # CAN FD
+                put(wire.frame(msg.timestamp, msg.arbitration_id, msg.is_remote_frame,
+                               msg.is_extended_id, msg.is_error_frame, bytes(payload),
+                               msg.is_rx), round(msg.timestamp * 1e9))
+                return
+            w = pos[0]
+            at = w & mask
+            if w + n > pos[1] or at > last_at:
+                at = make_room(n)
+                if at < 0:
+                    self._drop(round(msg.timestamp * 1e9))
+                    return
+            pack(data, at, n, _RX if msg.is_rx else _TX, msg.timestamp, msg.arbitration_id,
+                 msg.is_remote_frame, msg.is_extended_id, msg.is_error_frame, dlc, payload)
+            pos[0] += n
+        return on_frame
 
     def on_tx(self, msg: Any) -> None:
         """A frame the controller sent that does not say so itself (the status frame)."""
         self._put(wire.frame(msg.timestamp, msg.arbitration_id, msg.is_remote_frame,
                              msg.is_extended_id, msg.is_error_frame, bytes(msg.data), False),
                   round(msg.timestamp * 1e9))
+
+    def on_transition(self, tr: Any) -> None:
+        """Each state change (a :class:`~firmware_bridge.transitions.Transition`)."""
+        self._put(wire.transition(tr), tr.t_ns)
 
     def note(self, t_ns: int, text: str) -> None:
         """A line on ``/qolo/log`` (calibration prompts, the recorder's own notes)."""
@@ -276,10 +330,6 @@ class FlightRecorder:
         """Start the writer and wait (up to :data:`START_WAIT_S`) until it serves (it
         opens the first file; a failure is a warning)."""
         r, w = os.pipe()
-        try:
-            fcntl.fcntl(w, fcntl.F_SETPIPE_SZ, PIPE_BYTES)
-        except (OSError, AttributeError):
-            pass  # the default size (64 KiB)
         os.set_blocking(w, False)
         try:
             self._host.start(r)
@@ -288,28 +338,25 @@ class FlightRecorder:
             self._writer_gone(err)
             return
         self._fd = w
-        self._push()
+        self._hand_over()
         deadline = time.monotonic() + START_WAIT_S  # the loop starts once the writer runs
         while not self._n.get(SERVING) and time.monotonic() < deadline:
             time.sleep(0.005)
 
     def close(self, timeout_s: float = 10.0) -> None:
-        """Hand the writer what is batched, close the pipe (the writer writes the rest and
-        closes its file, summary included), wait up to ``timeout_s`` for it."""
+        """Note the drops not yet noted, hand the writer the ring's index, close the pipe
+        (the writer takes the rest and closes its file, summary included), wait up to
+        ``timeout_s`` for it."""
         deadline = time.monotonic() + timeout_s
         t_drop = self._drop_from_ns
         if t_drop is not None and not self._gone:  # drops not yet noted: the note goes last
+            ring = self._ring
+            while not ring.put(self._drop_note(t_drop)) and self._fd is not None \
+                    and self._host.alive() and time.monotonic() < deadline:
+                self._hand_over()
+                time.sleep(0.005)
             self._drop_from_ns = None
-            n = self.dropped - self._drops_noted
-            self._pending += wire.note(t_drop, f"{DROPPED_NOTE} {t_drop} ns: {n} record(s) "
-                                       "(the queue was full)")
-            self._accepted += 1
-        while self._fd is not None and (self._out or self._pending):
-            self._push()
-            left = deadline - time.monotonic()
-            if self._fd is None or not (self._out or self._pending) or left <= 0:
-                break
-            select.select([], [self._fd], [], left)
+        self._hand_over()
         fd, self._fd = self._fd, None
         if fd is not None:
             os.close(fd)
@@ -317,9 +364,9 @@ class FlightRecorder:
 
     @property
     def backlog(self) -> int:
-        """Records handed over and not yet taken by the writer (the batch is sent first)."""
-        self._push()
-        return self._accepted - self._n.get(TAKEN)
+        """Records in the ring not yet taken by the writer (the index is handed over)."""
+        self._hand_over()
+        return self._ring.backlog()
 
     def figures(self) -> dict[str, Any]:
         """The recorder's counts (for the program's summary line)."""
@@ -330,4 +377,4 @@ class FlightRecorder:
                 "folder": str(self.folder)}
 
 
-__all__ = ["BATCH_BYTES", "DROPPED_NOTE", "FlightRecorder"]
+__all__ = ["DROPPED_NOTE", "HAND_OVER_TICKS", "FlightRecorder"]

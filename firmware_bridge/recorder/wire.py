@@ -1,18 +1,20 @@
 """The records the control thread hands the writer: raw ``struct``-packed bytes.
 
 A record is ``<IB`` (its whole length in bytes, its kind) then its fields; the taps
-pack them (a few hundred nanoseconds each, no object crosses to the writer) and the
-writer (:mod:`.writer`, in a process of its own) unpacks them with :func:`records`.
+pack them into the shared ring (:mod:`.ring`: one ``pack_into`` each, no object
+crosses to the writer) and the writer (:mod:`.writer`, in a process of its own)
+unpacks them.
 Strings (a transition's reason, a note) are UTF-8, each after its ``<I`` length.
 """
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterator
 from typing import Any
 
 INTENT, MOTION, TX, RX, TRANSITION, NOTE = range(6)
+#: the place left at the ring's end before a record put at its start (:mod:`.ring`)
+PAD = 255
 
 HEAD = struct.Struct("<IB")
 #: t_ns, pressure, cop, v_ref, omega_ref, thumb left, thumb right, active, neutral,
@@ -23,6 +25,8 @@ SAMPLE_HEAD = struct.Struct("<qI")
 MOTION_REC = struct.Struct("<IBqB6dBB")
 #: timestamp (run time, s), id, rtr, extended, error, dlc; then the data bytes
 FRAME_REC = struct.Struct("<IBdI???B")
+#: a frame of up to 8 data bytes in one fixed layout (the data zero-padded to 8)
+FRAME8_REC = struct.Struct("<IBdI???B8s")
 #: t_ns, fault code; then seven strings (src, dst, reason, fault kind, subject, detail)
 TRANSITION_REC = struct.Struct("<IBqB")
 #: t_ns; then the text
@@ -74,22 +78,6 @@ def note(t_ns: int, text: str) -> bytes:
     return NOTE_REC.pack(NOTE_REC.size + len(raw), NOTE, t_ns) + raw
 
 
-def records(buf: bytes | bytearray | memoryview) -> Iterator[tuple[int, memoryview]]:
-    """The whole records at the start of ``buf``: ``(kind, record)`` each (the record
-    with its head); what is left after them (a record in part) is not yielded: its
-    offset is the sum of the lengths yielded."""
-    view = memoryview(buf)
-    at, end = 0, len(view)
-    while end - at >= HEAD.size:
-        size, kind = HEAD.unpack_from(view, at)
-        if size < HEAD.size:
-            raise ValueError(f"recorder stream: a record of {size} bytes")
-        if end - at < size:
-            return
-        yield kind, view[at:at + size]
-        at += size
-
-
-__all__ = ["FRAME_REC", "HEAD", "INTENT", "INTENT_REC", "MOTION", "MOTION_REC", "NOTE",
-           "NOTE_REC", "RX", "SAMPLE_HEAD", "TRANSITION", "TRANSITION_REC", "TX", "frame",
-           "note", "pack_strings", "records", "transition", "unpack_strings"]
+__all__ = ["FRAME8_REC", "FRAME_REC", "HEAD", "INTENT", "INTENT_REC", "MOTION", "MOTION_REC", "NOTE",
+           "NOTE_REC", "PAD", "RX", "SAMPLE_HEAD", "TRANSITION", "TRANSITION_REC", "TX", "frame",
+           "note", "pack_strings", "transition", "unpack_strings"]

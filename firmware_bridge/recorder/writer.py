@@ -1,7 +1,8 @@
 """The recorder's writer: records in (:mod:`.wire`), MCAP files out.
 
-:class:`RecordWriter` reads the control thread's packed records from a pipe
-(:meth:`RecordWriter.serve`, until the pipe's end of file), encodes them
+:class:`RecordWriter` reads the control thread's packed records from the shared
+ring (:mod:`.ring`; :meth:`RecordWriter.serve`, until the hand-over pipe's end of
+file), encodes them
 (:mod:`.schemas`) and writes them (:class:`~firmware_bridge.recorder.mcapfile.McapFile`).
 It runs in a process of its own (:mod:`.host`), so the control loop never shares
 an interpreter with it; a test that fakes the disk or the clock runs it on a thread.
@@ -37,11 +38,12 @@ from firmware_bridge.recorder.files import (
     fsync_dir,
 )
 from firmware_bridge.recorder.mcapfile import McapFile
+from firmware_bridge.recorder.ring import RingConsumer
 
 #: the writer's pause between reads of the pipe (records gather there meanwhile), s
 IDLE_PAUSE_S = 0.02
-#: bytes read from the pipe at once
-READ_BYTES = 1 << 20
+#: bytes read from the hand-over pipe at once (a multiple of its 8-byte messages)
+READ_BYTES = 1 << 16
 #: after a failure to open a file, the next try this much later, s
 RETRY_S = 5.0
 
@@ -115,10 +117,12 @@ class RecordWriter:
         self.deleted: list[str] = []
 
     # -- the loop -----------------------------------------------------------------------
-    def serve(self, fd: int, alive: Callable[[], bool] = lambda: True) -> None:
-        """Write the records read from pipe ``fd`` until its end of file (the program
-        closed it, or ended: SIGKILL included) or until ``alive()`` is false; then
-        the file in progress is closed (its summary written)."""
+    def serve(self, fd: int, ring: RingConsumer,
+              alive: Callable[[], bool] = lambda: True) -> None:
+        """Write the records of ``ring`` up to each index handed over on pipe ``fd``
+        (8 bytes each), until the pipe's end of file (the program closed it, or ended:
+        SIGKILL included) or until ``alive()`` is false; then the records published
+        since the last hand-over, and the file in progress is closed (its summary)."""
         self._cpu0_ns = self._cpu_ns()
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
@@ -126,30 +130,39 @@ class RecordWriter:
             self._warn(f"cannot create {self.folder}: {err}")
         self._open_next()
         self.n.set(SERVING, 1)
-        buf = b""
-        eof = False
+        part = b""
+        until = ring.r
+        ended = False
         os.set_blocking(fd, False)
-        while not eof:
+        while True:
             try:
                 data = os.read(fd, READ_BYTES)
-                eof = not data
+                ended = not data
             except BlockingIOError:
                 data = b""
-            buf += data
-            used = taken = 0
-            for kind, rec in wire.records(buf):
+                ended = not alive()
+            ring.free()  # what was taken before this system call
+            if data:
+                data = part + data
+                whole = len(data) - len(data) % _Q.size
+                part = data[whole:]
+                if whole:
+                    (until,) = _Q.unpack_from(data, whole - _Q.size)
+            if ended:  # the producer is gone: no store in flight any more
+                until = ring.published()
+            taken = 0
+            for kind, rec in ring.take(until):
                 self._handle(kind, rec)
-                used += len(rec)
                 taken += 1
-            if used:
-                buf = buf[used:]
+            if taken:
                 self.n.add(TAKEN, taken)
             self._housekeeping()
-            if len(data) < READ_BYTES and not eof:
-                if not data and not alive():
-                    break
-                # records wait in the pipe meanwhile: a write into it wakes nobody
+            if ended:
+                break
+            if len(data) < READ_BYTES:
+                # the records wait in the ring meanwhile: nothing wakes this process
                 time.sleep(IDLE_PAUSE_S)
+        ring.free()
         self.close()
 
     def close(self) -> None:

@@ -138,9 +138,10 @@ def test_a_recorder_that_cannot_write_is_a_warning_and_counts_its_losses(
 
 
 def test_a_full_queue_drops_and_counts_without_waiting(tmp_path: Path) -> None:
-    rec = recorder(tmp_path, queue_records=1024)  # not started: nothing drains the queue
-    feed(rec, 5000)
-    assert rec.figures()["records"] == 1024 and rec.figures()["dropped"] == 3976
+    rec = recorder(tmp_path, queue_records=1024)  # not started: nothing drains the ring
+    feed(rec, 5000)  # 29 bytes a frame record; the ring: 1024 records of 64 bytes
+    kept = 1024 * 64 // 29
+    assert rec.figures()["records"] == kept and rec.figures()["dropped"] == 5000 - kept
 
 
 def _one_file(tmp_path: Path, n: int = 3000) -> Path:
