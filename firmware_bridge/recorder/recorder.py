@@ -143,16 +143,20 @@ class FlightRecorder:
             return -1
         t_drop = self._drop_from_ns
         if t_drop is not None:
-            if not ring.put(self._drop_note(t_drop)):
+            if not self._put_drop_note(t_drop):
                 ring.pos[1] = -1  # still full: every record comes here
                 return -1
             self._drop_from_ns = None
         return ring.make_room(n)
 
-    def _drop_note(self, t_drop: int) -> bytes:
-        n, self._drops_noted = self.dropped - self._drops_noted, self.dropped
-        return wire.note(t_drop, f"{DROPPED_NOTE} {t_drop} ns: {n} record(s) "
-                         "(the queue was full)")
+    def _put_drop_note(self, t_drop: int) -> bool:
+        """The note of the drops since the last one (from ``t_drop``), if it fits."""
+        n = self.dropped - self._drops_noted
+        if not self._ring.put(wire.note(t_drop, f"{DROPPED_NOTE} {t_drop} ns: {n} record(s) "
+                                        "(the queue was full)")):
+            return False
+        self._drops_noted = self.dropped
+        return True
 
     def _drop(self, t_ns: int) -> None:
         """A record lost at run time ``t_ns`` (the first of a run of them is noted in the
@@ -350,8 +354,7 @@ class FlightRecorder:
         deadline = time.monotonic() + timeout_s
         t_drop = self._drop_from_ns
         if t_drop is not None and not self._gone:  # drops not yet noted: the note goes last
-            ring = self._ring
-            while not ring.put(self._drop_note(t_drop)) and self._fd is not None \
+            while not self._put_drop_note(t_drop) and self._fd is not None \
                     and self._host.alive() and time.monotonic() < deadline:
                 self._hand_over()
                 time.sleep(0.005)

@@ -167,12 +167,9 @@ class RingConsumer:
         r, buf, size = self.r, self.buf, self.size
         while r < until:
             at = r & self._mask
-            stop = min(until - r, size - at)  # this lap's part
-            if stop < _HEAD.size:
-                r += stop
-                continue
+            stop = min(until - r, size - at)  # this lap's part (a rest too short for a
             data = memoryview(bytes(buf[HEADER_BYTES + at:HEADER_BYTES + at + stop]))
-            pos = 0
+            pos = 0  # head is skipped below)
             while stop - pos >= _HEAD.size:
                 n, kind = _HEAD.unpack_from(data, pos)
                 if n < _HEAD.size or n > stop - pos:

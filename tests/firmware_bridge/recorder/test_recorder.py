@@ -144,6 +144,39 @@ def test_a_full_queue_drops_and_counts_without_waiting(tmp_path: Path) -> None:
     assert rec.figures()["records"] == kept and rec.figures()["dropped"] == 5000 - kept
 
 
+def test_the_writer_process_follows_the_ring_round_many_times(tmp_path: Path) -> None:
+    """A 64 KiB ring (1024 records), 30,000 frames (about 13 laps), handed over in
+    bursts: every frame in the file, in order, none dropped."""
+    rec = recorder(tmp_path, queue_records=1024)
+    rec.start()
+    for i in range(30):
+        feed(rec, 1000, i * 1000)
+        deadline = time.monotonic() + 30.0
+        while rec.backlog > 500 and time.monotonic() < deadline:
+            time.sleep(0.005)
+    rec.close()
+    got = [r.t_ns for r in open_recording(recording_files(tmp_path)).records()]
+    assert rec.dropped == 0 and got == [k * 2_000_000 for k in range(30_000)]
+
+
+def test_drops_are_noted_where_they_began(tmp_path: Path) -> None:
+    rec = recorder(tmp_path, queue_records=1024)
+    feed(rec, 3000)  # not started: the ring fills, the rest is dropped
+    kept = 1024 * 64 // 29
+    rec.start()
+    deadline = time.monotonic() + 30.0
+    while rec.backlog and time.monotonic() < deadline:
+        time.sleep(0.005)
+    feed(rec, 10, 5000)  # after the writer took the ring: the note, then these
+    rec.close()
+    got = list(open_recording(recording_files(tmp_path)).records())
+    note = next(r for r in got if r.topic == "/qolo/log")
+    assert rec.dropped == 3000 - kept and note.t_ns == kept * 2_000_000
+    assert f"{3000 - kept} record(s)" in str(note.fields)
+    assert [r.t_ns for r in got if r.topic != "/qolo/log"][-10:] == [
+        (5000 + k) * 2_000_000 for k in range(10)]
+
+
 def _one_file(tmp_path: Path, n: int = 3000) -> Path:
     rec = recorder(tmp_path, chunk_bytes=4096)
     rec.start()
