@@ -177,8 +177,6 @@ def _interleaved(seconds: float, folder: Path, wall: bool = True) -> dict[str, A
         note_sent(msg)
     plain = (c.intent_task, c.motion_task, None, note_sent)
     tapped = (rec.tap_intent(c), rec.tap_motion(c), rec.on_frame, status_tapped)
-    _parts = os.environ.get("PARTS", "imfs")
-    tapped = tuple(t if k in _parts else p for k, t, p in zip("imfs", tapped, plain))
     cpu: dict[str, dict[str, list[int]]] = {k: {"motion": [], "intent": []}
                                             for k in ("without", "with")}
     mode = ["with", *tapped]

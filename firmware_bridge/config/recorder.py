@@ -34,8 +34,9 @@ class RecorderConfig(Strict):
         max_file_age_s: ... or when it is this old, s.
         disk_budget_bytes: all recordings in ``directory`` together; beyond it the
             oldest files are deleted (a full disk deletes the oldest too).
-        queue_records: records held between the control thread and the writer
-            process; when full, records are dropped and counted (never waited for).
+        queue_records: the ring of shared memory between the control thread and the
+            writer process holds this many records of 64 bytes (its size: the next
+            power of two); when full, records are dropped and counted (never waited for).
         chunk_bytes: uncompressed MCAP chunk size, bytes.
         flush_period_s: a chunk is finished and written at least this often, s: a
             crash or power cut loses at most the last this many seconds.

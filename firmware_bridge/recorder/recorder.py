@@ -237,7 +237,7 @@ class FlightRecorder:
                 pack(data, at, n, _INTENT, t_ns, it.pressure, it.cop, c.v_ref_mps,
                      c.omega_ref_radps, th[0], th[1], it.active, c.neutral, c.gate_open,
                      False)
-            pos[0] += n  # published at the next hand-over
+            pos[0] += n  # published with the motion tick's record
         return intent
 
     def tap_motion(self, c: Any) -> Callable[[int], None]:
@@ -247,7 +247,7 @@ class FlightRecorder:
         goes to the writer."""
         task, pack, n = c.motion_task, _MOTION_REC.pack_into, _MOTION_REC.size
         ring = self._ring
-        pos, data, mask = ring.pos, ring.data, ring.mask
+        pos, data, mask, index = ring.pos, ring.data, ring.mask, ring.index
         last_at = ring.size - n
         make_room, hand_over = self._make_room, self._hand_over
         fl, fr = c.drives.feedback(DriveSide.LEFT), c.drives.feedback(DriveSide.RIGHT)
@@ -268,7 +268,9 @@ class FlightRecorder:
                      cmd.left_radps, cmd.right_radps, fl.wheel_radps, fr.wheel_radps, nl, nr)
                 pos[0] += n
             ticks -= 1
-            if not ticks:
+            if ticks:
+                index[0] = pos[0]  # the tick's records published (what a SIGKILL leaves)
+            else:
                 ticks = HAND_OVER_TICKS
                 hand_over()
         return motion
@@ -295,7 +297,7 @@ class FlightRecorder:
 
         def on_frame(msg: Any) -> None:
             """Each CAN frame sent (``is_rx`` False) or received, stamped with run time
-            (s); published at the next hand-over."""
+            (s); published with the motion tick's record."""
             payload = msg.data
             dlc = len(payload)
             if dlc > 8:  # CAN FD
