@@ -1,7 +1,8 @@
 """The flight recorder's cost to the control loop, and its disk per hour of driving.
 
 ``python -m bench.recorder_bench [--seconds S] [--rounds N] [--disk-seconds S]
-[--rt-priority N] [--cpu N] [--json out.json]`` prints a table. Benchmark, not a test: nothing asserts.
+[--interleaved S] [--rt-priority N] [--cpu N] [--json out.json]`` prints a table.
+Benchmark, not a test: nothing asserts.
 
 Method. The real controller with the real ODrive link and two simulated drives
 (:class:`hil.dut.rig.Rig`, a ``virtual`` bus) rides a replayed figure-8 session
@@ -25,6 +26,13 @@ ratios to that round's without (paired):
   one core;
 * the loop's start jitter p99 and its overruns from the scheduler (a writer that
   held the interpreter too long would show here).
+
+Interleaved (``--interleaved S``): one more wall-clock run per round with the writer
+process, the taps (tasks, frames, status frames) switched on and off in alternate
+blocks of :data:`BLOCK_TICKS` motion ticks, so a change in the host's load falls on
+both kinds of tick alike; the tick's CPU p50 and p99 with the taps and without, and
+their ratio. On a shared host this is the figure that resolves a few per cent (the
+separate runs' ratios move by 10 to 20 % from round to round with the load).
 
 Disk per hour: the first ``--disk-seconds`` of the session recorded in simulated time
 (the same bytes as on a wall clock: the content is per tick; the run waits for the
