@@ -187,7 +187,7 @@ def _interleaved(seconds: float, folder: Path, wall: bool = True) -> dict[str, A
     tapped = (rec.tap_intent(c), rec.tap_motion(c), rec.on_frame, status_tapped)
     cpu: dict[str, dict[str, list[int]]] = {k: {"motion": [], "intent": []}
                                             for k in ("without", "with")}
-    mode = ["with", *tapped]
+    mode: list[Any] = ["with", *tapped]
     n_tick = [0]
 
     def switch(on: bool) -> None:
@@ -344,9 +344,9 @@ def main() -> None:
         print(f"paired, {m} / without, per round: " + "; ".join(
             f"{k} {r[f'{m}_ratios'][k]}" for k in PAIRED)
             + f"; overruns (without, with) {r[f'{m}_overruns']}")
-    for k, x in enumerate(r["interleaved"]):
+    for i, x in enumerate(r["interleaved"]):
         w, o = x["with"], x["without"]
-        print(f"interleaved round {k + 1} (blocks of {x['block_ticks']} ticks): tick CPU "
+        print(f"interleaved round {i + 1} (blocks of {x['block_ticks']} ticks): tick CPU "
               f"p50 {o['tick_cpu_p50_us']} -> {w['tick_cpu_p50_us']} us "
               f"(ratio {w['tick_cpu_p50_us'] / o['tick_cpu_p50_us']:.3f}), "
               f"p99 {o['tick_cpu_p99_us']} -> {w['tick_cpu_p99_us']} us "
