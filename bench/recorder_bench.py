@@ -1,14 +1,19 @@
 """The flight recorder's cost to the control loop, and its disk per hour of driving.
 
 ``python -m bench.recorder_bench [--seconds S] [--rounds N] [--disk-seconds S]
-[--rt-priority N] [--cpu N] [--json out.json]`` prints a table. Benchmark, not a test: nothing asserts.
+[--interleaved S] [--rt-priority N] [--cpu N] [--json out.json]`` prints a table.
+Benchmark, not a test: nothing asserts.
 
 Method. The real controller with the real ODrive link and two simulated drives
 (:class:`hil.dut.rig.Rig`, a ``virtual`` bus) rides a replayed figure-8 session
 (scenarios/endurance/figure8_10min.yaml) on a **wall clock** at 500/150 Hz, as the
-program runs, without the recorder and with it (the program's taps on the control
-thread, the writer thread writing zstd MCAP to a temporary folder), in ``--rounds``
-alternating pairs of runs so that a change in the shared host's load falls on both:
+program runs, in three modes: without the recorder, with it as the program runs it
+(the taps on the control thread, the writer in a process of its own writing zstd MCAP
+to a temporary folder) and with its writer on a thread of the program (``in_process``:
+the design before, which shares the interpreter), in ``--rounds`` rounds of one run of
+each mode (the order turning from round to round) so that a change in the shared
+host's load falls on all; each round's figures with the recorder are also given as
+ratios to that round's without (paired):
 
 * the program's motion task's cost and the intent task's, around each call: the
   control thread's CPU time (``thread_time_ns``: its own work, the taps included, not
@@ -17,9 +22,17 @@ alternating pairs of runs so that a change in the shared host's load falls on bo
   simulated drives' tick and the bench's plant are not timed); a tick is the motion
   task plus 150/500 of the intent task; the recorder's cost is the tick's p50 with it
   minus without, as a share of the tick and of the 2 ms period;
-* the writer thread's CPU time over the run, as a share of one core;
-* the loop's start jitter p99 and its overruns from the scheduler (a writer thread
-  that held the interpreter too long would show here).
+* the writer's CPU time over the run (its process's, or its thread's), as a share of
+  one core;
+* the loop's start jitter p99 and its overruns from the scheduler (a writer that
+  held the interpreter too long would show here).
+
+Interleaved (``--interleaved S``): one more wall-clock run per round with the writer
+process, the taps (tasks, frames, status frames) switched on and off in alternate
+blocks of :data:`BLOCK_TICKS` motion ticks, so a change in the host's load falls on
+both kinds of tick alike; the tick's CPU p50 and p99 with the taps and without, and
+their ratio. On a shared host this is the figure that resolves a few per cent (the
+separate runs' ratios move by 10 to 20 % from round to round with the load).
 
 Disk per hour: the first ``--disk-seconds`` of the session recorded in simulated time
 (the same bytes as on a wall clock: the content is per tick; the run waits for the
@@ -34,7 +47,6 @@ import gc
 import json
 import os
 import tempfile
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -76,14 +88,6 @@ class _Timed:
             self.wall_ns.append(w1 - w0)
 
 
-def _writer_cpu_ns() -> int:
-    """The recorder's writer thread's CPU time so far (0 if it is not running)."""
-    for t in threading.enumerate():
-        if t.name == "qolo-recorder" and t.ident is not None:
-            return time.clock_gettime_ns(time.pthread_getcpuclockid(t.ident))
-    return 0
-
-
 def _session(folder: Path, vehicle: Any, vpath: Path) -> SessionInfo:
     return SessionInfo(session_id="b" * 32, origin_unix_ns=time.time_ns(), vehicle_name=vehicle.name,
                        vehicle_text=vpath.read_text(), profile_text="bench\n", rider="bench",
@@ -91,15 +95,22 @@ def _session(folder: Path, vehicle: Any, vpath: Path) -> SessionInfo:
                        intent_rate_hz=vehicle.intent.rate_hz, program="bench")
 
 
-def _run(seconds: float, record: bool, wall: bool, folder: Path) -> dict[str, Any]:
+#: the modes: no recorder, the writer in its own process, the writer on a thread
+MODES = ("without", "process", "thread")
+
+
+def _run(seconds: float, mode: str, wall: bool, folder: Path) -> dict[str, Any]:
+    record = mode != "without"
     scn = load_scenario(SCENARIO)
     res = scn.resolved
     vehicle = res.vehicle
     profile, adc, rng = prepare_inputs(scn, vehicle, folder / "inputs", scn.seed)
+    rec = (FlightRecorder(vehicle.recorder, folder, _session(folder, vehicle, res.vehicle_path),
+                          vehicle.geometry, in_process=mode == "thread") if record else None)
+    if rec is not None:  # before the clock: the writer's start-up is not the run's time
+        rec.start()
     clock = WallClock(spin_ns=vehicle.motion.wall_spin_ns) if wall else SimClock()
     sched = Scheduler(clock)
-    rec = (FlightRecorder(vehicle.recorder, folder, _session(folder, vehicle, res.vehicle_path),
-                          vehicle.geometry) if record else None)
     rig = Rig(vehicle, profile, adc, sched, frame_tap=None if rec is None else rec.on_frame,
               frame_stats=False, keep_signals=False, rng=rng)
     c = rig.controller
@@ -121,24 +132,22 @@ def _run(seconds: float, record: bool, wall: bool, folder: Path) -> dict[str, An
             while rec.backlog > DRAIN_BELOW:
                 time.sleep(0.002)
         sched.add_task("drain", 50, drain, order=99)
-    if rec is not None:
-        rec.start()
     gc.collect()
     gc.disable()
     t0 = time.perf_counter()
     writer_ns = 0
     try:
         sched.run(until_ns=round(seconds * NS))
-        writer_ns = _writer_cpu_ns()
     finally:
         gc.enable()
         rig.shutdown(sched.clock.now_ns())
         if rec is not None:
             rec.close()
+            writer_ns = rec.writer_cpu_ns
     wall_s = time.perf_counter() - t0
     st = sched.stats()["motion"]
     out: dict[str, Any] = {
-        "record": record, "seconds": seconds, "wall_s": round(wall_s, 2),
+        "mode": mode, "seconds": seconds, "wall_s": round(wall_s, 2),
         "motion_cpu": tm.cpu_ns, "motion_wall": tm.wall_ns,
         "intent_cpu": ti.cpu_ns, "intent_wall": ti.wall_ns,
         "jitter_p99_us": round(st.jitter_p99_ns / 1e3, 1), "overruns": st.overruns,
@@ -149,19 +158,100 @@ def _run(seconds: float, record: bool, wall: bool, folder: Path) -> dict[str, An
     return out
 
 
+#: motion ticks of each block of the interleaved run (with the taps, then without, ...)
+BLOCK_TICKS = 50
+
+
+def _interleaved(seconds: float, folder: Path, wall: bool = True) -> dict[str, Any]:
+    """One wall-clock run with the writer process, its taps on and off in alternate
+    blocks of :data:`BLOCK_TICKS` motion ticks (the program's frame, status and task
+    taps all switched together), so the host's load falls on both alike: the CPU time
+    of each task call, kept per block kind (DRIVING ticks)."""
+    scn = load_scenario(SCENARIO)
+    res = scn.resolved
+    vehicle = res.vehicle
+    profile, adc, rng = prepare_inputs(scn, vehicle, folder / "inputs", scn.seed)
+    rec = FlightRecorder(vehicle.recorder, folder, _session(folder, vehicle, res.vehicle_path),
+                         vehicle.geometry)
+    rec.start()
+    sched = Scheduler(WallClock(spin_ns=vehicle.motion.wall_spin_ns) if wall else SimClock())
+    rig = Rig(vehicle, profile, adc, sched, frame_stats=False, keep_signals=False, rng=rng)
+    c, drives, status, sims = rig.controller, rig.drives, rig.status, rig.sims
+    assert sims is not None and drives._log is None  # nothing else taps the frames
+    note_sent, on_tx = drives.note_sent, rec.on_tx
+
+    def status_tapped(msg: Any) -> None:  # as the program tees the status frames
+        on_tx(msg)
+        note_sent(msg)
+    plain = (c.intent_task, c.motion_task, None, note_sent)
+    tapped = (rec.tap_intent(c), rec.tap_motion(c), rec.on_frame, status_tapped)
+    cpu: dict[str, dict[str, list[int]]] = {k: {"motion": [], "intent": []}
+                                            for k in ("without", "with")}
+    mode: list[Any] = ["with", *tapped]
+    n_tick = [0]
+
+    def switch(on: bool) -> None:
+        mode[:] = ["with", *tapped] if on else ["without", *plain]
+        drives._log = mode[3]
+        status._log = mode[4]
+
+    def timed(kind: str) -> Callable[[int], None]:
+        i = 1 if kind == "intent" else 2
+
+        def call(t: int) -> None:
+            fn, label = mode[i], mode[0]
+            c0 = time.thread_time_ns()
+            fn(t)  # type: ignore[operator]
+            c1 = time.thread_time_ns()
+            if c.state == ControllerState.DRIVING:
+                cpu[label][kind].append(c1 - c0)  # type: ignore[index]
+        return call
+    t_intent, t_motion = timed("intent"), timed("motion")
+
+    def bench_motion(t: int) -> None:
+        n_tick[0] += 1
+        if n_tick[0] % BLOCK_TICKS == 0:
+            switch(mode[0] == "without")
+        sims.tick(t)
+        t_motion(t)
+        rig.record_task(t)
+    switch(True)
+    sched.add_task("intent", vehicle.intent.rate_hz, t_intent, order=20)
+    sched.add_task("motion", vehicle.motion.rate_hz, bench_motion, order=30)
+    gc.collect()
+    gc.disable()
+    try:
+        sched.run(until_ns=round(seconds * NS))
+    finally:
+        gc.enable()
+        switch(True)
+        rig.shutdown(sched.clock.now_ns())
+        rec.close()
+    per = vehicle.intent.rate_hz / vehicle.motion.rate_hz
+    out: dict[str, Any] = {"block_ticks": BLOCK_TICKS, "seconds": seconds,
+                           "dropped": rec.dropped}
+    for label in ("without", "with"):
+        m, i = cpu[label]["motion"], cpu[label]["intent"]
+        out[label] = {"driving_ticks": len(m), **{
+            f"tick_cpu_{q}_us": round(_pct(m, float(q[1:])) + per * _pct(i, float(q[1:])), 2)
+            for q in ("p50", "p99")}}
+    return out
+
+
 def _pct(ns: list[int], q: float) -> float:
     return round(float(np.percentile(ns, q)) / 1e3, 2) if ns else float("nan")
 
 
-def _pooled(runs: list[dict[str, Any]], intent_per_motion: float) -> dict[str, Any]:
-    """The figures of one mode's rounds together (µs; jitter: the worst round's)."""
+def _figures(runs: list[dict[str, Any]], intent_per_motion: float) -> dict[str, Any]:
+    """The figures of runs together (µs; jitter: the worst run's)."""
     out: dict[str, Any] = {"driving_ticks": sum(len(r["motion_cpu"]) for r in runs)}
     for k in ("motion_cpu", "motion_wall", "intent_cpu", "intent_wall"):
         xs = [x for r in runs for x in r[k]]
         out[f"{k}_p50_us"], out[f"{k}_p99_us"] = _pct(xs, 50), _pct(xs, 99)
     for kind in ("cpu", "wall"):
-        out[f"tick_{kind}_p50_us"] = round(out[f"motion_{kind}_p50_us"]
-                                           + out[f"intent_{kind}_p50_us"] * intent_per_motion, 2)
+        for q in ("p50", "p99"):
+            out[f"tick_{kind}_{q}_us"] = round(
+                out[f"motion_{kind}_{q}_us"] + out[f"intent_{kind}_{q}_us"] * intent_per_motion, 2)
     out["jitter_p99_us"] = max(r["jitter_p99_us"] for r in runs)
     out["overruns"] = sum(r["overruns"] for r in runs)
     out["writer_cpu_share"] = max(r["writer_cpu_share"] for r in runs)
@@ -169,46 +259,54 @@ def _pooled(runs: list[dict[str, Any]], intent_per_motion: float) -> dict[str, A
     return out
 
 
-def run(seconds: float = 30.0, rounds: int = 3, disk_seconds: float = 180.0,
-        rt_priority: int | None = None, cpu: int | None = None) -> dict[str, Any]:
-    """The figures (µs, bytes) of both modes and the disk per hour.
+#: the figures compared round by round (with / without the recorder)
+PAIRED = ("tick_cpu_p50_us", "tick_cpu_p99_us", "tick_wall_p99_us", "jitter_p99_us")
 
-    ``seconds``: wall-clock seconds of each mode, split into ``rounds`` alternating
-    runs; ``disk_seconds``: simulated seconds of the session recorded for the disk rate
+
+def run(seconds: float = 30.0, rounds: int = 3, disk_seconds: float = 180.0,
+        rt_priority: int | None = None, cpu: int | None = None,
+        interleaved_s: float = 0.0) -> dict[str, Any]:
+    """The figures (µs, bytes) of the three modes, the paired ratios, the disk per hour.
+
+    ``seconds``: wall-clock seconds of each mode, split into ``rounds`` rounds;
+    ``disk_seconds``: simulated seconds of the session recorded for the disk rate
     (first, at the caller's policy: simulated time never sleeps, so never at FIFO);
-    ``rt_priority``, ``cpu``: the wall-clock runs at SCHED_FIFO / pinned, where permitted.
+    ``rt_priority``, ``cpu``: the wall-clock runs at SCHED_FIFO / pinned, where permitted;
+    ``interleaved_s``: wall-clock seconds of the interleaved run (:func:`_interleaved`),
+    split over the rounds (0: none).
     """
     with tempfile.TemporaryDirectory() as d:
-        disk = _run(disk_seconds, True, False, Path(d))
+        disk = _run(disk_seconds, "process", False, Path(d))
     policy = os.sched_getscheduler(0), os.sched_getparam(0)
     rt = apply_realtime(rt_priority, cpu)
     scn = load_scenario(SCENARIO)
     v = scn.resolved.vehicle
     per = v.intent.rate_hz / v.motion.rate_hz
-    period_us = 1e6 / v.motion.rate_hz
-    runs: dict[bool, list[dict[str, Any]]] = {False: [], True: []}
+    runs: dict[str, list[dict[str, Any]]] = {m: [] for m in MODES}
+    inter: list[dict[str, Any]] = []
     try:
-        for _ in range(rounds):
-            for record in (False, True):
+        for i in range(rounds):
+            for mode in MODES[i % 3:] + MODES[:i % 3]:
                 with tempfile.TemporaryDirectory() as d:
-                    runs[record].append(_run(seconds / rounds, record, True, Path(d)))
+                    runs[mode].append(_run(seconds / rounds, mode, True, Path(d)))
+            if interleaved_s > 0:
+                with tempfile.TemporaryDirectory() as d:
+                    inter.append(_interleaved(interleaved_s / rounds, Path(d)))
     finally:
         if rt_priority is not None:
             os.sched_setscheduler(0, *policy)
-    without, with_rec = _pooled(runs[False], per), _pooled(runs[True], per)
-    out: dict[str, Any] = {"without": without, "with": with_rec, "rounds": rounds,
-                           "realtime": rt,
-                           "seconds_each": seconds,
-                           "disk_bytes_per_hour": round(disk["bytes"] * 3600 / disk_seconds),
-                           "disk_session_s": disk_seconds,
-                           "disk_records": disk["recorder"]["written"],
-                           "disk_dropped": disk["recorder"]["dropped"]}
-    for kind in ("cpu", "wall"):
-        base = without[f"tick_{kind}_p50_us"]
-        cost = with_rec[f"tick_{kind}_p50_us"] - base
-        out[f"cost_{kind}_us"] = round(cost, 2)
-        out[f"cost_{kind}_share_of_tick"] = round(cost / base, 4)
-        out[f"cost_{kind}_share_of_period"] = round(cost / period_us, 5)
+    out: dict[str, Any] = {m: _figures(runs[m], per) for m in MODES}
+    for m in MODES[1:]:  # paired: each round's figure with the recorder / without
+        rows = [(_figures([w], per), _figures([o], per))
+                for w, o in zip(runs[m], runs["without"], strict=True)]
+        out[f"{m}_ratios"] = {k: [round(w[k] / o[k], 3) if o[k] else float("nan")
+                                  for w, o in rows] for k in PAIRED}
+        out[f"{m}_overruns"] = [(o["overruns"], w["overruns"]) for w, o in rows]
+    out["interleaved"] = inter
+    out.update({"rounds": rounds, "realtime": rt, "seconds_each": seconds,
+                "disk_bytes_per_hour": round(disk["bytes"] * 3600 / disk_seconds),
+                "disk_session_s": disk_seconds, "disk_records": disk["recorder"]["written"],
+                "disk_dropped": disk["recorder"]["dropped"]})
     return out
 
 
@@ -217,35 +315,43 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0,
                     help="wall-clock seconds of each mode, all rounds together (default 30)")
     ap.add_argument("--rounds", type=int, default=3,
-                    help="alternating runs without and with the recorder (default 3)")
+                    help="rounds of one run of each mode (default 3)")
     ap.add_argument("--disk-seconds", type=float, default=180.0,
                     help="simulated seconds of the session recorded for the disk rate "
                          "(default 180; at most 600)")
     ap.add_argument("--rt-priority", type=int, default=None, metavar="N",
                     help="run the control loop at SCHED_FIFO N, as qolo-controller "
-                    "--rt-priority does (the writer thread leaves it for SCHED_OTHER)")
+                    "--rt-priority does (the writer leaves it for SCHED_OTHER)")
     ap.add_argument("--cpu", type=int, default=None, metavar="N",
                     help="pin to CPU N, as qolo-controller --cpu does")
+    ap.add_argument("--interleaved", type=float, default=0.0, metavar="S",
+                    help="also S wall-clock seconds (all rounds) of one run with the taps "
+                    "on and off in alternate blocks of 50 ticks (default 0: none)")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = ap.parse_args()
     if not 0 < args.disk_seconds <= 600 or args.rounds < 1 or args.seconds <= 0:
         ap.error("--seconds > 0, --rounds >= 1, 0 < --disk-seconds <= 600")
-    r = run(args.seconds, args.rounds, args.disk_seconds, args.rt_priority, args.cpu)
+    r = run(args.seconds, args.rounds, args.disk_seconds, args.rt_priority, args.cpu,
+            args.interleaved)
     print(f"real time: {r['realtime']['sched_fifo']}; {r['realtime']['affinity']}")
-    w, o = r["with"], r["without"]
-    print(f"{'(us; DRIVING ticks)':28}{'without':>10}{'with':>10}")
-    for k in ("motion_cpu_p50_us", "motion_cpu_p99_us", "motion_wall_p50_us",
-              "motion_wall_p99_us", "intent_cpu_p50_us", "intent_cpu_p99_us",
-              "intent_wall_p50_us", "intent_wall_p99_us", "tick_cpu_p50_us",
-              "tick_wall_p50_us", "jitter_p99_us", "overruns", "writer_cpu_share",
-              "driving_ticks"):
-        print(f"{k:28}{o[k]:>10}{w[k]:>10}")
-    for kind in ("cpu", "wall"):
-        print(f"the recorder's cost a tick ({kind}, p50 with - without): "
-              f"{r[f'cost_{kind}_us']} us = {r[f'cost_{kind}_share_of_tick']:.1%} of the tick, "
-              f"{r[f'cost_{kind}_share_of_period']:.3%} of the 2 ms period")
-    print(f"records dropped (queue full): {w['dropped']}; writer thread: "
-          f"{w['writer_cpu_share']:.1%} of a core")
+    print(f"{'(us; DRIVING ticks)':28}" + "".join(f"{m:>10}" for m in MODES))
+    for k in ("motion_cpu_p50_us", "motion_cpu_p99_us", "motion_wall_p99_us",
+              "intent_cpu_p50_us", "intent_cpu_p99_us", "tick_cpu_p50_us", "tick_cpu_p99_us",
+              "tick_wall_p99_us", "jitter_p99_us", "overruns", "writer_cpu_share",
+              "dropped", "driving_ticks"):
+        print(f"{k:28}" + "".join(f"{r[m][k]:>10}" for m in MODES))
+    for m in MODES[1:]:
+        print(f"paired, {m} / without, per round: " + "; ".join(
+            f"{k} {r[f'{m}_ratios'][k]}" for k in PAIRED)
+            + f"; overruns (without, with) {r[f'{m}_overruns']}")
+    for i, x in enumerate(r["interleaved"]):
+        w, o = x["with"], x["without"]
+        print(f"interleaved round {i + 1} (blocks of {x['block_ticks']} ticks): tick CPU "
+              f"p50 {o['tick_cpu_p50_us']} -> {w['tick_cpu_p50_us']} us "
+              f"(ratio {w['tick_cpu_p50_us'] / o['tick_cpu_p50_us']:.3f}), "
+              f"p99 {o['tick_cpu_p99_us']} -> {w['tick_cpu_p99_us']} us "
+              f"(ratio {w['tick_cpu_p99_us'] / o['tick_cpu_p99_us']:.3f}); "
+              f"{o['driving_ticks']} / {w['driving_ticks']} ticks, {x['dropped']} dropped")
     print(f"disk per hour of driving: {r['disk_bytes_per_hour'] / 2**20:.1f} MiB "
           f"(the figure-8 session's first {r['disk_session_s']:g} s, zstd; "
           f"{r['disk_records']} records, {r['disk_dropped']} dropped)")
