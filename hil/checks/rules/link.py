@@ -4,6 +4,13 @@
 WAIT_NEUTRAL, READY or DRIVING after the first) and, in wall-clock mode,
 ``cycle.jitter`` (the motion loop's p99 jitter, ns, against its bound).
 Streaming: :mod:`hil.checks.rules.base`.
+
+A ``dut_freeze`` (process mode: the bench stops the program with SIGSTOP and resumes
+it with SIGCONT) can land between a tick's two sends: that tick's first frame goes out
+before the freeze, its second after the resume. The ticks within
+:data:`FREEZE_CUT_TICKS` motion periods (plus the run's time tolerance) of either
+instant were cut by the bench, not by the program: they are counted in the detail and
+not judged; every other tick is.
 """
 
 from __future__ import annotations
@@ -21,6 +28,23 @@ from hil.record.signals import Event
 
 #: jitter bound used in wall-clock mode when the context gives none: this fraction of T
 DEFAULT_JITTER_FRACTION = 0.25
+#: the motion periods after a dut_freeze's SIGSTOP or SIGCONT whose ticks the bench cut
+#: (the signal is sent within one period of the scenario's instant; the cut tick's
+#: frames fall in that period or the next)
+FREEZE_CUT_TICKS = 2
+
+
+def freeze_windows(ctx: CheckContext) -> list[tuple[float, float]]:
+    """The ``[from, to)`` intervals (s) of the ticks a ``dut_freeze`` of ``ctx`` cut: from
+    the instant (less the run's time tolerance) for :data:`FREEZE_CUT_TICKS` periods (and
+    the tolerance), less a nanosecond (the tick after them is judged)."""
+    span = FREEZE_CUT_TICKS * ctx.motion_period_ns / 1e9 + ctx.time_tolerance_s - 1e-9
+    out: list[tuple[float, float]] = []
+    for f in ctx.faults:
+        if f.kind == "dut_freeze":
+            out += [(at - ctx.time_tolerance_s, at + span)
+                    for at in (f.t_s, f.until_s) if at is not None]
+    return out
 
 
 class CycleRule(Rule):
@@ -29,7 +53,8 @@ class CycleRule(Rule):
     def __init__(self, ctx: CheckContext) -> None:
         super().__init__(ctx)
         self.prev_live: bool | None = None
-        self.live = self.bad = 0
+        self.live = self.bad = self.cut = 0
+        self.cut_windows = freeze_windows(ctx)
         self.first: tuple[float, str, float, int] | None = None  # t, side, frames, state
 
     def feed(self, c: Chunk) -> None:
@@ -42,6 +67,10 @@ class CycleRule(Rule):
         self.prev_live = bool(in_states[-1])
         self.live += int(live.sum())
         bad = live & ((fl != 1) | (fr != 1))
+        for lo, hi in self.cut_windows:
+            cut = bad & (t >= lo) & (t < hi)
+            self.cut += int(cut.sum())
+            bad &= ~cut
         if bad.any():
             self.bad += int(bad.sum())
             if self.first is None:
@@ -57,9 +86,11 @@ class CycleRule(Rule):
                    f"{_f(t)} s (state {S(st).name}; {self.bad} bad ticks)")
             out = [CheckResult("cycle.frames", "fail", msg, t, got, 1.0)]
         else:
+            cut = (f" ({self.cut} ticks cut by the bench's SIGSTOP/SIGCONT not judged)"
+                   if self.cut else "")
             out = [CheckResult("cycle.frames", "pass",
-                               f"exactly one command per drive in each of {self.live} ticks",
-                               None, 1.0, 1.0)]
+                               f"exactly one command per drive in each of {self.live - self.cut} ticks"
+                               f"{cut}", None, 1.0, 1.0)]
         if ctx.realtime:
             bound = ctx.jitter_bound_ns
             if bound is None:
@@ -76,4 +107,4 @@ class CycleRule(Rule):
         return out
 
 
-__all__ = ["DEFAULT_JITTER_FRACTION", "CycleRule"]
+__all__ = ["DEFAULT_JITTER_FRACTION", "FREEZE_CUT_TICKS", "CycleRule", "freeze_windows"]

@@ -375,3 +375,31 @@ def test_gate_opening_at_cruise_speed_fails() -> None:
     r = results(sig)["gate.standstill"]
     assert not r.passed and r.t_s == pytest.approx(3.0) and r.value == pytest.approx(1.2)
     assert results(CLEAN)["gate.standstill"].passed
+
+
+FREEZE = InjectedFault(3.5, 6.0, "dut_freeze", None)
+
+
+@given(side=st.sampled_from(["cmd_frames_left", "cmd_frames_right"]),
+       frames=st.sampled_from([0.0, 2.0]),
+       at=st.sampled_from([3.5, 6.0]),
+       tick=st.integers(0, 1),
+       off_s=st.floats(0.3, 2.0))
+def test_a_tick_cut_by_the_benchs_freeze_is_not_judged_any_other_tick_is(
+        side: str, frames: float, at: float, tick: int, off_s: float) -> None:
+    """cycle.frames under a dut_freeze: a tick with 0 or 2 frames to a drive within
+    FREEZE_CUT_TICKS periods of the SIGSTOP or SIGCONT (the bench cut it between its
+    two sends) is counted, not judged; the same tick anywhere else fails, and so does
+    the cut tick in a run without a freeze."""
+    from hil.checks.rules.link import FREEZE_CUT_TICKS
+
+    assert FREEZE_CUT_TICKS == 2
+    cut_at = at + tick * T          # the tick of the signal, or the next
+    sig = doctored(**{side: (cut_at, None, frames)})
+    with_freeze = ctx(faults=[FREEZE])
+    r = results(sig, with_freeze)["cycle.frames"]
+    assert r.verdict == "pass" and "1 ticks cut by the bench" in r.detail, r
+    assert results(sig, ctx(faults=[]))["cycle.frames"].verdict == "fail"
+    elsewhere = doctored(**{side: (at + off_s + FREEZE_CUT_TICKS * T, None, frames)})
+    r = results(elsewhere, with_freeze)["cycle.frames"]
+    assert r.verdict == "fail", r

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import csv
 import json
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -48,11 +47,12 @@ def process_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, Pat
 
 
 def _timing(scenario: dict) -> set[str]:
-    """The checks of ``scenario`` that this machine's load may fail: ``cycle.jitter``, and
-    ``cycle.frames`` when the program's own log counted overruns (in the jitter detail)."""
-    jitter = next(c for c in scenario["checks"] if c["name"] == "cycle.jitter")
-    m = re.search(r"(\d+) overruns", jitter["detail"])
-    return set(TIMING) | ({"cycle.frames"} if m and int(m.group(1)) > 0 else set())
+    """The checks of ``scenario`` that this machine's load may fail: the loop's timing as
+    the bus shows it (:data:`TIMING`). ``cycle.frames`` is not one of them: a tick without
+    its frames was the flight recorder's writer thread holding the interpreter while the
+    real-time loop waited for it (the writer now runs in a process of its own,
+    firmware_bridge/recorder/host.py), and it is required again."""
+    return set(TIMING)
 
 
 @pytest.mark.slow
@@ -63,9 +63,8 @@ def test_process_scenarios_meet_their_expectations(
     failed = {n: [(c["name"], c["detail"]) for c in s["checks"] if c["verdict"] == "fail"]
               or s.get("error") for n, s in results.items() if s["verdict"] != "pass"}
     # the loop's timing as the bus shows it depends on this machine's load: judged and
-    # reported, not a pass criterion here (as tests/hil/run/test_bench.py); a tick without its
-    # frames (cycle.frames) likewise, but only when the program's own log reports that
-    # it overran its deadline then (the bench saw what really happened)
+    # reported, not a pass criterion here (as tests/hil/run/test_bench.py); every tick's
+    # frames (cycle.frames) are required
     timing_only = all(isinstance(f, list) and {c for c, _ in f} <= _timing(results[n])
                       for n, f in failed.items())
     assert code == 0 or (code == 1 and timing_only), (failed, stderr[-2000:])
