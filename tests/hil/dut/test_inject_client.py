@@ -124,15 +124,24 @@ def test_cli_sends_a_scenario_with_progress_and_exit_0(tmp_path: Path) -> None:
 
 @pytest.mark.wallclock
 def test_cli_sigint_exits_130_with_how_far_it_got(tmp_path: Path) -> None:
+    # the signal once it is sending (its first progress line, after its handler is in
+    # place): a fixed delay raced the start-up on a loaded machine, where a SIGINT before
+    # the handler is ignored if the test run inherited it ignored (started in background)
     p = subprocess.Popen([*HIL, "inject", str(_scenario(tmp_path, 20.0)), "--address",
-                          "127.0.0.1:9", "-q"], stderr=subprocess.PIPE, text=True, cwd=REPO)
+                          "127.0.0.1:9"], stderr=subprocess.PIPE, text=True, cwd=REPO)
+    lines: list[str] = []
     try:
-        time.sleep(1.5)
+        assert p.stderr is not None
+        for line in p.stderr:
+            lines.append(line)
+            if line.startswith("inject: t = "):
+                break
         p.send_signal(signal.SIGINT)
         _out, err = p.communicate(timeout=30)
     finally:
         if p.poll() is None:
             os.kill(p.pid, signal.SIGKILL)
+    err = "".join(lines) + err
     assert p.returncode == 130, err
     assert "stopped by SIGINT" in err and "Traceback" not in err
 
