@@ -234,9 +234,8 @@ class Ads1256Model:
                 self.on_data(self.t_ns, self._data_ain, self._data, self._data_mv)
         elif cmd == SELFCAL_CMD:
             self._calibrate()
-        elif cmd & 0xF0 in (RREG_CMD, WREG_CMD):
-            if not self._register_command(p, cmd, t6):
-                return
+        elif cmd & 0xF0 in (RREG_CMD, WREG_CMD) and not self._register_command(p, cmd, t6):
+            return   # more bytes of the command to come
         p.clear()
 
     def _register_command(self, p: list[int], cmd: int, t6: int) -> bool:

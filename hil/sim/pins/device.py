@@ -1,0 +1,120 @@
+"""The ADS1256 the program's process talks to under ``--stimulus dac``: the chip model
+(:mod:`hil.sim.pins.ads1256`) on the wall clock, its inputs the analog path
+(:mod:`hil.sim.pins.analog`) fed from the bench's shared memory
+(:mod:`hil.sim.pins.shared`), every conversion read out logged back there.
+
+The stand-in ``spidev`` and ``gpiod`` packages (``hil/sim/pins/shim``, put first on the
+program's ``PYTHONPATH`` by the bench) reach it through :func:`device`; which file
+to attach is in the environment (:data:`ENV_CONFIG`: a JSON :class:`ShimConfig` the
+bench wrote). Nothing in ``firmware_bridge`` knows of it.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import Field
+
+from firmware_bridge.config.strict import PosFloat, PosInt, Strict
+from hil.sim.pins.ads1256 import AINCOM, Ads1256Model, Value
+from hil.sim.pins.analog import AnalogPath, PinFault
+from hil.sim.pins.config import ADC_INPUTS, AnalogPathConfig
+from hil.sim.pins.shared import PinsShared
+
+#: the environment variable naming the bench's :class:`ShimConfig` file
+ENV_CONFIG = "QOLO_HIL_PINS"
+
+
+class ShimConfig(Strict):
+    """What the shim needs: the shared file, the analog path, the chip's clocks."""
+
+    shared_path: str = Field(min_length=1)
+    analog: AnalogPathConfig
+    vref_mv: PosFloat
+    clkin_hz: PosInt
+    sclk_hz: PosInt
+    cs_line: Annotated[int, Field(ge=0)]
+    reset_line: Annotated[int, Field(ge=0)] | None = None
+
+
+class PinsDevice:
+    """The chip with its inputs wired to the shared memory (module docstring)."""
+
+    def __init__(self, cfg: ShimConfig) -> None:
+        self.cfg = cfg
+        self.shared = PinsShared.attach(Path(cfg.shared_path))
+        self.analog = AnalogPath(cfg.analog)
+        self._origin_ns = time.monotonic_ns()
+        self._seen_update_ns: int | None = None
+        self._seen_faults = [0] * ADC_INPUTS
+        self.lock = threading.Lock()
+        self.chip = Ads1256Model(cfg.vref_mv, cfg.sclk_hz, cfg.clkin_hz,
+                                 clock_ns=time.monotonic_ns, pin_mv=self._pin_mv,
+                                 on_data=self._on_data)
+
+    def _pin_mv(self, ain: int, t_ns: int) -> float:
+        if ain >= ADC_INPUTS or ain == AINCOM:
+            return 0.0
+        mono = self._origin_ns + t_ns
+        t_upd, dac_mv, faults = self.shared.read_inputs()
+        if t_upd != self._seen_update_ns:
+            self._seen_update_ns = t_upd
+            self.analog.set_dac(min(t_upd, mono), dac_mv)
+        for i, f in enumerate(faults):
+            if f != self._seen_faults[i]:
+                self._seen_faults[i] = f
+                self.analog.set_fault(mono, i, PinFault(f))
+        return self.analog.pin_mv(ain, mono)
+
+    def _on_data(self, t_ns: int, ain: int, code: int, mv: float) -> None:
+        self.shared.log_read(self._origin_ns + t_ns, ain, code, mv)
+
+    def set_output(self, line: int, value: Value) -> None:
+        """The driver drove an output line: CS (low: a transaction) or RESET (released:
+        the chip resets); another line is not wired to the chip."""
+        if line == self.cfg.cs_line:
+            self.chip.cs(value == Value.INACTIVE)
+        elif line == self.cfg.reset_line and value == Value.ACTIVE:
+            self.chip.hardware_reset()
+
+    def drdy_low(self) -> bool:
+        """DRDY as the pin shows it (the bench may hold it stuck high)."""
+        self.chip.drdy_stuck_high = self.shared.drdy_stuck()
+        return self.chip.drdy_low()
+
+
+@dataclass
+class _Holder:
+    device: PinsDevice | None = None
+
+
+_HOLDER = _Holder()
+_OPEN_LOCK = threading.Lock()
+
+
+def device() -> PinsDevice:
+    """The process's one chip (spidev and gpiod share it), made at the first call.
+
+    Raises:
+        OSError: :data:`ENV_CONFIG` is not set, or its file or the shared file cannot be read.
+    """
+    with _OPEN_LOCK:
+        if _HOLDER.device is None:
+            path = os.environ.get(ENV_CONFIG)
+            if not path:
+                raise OSError(f"the --stimulus dac device shim needs {ENV_CONFIG} "
+                              "(set by the bench)")
+            try:
+                cfg = ShimConfig.model_validate_json(Path(path).read_text(encoding="utf-8"))
+            except ValueError as err:
+                raise OSError(f"{path}: {err}") from None
+            _HOLDER.device = PinsDevice(cfg)
+        return _HOLDER.device
+
+
+__all__ = ["ENV_CONFIG", "PinsDevice", "ShimConfig", "device"]
