@@ -59,6 +59,7 @@ from hil.checks.observation import ObservationParams
 from hil.checks.stopping import StoppingParams
 from hil.record.results import CheckResult
 from hil.record.signals import Signals
+from hil.sim.pins.config import StimulusParams
 
 SIDES = ("left", "right")
 NS_PER_S = 1_000_000_000
@@ -111,6 +112,9 @@ class BenchParams(BaseModel):
     """how the bench sees a controller running as its own process (``--dut process``)"""
     stopping: StoppingParams = Field(default_factory=StoppingParams)
     """what the stopping-distance bounds (``stop.distance``) add to the vehicle file"""
+    stimulus: StimulusParams = Field(default_factory=StimulusParams)
+    """``--stimulus dac``: the DAC, the analog path, the stimulus correction
+    (docs/hil-wiring.md)"""
 
 
 def load_bench_params(path: str | Path | None) -> BenchParams:

@@ -59,6 +59,11 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--dut", choices=["in-process", "process"], default="in-process",
                    help="the controller in the bench's process (default, simulated time) or "
                    "qolo-controller as its own process, observed on the bus (wall clock)")
+    p.add_argument("--stimulus", choices=["inject", "dac"], default="inject",
+                   help="with --dut process: the samples to the program's injection port "
+                   "(default, --adc inject) or through the emulated DAC, analog path and "
+                   "ADS1256 at the ADC's pins (the program on --adc ads1256; "
+                   "docs/hil-wiring.md)")
     p.add_argument("--bench-config", type=Path, default=None, metavar="FILE",
                    help="the bench's settings (BenchParams, as hil bench): with --realtime "
                    "its jitter_bound_ns, with --dut process also its observation: section")
@@ -90,6 +95,9 @@ def validate_options(args: argparse.Namespace) -> None:
     if args.bench_config is not None and not (args.realtime or args.dut == "process"):
         raise ConfigError("--bench-config", "", "only with --realtime or --dut process (a "
                           "run in simulated time reads none of the bench's settings)")
+    if args.stimulus != "inject" and args.dut != "process":
+        raise ConfigError("--stimulus", "", "only with --dut process (in-process, the "
+                          "controller reads the stimulus directly)")
     if args.skip_unsupported and args.dut != "process":
         raise ConfigError("--skip-unsupported", "", "only with --dut process (in-process, "
                           "every scenario runs)")
@@ -187,7 +195,7 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any],
             try:
                 res = run_scenario_process(e.scenario, out / e.out_name, seed=args.seed,
                                            can_log_suffix=suffix, trace=not args.no_trace,
-                                           params=bench)
+                                           params=bench, stimulus=args.stimulus)
             except KeyboardInterrupt as exc:
                 interrupted, signame = True, signal_name(exc)
                 break

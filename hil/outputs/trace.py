@@ -114,6 +114,19 @@ class TraceWriter:
         if self._pending_rows >= self._flush_rows:
             self._send_pending()
 
+    def write_series(self, entity: str, t_s: np.ndarray, values: np.ndarray) -> None:
+        """A scalar series of the bench's own (``values`` (T,) at run times ``t_s``, s)
+        under ``entity``, on the signal rows' timelines."""
+        if self._closed:
+            raise RuntimeError(f"trace {self.path} is closed")
+        self._send_pending()
+        t = np.asarray(t_s, dtype=np.float64)
+        if len(t) == 0:
+            return
+        self._rec.send_columns(entity, indexes=self._indexes(t, self._ticks_at(t)),
+                               columns=rr.Scalars.columns(
+                                   scalars=np.asarray(values, dtype=np.float64)))
+
     def write_events(self, events: Iterable[Event]) -> None:
         """Log events as ``events/<kind>`` text logs at their time (level INFO/WARN/ERROR);
         the typed causes of faults also as ``events/fault_cause`` values (kind by name

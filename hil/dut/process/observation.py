@@ -27,6 +27,7 @@ from firmware_bridge.can.log import CanLog
 from firmware_bridge.config import CanConfig, VehicleConfig
 from hil.checks.bench import BenchParams
 from hil.dut.faults import sim_faults
+from hil.dut.pins.chain import DacChain
 from hil.dut.process.setup import NS_PER_S, STOP_WITHIN_S
 from hil.dut.process.table import observed_signals
 from hil.record.signals import Signals
@@ -90,11 +91,17 @@ class ProcessRun:
     def __init__(self, vehicle: VehicleConfig, scn: sc.Scenario, cfg: CanConfig, stim: Any,
                  rng: np.random.Generator, inject_port: int, can_log_path: Path | None, *,
                  simulate_drives: bool = True, should_stop: Callable[[], bool] | None = None,
-                 linger_s: float = 0.1, params: BenchParams | None = None) -> None:
+                 linger_s: float = 0.1, params: BenchParams | None = None,
+                 chain: DacChain | None = None) -> None:
         self.vehicle, self.scn = vehicle, scn
         #: the bench config (its observation: how exactly the bench sees the program)
         self.params = params or BenchParams()
         self.stim = stim
+        #: --stimulus dac: the samples go to the DAC (else to the injection port)
+        self.chain = chain
+        self.t0_mono_ns: int | None = None
+        #: --stimulus dac: every conversion the program read (DacChain.table), after close
+        self.pins_table: dict[str, np.ndarray] | None = None
         self._should_stop = should_stop
         self._linger_s = linger_s
         self.stopped_early_t_s: float | None = None   # should_stop ended the run (s)
@@ -137,6 +144,9 @@ class ProcessRun:
 
     def _send_sample(self, i: int, t_mono_ns: int) -> None:
         vals = self.stim.values[i]
+        if self.chain is not None:
+            self.chain.send(vals, t_mono_ns)
+            return
         self.tx.sendto(encode_datagram(self.seq, t_mono_ns, vals.tolist()), self.addr)
         self.seq = (self.seq + 1) & 0xFFFFFFFF
 
@@ -175,7 +185,9 @@ class ProcessRun:
         start_within_ns = round(self.params.observation.program_start_timeout_s * NS_PER_S)
         mono0 = time.monotonic_ns()
         with log_path.open("wb") as log_file:
-            self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log_file)
+            self.proc = subprocess.Popen(
+                cmd, stdout=subprocess.DEVNULL, stderr=log_file,
+                env=None if self.chain is None else self.chain.program_env())
             stim_t = self.stim.t_ns
             frozen = self.stim.frozen
             n = len(stim_t)
@@ -193,6 +205,7 @@ class ProcessRun:
                 if t0_mono is None:
                     if self.t0_real is not None:   # the controller's first frame
                         t0_mono = now - round((time.time() - self.t0_real) * NS_PER_S)
+                        self.t0_mono_ns = t0_mono
                         self.start_s = (t0_mono - mono0) / NS_PER_S
                     elif now - last_neutral >= NS_PER_S // 200:
                         self._send_sample(0, now)
@@ -291,6 +304,10 @@ class ProcessRun:
                     bus.shutdown()
         if self.can_log is not None:
             self.can_log.stop()
+        if self.chain is not None:
+            if self.t0_mono_ns is not None and self.pins_table is None:
+                self.pins_table = self.chain.table(self.t0_mono_ns)
+            self.chain.close()
 
     def dut_record(self) -> dict[str, Any]:
         died = self.died_t_s is not None

@@ -108,14 +108,20 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     write_profile(profile, profile_path)
     stim = build_stimulus(scn, vehicle, profile, rng_stim)
     inject_port = free_udp_port()
+    chain = None
+    if setup.stimulus == "dac":
+        from hil.dut.pins.chain import DacChain
+
+        chain = DacChain(vehicle, setup.params.stimulus, str(vehicle_path))
+    adc_args = (["--adc", "ads1256"] if chain is not None else
+                ["--adc", "inject", "--adc-address", f"127.0.0.1:{inject_port}"])
     cfg = setup.bus
     if cfg is None:
         cfg = CanConfig(interface="udp_multicast", channel=fresh_group(), bitrate=vehicle.can.bitrate,
                         options={"port": int(np.random.default_rng().integers(*UDP_PORTS))})
     can_log_path = None if can_log_suffix is None else out_dir / f"can{can_log_suffix}"
     cmd = [sys.executable, "-m", "firmware_bridge", "--vehicle", str(vehicle_path),
-           "--profile", str(profile_path), "--adc", "inject",
-           "--adc-address", f"127.0.0.1:{inject_port}", "--interface", cfg.interface,
+           "--profile", str(profile_path), *adc_args, "--interface", cfg.interface,
            "--channel", str(cfg.channel), "--bitrate", str(cfg.bitrate),
            *[a for k, x in cfg.options.items() for a in ("--can-option", f"{k}={x}")],
            "--rt-priority", str(DUT_RT_PRIORITY), "--log-format", "json",
@@ -123,7 +129,7 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     wall0 = time.perf_counter()
     run = ProcessRun(vehicle, scn, cfg, stim, rng_sim, inject_port, can_log_path,
                simulate_drives=setup.simulate_drives, should_stop=setup.should_stop,
-               linger_s=setup.linger_s, params=setup.params)
+               linger_s=setup.linger_s, params=setup.params, chain=chain)
     try:
         with realtime_priority(RT_PRIORITY):
             run.execute(cmd, out_dir / "controller.log")
@@ -132,6 +138,10 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     wall_s = time.perf_counter() - wall0
     signals, full = run.signals()
     full.write_csv(out_dir / "signals.csv")
+    if run.pins_table is not None:
+        from hil.dut.pins.chain import write_pins_csv
+
+        write_pins_csv(run.pins_table, tuple(vehicle.channels), out_dir / "pins.csv")
     return ObservedRun(name, vehicle, profile, signals, full, run, wall_s, cfg, can_log_path,
                        out_dir / "controller.log")
 
@@ -195,10 +205,12 @@ def finish_process_result(scn: sc.Scenario, obs: ObservedRun, out_dir: Path,
                "controller_log": str(out_dir / "controller.log")}
     if obs.can_log_path is not None:
         outputs["can_log"] = str(obs.can_log_path)
+    if obs.run.pins_table is not None:
+        outputs["pins"] = str(out_dir / "pins.csv")
     if trace:
         outputs["trace"] = str(write_observed_trace(
             out_dir / "trace.rrd", obs.full, obs.frames, obs.t0_real, scn=scn, name=obs.name,
-            vehicle=obs.vehicle, profile=obs.profile))
+            vehicle=obs.vehicle, profile=obs.profile, pins=obs.run.pins_table))
     return ScenarioResult.from_checks(
         obs.name, str(scn.resolved.file), checks, expected_verdict=scn.expected_verdict,
         expected_failures=scn.expected_failure_checks, metrics=metrics, outputs=outputs,
@@ -208,16 +220,18 @@ def finish_process_result(scn: sc.Scenario, obs: ObservedRun, out_dir: Path,
 
 def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = None,
                          can_log_suffix: str | None = ".blf", trace: bool = True,
-                         params: BenchParams | None = None) -> ScenarioResult:
+                         params: BenchParams | None = None,
+                         stimulus: str = "inject") -> ScenarioResult:
     """``hil run --dut process``: ``scn`` against ``qolo-controller`` as a subprocess on a
     bus of its own, the drives simulated here; outputs under ``out_dir`` (``trace``: also
     ``trace.rrd``, written after the run from the observed table); ``params``: the
-    bench config (``--bench-config``; None: its defaults).
+    bench config (``--bench-config``; None: its defaults); ``stimulus``: ``inject`` or
+    ``dac`` (:class:`~hil.dut.process.setup.DutSetup`).
 
     Raises:
         ConfigError: the scenario cannot run in process mode (one line).
     """
-    setup = DutSetup(params=params or BenchParams())
+    setup = DutSetup(params=params or BenchParams(), stimulus=stimulus)
     obs = observe_process(scn, out_dir, setup, seed=seed, can_log_suffix=can_log_suffix)
     return finish_process_result(scn, obs, out_dir, process_checks(scn, obs), trace=trace)
 

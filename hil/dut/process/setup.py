@@ -97,7 +97,9 @@ class DutSetup:
     (a stop signal); ``linger_s``: after the program exited, keep reading the bus this
     long (s) so the drives' heartbeats after its stop are seen; ``params``: the bench
     config (its ``observation:``: how exactly the bench sees the program; its
-    ``jitter_bound_ns``).
+    ``jitter_bound_ns``); ``stimulus``: ``inject`` (samples to the program's injection
+    port, ``--adc inject``) or ``dac`` (the electrical chain at the ADC's pins, the
+    program on ``--adc ads1256``: :mod:`hil.dut.pins.chain`).
     """
 
     bus: CanConfig | None = None
@@ -108,6 +110,7 @@ class DutSetup:
     should_stop: Callable[[], bool] | None = None
     linger_s: float = 0.1
     params: BenchParams = field(default_factory=BenchParams)
+    stimulus: str = "inject"
 
 
 def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:

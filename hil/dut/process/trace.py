@@ -14,11 +14,14 @@ from hil.scenario import schema as sc
 
 def write_observed_trace(path: Path, full: Signals, frames: list[can.Message],
                          t0_real: float | None, *, scn: sc.Scenario, name: str,
-                         vehicle: VehicleConfig, profile: RiderProfile) -> Path:
+                         vehicle: VehicleConfig, profile: RiderProfile,
+                         pins: dict[str, np.ndarray] | None = None) -> Path:
     """The Rerun trace of a process run (:mod:`hil.outputs.trace`, the in-process layout and
     blueprint), written after the run from the observed table ``full``: the columns the bus
     cannot show (:data:`NOT_OBSERVABLE`) are NaN (drawn as gaps), the events, and the CAN
-    statistics from the frames seen on the bus (receive times, ``t0_real`` = run time 0).
+    statistics from the frames seen on the bus (receive times, ``t0_real`` = run time 0);
+    with ``pins`` (``--stimulus dac``: :meth:`hil.dut.pins.chain.DacChain.table`) the
+    ``pins/<channel>/{scripted_mv,dac_code,pin_mv,read_mv}`` series at each conversion.
     Closed (footer written) also when a write fails.
 
     Raises:
@@ -34,6 +37,11 @@ def write_observed_trace(path: Path, full: Signals, frames: list[can.Message],
                                      for m in scn.markers]) as tw:
         tw.write_chunk(full.columns)
         tw.write_events(full.events)
+        if pins is not None:
+            for k, ch in enumerate(full.adc_channels):
+                rows = pins["channel"] == k
+                for col in ("scripted_mv", "dac_code", "pin_mv", "read_mv"):
+                    tw.write_series(f"pins/{ch}/{col}", pins["t_s"][rows], pins[col][rows])
         kept = [m for m in frames if not m.is_error_frame]
         if kept:
             t0 = t0_real if t0_real is not None else kept[0].timestamp

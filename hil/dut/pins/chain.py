@@ -1,0 +1,180 @@
+"""The emulated electrical chain of ``hil run --dut process --stimulus dac``:
+scripted millivolts → the bench's DAC driver → the DAC8568 model → (shared memory) →
+the analog path and the ADS1256 model in the program's process → the program's own
+``--adc ads1256`` driver (docs/hil-wiring.md).
+
+:class:`DacChain` owns the shared file and the stand-in packages' configuration
+(:meth:`DacChain.program_env`), writes each scripted sample as DAC codes
+(:meth:`DacChain.send`: the stimulus correction applied, the codes clipped to the
+configured range), applies the pin faults, and after the run joins what the bench
+scripted with what the ADC converted (:meth:`DacChain.table`, ``pins.csv``; the
+``pins/<channel>/…`` series of the trace).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from firmware_bridge.adc.ads1256 import code_to_mv
+from firmware_bridge.config import Ads1256Config, VehicleConfig
+from firmware_bridge.errors import ConfigError
+from hil.dut.pins.dac import DacDriver
+from hil.sim.pins.analog import PinFault
+from hil.sim.pins.config import ADC_INPUTS, DAC_CHANNELS, StimulusParams
+from hil.sim.pins.dac8568 import Dac8568Model
+from hil.sim.pins.device import ENV_CONFIG, ShimConfig
+from hil.sim.pins.shared import PinsShared
+
+#: the stand-in spidev / gpiod packages, put first on the program's PYTHONPATH
+SHIM_DIR = Path(__file__).resolve().parents[2] / "sim" / "pins" / "shim"
+NS_PER_S = 1_000_000_000
+PINS_COLUMNS = ("t_s", "channel", "scripted_mv", "dac_code", "pin_mv", "read_mv")
+
+
+def chain_vehicle(vehicle: VehicleConfig, file: str) -> Ads1256Config:
+    """The vehicle's ADS1256 section (the program runs ``--adc ads1256``).
+
+    Raises:
+        ConfigError: the vehicle file has none, or a channel's input is not driven by a
+            DAC output of the bench config's ``stimulus.dac.wiring``.
+    """
+    ads = vehicle.adc_driver.ads1256
+    if ads is None:
+        raise ConfigError(file, "adc_driver.ads1256",
+                          "missing: --stimulus dac runs the program with --adc ads1256")
+    return ads
+
+
+@dataclass(frozen=True)
+class Sent:
+    """One scripted sample as the bench wrote it: monotonic ns, mV and codes per channel."""
+
+    t_mono_ns: int
+    scripted_mv: tuple[float, ...]
+    codes: tuple[int, ...]
+
+
+class DacChain:
+    """The chain for one run (module docstring). ``vehicle``: the program's vehicle (its
+    channels and ADS1256 section); ``params``: the bench config's ``stimulus:``."""
+
+    def __init__(self, vehicle: VehicleConfig, params: StimulusParams, file: str) -> None:
+        self.ads = chain_vehicle(vehicle, file)
+        self.params = params
+        self.channels = tuple(vehicle.channels)
+        dac_of_ain = {ain: ch for ch, ain in params.dac.wiring.items()}
+        self._ain = [self.ads.channels[c] for c in self.channels]
+        missing = [c for c, a in zip(self.channels, self._ain, strict=True) if a not in dac_of_ain]
+        if missing:
+            raise ConfigError(file, "stimulus.dac.wiring", (
+                f"no DAC output drives the input of {', '.join(missing)}"))
+        self._dac_ch = [dac_of_ain[a] for a in self._ain]
+        self._corr = [params.correction.get(c) for c in self.channels]
+        self._dir = Path(tempfile.mkdtemp(prefix="qolo-pins-"))
+        self.shared = PinsShared.create(self._dir / "pins.shm")
+        self.chip = Dac8568Model(
+            external_vref_mv=None if params.dac.internal_reference else params.dac.vref_mv,
+            zero_code_error_mv=params.dac.zero_code_error_mv, clock_ns=time.monotonic_ns,
+            on_output=self._on_output)
+        self.dac = DacDriver(params.dac, self.chip)
+        self.dac.setup()
+        self.sent: list[Sent] = []
+        self._config_path = self._dir / "shim.json"
+        self._config_path.write_text(ShimConfig(
+            shared_path=str(self.shared.path), analog=params.analog, vref_mv=self.ads.vref_mv,
+            clkin_hz=self.ads.clkin_hz, sclk_hz=self.ads.spi_max_speed_hz,
+            cs_line=self.ads.cs_line, reset_line=self.ads.reset_line).model_dump_json(),
+            encoding="utf-8")
+
+    def _on_output(self, t_ns: int, volts_mv: list[float]) -> None:
+        pins = [0.0] * ADC_INPUTS     # an input no DAC output drives sits at ground
+        for ch, ain in self.params.dac.wiring.items():
+            pins[ain] = volts_mv[ch]
+        self.shared.write_dac(t_ns, pins)
+
+    def program_env(self) -> dict[str, str]:
+        """The program's environment: the stand-ins first on its path, their config."""
+        path = os.environ.get("PYTHONPATH", "")
+        return {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(SHIM_DIR), path) if p),
+                ENV_CONFIG: str(self._config_path)}
+
+    def codes_of(self, scripted_mv: np.ndarray) -> list[int]:
+        """The 8 DAC codes for one sample (channels in vehicle order, mV): each channel's
+        correction undone first; outputs no channel uses stay at ``code_min``."""
+        codes = list(self.dac.codes)
+        for k, mv in enumerate(scripted_mv):
+            c = self._corr[k]
+            want = float(mv) if c is None else (float(mv) - c.offset_mv) / c.gain
+            codes[self._dac_ch[k]] = self.dac.code_of_mv(want)
+        return codes[:DAC_CHANNELS]
+
+    def send(self, scripted_mv: np.ndarray, t_mono_ns: int) -> None:
+        """Write one scripted sample (mV, vehicle channel order) to the DAC now."""
+        codes = self.codes_of(scripted_mv)
+        self.dac.write_codes(codes)
+        self.sent.append(Sent(t_mono_ns, tuple(float(x) for x in scripted_mv),
+                              tuple(codes[d] for d in self._dac_ch)))
+
+    # -- faults ------------------------------------------------------------------------
+    def pin_fault(self, channel: str, fault: PinFault) -> None:
+        """``channel``'s ADC input opened or shorted (``PinFault.NONE``: repaired)."""
+        self.shared.write_fault(self._ain[self.channels.index(channel)], int(fault))
+
+    def dac_frozen(self, frozen: bool) -> None:
+        """The DAC stops (or resumes) updating its outputs."""
+        self.chip.frozen = frozen
+
+    def drdy_stuck(self, stuck: bool) -> None:
+        """The ADC's DRDY held high (or released)."""
+        self.shared.write_drdy_stuck(stuck)
+
+    # -- after the run -------------------------------------------------------------------
+    def table(self, t0_mono_ns: int) -> dict[str, np.ndarray]:
+        """One row per conversion the program's driver read out: its time (s from
+        ``t0_mono_ns``), the channel (index in vehicle order), the scripted value and the DAC
+        code in force then, the voltage the ADC converted and the value it read (mV)."""
+        reads = self.shared.reads()
+        ain_to_k = {a: k for k, a in enumerate(self._ain)}
+        keep = np.array([int(a) in ain_to_k for a in reads["ain"]], dtype=bool)
+        reads = reads[keep]
+        sent_t = np.array([s.t_mono_ns for s in self.sent], dtype=np.int64)
+        idx = np.searchsorted(sent_t, reads["t_ns"], side="right") - 1
+        k = np.array([ain_to_k[int(a)] for a in reads["ain"]], dtype=np.int64)
+        scripted = np.full(len(reads), np.nan)
+        code = np.full(len(reads), np.nan)
+        for r in range(len(reads)):
+            if idx[r] >= 0:
+                scripted[r] = self.sent[idx[r]].scripted_mv[k[r]]
+                code[r] = self.sent[idx[r]].codes[k[r]]
+        read = np.array([code_to_mv(int(c), self.ads.vref_mv, self.ads.pga_gain)
+                         for c in reads["code"]], dtype=np.float64)
+        return {"t_s": (reads["t_ns"] - t0_mono_ns) / NS_PER_S, "channel": k.astype(np.float64),
+                "scripted_mv": scripted, "dac_code": code, "pin_mv": reads["mv"].astype(np.float64),
+                "read_mv": read}
+
+    def close(self) -> None:
+        """Remove the shared file and the config (safe to call twice)."""
+        if self._dir.exists():
+            self.shared.close(remove=True)
+            self._config_path.unlink(missing_ok=True)
+            self._dir.rmdir()
+
+
+def write_pins_csv(table: dict[str, np.ndarray], channels: tuple[str, ...], path: Path) -> Path:
+    """``pins.csv``: :meth:`DacChain.table` with the channel by name."""
+    lines = [",".join(PINS_COLUMNS)]
+    for r in range(len(table["t_s"])):
+        lines.append(",".join([
+            f"{table['t_s'][r]:.6f}", channels[int(table["channel"][r])],
+            *(f"{table[c][r]:.4f}" for c in ("scripted_mv", "dac_code", "pin_mv", "read_mv"))]))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+__all__ = ["PINS_COLUMNS", "SHIM_DIR", "DacChain", "Sent", "chain_vehicle", "write_pins_csv"]
