@@ -166,6 +166,26 @@ class DacChain:
             self._dir.rmdir()
 
 
+def scans(table: dict[str, np.ndarray], n_channels: int) -> tuple[np.ndarray, np.ndarray]:
+    """The samples the program's driver published, rebuilt from :meth:`DacChain.table`:
+    each run of ``n_channels`` reads in channel order is one scan (the driver's Figure 19
+    cycle), timed at its last read (the driver stamps the sample when the scan ends).
+    Returns (times s (S,), values mV (S, n_channels))."""
+    ch = table["channel"].astype(np.int64)
+    t_out: list[float] = []
+    v_out: list[np.ndarray] = []
+    i = 0
+    while i + n_channels <= len(ch):
+        if np.array_equal(ch[i:i + n_channels], np.arange(n_channels)):
+            t_out.append(float(table["t_s"][i + n_channels - 1]))
+            v_out.append(table["read_mv"][i:i + n_channels])
+            i += n_channels
+        else:
+            i += 1
+    values = np.array(v_out, dtype=np.float64).reshape(-1, n_channels)
+    return np.array(t_out, dtype=np.float64), values
+
+
 def write_pins_csv(table: dict[str, np.ndarray], channels: tuple[str, ...], path: Path) -> Path:
     """``pins.csv``: :meth:`DacChain.table` with the channel by name."""
     lines = [",".join(PINS_COLUMNS)]
@@ -177,4 +197,5 @@ def write_pins_csv(table: dict[str, np.ndarray], channels: tuple[str, ...], path
     return path
 
 
-__all__ = ["PINS_COLUMNS", "SHIM_DIR", "DacChain", "Sent", "chain_vehicle", "write_pins_csv"]
+__all__ = ["PINS_COLUMNS", "SHIM_DIR", "DacChain", "Sent", "chain_vehicle", "scans",
+           "write_pins_csv"]

@@ -180,9 +180,16 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
 
 def sample_latency_check(obs: ObservedRun, judge: VehicleConfig) -> CheckResult:
     """``latency.sample_to_command`` (:mod:`hil.checks.latency`): the samples as the bench
-    sent them (its send times), the commands as the bus showed them (receive stamps),
-    against ``judge``'s bound."""
+    sent them (its send times; with ``--stimulus dac`` the scans the program's driver
+    completed, :func:`hil.dut.pins.chain.scans`), the commands as the bus showed them
+    (receive stamps), against ``judge``'s bound."""
     run = obs.run
+    if run.pins_table is not None:   # --stimulus dac: the samples as the ADC took them
+        from hil.dut.pins.chain import scans
+
+        t_s, values = scans(run.pins_table, len(obs.vehicle.channels))
+        changes = intent_changes(t_s, values, obs.vehicle, obs.profile)
+        return check_sample_to_command(obs.signals, changes, judge)[0]
     values = np.asarray(run.stim.values, dtype=np.float64)[np.asarray(run.sent_idx, dtype=np.int64)]
     changes = intent_changes(np.asarray(run.sent_t_s), values.reshape(-1, values.shape[-1]),
                              obs.vehicle, obs.profile)

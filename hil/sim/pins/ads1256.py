@@ -141,7 +141,10 @@ class Ads1256Model:
     def advance(self, ns: int) -> None:
         """Let ``ns`` of model time pass (conversions complete on the way)."""
         self.t_ns += max(0, int(ns))
+        period_ns = round(1e9 / self.rate)
         while self._next_conv_ns is not None and self._next_conv_ns <= self.t_ns:
+            if not self._mux_changed_since_sync:  # only the newest of these is ever seen
+                self._next_conv_ns += (self.t_ns - self._next_conv_ns) // period_ns * period_ns
             now_mv = self.input_mv(self._next_conv_ns)
             if self._mux_changed_since_sync:  # datasheet: a combination of both inputs
                 mv = (self._prev_input_mv + now_mv) / 2
@@ -152,12 +155,21 @@ class Ads1256Model:
             self._data_ain = (self.regs[1] >> 4) & 0xF
             self._prev_input_mv = now_mv
             self._data_ready = True
-            self._next_conv_ns += round(1e9 / self.rate)
+            self._next_conv_ns += period_ns
 
     def drdy_low(self) -> bool:
         """Whether DRDY is low (a conversion result is ready)."""
         self._sync()
         return self._data_ready and not self.drdy_stuck_high and self.t_ns >= self._busy_until_ns
+
+    def ns_until_drdy(self) -> int | None:
+        """Model ns until DRDY would fall by itself (0: it is low; None: not by itself,
+        e.g. conversions stopped by SYNC or DRDY stuck)."""
+        if self.drdy_low():
+            return 0
+        if self.drdy_stuck_high or self._next_conv_ns is None:
+            return None
+        return max(self._next_conv_ns, self._busy_until_ns) - self.t_ns
 
     def hardware_reset(self) -> None:
         """The RESET pin released: registers to their reset values, conversions restart."""

@@ -94,8 +94,9 @@ class AnalogPathConfig(Strict):
     """per ADC input, in place of ``default``"""
     rc_tau_s: Annotated[float, Field(gt=0, le=0.01, allow_inf_nan=False)] = 1e-4
     """the anti-alias RC low-pass before each input (1 kΩ · 100 nF), s"""
-    crosstalk: Annotated[float, Field(ge=0, le=0.01, allow_inf_nan=False)] = 1e-4
-    """fraction of each neighbouring input's voltage coupled into an input"""
+    crosstalk: Annotated[float, Field(ge=0, le=0.01, allow_inf_nan=False)] = 1e-5
+    """fraction of each neighbouring input's voltage coupled into an input (DAC8568 DC
+    crosstalk: about a quarter LSB of a full-scale step)"""
     rail_mv: Annotated[float, Field(gt=0, le=5500.0, allow_inf_nan=False)] = 5000.0
     """the 5 V rail: a channel shorted to the reference sits here, an open one is pulled
     up to it (the open-wire pull-up of the documented wiring), mV"""

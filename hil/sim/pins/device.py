@@ -53,6 +53,8 @@ class PinsDevice:
         self._seen_update_ns: int | None = None
         self._seen_faults = [0] * ADC_INPUTS
         self.lock = threading.Lock()
+        #: DRDY polls since the last SPI transfer or output change (the driver waiting)
+        self.polls_in_a_row = 0
         self.chip = Ads1256Model(cfg.vref_mv, cfg.sclk_hz, cfg.clkin_hz,
                                  clock_ns=time.monotonic_ns, pin_mv=self._pin_mv,
                                  on_data=self._on_data)
@@ -77,6 +79,7 @@ class PinsDevice:
     def set_output(self, line: int, value: Value) -> None:
         """The driver drove an output line: CS (low: a transaction) or RESET (released:
         the chip resets); another line is not wired to the chip."""
+        self.polls_in_a_row = 0
         if line == self.cfg.cs_line:
             self.chip.cs(value == Value.INACTIVE)
         elif line == self.cfg.reset_line and value == Value.ACTIVE:

@@ -27,11 +27,13 @@ class SpiDev:
     def writebytes(self, data: list[int]) -> None:
         d = self._device()
         with d.lock:
+            d.polls_in_a_row = 0
             d.chip.write(list(data))
 
     def readbytes(self, n: int) -> list[int]:
         d = self._device()
         with d.lock:
+            d.polls_in_a_row = 0
             return d.chip.read(n)
 
     def close(self) -> None:

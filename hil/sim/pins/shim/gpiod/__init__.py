@@ -5,6 +5,7 @@ ADS1256 driver DRDY (input) and CS / RESET (outputs) of the emulated chip
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -12,6 +13,13 @@ from typing import Any
 from hil.sim.pins.device import PinsDevice, device
 
 from .line import Direction, Value
+
+#: a poll of DRDY while it is high, repeated with nothing else in between (the driver
+#: waiting), returns at the time it will fall (when DRDY will not fall by itself: after
+#: this long, s): the emulated device
+#: costs the program no CPU while it waits (docs/hil-wiring.md); a single poll (the
+#: driver's check that a conversion restarted) returns at once
+POLL_SLEEP_MAX_S = 0.0005
 
 
 @dataclass(frozen=True)
@@ -31,7 +39,13 @@ class LineRequest:
         if line not in self._inputs:
             raise ValueError(f"line {line} is not an input")
         with self._dev.lock:
-            return Value.INACTIVE if self._dev.drdy_low() else Value.ACTIVE
+            low = self._dev.drdy_low()
+            wait_ns = None if low else self._dev.chip.ns_until_drdy()
+            repeated = self._dev.polls_in_a_row > 0
+            self._dev.polls_in_a_row += 1
+        if not low and repeated:   # high now: the call returns once it would have fallen (or the cap)
+            time.sleep(POLL_SLEEP_MAX_S if wait_ns is None else wait_ns / 1e9)
+        return Value.INACTIVE if low else Value.ACTIVE
 
     def set_value(self, line: int, value: Value) -> None:
         if line not in self._outputs:
