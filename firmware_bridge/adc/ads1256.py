@@ -186,6 +186,7 @@ class Ads1256Adc(ProgramAdcSource):
         while not self._drdy_low():
             if self._now_ns() >= end:
                 return False
+            time.sleep(0)   # let the program's other threads have the interpreter
         return True
 
     # -- set-up ----------------------------------------------------------------------
