@@ -21,9 +21,10 @@ def sim_fault(f: sf.DriveFault, vehicle: VehicleConfig) -> TimedFault:
 
 def sim_faults(scn: sc.Scenario, vehicle: VehicleConfig) -> list[TimedFault]:
     """Every drive fault of ``scn`` (not the sensor faults, not a fault of the link:
-    a CAN send failure, a rogue sender), in the scenario's order."""
+    a CAN send failure, a rogue sender; not a fault at the ADC's pins), in the
+    scenario's order."""
     return [sim_fault(f, vehicle) for f in scn.faults
-            if not isinstance(f, (*sf.SENSOR_FAULTS, *sf.LINK_FAULTS))]
+            if not isinstance(f, (*sf.SENSOR_FAULTS, *sf.LINK_FAULTS, *sf.PIN_FAULTS))]
 
 
 __all__ = ["sim_fault", "sim_faults"]

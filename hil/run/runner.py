@@ -95,7 +95,7 @@ def drive_actions(rig: Rig, scn: sc.Scenario) -> list[TimedAction]:
     for f in scn.faults:
         if isinstance(f, sf.SENSOR_FAULTS):
             continue
-        if isinstance(f, sf.DutFreeze):
+        if isinstance(f, (sf.DutFreeze, *sf.PIN_FAULTS)):
             continue  # the controller's own process: process mode only (refused here)
         if isinstance(f, sf.RogueSender):
             acts.append(TimedAction(_ns(f.t_s), f"rogue sender: {len(f.frames)} frame(s) at "
@@ -132,6 +132,9 @@ def run_scenario(scn: sc.Scenario, out_dir: Path, opts: RunOptions) -> ScenarioR
         if isinstance(f, sf.DutFreeze):
             raise ConfigError(str(res.file), f"faults[{i}].kind", "dut_freeze only with hil "
                               "run --dut process (stops the controller's own process)")
+        if isinstance(f, sf.PIN_FAULTS):
+            raise ConfigError(str(res.file), f"faults[{i}].kind", f"{f.kind} only with hil "
+                              "run --dut process --stimulus dac (a fault at the ADC's pins)")
     if scn.dut_kill_s is not None:
         raise ConfigError(str(res.file), "dut_kill_s", "only with hil run --dut process "
                           "(kills the controller's own process)")

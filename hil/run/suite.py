@@ -27,8 +27,9 @@ SCENARIO_SUFFIXES = (".yaml", ".yml")
 #: profiles), skipped when a folder is searched for scenarios
 SUPPORT_DIRS = ("vehicles", "profiles")
 #: scenarios for ``hil run --dut process`` (wall clock): found in a folder search
-#: only when that folder itself is named (``hil run --dut process scenarios/process``)
-PROCESS_DIR = "process"
+#: only when that folder itself is named (``hil run --dut process scenarios/process``;
+#: ``pins``: ``hil run --dut process --stimulus dac scenarios/pins``)
+PROCESS_DIRS = ("process", "pins")
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ def discover(paths: Sequence[str | Path]) -> list[Path]:
                 f for f in p.rglob("*")
                 if f.suffix in SCENARIO_SUFFIXES and f.is_file()
                 and not any(part.startswith(".") or part in SUPPORT_DIRS
-                            or part == PROCESS_DIR
+                            or part in PROCESS_DIRS
                             for part in f.relative_to(p).parts[:-1])
                 and not f.name.startswith(".")
             )

@@ -214,9 +214,37 @@ class DutFreeze(Strict):
         return self
 
 
+class PinChannelFault(_Fault):
+    """``hil run --dut process --stimulus dac`` only, at the ADC's pins
+    (docs/hil-wiring.md): ``pin_open``, the channel's input cut from its buffer (the
+    wiring's pull-up takes it to the rail); ``pin_short_ground`` / ``pin_short_reference``,
+    the input shorted to 0 V / to the rail."""
+
+    kind: Literal["pin_open", "pin_short_ground", "pin_short_reference"]
+    channel: Name
+
+
+class DacFrozen(_Fault):
+    """``--stimulus dac`` only: the DAC stops updating its outputs (they hold)."""
+
+    kind: Literal["dac_frozen"]
+
+
+class AdcDrdyStuck(_Fault):
+    """``--stimulus dac`` only: the ADS1256's DRDY line stays high (no conversion is seen
+    done)."""
+
+    kind: Literal["adc_drdy_stuck"]
+
+
 #: faults on the bus or the controller's side of it, not of a simulated drive
 LINK_FAULTS = (CanSendFailure, RogueSender, DutFreeze)
-Fault = Annotated[SensorFault | DriveFault | CanSendFailure | RogueSender | DutFreeze,
+#: faults at the ADC's pins: ``hil run --dut process --stimulus dac`` only
+PIN_FAULTS = (PinChannelFault, DacFrozen, AdcDrdyStuck)
+PIN_FAULT_KINDS: tuple[str, ...] = (
+    "pin_open", "pin_short_ground", "pin_short_reference", "dac_frozen", "adc_drdy_stuck")
+Fault = Annotated[SensorFault | DriveFault | CanSendFailure | RogueSender | DutFreeze
+                  | PinChannelFault | DacFrozen | AdcDrdyStuck,
                   Field(discriminator="kind")]
 FAULT_KINDS: tuple[str, ...] = (
     "sensor_stuck", "sensor_nan", "sensor_out_of_range", "sensor_stale", "drive_silent",
@@ -255,9 +283,13 @@ __all__ = [
     "CIA402_FAULT_KINDS",
     "FAULT_KINDS",
     "LINK_FAULTS",
+    "PIN_FAULTS",
+    "PIN_FAULT_KINDS",
     "SENSOR_FAULTS",
     "STARTUP_FAULT_KINDS",
+    "AdcDrdyStuck",
     "CanSendFailure",
+    "DacFrozen",
     "DriveEmcy",
     "DriveErrorFault",
     "DriveFault",
@@ -273,6 +305,7 @@ __all__ = [
     "Fault",
     "FrameCorrupt",
     "FrameLoss",
+    "PinChannelFault",
     "RogueFrame",
     "RogueSender",
     "SensorFault",

@@ -29,6 +29,7 @@ from hil.scenario.expect import expectation_signals
 from hil.scenario.faults import (
     CIA402_FAULT_KINDS,
     FAULT_KINDS,
+    PIN_FAULT_KINDS,
     STARTUP_FAULT_KINDS,
     DriveErrorFault,
     SensorOutOfRange,
@@ -59,7 +60,7 @@ def _first_error(path: Path, node: Any, err: pydantic.ValidationError) -> Config
     loc = tuple(first["loc"])
     if first["type"].startswith("union_tag_") and loc[:1] == ("faults",):
         kind = first.get("ctx", {}).get("tag")
-        kinds = ", ".join((*FAULT_KINDS, *CIA402_FAULT_KINDS))
+        kinds = ", ".join((*FAULT_KINDS, *CIA402_FAULT_KINDS, *PIN_FAULT_KINDS))
         return _error(path, node, (*loc[:2], "kind"), f"expected kind: one of {kinds}", kind)
     return validation_error(path, err, node)
 

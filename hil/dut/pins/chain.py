@@ -13,6 +13,7 @@ scripted with what the ADC converted (:meth:`DacChain.table`, ``pins.csv``; the
 
 from __future__ import annotations
 
+import bisect
 import os
 import tempfile
 import time
@@ -85,6 +86,10 @@ class DacChain:
         self.dac = DacDriver(params.dac, self.chip)
         self.dac.setup()
         self.sent: list[Sent] = []
+        self._sent_t: list[int] = []
+        self._seen_reads = 0
+        self._bad_since_ns: list[int | None] = [None] * len(self.channels)
+        self._k_of_ain = {a: k for k, a in enumerate(self._ain)}
         self._config_path = self._dir / "shim.json"
         self._config_path.write_text(ShimConfig(
             shared_path=str(self.shared.path), analog=params.analog, vref_mv=self.ads.vref_mv,
@@ -120,6 +125,43 @@ class DacChain:
         self.dac.write_codes(codes)
         self.sent.append(Sent(t_mono_ns, tuple(float(x) for x in scripted_mv),
                               tuple(codes[d] for d in self._dac_ch)))
+        self._sent_t.append(t_mono_ns)
+
+    def expected_mv(self, k: int, code: int) -> float:
+        """What channel ``k``'s input should read for DAC ``code``: the output (its
+        zero-code error included) through the fitted transfer (the correction), mV."""
+        out = max(self.dac.mv_of_code(code), self.params.dac.zero_code_error_mv)
+        c = self._corr[k]
+        return out if c is None else c.gain * out + c.offset_mv
+
+    def watchdog(self) -> str | None:
+        """The stimulus watchdog over the conversions read out since the last call: why the
+        stimulus is not arriving (a channel off what the bench wrote by more than
+        ``watchdog_tolerance_mv`` for ``watchdog_s``), or None. Conversions within
+        ``settle_s`` of a DAC update are not judged."""
+        p = self.params
+        reads, self._seen_reads = self.shared.reads_since(self._seen_reads)
+        settle_ns = round(p.settle_s * NS_PER_S)
+        for r in reads:
+            k = self._k_of_ain.get(int(r["ain"]))
+            t = int(r["t_ns"])
+            i = bisect.bisect_right(self._sent_t, t) - 1
+            if k is None or i < 0 or t - self._sent_t[i] < settle_ns:
+                continue
+            code = self.sent[i].codes[k]
+            got = code_to_mv(int(r["code"]), self.ads.vref_mv, self.ads.pga_gain)
+            want = self.expected_mv(k, code)
+            if abs(got - want) <= p.watchdog_tolerance_mv:
+                self._bad_since_ns[k] = None
+                continue
+            since = self._bad_since_ns[k]
+            if since is None:
+                self._bad_since_ns[k] = t
+            elif t - since >= p.watchdog_s * NS_PER_S:
+                return (f"stimulus watchdog: {self.channels[k]} reads {got:.1f} mV, the DAC "
+                        f"was set for {want:.1f} mV (code {code}), off by more than "
+                        f"{p.watchdog_tolerance_mv:g} mV for {p.watchdog_s:g} s")
+        return None
 
     # -- faults ------------------------------------------------------------------------
     def pin_fault(self, channel: str, fault: PinFault) -> None:

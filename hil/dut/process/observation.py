@@ -28,6 +28,7 @@ from firmware_bridge.config import CanConfig, VehicleConfig
 from hil.checks.bench import BenchParams
 from hil.dut.faults import sim_faults
 from hil.dut.pins.chain import DacChain
+from hil.dut.pins.faults import pin_steps
 from hil.dut.process.setup import NS_PER_S, STOP_WITHIN_S
 from hil.dut.process.table import observed_signals
 from hil.record.signals import Signals
@@ -57,6 +58,16 @@ def _widen_receive_buffer(bus: can.BusABC) -> socket.socket | None:
         with contextlib.suppress(OSError):
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
     return sock
+
+
+def _status_faulted(msg: can.Message) -> bool:
+    """Whether a status frame of the program shows a latched fault cause."""
+    from firmware_bridge.can.status import decode_status
+
+    try:
+        return decode_status(msg.data).fault_cause != 0
+    except ValueError:
+        return False
 
 
 def socket_drops(sock: socket.socket | None) -> int | None:
@@ -102,6 +113,10 @@ class ProcessRun:
         self.t0_mono_ns: int | None = None
         #: --stimulus dac: every conversion the program read (DacChain.table), after close
         self.pins_table: dict[str, np.ndarray] | None = None
+        #: --stimulus dac: when the stimulus watchdog stopped the program (s of run time)
+        self.watchdog_t_s: float | None = None
+        #: the program's status frames showed a latched fault (it is stopping already)
+        self.program_faulted = False
         self._should_stop = should_stop
         self._linger_s = linger_s
         self.stopped_early_t_s: float | None = None   # should_stop ended the run (s)
@@ -138,9 +153,11 @@ class ProcessRun:
         self._actions = self._drive_actions()
 
     def _drive_actions(self) -> list[FaultStep]:
+        pins = [] if self.chain is None else pin_steps(self.scn, self.chain)
         if self.sims is None:
-            return []   # external drives: drive faults are refused at start
-        return self.sims.timeline(sim_faults(self.scn, self.vehicle))
+            return pins   # external drives: drive faults are refused at start
+        drive = self.sims.timeline(sim_faults(self.scn, self.vehicle))
+        return sorted(drive + pins, key=lambda s: s.t_s) if pins else drive
 
     def _send_sample(self, i: int, t_mono_ns: int) -> None:
         vals = self.stim.values[i]
@@ -165,14 +182,30 @@ class ProcessRun:
             self.resumed_t_s = rel_ns / NS_PER_S
             self.events.append((self.resumed_t_s, "controller resumed (SIGCONT)"))
 
+    def _watchdog_step(self, rel_ns: int) -> None:
+        """--stimulus dac: the stimulus watchdog; when it trips while the program has not
+        latched a fault of its own (a stopping vehicle needs no stop), SIGTERM (the
+        program's controlled stop) and the bench keeps observing."""
+        if (self.chain is None or self.watchdog_t_s is not None or self.proc is None
+                or self.program_faulted):
+            return
+        why = self.chain.watchdog()
+        if why is not None:
+            self.watchdog_t_s = rel_ns / NS_PER_S
+            self.events.append((self.watchdog_t_s, f"{why}: SIGTERM to the controller"))
+            self.proc.send_signal(signal.SIGTERM)
+
     def _drain(self) -> None:
         msg = self.spy.recv(0.0)
         while msg is not None:
             self.frames.append(msg)
             if self.can_log is not None:
                 self.can_log(msg)
-            if self.t0_real is None and self._is_controller(msg):
-                self.t0_real = msg.timestamp
+            if self._is_controller(msg):
+                if self.t0_real is None:
+                    self.t0_real = msg.timestamp
+                if self.chain is not None and not self.program_faulted:
+                    self.program_faulted = _status_faulted(msg)
             msg = self.spy.recv(0.0)
 
     def _is_controller(self, msg: can.Message) -> bool:
@@ -233,6 +266,7 @@ class ProcessRun:
                         acts[a].apply()
                         self.events.append((rel / NS_PER_S, acts[a].text))
                         a += 1
+                    self._watchdog_step(rel)
                     kill = self.scn.dut_kill_s
                     if (kill is not None and self.killed_t_s is None
                             and rel >= kill * NS_PER_S):

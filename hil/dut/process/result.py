@@ -45,6 +45,7 @@ from hil.dut.process.trace import write_observed_trace
 from hil.outputs.report import ScenarioResult, fault_records
 from hil.record.results import CheckResult, InjectedFault
 from hil.record.signals import Signals, violation_event
+from hil.scenario import faults as sf
 from hil.scenario import schema as sc
 from hil.scenario.profile import scenario_profile
 from hil.scenario.stimulus import build_stimulus
@@ -109,6 +110,10 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     stim = build_stimulus(scn, vehicle, profile, rng_stim)
     inject_port = free_udp_port()
     chain = None
+    pin = next((f for f in scn.faults if isinstance(f, sf.PIN_FAULTS)), None)
+    if pin is not None and setup.stimulus != "dac":
+        raise ConfigError(str(res.file), "faults", f"{pin.kind} only with --stimulus dac "
+                          "(a fault at the ADC's pins)")
     if setup.stimulus == "dac":
         from hil.dut.pins.chain import DacChain
 
@@ -170,6 +175,12 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     checks += evaluate(scn.expect, obs.signals)
     if scn.dut_kill_s is not None:
         checks.append(_drive_watchdog_check(obs.run, obs.vehicle))
+    if obs.run.chain is not None:
+        from hil.dut.pins.faults import pin_stop_checks
+
+        checks += pin_stop_checks(scn, obs.signals.events, obs.vehicle,
+                                  obs.run.params.stimulus, seen.delivery_tolerance_s,
+                                  obs.run.watchdog_t_s)
     if obs.run.freeze is not None:
         r = obs.run
         checks.append(freeze_check(r.frozen_t_s, r.resumed_t_s, r.drives_idle_t_s,

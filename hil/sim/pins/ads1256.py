@@ -140,7 +140,10 @@ class Ads1256Model:
 
     def advance(self, ns: int) -> None:
         """Let ``ns`` of model time pass (conversions complete on the way)."""
-        self.t_ns += max(0, int(ns))
+        if ns > 0:
+            self.t_ns += int(ns)
+        if self._next_conv_ns is None or self._next_conv_ns > self.t_ns:
+            return   # the common case (a poll, a byte): nothing completes
         period_ns = round(1e9 / self.rate)
         while self._next_conv_ns is not None and self._next_conv_ns <= self.t_ns:
             if not self._mux_changed_since_sync:  # only the newest of these is ever seen
@@ -169,7 +172,10 @@ class Ads1256Model:
             return 0
         if self.drdy_stuck_high or self._next_conv_ns is None:
             return None
-        return max(self._next_conv_ns, self._busy_until_ns) - self.t_ns
+        # on the clock the model keeps up with: it runs ahead by the bytes' time only
+        now = (self._clock_ns() - self._t_origin_ns if self._clock_ns is not None
+               else self.t_ns)
+        return max(self._next_conv_ns, self._busy_until_ns) - now
 
     def hardware_reset(self) -> None:
         """The RESET pin released: registers to their reset values, conversions restart."""

@@ -125,6 +125,13 @@ class StimulusParams(Strict):
     analog: AnalogPathConfig = Field(default_factory=AnalogPathConfig)
     correction: dict[Name, Correction] = Field(default_factory=dict)
     """per vehicle channel (missing: none)"""
+    watchdog_tolerance_mv: Annotated[float, Field(gt=0, le=1000.0, allow_inf_nan=False)] = 20.0
+    """the stimulus watchdog: a conversion further than this from what the bench wrote
+    (its code through the fitted transfer), mV, ..."""
+    watchdog_s: Annotated[float, Field(gt=0, le=10.0, allow_inf_nan=False)] = 0.05
+    """... on one channel for this long (s) stops the run: the stimulus is not arriving"""
+    settle_s: Annotated[float, Field(gt=0, le=1.0, allow_inf_nan=False)] = 0.002
+    """the watchdog judges conversions at least this long (s) after a DAC update"""
 
 
 __all__ = ["ADC_INPUTS", "DAC_CHANNELS", "DAC_CODES", "DAC_INTERNAL_VREF_MV", "DAC_OUTPUT_GAIN",

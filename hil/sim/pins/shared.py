@@ -101,6 +101,19 @@ class PinsShared:
         r["reads"][n % READ_RING] = (t_ns, ain, code, mv)
         r["n_reads"] = n + 1
 
+    # -- the bench's read-back ------------------------------------------------------------
+    def n_reads(self) -> int:
+        """How many conversion results were logged so far."""
+        return int(self._r["n_reads"])
+
+    def reads_since(self, n0: int) -> tuple[np.ndarray, int]:
+        """The results logged after the first ``n0`` (those still in the ring) and the
+        count to ask from next time."""
+        n = self.n_reads()
+        lo = max(n0, n - READ_RING)
+        idx = np.arange(lo, n) % READ_RING
+        return np.array(self._r["reads"][idx], copy=True), n
+
     # -- after the run -------------------------------------------------------------------
     def reads(self) -> np.ndarray:
         """Every conversion result logged (the newest :data:`READ_RING`), oldest first."""

@@ -44,7 +44,7 @@ def test_setup_and_update_all_at_once() -> None:
 
 
 def test_input_register_waits_for_ldac() -> None:
-    drv, chip, _ = make()
+    _, chip, _ = make()
     chip.command(int.from_bytes(bytes(frame(0, 4, 30000)), "big"))     # write input 4 only
     assert chip.output_mv(4) == pytest.approx(1.0)                       # zero code error
     chip.command(int.from_bytes(bytes(frame(1, 4)), "big"))              # software LDAC
