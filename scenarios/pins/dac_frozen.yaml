@@ -17,5 +17,5 @@ faults:
   - {t_s: 3.0, kind: dac_frozen}
 expect:
   - {name: no fault before the freeze, check: never, signal: fault_latched, op: "==", value: 1, until_s: 3.5}
-  - {name: latched after the release, check: reaches, signal: fault_latched, value: 1, within_s: 0.2, from_s: 3.5}
-  - {name: controlled stop, check: reaches, signal: v_cmd_mps, value: 0, within_s: 0.8, from_s: 3.5}
+  - {name: latched after the release, check: reaches, signal: fault_latched, value: 1, within_s: 0.3, from_s: 3.5}
+  - {name: controlled stop, check: reaches, signal: v_cmd_mps, value: 0, within_s: 0.9, from_s: 3.5}

@@ -120,9 +120,12 @@ class DacChain:
         return codes[:DAC_CHANNELS]
 
     def send(self, scripted_mv: np.ndarray, t_mono_ns: int) -> None:
-        """Write one scripted sample (mV, vehicle channel order) to the DAC now."""
+        """Write one scripted sample (mV, vehicle channel order) to the DAC now (its time:
+        when the write ended, on ``time.monotonic_ns``; ``t_mono_ns`` is when the bench's
+        tick that sends it began)."""
         codes = self.codes_of(scripted_mv)
         self.dac.write_codes(codes)
+        t_mono_ns = max(t_mono_ns, time.monotonic_ns())
         self.sent.append(Sent(t_mono_ns, tuple(float(x) for x in scripted_mv),
                               tuple(codes[d] for d in self._dac_ch)))
         self._sent_t.append(t_mono_ns)

@@ -29,7 +29,7 @@ from hil.checks.bench import BenchParams
 from hil.dut.faults import sim_faults
 from hil.dut.pins.chain import DacChain
 from hil.dut.pins.faults import pin_steps
-from hil.dut.process.setup import NS_PER_S, STOP_WITHIN_S
+from hil.dut.process.setup import DUT_RT_PRIORITY, NS_PER_S, STOP_WITHIN_S, threads_realtime
 from hil.dut.process.table import observed_signals
 from hil.record.signals import Signals
 from hil.scenario import faults as sf
@@ -239,10 +239,17 @@ class ProcessRun:
                     if self.t0_real is not None:   # the controller's first frame
                         t0_mono = now - round((time.time() - self.t0_real) * NS_PER_S)
                         self.t0_mono_ns = t0_mono
+                        if self.chain is not None:   # every thread runs by its first frame
+                            n_rt = threads_realtime(self.proc.pid, DUT_RT_PRIORITY)
+                            self.events.append((0.0, (
+                                f"--stimulus dac: {n_rt} program thread(s) at SCHED_FIFO "
+                                f"{DUT_RT_PRIORITY}")))
                         self.start_s = (t0_mono - mono0) / NS_PER_S
                     elif now - last_neutral >= NS_PER_S // 200:
                         self._send_sample(0, now)
                         last_neutral = now
+                        if self.chain is not None:   # its ADC thread from the start
+                            threads_realtime(self.proc.pid, DUT_RT_PRIORITY)
                     if self.proc.poll() is not None:
                         self.exit_code = self.proc.returncode
                         self.events.append((0.0, (f"controller exited with code "

@@ -175,7 +175,7 @@ class Ads1256Model:
         # on the clock the model keeps up with: it runs ahead by the bytes' time only
         now = (self._clock_ns() - self._t_origin_ns if self._clock_ns is not None
                else self.t_ns)
-        return max(self._next_conv_ns, self._busy_until_ns) - now
+        return max(0, max(self._next_conv_ns, self._busy_until_ns) - now)
 
     def hardware_reset(self) -> None:
         """The RESET pin released: registers to their reset values, conversions restart."""

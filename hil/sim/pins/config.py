@@ -128,8 +128,10 @@ class StimulusParams(Strict):
     watchdog_tolerance_mv: Annotated[float, Field(gt=0, le=1000.0, allow_inf_nan=False)] = 20.0
     """the stimulus watchdog: a conversion further than this from what the bench wrote
     (its code through the fitted transfer), mV, ..."""
-    watchdog_s: Annotated[float, Field(gt=0, le=10.0, allow_inf_nan=False)] = 0.05
-    """... on one channel for this long (s) stops the run: the stimulus is not arriving"""
+    watchdog_s: Annotated[float, Field(gt=0, le=10.0, allow_inf_nan=False)] = 0.15
+    """... on one channel for this long (s) stops the run: the stimulus is not arriving
+    (longer than the program's own detection of a pin fault: an open input takes about
+    60 ms to saturate)"""
     settle_s: Annotated[float, Field(gt=0, le=1.0, allow_inf_nan=False)] = 0.002
     """the watchdog judges conversions at least this long (s) after a DAC update"""
 
