@@ -63,7 +63,10 @@ class PinsDevice:
         if ain >= ADC_INPUTS or ain == AINCOM:
             return 0.0
         mono = self._origin_ns + t_ns
-        t_upd, dac_mv, faults = self.shared.read_inputs()
+        seen = self.shared.read_inputs()
+        if seen is None:   # the bench is mid-write: its update is not there yet
+            return self.analog.pin_mv(ain, mono)
+        t_upd, dac_mv, faults = seen
         if t_upd != self._seen_update_ns:
             self._seen_update_ns = t_upd
             self.analog.set_dac(min(t_upd, mono), dac_mv)

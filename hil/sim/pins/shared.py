@@ -26,7 +26,9 @@ LAYOUT = np.dtype([
     ("magic", "<u8"), ("seq", "<u8"), ("drdy_stuck", "<u4"), ("pad", "<u4"),
     ("t_update_ns", "<i8"), ("dac_mv", "<f8", (ADC_INPUTS,)), ("fault", "<i4", (ADC_INPUTS,)),
     ("n_reads", "<u8"), ("reads", READ_DTYPE, (READ_RING,))])
-RETRIES = 1000
+#: reads of a block the bench is writing before the reader takes what it saw last (the
+#: bench may be preempted mid-write: its update then arrives a little later)
+RETRIES = 16
 
 
 class PinsShared:
@@ -79,8 +81,9 @@ class PinsShared:
         self._r["drdy_stuck"] = int(stuck)
 
     # -- the shim's side --------------------------------------------------------------
-    def read_inputs(self) -> tuple[int, list[float], list[int]]:
-        """(the time of the last DAC change ns, the voltages mV, the faults), consistent."""
+    def read_inputs(self) -> tuple[int, list[float], list[int]] | None:
+        """(the time of the last DAC change ns, the voltages mV, the faults), consistent;
+        None while the bench is writing them (after :data:`RETRIES` tries)."""
         r = self._r
         for _ in range(RETRIES):
             s0 = int(r["seq"])
@@ -89,7 +92,7 @@ class PinsShared:
             t, mv, fault = int(r["t_update_ns"]), r["dac_mv"].tolist(), r["fault"].tolist()
             if int(r["seq"]) == s0:
                 return t, mv, fault
-        raise OSError(f"{self.path}: the bench holds its write lock")
+        return None
 
     def drdy_stuck(self) -> bool:
         return bool(self._r["drdy_stuck"])
