@@ -90,8 +90,8 @@ class DacChain:
         self._seen_reads = 0
         self._bad_since_ns: list[int | None] = [None] * len(self.channels)
         self._k_of_ain = {a: k for k, a in enumerate(self._ain)}
-        self._config_path = self._dir / "shim.json"
-        self._config_path.write_text(ShimConfig(
+        self.config_path = self._dir / "shim.json"
+        self.config_path.write_text(ShimConfig(
             shared_path=str(self.shared.path), analog=params.analog, vref_mv=self.ads.vref_mv,
             clkin_hz=self.ads.clkin_hz, sclk_hz=self.ads.spi_max_speed_hz,
             cs_line=self.ads.cs_line, reset_line=self.ads.reset_line).model_dump_json(),
@@ -107,7 +107,7 @@ class DacChain:
         """The program's environment: the stand-ins first on its path, their config."""
         path = os.environ.get("PYTHONPATH", "")
         return {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(SHIM_DIR), path) if p),
-                ENV_CONFIG: str(self._config_path)}
+                ENV_CONFIG: str(self.config_path)}
 
     def codes_of(self, scripted_mv: np.ndarray) -> list[int]:
         """The 8 DAC codes for one sample (channels in vehicle order, mV): each channel's
@@ -207,7 +207,7 @@ class DacChain:
         """Remove the shared file and the config (safe to call twice)."""
         if self._dir.exists():
             self.shared.close(remove=True)
-            self._config_path.unlink(missing_ok=True)
+            self.config_path.unlink(missing_ok=True)
             self._dir.rmdir()
 
 

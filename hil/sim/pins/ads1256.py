@@ -80,6 +80,8 @@ class Ads1256Model:
         self.drdy_stuck_high = False
         self.drop_sync = False
         self.violations: list[str] = []
+        #: conversions that completed after a MUX change before a SYNC (a mix of inputs)
+        self.mixed = 0
         self.log: list[list[int]] = []       # SPI transactions (CS low .. high)
         self._cur: list[int] | None = None
         self._out: list[int] = []
@@ -152,6 +154,7 @@ class Ads1256Model:
             if self._mux_changed_since_sync:  # datasheet: a combination of both inputs
                 mv = (self._prev_input_mv + now_mv) / 2
                 self._mux_changed_since_sync = False
+                self.mixed += 1
             else:
                 mv = now_mv
             self._data, self._data_mv = self.code_of(mv), mv

@@ -118,6 +118,24 @@ class Correction(Strict):
     offset_mv: Millivolts = 0.0
 
 
+class CalibrationParams(Strict):
+    """``hil calibrate-stimulus``: the levels it steps the DAC through and what it refuses."""
+
+    levels_mv: list[Annotated[float, Field(gt=0, le=5000.0, allow_inf_nan=False)]] = Field(
+        default_factory=lambda: [250.0, 1000.0, 2000.0, 3000.0, 4000.0, 4750.0],
+        min_length=3, max_length=64)
+    """the DAC's ideal outputs, mV (above 0: the zero-code error is not linear)"""
+    scans_per_level: Annotated[int, Field(ge=1, le=10_000)] = 20
+    """scans averaged at each level"""
+    settle_s: Annotated[float, Field(gt=0, le=10.0, allow_inf_nan=False)] = 0.01
+    """after each step, wait this long (s) before the scans"""
+    max_residual_mv: Annotated[float, Field(gt=0, le=1000.0, allow_inf_nan=False)] = 5.0
+    """a channel whose readings leave the fitted line by more than this is non-linear"""
+    rail_margin_mv: Annotated[float, Field(gt=0, le=1000.0, allow_inf_nan=False)] = 50.0
+    """every reading within this of the rail (of 0 V): open or shorted to the reference
+    (shorted to ground)"""
+
+
 class StimulusParams(Strict):
     """``stimulus:``: the DAC, the analog path and the per-channel correction."""
 
@@ -134,8 +152,9 @@ class StimulusParams(Strict):
     60 ms to saturate)"""
     settle_s: Annotated[float, Field(gt=0, le=1.0, allow_inf_nan=False)] = 0.002
     """the watchdog judges conversions at least this long (s) after a DAC update"""
+    calibration: CalibrationParams = Field(default_factory=CalibrationParams)
 
 
 __all__ = ["ADC_INPUTS", "DAC_CHANNELS", "DAC_CODES", "DAC_INTERNAL_VREF_MV", "DAC_OUTPUT_GAIN",
-           "DAC_SCLK_MAX_HZ", "AnalogPathConfig", "ChannelAnalog", "Correction", "DacConfig",
-           "StimulusParams"]
+           "DAC_SCLK_MAX_HZ", "AnalogPathConfig", "CalibrationParams", "ChannelAnalog",
+           "Correction", "DacConfig", "StimulusParams"]

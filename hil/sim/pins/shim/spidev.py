@@ -19,6 +19,13 @@ class SpiDev:
     def open(self, bus: int, dev: int) -> None:
         self._dev = device()
 
+    @classmethod
+    def on(cls, dev: PinsDevice) -> SpiDev:
+        """Opened on ``dev`` (the bench's own process: ``hil calibrate-stimulus``)."""
+        spi = cls()
+        spi._dev = dev
+        return spi
+
     def _device(self) -> PinsDevice:
         if self._dev is None:
             raise OSError("SpiDev: not open")
