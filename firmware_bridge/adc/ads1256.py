@@ -11,9 +11,15 @@ WREG STATUS..DRATE (4 registers: STATUS with ORDER=0, ACAL, BUFEN; MUX to the
 first channel against AINCOM; ADCON with the PGA, clock out and sensor detect
 off; DRATE), wait for DRDY (with ACAL the write starts a calibration), RREG of
 the same registers (read back and compared), SELFCAL, wait
-for DRDY. Then the input cycling of the datasheet's Figure 19, per channel:
-DRDY low -> WREG MUX (next channel) -> SYNC -> WAKEUP -> RDATA (the conversion of
-the channel converted before). One scan of n channels takes n conversions.
+for DRDY. Then the input cycling of the datasheet's Figure 19, per channel, with SYNC
+first: DRDY low -> SYNC -> WREG MUX (next channel) -> WAKEUP -> RDATA (the conversion
+of the channel converted before). SYNC first because the chip keeps converting: in
+Figure 19's order (MUX, then SYNC) a conversion that ends between the MUX write and
+SYNC (the driver slower than one conversion: 33 us at 30000 SPS) is "a combination
+of the previous and current input", and RDATA reads it; after SYNC no conversion
+ends, the data register holds the one DRDY announced, and the MUX changes in peace
+(found by ``hil run --dut process --stimulus dac``). One scan of n channels takes
+n conversions.
 
 Conversion data: 24-bit two's complement, MSB first; 1 LSB =
 2·VREF / (PGA·(2^23 − 1)), so 7FFFFFh is +2·VREF/PGA (positive full scale, also
@@ -240,15 +246,15 @@ class Ads1256Adc(ProgramAdcSource):
             self._xfer([WAKEUP])
             self._mux_at_first = True
         # the conversion running is of ains[0] (set by the previous scan or the set-up);
-        # each step switches the MUX to the next channel, restarts, then reads the data
-        # of the conversion that just completed (datasheet Figure 19)
+        # each step stops the conversions, switches the MUX to the next channel, restarts,
+        # then reads the data of the conversion that completed (datasheet Figure 19)
         for i in range(n):
             if not self.wait_drdy():
                 c.drdy_timeouts += 1
                 self._mux_at_first = i == 0
                 return None
+            self._xfer([SYNC])   # first: no conversion ends while the MUX changes
             self._xfer([WREG | REG_MUX, 0, mux_register(ains[(i + 1) % n])])
-            self._xfer([SYNC])
             self._sleep_ns(self._t11_ns)
             self._xfer([WAKEUP])
             restarted = not self._drdy_low()

@@ -75,9 +75,9 @@ def test_a_scan_reads_every_channel_settled_and_in_order() -> None:
         for got, want in zip(s.values, chip.inputs_mv[:7], strict=True):
             assert abs(got - want) <= lsb / 2 + 1e-12
     assert chip.violations == [] and adc.counters.samples == 3
-    # MUX cycling: WREG MUX (next channel), SYNC, WAKEUP, RDATA per channel
+    # MUX cycling: SYNC, WREG MUX (next channel), WAKEUP, RDATA per channel
     cyc = chip.log[5:9]
-    assert cyc == [[0x51, 0x00, 0x18], [0xFC], [0x00], [0x01]]
+    assert cyc == [[0xFC], [0x51, 0x00, 0x18], [0x00], [0x01]]
     # fast enough for the intent loop: 7 channels well inside one 150 Hz tick
     t0 = chip.t_ns
     adc.scan()
@@ -303,3 +303,28 @@ def test_from_options_opens_the_vehicle_files_board() -> None:
     with pytest.raises(AdcError) as err:
         Ads1256Adc.from_options(AdcOptions(VEHICLE, "qolo", SimClock()))
     assert "\n" not in str(err.value) and str(err.value).startswith("ads1256: ")
+
+
+class _SlowSpi(FakeSpiDev):
+    """An SPI whose every transaction takes one conversion period longer (a driver thread
+    preempted between its commands)."""
+
+    def writebytes(self, data: list[int]) -> None:
+        self.chip.advance(round(1e9 / self.chip.rate))
+        super().writebytes(data)
+
+
+def test_a_slow_driver_never_reads_a_mix_of_two_channels() -> None:
+    chip = Ads1256Model(vref_mv=CFG.vref_mv, sclk_hz=CFG.spi_max_speed_hz)
+    adc = Ads1256Adc(CFG, VEHICLE.channels, _SlowSpi(chip),
+                     FakeLineRequest(chip, CFG.drdy_line, CFG.cs_line, CFG.reset_line),
+                     Value.INACTIVE, Value.ACTIVE, lambda: chip.t_ns, chip.advance)
+    chip.inputs_mv[:7] = [100.0, 4000.0, 100.0, 4000.0, 100.0, 4000.0, 100.0]
+    adc.setup()
+    mixed_at_setup = chip.mixed      # the set-up's own MUX write: discarded data
+    s = adc.scan()
+    assert s is not None
+    lsb = 5000.0 / 0x7FFFFF
+    for got, want in zip(s.values, chip.inputs_mv[:7], strict=True):
+        assert abs(got - want) <= lsb / 2 + 1e-12
+    assert chip.mixed == mixed_at_setup
