@@ -103,11 +103,7 @@ adc_driver:
     clkin_hz: 7680000
     vref_mv: 2500.0           # full scale 2 * vref / pga = 5000 mV
     pga_gain: 1
-    # 3750 SPS: 7 channels cycled in about 3.1 ms (t18 0.44 ms each, datasheet Table 13).
-    # Not 30000: the driver's MUX write must reach SYNC within one conversion (1/rate)
-    # of DRDY, 33 us at 30000 SPS, which Python does not make; the data read is then a
-    # mix of two channels (datasheet) -- shown by hil run --dut process --stimulus dac
-    data_rate_sps: 3750
+    data_rate_sps: 30000      # 7 channels cycled in about 1.6 ms (datasheet Table 14)
     input_buffer: false       # the buffer limits inputs to AVDD - 2 V; the FSRs reach 5 V
     auto_calibration: true
     drdy_timeout_s: 0.005     # no DRDY within this: the sample is not published (goes stale)

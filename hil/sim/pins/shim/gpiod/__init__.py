@@ -20,10 +20,6 @@ from .line import Direction, Value
 #: costs the program no CPU while it waits (docs/hil-wiring.md); a single poll (the
 #: driver's check that a conversion restarted) returns at once
 POLL_SLEEP_MAX_S = 0.0005
-#: ... less this much (s): the last stretch is polled as the hardware is (a sleep wakes
-#: late by tens of microseconds; the driver must reach SYNC within one conversion of
-#: DRDY falling, 267 us at 3750 SPS)
-POLL_SPIN_S = 0.0002
 
 
 @dataclass(frozen=True)
@@ -48,9 +44,7 @@ class LineRequest:
             repeated = self._dev.polls_in_a_row > 0
             self._dev.polls_in_a_row += 1
         if not low and repeated:   # high now: the call returns about when it will fall
-            wait_s = POLL_SLEEP_MAX_S if wait_ns is None else wait_ns / 1e9 - POLL_SPIN_S
-            if wait_s > 0:
-                time.sleep(wait_s)
+            time.sleep(POLL_SLEEP_MAX_S if wait_ns is None else wait_ns / 1e9)
         return Value.INACTIVE if low else Value.ACTIVE
 
     def set_value(self, line: int, value: Value) -> None:
