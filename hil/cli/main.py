@@ -17,7 +17,8 @@ from firmware_bridge.errors import QoloError
 
 #: subcommand modules, in the order ``--help`` lists them
 SUBCOMMANDS = ["run", "fuzz", "sweep", "calibrate", "schema", "drive_sim", "bench", "inject",
-               "view", "check_log", "study", "replay_log", "export", "scenario_from_log"]
+               "view", "check_log", "study", "replay_log", "export", "scenario_from_log",
+               "calibrate_stimulus"]
 
 
 class OneLineParser(argparse.ArgumentParser):

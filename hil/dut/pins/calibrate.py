@@ -4,7 +4,8 @@ open, shorted or not linear.
 
 The DAC is stepped through ``stimulus.calibration.levels_mv`` (every channel at once);
 after ``settle_s`` the vehicle's own ADS1256 driver (:class:`firmware_bridge.adc.ads1256.Ads1256Adc`)
-scans ``scans_per_level`` times and the mean of each channel is its reading. A least
+scans ``scans_per_level`` times and the median of each channel is its reading (a scan
+the driver got wrong, its thread preempted between WAKEUP and RDATA, is one outlier). A least
 squares line ``read = gain · dac + offset`` (``dac``: the DAC's ideal output of the code
 written) gives the channel's :class:`~hil.sim.pins.config.Correction`; the bench then
 writes the code of ``(scripted − offset) / gain``, so scripted millivolts arrive as
@@ -80,14 +81,14 @@ def fit_channel(channel: str, dac_mv: Sequence[float], read_mv: Sequence[float],
 def measure(write_mv: Callable[[float], list[float]], scan: Callable[[], Sequence[float]],
             channels: Sequence[str], cal: CalibrationParams, rail_mv: float) -> list[ChannelFit]:
     """Step every channel through the levels (``write_mv(level)`` sets the DAC and returns
-    each channel's ideal output, mV), average ``scans_per_level`` scans (``scan()``: one
+    each channel's ideal output, mV), take the median of ``scans_per_level`` scans (``scan()``: one
     sample, mV, in ``channels`` order), fit each channel."""
     dac: list[list[float]] = []
     read: list[np.ndarray] = []
     for level in cal.levels_mv:
         dac.append(write_mv(level))
         time.sleep(cal.settle_s)
-        read.append(np.mean([scan() for _ in range(cal.scans_per_level)], axis=0))
+        read.append(np.median([scan() for _ in range(cal.scans_per_level)], axis=0))
     d, r = np.array(dac), np.array(read)
     return [fit_channel(ch, d[:, k].tolist(), r[:, k].tolist(), cal, rail_mv)
             for k, ch in enumerate(channels)]

@@ -2,7 +2,7 @@
 per input a buffer of gain ``g`` and offset ``o``, crosstalk ``k`` from the two
 neighbouring inputs, an RC low-pass of time constant τ, white noise of σ at the pin:
 
-    target_i = g_i · dac_i + o_i + k · (dac_{i−1} + dac_{i+1})
+    target_i = min(g_i · dac_i + o_i + k · (dac_{i−1} + dac_{i+1}), swing_i)
     v_i(t)   = target_i + (v_i(t_u) − target_i) · exp(−(t − t_u) / τ)     (exact for a DAC
                that holds its outputs between updates at t_u)
     pin_i(t) = v_i(t) + N(0, σ_i)
@@ -44,6 +44,7 @@ class AnalogPath:
         self._gain = [c.gain for c in chans]
         self._offset = [c.offset_mv for c in chans]
         self._sigma = [c.noise_mv_rms for c in chans]
+        self._swing = [c.swing_max_mv for c in chans]
         self._dac = [0.0] * ADC_INPUTS
         self._v = [0.0] * ADC_INPUTS          # the filter's state at _t
         self._t = [0] * ADC_INPUTS
@@ -58,8 +59,8 @@ class AnalogPath:
             return 0.0
         left = self._dac[ain - 1] if ain > 0 else 0.0
         right = self._dac[ain + 1] if ain + 1 < ADC_INPUTS else 0.0
-        return (self._gain[ain] * self._dac[ain] + self._offset[ain]
-                + self.cfg.crosstalk * (left + right))
+        return min(self._gain[ain] * self._dac[ain] + self._offset[ain]
+                   + self.cfg.crosstalk * (left + right), self._swing[ain])
 
     def _tau_s(self, ain: int) -> float:
         return self.cfg.open_tau_s if self.faults[ain] == PinFault.OPEN else self.cfg.rc_tau_s

@@ -84,6 +84,8 @@ class ChannelAnalog(Strict):
     gain: Annotated[float, Field(ge=0.5, le=1.5, allow_inf_nan=False)] = 1.0
     offset_mv: Annotated[float, Field(ge=-100.0, le=100.0, allow_inf_nan=False)] = 0.0
     noise_mv_rms: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = 0.02
+    swing_max_mv: Annotated[float, Field(gt=0, le=5500.0, allow_inf_nan=False)] = 5000.0
+    """the buffer's output cannot rise above this, mV (a rail-to-rail buffer: the rail)"""
 
 
 class AnalogPathConfig(Strict):
@@ -126,7 +128,7 @@ class CalibrationParams(Strict):
         min_length=3, max_length=64)
     """the DAC's ideal outputs, mV (above 0: the zero-code error is not linear)"""
     scans_per_level: Annotated[int, Field(ge=1, le=10_000)] = 20
-    """scans averaged at each level"""
+    """scans at each level (their median is the reading)"""
     settle_s: Annotated[float, Field(gt=0, le=10.0, allow_inf_nan=False)] = 0.01
     """after each step, wait this long (s) before the scans"""
     max_residual_mv: Annotated[float, Field(gt=0, le=1000.0, allow_inf_nan=False)] = 5.0
