@@ -123,21 +123,22 @@ def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:
 
 
 def threads_realtime(pid: int, priority: int) -> int:
-    """SCHED_FIFO ``priority`` for every thread of process ``pid`` (where permitted);
-    returns how many were set. ``--stimulus dac``: the program's ADC scan thread starts
-    before the program takes its own real-time priority (which only its main thread and
-    later threads get); on a shared machine, scheduled with everything else, it was
-    starved for 100 ms and more (``sensor_stale``) -- the vehicle computer runs nothing
-    else (docs/hil-wiring.md)."""
+    """SCHED_FIFO ``priority`` for every thread of process ``pid`` not real-time yet (where
+    permitted); returns how many were set. ``--stimulus dac``: the program's ADC scan
+    thread starts before the program takes its own real-time priority (which only its
+    main thread and later threads get); on a shared machine, scheduled with everything
+    else, it was starved (``sensor_stale``) -- the vehicle computer runs nothing else
+    (docs/hil-wiring.md). Give it a priority below the program's loop."""
     done = 0
     try:
-        tids = os.listdir(f"/proc/{pid}/task")
-    except OSError:
+        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    except (OSError, ValueError):
         return 0
     for tid in tids:
-        with contextlib.suppress(OSError, ValueError):
-            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
-            done += 1
+        with contextlib.suppress(OSError):
+            if os.sched_getscheduler(tid) != os.SCHED_FIFO:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+                done += 1
     return done
 
 
