@@ -44,6 +44,7 @@ nav:
       - Flight recorder and replay: recorder.md
       - Deploying: deploy.md
       - The injection port: inject.md
+      - At the ADC's pins: hil-wiring.md
       - Observing from the bus: observing.md
       - Nobody else drives the wheels: security.md
   - Quality:

@@ -170,7 +170,7 @@ def _do_run_process(args: argparse.Namespace, entries: list[Any],
             return 2
     skipped: list[dict[str, str]] = []
     for e in entries:
-        refused = process_unsupported(e.scenario)
+        refused = process_unsupported(e.scenario, args.stimulus)
         if refused is not None and not args.skip_unsupported:
             print(f"hil run: error: {e.path}: {refused}; not with --dut process "
                   "(--skip-unsupported runs the others)", file=sys.stderr)

@@ -45,7 +45,6 @@ from hil.dut.process.trace import write_observed_trace
 from hil.outputs.report import ScenarioResult, fault_records
 from hil.record.results import CheckResult, InjectedFault
 from hil.record.signals import Signals, violation_event
-from hil.scenario import faults as sf
 from hil.scenario import schema as sc
 from hil.scenario.profile import scenario_profile
 from hil.scenario.stimulus import build_stimulus
@@ -87,7 +86,7 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
         ConfigError: the scenario cannot run in process mode (one line).
     """
     setup = setup or DutSetup()
-    why = process_unsupported(scn)
+    why = process_unsupported(scn, setup.stimulus)
     if why is None and not setup.simulate_drives:
         why = external_unsupported(scn)
     if why is not None:
@@ -110,10 +109,6 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     stim = build_stimulus(scn, vehicle, profile, rng_stim)
     inject_port = free_udp_port()
     chain = None
-    pin = next((f for f in scn.faults if isinstance(f, sf.PIN_FAULTS)), None)
-    if pin is not None and setup.stimulus != "dac":
-        raise ConfigError(str(res.file), "faults", f"{pin.kind} only with --stimulus dac "
-                          "(a fault at the ADC's pins)")
     if setup.stimulus == "dac":
         from hil.dut.pins.chain import DacChain
 

@@ -38,14 +38,17 @@ DUT_RT_PRIORITY = 30
 
 
 
-def process_unsupported(scn: sc.Scenario) -> str | None:
-    """Why a scenario cannot run with ``--dut process``, or None: its vehicle's drive
-    protocol is not one the bus observer reads (:func:`hil.dut.bus_observer.observer_unsupported`),
-    or it needs the bench's own process."""
+def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | None:
+    """Why a scenario cannot run with ``--dut process`` (and ``--stimulus``), or None: its
+    vehicle's drive protocol is not one the bus observer reads
+    (:func:`hil.dut.bus_observer.observer_unsupported`), it needs the bench's own process,
+    or it has a fault at the ADC's pins without ``--stimulus dac``."""
     why = observer_unsupported(scn.resolved.vehicle)
     if why is not None:
         return why
     for f in scn.faults:
+        if isinstance(f, sf.PIN_FAULTS) and stimulus != "dac":
+            return f"faults: {f.kind} is a fault at the ADC's pins (--stimulus dac only)"
         if isinstance(f, sf.SensorNan):
             return (f"faults: {f.kind} cannot be injected: the injection port drops a "
                     "non-finite datagram by design (docs/inject.md); in-process only")
