@@ -38,9 +38,10 @@ def pytest_collect_file(file_path: Path, parent: pytest.Collector) -> pytest.Col
     parts = file_path.parts
     if file_path.suffix in (".yaml", ".yml") and "scenarios" in parts:
         below = parts[len(parts) - parts[::-1].index("scenarios"):-1]
-        # scenarios/process/: written for ``hil run --dut process`` (wall clock, the
-        # program as its own process; tests/hil/dut/test_process_dut.py runs them)
-        if not any(d in _SUPPORT_DIRS for d in below) and "process" not in below:
+        # scenarios/process/ and pins/: written for ``hil run --dut process`` (wall clock,
+        # the program as its own process; tests/hil/dut/test_process_dut.py and
+        # tests/hil/dut/pins/test_dac_process.py run them)
+        if not any(d in _SUPPORT_DIRS for d in below) and not set(below) & set(_PROCESS_DIRS):
             return ScenarioFile.from_parent(parent, path=file_path)
     return None
 
@@ -106,3 +107,5 @@ class ScenarioItem(pytest.Item):
 _OUT_KEY = pytest.StashKey[str]()
 #: as hil.run.suite.SUPPORT_DIRS (not imported here: the plugin loads before hil is needed)
 _SUPPORT_DIRS = ("vehicles", "profiles")
+#: as hil.run.suite.PROCESS_DIRS (likewise not imported)
+_PROCESS_DIRS = ("process", "pins")
