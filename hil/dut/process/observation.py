@@ -27,7 +27,9 @@ from firmware_bridge.can.log import CanLog
 from firmware_bridge.config import CanConfig, VehicleConfig
 from hil.checks.bench import BenchParams
 from hil.dut.faults import sim_faults
-from hil.dut.process.setup import NS_PER_S, STOP_WITHIN_S
+from hil.dut.pins.chain import DacChain
+from hil.dut.pins.faults import pin_steps
+from hil.dut.process.setup import DUT_RT_PRIORITY, NS_PER_S, STOP_WITHIN_S, threads_realtime
 from hil.dut.process.table import observed_signals
 from hil.record.signals import Signals
 from hil.scenario import faults as sf
@@ -36,6 +38,9 @@ from hil.sim.base import SimPairABC
 from hil.sim.faults import FaultStep
 from hil.sim.registry import make_sim_pair
 
+#: --stimulus dac: the program's threads not real-time by its first frame (its ADC scan
+#: thread) run just below its loop
+ADC_THREAD_PRIORITY = DUT_RT_PRIORITY - 1
 #: receive buffer asked for the bench's sockets on the bus (bytes; the kernel caps it at
 #: net.core.rmem_max): a starved bench must not lose frames it has not read yet
 RECEIVE_BUFFER_BYTES = 4 << 20
@@ -56,6 +61,16 @@ def _widen_receive_buffer(bus: can.BusABC) -> socket.socket | None:
         with contextlib.suppress(OSError):
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
     return sock
+
+
+def _status_faulted(msg: can.Message) -> bool:
+    """Whether a status frame of the program shows a latched fault cause."""
+    from firmware_bridge.can.status import decode_status
+
+    try:
+        return decode_status(msg.data).fault_cause != 0
+    except ValueError:
+        return False
 
 
 def socket_drops(sock: socket.socket | None) -> int | None:
@@ -90,11 +105,23 @@ class ProcessRun:
     def __init__(self, vehicle: VehicleConfig, scn: sc.Scenario, cfg: CanConfig, stim: Any,
                  rng: np.random.Generator, inject_port: int, can_log_path: Path | None, *,
                  simulate_drives: bool = True, should_stop: Callable[[], bool] | None = None,
-                 linger_s: float = 0.1, params: BenchParams | None = None) -> None:
+                 linger_s: float = 0.1, params: BenchParams | None = None,
+                 chain: DacChain | None = None) -> None:
         self.vehicle, self.scn = vehicle, scn
         #: the bench config (its observation: how exactly the bench sees the program)
         self.params = params or BenchParams()
         self.stim = stim
+        #: --stimulus dac: the samples go to the DAC (else to the injection port)
+        self.chain = chain
+        self.t0_mono_ns: int | None = None
+        #: --stimulus dac: every conversion the program read (DacChain.table), after close
+        self.pins_table: dict[str, np.ndarray] | None = None
+        #: --stimulus dac: when the stimulus watchdog stopped the program (s of run time)
+        self.watchdog_t_s: float | None = None
+        #: --stimulus dac: the program's threads this bench put at ADC_THREAD_PRIORITY
+        self._rt_threads = 0
+        #: the program's status frames showed a latched fault (it is stopping already)
+        self.program_faulted = False
         self._should_stop = should_stop
         self._linger_s = linger_s
         self.stopped_early_t_s: float | None = None   # should_stop ended the run (s)
@@ -131,12 +158,17 @@ class ProcessRun:
         self._actions = self._drive_actions()
 
     def _drive_actions(self) -> list[FaultStep]:
+        pins = [] if self.chain is None else pin_steps(self.scn, self.chain)
         if self.sims is None:
-            return []   # external drives: drive faults are refused at start
-        return self.sims.timeline(sim_faults(self.scn, self.vehicle))
+            return pins   # external drives: drive faults are refused at start
+        drive = self.sims.timeline(sim_faults(self.scn, self.vehicle))
+        return sorted(drive + pins, key=lambda s: s.t_s) if pins else drive
 
     def _send_sample(self, i: int, t_mono_ns: int) -> None:
         vals = self.stim.values[i]
+        if self.chain is not None:
+            self.chain.send(vals, t_mono_ns)
+            return
         self.tx.sendto(encode_datagram(self.seq, t_mono_ns, vals.tolist()), self.addr)
         self.seq = (self.seq + 1) & 0xFFFFFFFF
 
@@ -155,14 +187,30 @@ class ProcessRun:
             self.resumed_t_s = rel_ns / NS_PER_S
             self.events.append((self.resumed_t_s, "controller resumed (SIGCONT)"))
 
+    def _watchdog_step(self, rel_ns: int) -> None:
+        """--stimulus dac: the stimulus watchdog; when it trips while the program has not
+        latched a fault of its own (a stopping vehicle needs no stop), SIGTERM (the
+        program's controlled stop) and the bench keeps observing."""
+        if (self.chain is None or self.watchdog_t_s is not None or self.proc is None
+                or self.program_faulted):
+            return
+        why = self.chain.watchdog()
+        if why is not None:
+            self.watchdog_t_s = rel_ns / NS_PER_S
+            self.events.append((self.watchdog_t_s, f"{why}: SIGTERM to the controller"))
+            self.proc.send_signal(signal.SIGTERM)
+
     def _drain(self) -> None:
         msg = self.spy.recv(0.0)
         while msg is not None:
             self.frames.append(msg)
             if self.can_log is not None:
                 self.can_log(msg)
-            if self.t0_real is None and self._is_controller(msg):
-                self.t0_real = msg.timestamp
+            if self._is_controller(msg):
+                if self.t0_real is None:
+                    self.t0_real = msg.timestamp
+                if self.chain is not None and not self.program_faulted:
+                    self.program_faulted = _status_faulted(msg)
             msg = self.spy.recv(0.0)
 
     def _is_controller(self, msg: can.Message) -> bool:
@@ -175,7 +223,9 @@ class ProcessRun:
         start_within_ns = round(self.params.observation.program_start_timeout_s * NS_PER_S)
         mono0 = time.monotonic_ns()
         with log_path.open("wb") as log_file:
-            self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log_file)
+            self.proc = subprocess.Popen(
+                cmd, stdout=subprocess.DEVNULL, stderr=log_file,
+                env=None if self.chain is None else self.chain.program_env())
             stim_t = self.stim.t_ns
             frozen = self.stim.frozen
             n = len(stim_t)
@@ -193,10 +243,20 @@ class ProcessRun:
                 if t0_mono is None:
                     if self.t0_real is not None:   # the controller's first frame
                         t0_mono = now - round((time.time() - self.t0_real) * NS_PER_S)
+                        self.t0_mono_ns = t0_mono
+                        if self.chain is not None:   # every thread runs by its first frame
+                            n_rt = self._rt_threads + threads_realtime(
+                                self.proc.pid, ADC_THREAD_PRIORITY)
+                            self.events.append((0.0, (
+                                f"--stimulus dac: {n_rt} program thread(s) at SCHED_FIFO "
+                                f"{ADC_THREAD_PRIORITY}")))
                         self.start_s = (t0_mono - mono0) / NS_PER_S
                     elif now - last_neutral >= NS_PER_S // 200:
                         self._send_sample(0, now)
                         last_neutral = now
+                        if self.chain is not None:   # its ADC thread from the start
+                            self._rt_threads += threads_realtime(self.proc.pid,
+                                                                 ADC_THREAD_PRIORITY)
                     if self.proc.poll() is not None:
                         self.exit_code = self.proc.returncode
                         self.events.append((0.0, (f"controller exited with code "
@@ -220,6 +280,7 @@ class ProcessRun:
                         acts[a].apply()
                         self.events.append((rel / NS_PER_S, acts[a].text))
                         a += 1
+                    self._watchdog_step(rel)
                     kill = self.scn.dut_kill_s
                     if (kill is not None and self.killed_t_s is None
                             and rel >= kill * NS_PER_S):
@@ -291,6 +352,10 @@ class ProcessRun:
                     bus.shutdown()
         if self.can_log is not None:
             self.can_log.stop()
+        if self.chain is not None:
+            if self.t0_mono_ns is not None and self.pins_table is None:
+                self.pins_table = self.chain.table(self.t0_mono_ns)
+            self.chain.close()
 
     def dut_record(self) -> dict[str, Any]:
         died = self.died_t_s is not None

@@ -38,14 +38,17 @@ DUT_RT_PRIORITY = 30
 
 
 
-def process_unsupported(scn: sc.Scenario) -> str | None:
-    """Why a scenario cannot run with ``--dut process``, or None: its vehicle's drive
-    protocol is not one the bus observer reads (:func:`hil.dut.bus_observer.observer_unsupported`),
-    or it needs the bench's own process."""
+def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | None:
+    """Why a scenario cannot run with ``--dut process`` (and ``--stimulus``), or None: its
+    vehicle's drive protocol is not one the bus observer reads
+    (:func:`hil.dut.bus_observer.observer_unsupported`), it needs the bench's own process,
+    or it has a fault at the ADC's pins without ``--stimulus dac``."""
     why = observer_unsupported(scn.resolved.vehicle)
     if why is not None:
         return why
     for f in scn.faults:
+        if isinstance(f, sf.PIN_FAULTS) and stimulus != "dac":
+            return f"faults: {f.kind} is a fault at the ADC's pins (--stimulus dac only)"
         if isinstance(f, sf.SensorNan):
             return (f"faults: {f.kind} cannot be injected: the injection port drops a "
                     "non-finite datagram by design (docs/inject.md); in-process only")
@@ -97,7 +100,9 @@ class DutSetup:
     (a stop signal); ``linger_s``: after the program exited, keep reading the bus this
     long (s) so the drives' heartbeats after its stop are seen; ``params``: the bench
     config (its ``observation:``: how exactly the bench sees the program; its
-    ``jitter_bound_ns``).
+    ``jitter_bound_ns``); ``stimulus``: ``inject`` (samples to the program's injection
+    port, ``--adc inject``) or ``dac`` (the electrical chain at the ADC's pins, the
+    program on ``--adc ads1256``: :mod:`hil.dut.pins.chain`).
     """
 
     bus: CanConfig | None = None
@@ -108,6 +113,7 @@ class DutSetup:
     should_stop: Callable[[], bool] | None = None
     linger_s: float = 0.1
     params: BenchParams = field(default_factory=BenchParams)
+    stimulus: str = "inject"
 
 
 def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:
@@ -117,6 +123,26 @@ def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:
     path.write_text(yaml.safe_dump(vehicle.model_dump(mode="json", exclude_none=True),
                                    sort_keys=False), encoding="utf-8")
     return path
+
+
+def threads_realtime(pid: int, priority: int) -> int:
+    """SCHED_FIFO ``priority`` for every thread of process ``pid`` not real-time yet (where
+    permitted); returns how many were set. ``--stimulus dac``: the program's ADC scan
+    thread starts before the program takes its own real-time priority (which only its
+    main thread and later threads get); on a shared machine, scheduled with everything
+    else, it was starved (``sensor_stale``) -- the vehicle computer runs nothing else
+    (docs/hil-wiring.md). Give it a priority below the program's loop."""
+    done = 0
+    try:
+        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    except (OSError, ValueError):
+        return 0
+    for tid in tids:
+        with contextlib.suppress(OSError):
+            if os.sched_getscheduler(tid) != os.SCHED_FIFO:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+                done += 1
+    return done
 
 
 @contextlib.contextmanager
@@ -136,4 +162,4 @@ def realtime_priority(priority: int) -> Any:
 
 
 __all__ = ["DUT_RT_PRIORITY", "RT_PRIORITY", "STOP_WITHIN_S", "DutSetup", "external_unsupported",
-           "process_unsupported", "write_vehicle_file"]
+           "process_unsupported", "threads_realtime", "write_vehicle_file"]
