@@ -66,6 +66,7 @@ from firmware_bridge.rt import (
     describe_realtime,
     gc_paused,
     lock_memory,
+    threads_realtime,
 )
 from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState as S
@@ -232,6 +233,9 @@ class Program:
         """
         v, opts = self.opts.vehicle, self.opts
         rt = apply_realtime(opts.rt_priority, opts.cpu)
+        if opts.rt_priority is not None and rt["sched_fifo"].startswith("priority"):
+            # threads started before (the ADC's scan thread): just below the loop
+            rt["threads"] = threads_realtime(max(opts.rt_priority - 1, 1))
         rt["mlockall"] = lock_memory()
         log.info("real time: %s", describe_realtime(rt),
                  extra=_fields(event="startup", step="realtime", **rt))

@@ -14,6 +14,7 @@ import ctypes.util
 import gc
 import os
 import signal
+import threading
 import time
 from collections.abc import Iterator
 from types import FrameType
@@ -95,6 +96,32 @@ def apply_realtime(rt_priority: int | None, cpu: int | None) -> dict[str, str]:
     return out
 
 
+def threads_realtime(priority: int) -> str:
+    """SCHED_FIFO ``priority`` for every other thread of this process below it (not
+    real-time, or at a lower real-time priority), where permitted; says how many. The
+    program calls it once it has its own priority, with one below its loop's: a thread
+    started before (the ADS1256 scan thread, opened with the ADC) keeps the policy it was
+    born with (inherited from whoever started the program), and below the other load on
+    the vehicle computer it is starved (the stream goes stale)."""
+    me = threading.get_native_id()
+    try:
+        tids = [int(t) for t in os.listdir(f"/proc/{os.getpid()}/task")]
+    except (OSError, ValueError) as err:
+        return f"refused: {err}"
+    done = refused = 0
+    for tid in tids:
+        if tid == me:
+            continue
+        try:
+            if (os.sched_getscheduler(tid) != os.SCHED_FIFO
+                    or os.sched_getparam(tid).sched_priority < priority):
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+                done += 1
+        except OSError:   # gone meanwhile, or not permitted
+            refused += 1
+    return f"{done} at priority {priority}" + (f", {refused} refused" if refused else "")
+
+
 class StopRequest:
     """SIGINT/SIGTERM as a request: the first sets :attr:`name`; a second raises
     :class:`KeyboardInterrupt` (stop at once). Use :meth:`installed` as a context."""
@@ -145,4 +172,4 @@ def lock_memory() -> str:
 
 
 __all__ = ["SlackGc", "StopRequest", "apply_realtime", "describe_realtime", "gc_paused",
-           "lock_memory"]
+           "lock_memory", "threads_realtime"]

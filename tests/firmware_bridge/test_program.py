@@ -156,8 +156,10 @@ def test_ready_after_neutral_then_sigterm_stops_with_zero_and_idle(group: str) -
     # a requested stop is no error: nothing of a normal stop is logged at ERROR
     assert [x["message"] for x in lines if x["level"] == "ERROR"] == []
     rt = next(x for x in lines if x.get("step") == "realtime")   # labelled: key=value
+    threads = f"threads={rt['threads']}; " if "threads" in rt else ""   # where FIFO was granted
     assert rt["message"] == (f"real time: sched_fifo={rt['sched_fifo']}; "
-                             f"affinity={rt['affinity']}; mlockall={rt['mlockall']}")
+                             f"affinity={rt['affinity']}; {threads}mlockall={rt['mlockall']}")
+    assert ("threads" in rt) == rt["sched_fifo"].startswith("priority")
     # the host's last command frames to each drive: Set_Input_Vel 0, then IDLE
     for node in (0, 1):
         host = [m for m in frames if m.arbitration_id >> 5 == node

@@ -29,7 +29,7 @@ from hil.checks.bench import BenchParams
 from hil.dut.faults import sim_faults
 from hil.dut.pins.chain import DacChain
 from hil.dut.pins.faults import pin_steps
-from hil.dut.process.setup import DUT_RT_PRIORITY, NS_PER_S, STOP_WITHIN_S, threads_realtime
+from hil.dut.process.setup import NS_PER_S, STOP_WITHIN_S
 from hil.dut.process.table import observed_signals
 from hil.record.signals import Signals
 from hil.scenario import faults as sf
@@ -38,9 +38,6 @@ from hil.sim.base import SimPairABC
 from hil.sim.faults import FaultStep
 from hil.sim.registry import make_sim_pair
 
-#: --stimulus dac: the program's threads not real-time by its first frame (its ADC scan
-#: thread) run just below its loop
-ADC_THREAD_PRIORITY = DUT_RT_PRIORITY - 1
 #: receive buffer asked for the bench's sockets on the bus (bytes; the kernel caps it at
 #: net.core.rmem_max): a starved bench must not lose frames it has not read yet
 RECEIVE_BUFFER_BYTES = 4 << 20
@@ -118,8 +115,6 @@ class ProcessRun:
         self.pins_table: dict[str, np.ndarray] | None = None
         #: --stimulus dac: when the stimulus watchdog stopped the program (s of run time)
         self.watchdog_t_s: float | None = None
-        #: --stimulus dac: the program's threads this bench put at ADC_THREAD_PRIORITY
-        self._rt_threads = 0
         #: the program's status frames showed a latched fault (it is stopping already)
         self.program_faulted = False
         self._should_stop = should_stop
@@ -244,19 +239,10 @@ class ProcessRun:
                     if self.t0_real is not None:   # the controller's first frame
                         t0_mono = now - round((time.time() - self.t0_real) * NS_PER_S)
                         self.t0_mono_ns = t0_mono
-                        if self.chain is not None:   # every thread runs by its first frame
-                            n_rt = self._rt_threads + threads_realtime(
-                                self.proc.pid, ADC_THREAD_PRIORITY)
-                            self.events.append((0.0, (
-                                f"--stimulus dac: {n_rt} program thread(s) at SCHED_FIFO "
-                                f"{ADC_THREAD_PRIORITY}")))
                         self.start_s = (t0_mono - mono0) / NS_PER_S
                     elif now - last_neutral >= NS_PER_S // 200:
                         self._send_sample(0, now)
                         last_neutral = now
-                        if self.chain is not None:   # its ADC thread from the start
-                            self._rt_threads += threads_realtime(self.proc.pid,
-                                                                 ADC_THREAD_PRIORITY)
                     if self.proc.poll() is not None:
                         self.exit_code = self.proc.returncode
                         self.events.append((0.0, (f"controller exited with code "

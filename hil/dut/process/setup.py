@@ -125,26 +125,6 @@ def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:
     return path
 
 
-def threads_realtime(pid: int, priority: int) -> int:
-    """SCHED_FIFO ``priority`` for every thread of process ``pid`` not real-time yet (where
-    permitted); returns how many were set. ``--stimulus dac``: the program's ADC scan
-    thread starts before the program takes its own real-time priority (which only its
-    main thread and later threads get); on a shared machine, scheduled with everything
-    else, it was starved (``sensor_stale``) -- the vehicle computer runs nothing else
-    (docs/hil-wiring.md). Give it a priority below the program's loop."""
-    done = 0
-    try:
-        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
-    except (OSError, ValueError):
-        return 0
-    for tid in tids:
-        with contextlib.suppress(OSError):
-            if os.sched_getscheduler(tid) != os.SCHED_FIFO:
-                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-                done += 1
-    return done
-
-
 @contextlib.contextmanager
 def realtime_priority(priority: int) -> Any:
     """SCHED_FIFO ``priority`` for this process while the run lasts, where permitted."""
@@ -162,4 +142,4 @@ def realtime_priority(priority: int) -> Any:
 
 
 __all__ = ["DUT_RT_PRIORITY", "RT_PRIORITY", "STOP_WITHIN_S", "DutSetup", "external_unsupported",
-           "process_unsupported", "threads_realtime", "write_vehicle_file"]
+           "process_unsupported", "write_vehicle_file"]
