@@ -25,6 +25,7 @@ from firmware_bridge.adc.inject import encode_datagram
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.log import CanLog
 from firmware_bridge.config import CanConfig, VehicleConfig
+from firmware_bridge.rt import gc_paused
 from hil.checks.bench import BenchParams
 from hil.dut.faults import sim_faults
 from hil.dut.pins.chain import DacChain
@@ -217,7 +218,12 @@ class ProcessRun:
         period_ns = NS_PER_S // self.vehicle.motion.rate_hz
         start_within_ns = round(self.params.observation.program_start_timeout_s * NS_PER_S)
         mono0 = time.monotonic_ns()
-        with log_path.open("wb") as log_file:
+        # the loop keeps every frame it sees: a full collection of that heap in the middle
+        # of a run stalled the bench's sample sender past the program's stale bound
+        # (sensor_stale on a quiet machine), so, as hil bench's loop does, everything is
+        # collected and frozen first and the collector stays off while the run lasts
+        # (garbage without cycles is freed as it goes; a run is bounded by duration_s)
+        with log_path.open("wb") as log_file, gc_paused():
             self.proc = subprocess.Popen(
                 cmd, stdout=subprocess.DEVNULL, stderr=log_file,
                 env=None if self.chain is None else self.chain.program_env())
