@@ -21,8 +21,10 @@ import yaml
 from firmware_bridge.config import CanConfig, VehicleConfig
 from hil.checks.bench import BenchParams
 from hil.dut.bus_observer import observer_unsupported
+from hil.dut.process.table import NOT_OBSERVABLE
 from hil.scenario import faults as sf
 from hil.scenario import schema as sc
+from hil.scenario.expect import expectation_signals
 
 NS_PER_S = 1_000_000_000
 #: sanity bound on the program's stop (not a timing check); its start's is the bench
@@ -42,7 +44,8 @@ def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | Non
     """Why a scenario cannot run with ``--dut process`` (and ``--stimulus``), or None: its
     vehicle's drive protocol is not one the bus observer reads
     (:func:`hil.dut.bus_observer.observer_unsupported`), it needs the bench's own process,
-    or it has a fault at the ADC's pins without ``--stimulus dac``."""
+    it has a fault at the ADC's pins without ``--stimulus dac``, or an expectation reads a
+    signal the bus cannot show (:data:`~hil.dut.process.table.NOT_OBSERVABLE`)."""
     why = observer_unsupported(scn.resolved.vehicle)
     if why is not None:
         return why
@@ -59,6 +62,11 @@ def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | Non
             return f"faults: {f.kind} runs on the rig's simulated bus (in-process only)"
     if scn.calibrate is not None:
         return "calibrate: runs the calibration in the bench's process (in-process only)"
+    for i, e in enumerate(scn.expect):
+        hidden = sorted(set(expectation_signals(e)) & set(NOT_OBSERVABLE))
+        if hidden:
+            return (f"expect[{i}] ({e.name}): {', '.join(hidden)} is the controller's "
+                    "reference before limiting, which the bus does not carry (in-process only)")
     return None
 
 

@@ -232,6 +232,22 @@ def test_a_scenario_with_a_bench_side_bus_fault_is_refused(tmp_path: Path) -> No
     assert not (tmp_path / "x").exists()
 
 
+def test_an_expectation_on_a_signal_the_bus_cannot_show_is_refused_up_front() -> None:
+    """The controller's reference before limiting is not on the bus: a scenario that
+    expects something of it is refused in process mode, naming the expectation (before,
+    it ran and failed on a signal missing from the observed table)."""
+    from hil.dut.process import NOT_OBSERVABLE, process_unsupported
+    from hil.scenario.expect import expectation_signals
+    from hil.scenario.load import load_scenario
+
+    why = process_unsupported(load_scenario(REPO / "scenarios/backward/no_thumbs.yaml"))
+    assert why is not None and why.startswith("expect[1] (no negative reference): v_ref_mps")
+    for path in sorted(PROCESS_DIR.glob("*.yaml")):   # the process suite expects none of it
+        scn = load_scenario(path)
+        assert not any(set(expectation_signals(e)) & set(NOT_OBSERVABLE) for e in scn.expect)
+        assert process_unsupported(scn) is None, path
+
+
 def test_skip_unsupported_runs_the_others_and_lists_the_skipped(tmp_path: Path) -> None:
     """--skip-unsupported: a scenario the mode cannot run is named with its reason and
     listed in report.json; the others run (their verdicts are the wall clock's)."""
