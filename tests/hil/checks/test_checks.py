@@ -82,7 +82,7 @@ def clean_drive(
     cols: dict[str, np.ndarray] = {c: np.zeros(n) for c in BASE_COLUMNS}
     v = w = 0.0
     armed, epoch, since = False, 0.0, None
-    for i, ti in enumerate(t):
+    for i, ti in enumerate(t.tolist()):   # Python floats: the same values, cheaper to compute with
         p = _pressure(ti, cruise_until)
         gate = 6.0 <= ti < 8.0
         fault = FAULT_AT <= ti < RESET_AT
@@ -107,8 +107,8 @@ def clean_drive(
             if fault
             else ((release_decel, release_decel * 3.0) if not active else (A_MAX, ALPHA_MAX))
         )
-        v += float(np.clip(vr - v, -a * T, a * T))
-        w += float(np.clip(wr - w, -al * T, al * T))
+        v += min(max(vr - v, -a * T), a * T)     # np.clip's result, without its per-call cost
+        w += min(max(wr - w, -al * T), al * T)
         if fault:
             state = S.FAULT
         elif ti < 0.05:
