@@ -34,7 +34,7 @@ Position = Annotated[float, Field(ge=-10.0, le=10.0, allow_inf_nan=False)]
 class Strict(BaseModel):
     """A section of a configuration file: unknown keys refused, frozen."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False, defer_build=True)
 
 
 __all__ = ["Accel", "FiniteFloat", "Name", "NonNegFloat", "NonNegTimeout", "PosFloat", "PosInt",
