@@ -20,8 +20,7 @@ Invariants:
   and drives IDLE, fault detection bounds, start interlock, latch and resets,
   transitions with causes), on the trace of the whole sequence.
 
-Examples: the ``ci`` hypothesis profile runs 200 sequences (a slow property,
-``tests/support/properties.py``), ``nightly`` 10,000
+Examples: the ``ci`` hypothesis profile runs 500 sequences, ``nightly`` 10,000
 (``HYPOTHESIS_PROFILE=nightly scripts/test tests/firmware_bridge/test_controller_stateful.py``).
 """
 
@@ -31,6 +30,7 @@ import bisect
 import math
 
 import numpy as np
+from hypothesis import settings
 from hypothesis import strategies as st
 from hypothesis.stateful import (
     RuleBasedStateMachine,
@@ -74,7 +74,6 @@ from tests.support.controller_spec import (
     check_all,
     intent_times,
 )
-from tests.support.properties import slow_property_settings
 
 MS = 1_000_000
 #: simulated ms the teardown runs on (x2, see advance) before judging the sequence
@@ -310,7 +309,7 @@ class ControllerMachine(RuleBasedStateMachine):
 
 # examples from the active profile (ci 200: slow per example; nightly 10,000); up to 20
 # rules a sequence
-ControllerMachine.TestCase.settings = slow_property_settings(stateful_step_count=20)
+ControllerMachine.TestCase.settings = settings(stateful_step_count=20)
 TestControllerStateful = ControllerMachine.TestCase
 
 

@@ -34,7 +34,6 @@ from firmware_bridge.states import ControllerState as S
 from hil.dut.rig import Rig
 from hil.riders.contact import RiderModel, load_rider
 from hil.scenario.replay_adc import ReplayAdc
-from tests.support.properties import slow_property
 
 VEHICLE, PROFILE = load_vehicle_and_profile("qolo")
 NS = 1_000_000_000
@@ -105,7 +104,6 @@ def _run(t: np.ndarray) -> tuple[Steps, Ticks, int | None]:
     return steps, ticks, boot_left
 
 
-@slow_property
 @given(streams())
 def test_no_stale_sample_is_used_and_a_flood_never_runs_intent_more_often_than_the_adc(
         t: np.ndarray) -> None:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, example, given
 from hypothesis import strategies as st
 
 from firmware_bridge.clock import SimClock
@@ -37,7 +37,6 @@ from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState as S
 from hil.dut.rig import Rig
 from hil.scenario.replay_adc import ReplayAdc, sample_times_ns
-from tests.support.properties import slow_property
 
 # -- the second specification (restated from qolo_joystick.yaml) -------------------------
 CENTRE_MV = 2500.0
@@ -175,8 +174,8 @@ deflection = st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)).filter(
     lambda d: math.hypot(*d) >= DEAD_ZONE + 0.02)
 
 
-@slow_property
 @given(deflection, st.floats(0.3, 2.0), st.floats(0.2, 2.0), deflection)
+@example((0.0, 1.0), 0.68, 2.0, (0.0, 1.0))   # arming at a row that is arm_s in floats
 def test_no_motion_at_power_up_with_the_stick_deflected(
         d0: tuple[float, float], release_s: float, centred_s: float,
         d1: tuple[float, float]) -> None:
@@ -190,7 +189,9 @@ def test_no_motion_at_power_up_with_the_stick_deflected(
     # sample grid's call, so the property says nothing about that band
     assume(abs(release_s + centred_s - arm_s) > 2.0 / INTENT_HZ)
     armed = (release_s + centred_s) >= arm_s + 1.0 / INTENT_HZ
-    quiet = t < (arm_s if armed else math.inf)
+    # (a row at arm_s itself may be READY: the hold is met there; 1 ns below it, as the
+    # controller's integer clock; found by hypothesis: 0.68 + 1.0 > 1.68 in floats)
+    quiet = t < (arm_s - 1e-9 if armed else math.inf)
     assert (v[quiet] == 0.0).all() and (w[quiet] == 0.0).all()
     assert not np.isin(st_[quiet], [int(S.READY), int(S.DRIVING)]).any()
     if armed and (release_s + centred_s) + 0.3 < dur:
@@ -203,7 +204,6 @@ def test_no_motion_at_power_up_with_the_stick_deflected(
 stick_segment = st.tuples(st.floats(0.05, 0.8), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
 
 
-@slow_property
 @given(st.lists(stick_segment, min_size=1, max_size=6))
 def test_reverse_only_from_standstill(segs: list[tuple[float, float, float]]) -> None:
     t0 = 1.4  # centred first: the start interlock arms

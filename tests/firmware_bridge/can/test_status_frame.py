@@ -9,7 +9,7 @@ from pathlib import Path
 import can
 import pytest
 import yaml
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from firmware_bridge.can import status as sf
@@ -264,6 +264,8 @@ def test_without_an_event_gap_only_periodic_frames_are_sent() -> None:
 @given(st.lists(st.tuples(st.integers(0, 199), st.sampled_from(list(ControllerState)),
                           st.booleans()), max_size=30),
        st.integers(1, 20), st.integers(1, 30))
+@example([(10, ControllerState.WAIT_NEUTRAL, False), (11, ControllerState.BOOT, False),
+          (12, ControllerState.WAIT_NEUTRAL, False)], 8, 2)   # back to the value last sent
 @settings(max_examples=150, deadline=None)
 def test_event_frames_never_exceed_their_rate_and_no_change_is_lost(
         changes: list, period: int, gap: int) -> None:
@@ -288,10 +290,13 @@ def test_event_frames_never_exceed_their_rate_and_no_change_is_lost(
     bound = min(gap, period)
     for k in range(200 - bound):
         if k and truth[k] != truth[k - 1]:
-            # the new value is on the bus by k + bound, or replaced before it got there
+            # the new value is on the bus by k + bound, or replaced before it got there; a
+            # value back to the one last sent needs no frame (found by hypothesis: BOOT for
+            # one tick between two WAIT_NEUTRALs, the frame of the first still the newest)
             later = [v for t, v in sent if k <= t <= k + bound]
+            newest = [v for t, v in sent if t <= k + bound][-1:]
             replaced = any(truth[j] != truth[k] for j in range(k, k + bound + 1))
-            assert truth[k] in later or replaced
+            assert truth[k] in later or newest == [truth[k]] or replaced
 
 
 class _Sink:

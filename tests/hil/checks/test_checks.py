@@ -20,7 +20,6 @@ from hil.checks.always_on import run_checks
 from hil.checks.base import CheckContext
 from hil.record.results import CheckResult, InjectedFault
 from hil.record.signals import BASE_COLUMNS, Signals
-from tests.support.properties import slow_property
 
 V_MAX, V_BACK, W_MAX = 1.5, 0.7, 1.178
 A_MAX, ALPHA_MAX, A_EM, ALPHA_EM = 1.5, 4.5, 3.0, 9.0
@@ -309,7 +308,6 @@ def test_nan_command_fails() -> None:
     assert r["speed.v_max"].verdict == "fail" and r["accel.v"].verdict == "fail"
 
 
-@slow_property
 @given(
     v=st.floats(0.05, V_MAX),
     frac=st.floats(-1.0, 1.0),

@@ -24,7 +24,6 @@ from hil.checks.bench import BenchParams
 from hil.checks.stopping import StoppingParams
 from hil.record.results import CheckResult
 from hil.record.signals import BASE_COLUMNS, Event, EventKind, Signals
-from tests.support.properties import slow_property_settings
 
 VEHICLE = load_vehicle("qolo")
 A_EM, ALPHA_EM, A_MAX = 3.0, 9.0, 1.5
@@ -93,7 +92,6 @@ def rolled_m(sig: Signals) -> float:
     return float(x[stop] - x[i0])
 
 
-@slow_property_settings(max_examples=40, deadline=None)
 @given(v0=st.floats(0.05, 1.5), lag_s=st.floats(0.002, LAG_S), coast=st.booleans())
 def test_a_stop_at_the_emergency_deceleration_is_within_bounds(v0: float, lag_s: float,
                                                                coast: bool) -> None:
@@ -104,7 +102,6 @@ def test_a_stop_at_the_emergency_deceleration_is_within_bounds(v0: float, lag_s:
     assert r.bound == pytest.approx(fault_bound_m(v0), rel=1e-6)
 
 
-@slow_property_settings(max_examples=40, deadline=None)
 @given(v0=st.floats(0.3, 1.5), slow=st.floats(0.15, 0.9), lag_s=st.floats(0.002, LAG_S))
 def test_a_stop_that_rolls_past_the_bound_fails(v0: float, slow: float, lag_s: float) -> None:
     sig = stop_run(v0, A_EM * slow, lag_s)
