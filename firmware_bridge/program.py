@@ -42,6 +42,7 @@ import can
 
 from firmware_bridge.adc import AdcSource
 from firmware_bridge.can import make_drive_protocol
+from firmware_bridge.can.adc_debug import AdcDebugPublisher, adc_debug_period_ticks
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.peers import listen_for_peers
 from firmware_bridge.can.protocol import DriveProtocol, DriveSide
@@ -259,8 +260,11 @@ class Program:
                                         reason=self.end_reason))
                 return EXIT_BUS_TAKEN
             tx = drives.note_sent if rec is None else _tee(rec.on_tx, drives.note_sent)
+            debug_ticks = adc_debug_period_ticks(v)
             status = StatusPublisher(bus, status_period_ticks(v), log=tx,
-                                     event_gap_ticks=status_event_gap_ticks(v))
+                                     event_gap_ticks=status_event_gap_ticks(v),
+                                     adc_debug=None if debug_ticks is None else
+                                     AdcDebugPublisher(bus, debug_ticks, log=tx))
             now = self.clock.now_ns()
             c = self.controller = Controller(v, opts.profile, self.adc, drives, start_ns=now,
                                              on_transition=self._on_transition, status=status)

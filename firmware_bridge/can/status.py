@@ -43,6 +43,12 @@ from typing import TYPE_CHECKING, Any
 
 import can
 
+from firmware_bridge.can.adc_debug import (
+    ADC_DEBUG_FRAME_ID,
+    MAX_CHANNELS,
+    AdcDebugPublisher,
+    adc_debug_traffic,
+)
 from firmware_bridge.can.busload import CyclicFrame, load_fraction
 from firmware_bridge.can.frame import Frame
 from firmware_bridge.errors import ConfigError
@@ -61,7 +67,8 @@ STATUS_MESSAGE = "Qolo_Status"
 #: every arbitration id the controller sends (standard 11-bit ids)
 #: the guided calibration's prompt frame (firmware_bridge.can.prompt, same DBC)
 PROMPT_FRAME_ID = 0x7E1
-CONTROLLER_FRAME_IDS = frozenset({STATUS_FRAME_ID, PROMPT_FRAME_ID})
+#: the ADC debug frame (firmware_bridge.can.adc_debug, same DBC; off by default)
+CONTROLLER_FRAME_IDS = frozenset({STATUS_FRAME_ID, PROMPT_FRAME_ID, ADC_DEBUG_FRAME_ID})
 
 _U64 = struct.Struct("<Q")
 V_SCALE = 0.001        # m/s per count (VCmd), rad/s per count (OmegaCmd)
@@ -157,14 +164,17 @@ class StatusPublisher:
         log: called with each frame sent (e.g. the CAN log), as the drive protocol does.
         event_gap_ticks: motion ticks at least between two event frames
             (``status_event_gap_ticks``); None: periodic frames only.
+        adc_debug: the ADC debug frames' publisher, ticked after the status
+            (:class:`~firmware_bridge.can.adc_debug.AdcDebugPublisher`), or None (off).
     """
 
     __slots__ = ("_bus", "_counter", "_event_gap", "_last_event_n", "_log", "_n", "_sent_key",
-                 "period_ticks", "tx_errors", "tx_events", "tx_frames")
+                 "adc_debug", "period_ticks", "tx_errors", "tx_events", "tx_frames")
 
     def __init__(self, bus: can.BusABC, period_ticks: int, *,
                  log: Callable[[can.Message], None] | None = None,
-                 event_gap_ticks: int | None = None) -> None:
+                 event_gap_ticks: int | None = None,
+                 adc_debug: AdcDebugPublisher | None = None) -> None:
         if period_ticks < 1:
             raise ValueError(f"period_ticks must be >= 1 (got {period_ticks})")
         if event_gap_ticks is not None and event_gap_ticks < 1:
@@ -180,11 +190,20 @@ class StatusPublisher:
         self.tx_frames = 0
         self.tx_events = 0   # of tx_frames, those sent for a change (not the period)
         self.tx_errors = 0
+        self.adc_debug = adc_debug
 
     def tick(self, controller: Any, t_ns: int) -> None:
         """Count one motion tick; on every ``period_ticks``-th, send the status; in
         between, send it when state, fault cause or gate differ from the last frame
-        sent and the last event frame is ``event_gap_ticks`` old or more."""
+        sent and the last event frame is ``event_gap_ticks`` old or more; then the ADC
+        debug publisher's tick, when there is one."""
+        if self.adc_debug is not None:
+            self._tick(controller, t_ns)
+            self.adc_debug.tick(controller, t_ns)
+            return
+        self._tick(controller, t_ns)
+
+    def _tick(self, controller: Any, t_ns: int) -> None:
         n = self._n
         self._n = n + 1
         if n % self.period_ticks == 0:
@@ -242,11 +261,13 @@ def drive_frame_ids(vehicle: VehicleConfig) -> dict[int, str]:
 
 
 def status_traffic(vehicle: VehicleConfig) -> list[CyclicFrame]:
-    """The controller's own frames: the periodic status, and the event frames at their
-    worst-case rate (one per ``status.event_min_gap_ns``)."""
+    """The controller's own frames: the periodic status, the event frames at their
+    worst-case rate (one per ``status.event_min_gap_ns``) and, when on, the ADC debug
+    frames."""
     st = vehicle.status
     return [CyclicFrame(STATUS_MESSAGE, 1e9 / st.period_ns, STATUS_DLC),
-            CyclicFrame(f"{STATUS_MESSAGE} (events)", 1e9 / st.event_min_gap_ns, STATUS_DLC)]
+            CyclicFrame(f"{STATUS_MESSAGE} (events)", 1e9 / st.event_min_gap_ns, STATUS_DLC),
+            *adc_debug_traffic(vehicle)]
 
 
 def status_period_ticks(vehicle: VehicleConfig) -> int:
@@ -269,7 +290,14 @@ def check_status_config(vehicle: VehicleConfig, drive_ids: dict[int, str],
         ConfigError: naming ``file``, the key and why (no line: the loader adds it).
     """
     st = vehicle.status
-    for key, val in (("period_ns", st.period_ns), ("event_min_gap_ns", st.event_min_gap_ns)):
+    periods = [("period_ns", st.period_ns), ("event_min_gap_ns", st.event_min_gap_ns)]
+    if st.adc_debug_period_ns is not None:
+        periods.append(("adc_debug_period_ns", st.adc_debug_period_ns))
+        if len(vehicle.channels) > MAX_CHANNELS:
+            raise ConfigError(file, "status.adc_debug_period_ns", f"the ADC debug frame "
+                              f"carries at most {MAX_CHANNELS} channels, the vehicle has "
+                              f"{len(vehicle.channels)}")
+    for key, val in periods:
         ticks_x_1e9 = val * vehicle.motion.rate_hz
         if ticks_x_1e9 % 1_000_000_000 or ticks_x_1e9 < 1_000_000_000:
             raise ConfigError(file, f"status.{key}", f"must be a whole number of motion "
@@ -284,7 +312,17 @@ def check_status_config(vehicle: VehicleConfig, drive_ids: dict[int, str],
         if speed > V_RANGE[1]:
             raise ConfigError(file, f"limits.{key}", f"{speed:g} does not fit the status "
                               f"frame (at most {V_RANGE[1]:g})")
-    load = load_fraction([*drive_traffic, *status_traffic(vehicle)], vehicle.can.bitrate)
+    debug = adc_debug_traffic(vehicle)
+    own = status_traffic(vehicle)
+    load = load_fraction([*drive_traffic, *own], vehicle.can.bitrate)
+    without_debug = load_fraction([*drive_traffic, *own[:len(own) - len(debug)]],
+                                  vehicle.can.bitrate)
+    if debug and without_debug <= st.bus_load_max < load:
+        raise ConfigError(file, "status.adc_debug_period_ns", f"the ADC debug frames (every "
+                          f"{st.adc_debug_period_ns} ns) would take the bus load to "
+                          f"{load:.1%} at {vehicle.can.bitrate} bit/s (worst-case stuffing), "
+                          f"over status.bus_load_max {st.bus_load_max:.0%} (a longer period, "
+                          "or a bench vehicle with a larger budget)")
     if load > st.bus_load_max:
         raise ConfigError(file, "status.period_ns", f"the bus load with the status frames "
                           f"(period {st.period_ns} ns, event frames at most every "

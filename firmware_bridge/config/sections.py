@@ -251,6 +251,11 @@ class CanConfig(Strict):
     options: dict[str, Any] = Field(default_factory=dict, max_length=64)
 
 
+#: the bounds of ``status.adc_debug_period_ns`` (10 ms .. 10 s)
+ADC_DEBUG_PERIOD_MIN_NS = 10_000_000
+ADC_DEBUG_PERIOD_MAX_NS = 10_000_000_000
+
+
 class StatusConfig(Strict):
     """The controller's status frame on the bus (``firmware_bridge/can/status.py``)."""
 
@@ -265,9 +270,14 @@ class StatusConfig(Strict):
     #: at start-up the program listens this long for another controller (its status
     #: frames, commands to our drives) before starting the drives (ns; 0: not at all)
     peer_listen_ns: Annotated[int, Field(ge=0, le=10_000_000_000)] = 60_000_000
+    #: the ADC debug frame (``firmware_bridge/can/adc_debug.py``: the raw values the ADC
+    #: source returned) every this many ns, a whole number of motion periods, counted in
+    #: the bus-load budget; None (the default): not sent
+    adc_debug_period_ns: Annotated[int, Field(ge=ADC_DEBUG_PERIOD_MIN_NS,
+                                              le=ADC_DEBUG_PERIOD_MAX_NS)] | None = None
 
 
-__all__ = ["CENTRE_TOLERANCE_M", "MAX_FIRST_SAMPLE_TIMEOUT_S", "AdcConfig", "CalibrationConfig", "CanConfig", "ColumnConfig",
+__all__ = ["ADC_DEBUG_PERIOD_MAX_NS", "ADC_DEBUG_PERIOD_MIN_NS", "CENTRE_TOLERANCE_M", "MAX_FIRST_SAMPLE_TIMEOUT_S", "AdcConfig", "CalibrationConfig", "CanConfig", "ColumnConfig",
            "GeometryConfig", "IntentConfig", "JoystickAxisConfig", "JoystickConfig",
            "LimitsConfig", "MotionConfig", "SafetyConfig", "SensorsConfig", "StatusConfig",
            "ThumbsConfig"]
