@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import can
 
+from firmware_bridge.can.adc_debug import ADC_DEBUG_FRAME_ID
 from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.odrive.config import OdriveDriveConfig
 from firmware_bridge.can.status import STATUS_FRAME_ID, ControllerStatus, decode_status
@@ -92,7 +93,8 @@ class BusObserver:
     status frame, sent right after the tick's commands, belongs to the open tick
     when it is within ``tick_gap_s`` of it (``status_fresh``). Frames not of this
     vehicle (other ids, wrong lengths, error frames) are counted in
-    :attr:`ignored`, never raised on.
+    :attr:`ignored`, never raised on; the controller's ADC debug frames (off by default)
+    in :attr:`adc_debug_frames`.
 
     ``split_on_repeat`` (process mode): a second Set_Input_Vel to the same drive
     also starts a new tick. Between processes a tick that started late and the
@@ -123,6 +125,8 @@ class BusObserver:
                          for i, n in enumerate(nodes)}
         self.status: ControllerStatus | None = None
         self.status_frames = 0
+        #: the controller's ADC debug frames (``Qolo_AdcDebug``): its own, not unknown
+        self.adc_debug_frames = 0
         self.ignored = 0
         self.ticks: list[Observation] = []
         self._cmd = [0.0, 0.0]
@@ -148,6 +152,9 @@ class BusObserver:
                 self.ticks.append(Observation(t, wl, wr, st.v_cmd_mps, st.omega_cmd_radps, 0, 0,
                                               st, self._meas[0], self._meas[1], True))
                 self._fresh = False
+            return
+        if aid == ADC_DEBUG_FRAME_ID:
+            self.adc_debug_frames += 1
             return
         side = self._vel_ids.get(aid)
         if side is not None and msg.dlc == 8:

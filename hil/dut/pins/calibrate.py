@@ -12,8 +12,8 @@ writes the code of ``(scripted − offset) / gain``, so scripted millivolts arri
 scripted millivolts.
 
 Emulated (:func:`calibrate_emulated`): the chain of ``--stimulus dac`` with the driver in
-this process on the chip model (no program, no CAN). On a real bench the readings come
-from the program's status or a debug frame (not built: docs/hil-wiring.md).
+this process on the chip model (no program, no CAN). Through the program, as a real bench
+must (the readings from its ADC debug frames): :mod:`hil.dut.pins.readback`.
 """
 
 from __future__ import annotations
@@ -79,15 +79,18 @@ def fit_channel(channel: str, dac_mv: Sequence[float], read_mv: Sequence[float],
 
 
 def measure(write_mv: Callable[[float], list[float]], scan: Callable[[], Sequence[float]],
-            channels: Sequence[str], cal: CalibrationParams, rail_mv: float) -> list[ChannelFit]:
+            channels: Sequence[str], cal: CalibrationParams, rail_mv: float, *,
+            settle: bool = True) -> list[ChannelFit]:
     """Step every channel through the levels (``write_mv(level)`` sets the DAC and returns
-    each channel's ideal output, mV), take the median of ``scans_per_level`` scans (``scan()``: one
+    each channel's ideal output, mV), wait ``settle_s`` (``settle``; False: ``write_mv``
+    waits itself), take the median of ``scans_per_level`` scans (``scan()``: one
     sample, mV, in ``channels`` order), fit each channel."""
     dac: list[list[float]] = []
     read: list[np.ndarray] = []
     for level in cal.levels_mv:
         dac.append(write_mv(level))
-        time.sleep(cal.settle_s)
+        if settle:
+            time.sleep(cal.settle_s)
         read.append(np.median([scan() for _ in range(cal.scans_per_level)], axis=0))
     d, r = np.array(dac), np.array(read)
     return [fit_channel(ch, d[:, k].tolist(), r[:, k].tolist(), cal, rail_mv)

@@ -26,8 +26,9 @@ from firmware_bridge.adc.ads1256 import code_to_mv
 from firmware_bridge.config import Ads1256Config, VehicleConfig
 from firmware_bridge.errors import ConfigError
 from hil.dut.pins.dac import DacDriver
+from hil.dut.pins.sink import DacSink, dac_outputs
 from hil.sim.pins.analog import PinFault
-from hil.sim.pins.config import ADC_INPUTS, DAC_CHANNELS, StimulusParams
+from hil.sim.pins.config import ADC_INPUTS, StimulusParams
 from hil.sim.pins.dac8568 import Dac8568Model
 from hil.sim.pins.device import ENV_CONFIG, ShimConfig
 from hil.sim.pins.shared import PinsShared
@@ -69,13 +70,8 @@ class DacChain:
         self.ads = chain_vehicle(vehicle, file)
         self.params = params
         self.channels = tuple(vehicle.channels)
-        dac_of_ain = {ain: ch for ch, ain in params.dac.wiring.items()}
         self._ain = [self.ads.channels[c] for c in self.channels]
-        missing = [c for c, a in zip(self.channels, self._ain, strict=True) if a not in dac_of_ain]
-        if missing:
-            raise ConfigError(file, "stimulus.dac.wiring", (
-                f"no DAC output drives the input of {', '.join(missing)}"))
-        self._dac_ch = [dac_of_ain[a] for a in self._ain]
+        self._dac_ch = dac_outputs(vehicle, params, file)
         self._corr = [params.correction.get(c) for c in self.channels]
         self._dir = Path(tempfile.mkdtemp(prefix="qolo-pins-"))
         self.shared = PinsShared.create(self._dir / "pins.shm")
@@ -85,6 +81,7 @@ class DacChain:
             on_output=self._on_output)
         self.dac = DacDriver(params.dac, self.chip)
         self.dac.setup()
+        self.sink = DacSink(vehicle, params, file, self.dac)
         self.sent: list[Sent] = []
         self._sent_t: list[int] = []
         self._seen_reads = 0
@@ -111,13 +108,9 @@ class DacChain:
 
     def codes_of(self, scripted_mv: np.ndarray) -> list[int]:
         """The 8 DAC codes for one sample (channels in vehicle order, mV): each channel's
-        correction undone first; outputs no channel uses stay at ``code_min``."""
-        codes = list(self.dac.codes)
-        for k, mv in enumerate(scripted_mv):
-            c = self._corr[k]
-            want = float(mv) if c is None else (float(mv) - c.offset_mv) / c.gain
-            codes[self._dac_ch[k]] = self.dac.code_of_mv(want)
-        return codes[:DAC_CHANNELS]
+        correction undone first; outputs no channel uses stay at ``code_min``
+        (:meth:`hil.dut.pins.sink.DacSink.codes_of`)."""
+        return self.sink.codes_of(scripted_mv.tolist())
 
     def send(self, scripted_mv: np.ndarray, t_mono_ns: int) -> None:
         """Write one scripted sample (mV, vehicle channel order) to the DAC now (its time:

@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from firmware_bridge.errors import QoloError
 from hil.sim.pins.config import DAC_CHANNELS, DAC_CODES, DacConfig
 from hil.sim.pins.dac8568 import (
     CLEAR_CODE,
@@ -29,8 +30,8 @@ from hil.sim.pins.dac8568 import (
 ALL_CHANNELS_MASK = (1 << DAC_CHANNELS) - 1
 
 
-class DacError(Exception):
-    """The DAC cannot be opened (no spidev package, no device)."""
+class DacError(QoloError):
+    """The DAC cannot be opened (no spidev package, no device): one line, exit 2."""
 
 
 def frame(command: int, address: int = 0, data: int = 0, feature: int = 0) -> list[int]:

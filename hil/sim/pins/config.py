@@ -136,6 +136,11 @@ class CalibrationParams(Strict):
     rail_margin_mv: Annotated[float, Field(gt=0, le=1000.0, allow_inf_nan=False)] = 50.0
     """every reading within this of the rail (of 0 V): open or shorted to the reference
     (shorted to ground)"""
+    readback_timeout_s: Annotated[float, Field(gt=0, le=60.0, allow_inf_nan=False)] = 10.0
+    """``--read-back program``: the program's next ADC debug sample must come within this
+    (s; the first one: from the program's start, its imports and the drives' start-up)"""
+    readback_poll_s: Annotated[float, Field(gt=0, le=0.1, allow_inf_nan=False)] = 0.002
+    """``--read-back program``: how often the bench looks for a new debug sample, s"""
 
 
 class StimulusParams(Strict):

@@ -84,3 +84,13 @@ def test_observed_ticks_equal_the_recorded_ones(path: str) -> None:
     assert at_once >= 1   # event frames, not only the period, carry a change
     assert obs.ignored > 0   # the drives' heartbeats and the like are not ours
     assert all(o.frames_left >= 1 and o.frames_right >= 1 for o in ticks)
+
+
+def test_the_controllers_adc_debug_frames_are_its_own_not_ignored() -> None:
+    from firmware_bridge.can.adc_debug import build_adc_debug_frames
+    from firmware_bridge.config import load_vehicle
+
+    obs = BusObserver(load_vehicle("qolo"))
+    for f in build_adc_debug_frames([100.0] * 7, 0, 0):
+        obs.on_frame(f)
+    assert (obs.adc_debug_frames, obs.ignored) == (3, 0)
