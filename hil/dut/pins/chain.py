@@ -14,8 +14,6 @@ scripted with what the ADC converted (:meth:`DacChain.table`, ``pins.csv``; the
 from __future__ import annotations
 
 import bisect
-import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,13 +26,11 @@ from firmware_bridge.errors import ConfigError
 from hil.dut.pins.dac import DacDriver
 from hil.dut.pins.sink import DacSink, dac_outputs
 from hil.sim.pins.analog import PinFault
-from hil.sim.pins.config import ADC_INPUTS, StimulusParams
+from hil.sim.pins.config import StimulusParams
 from hil.sim.pins.dac8568 import Dac8568Model
-from hil.sim.pins.device import ENV_CONFIG, ShimConfig
-from hil.sim.pins.shared import PinsShared
+from hil.sim.pins.device import pins_of_outputs
+from hil.sim.pins.emulated import SHIM_DIR, EmulatedPins
 
-#: the stand-in spidev / gpiod packages, put first on the program's PYTHONPATH
-SHIM_DIR = Path(__file__).resolve().parents[2] / "sim" / "pins" / "shim"
 NS_PER_S = 1_000_000_000
 PINS_COLUMNS = ("t_s", "channel", "scripted_mv", "dac_code", "pin_mv", "read_mv")
 
@@ -73,8 +69,9 @@ class DacChain:
         self._ain = [self.ads.channels[c] for c in self.channels]
         self._dac_ch = dac_outputs(vehicle, params, file)
         self._corr = [params.correction.get(c) for c in self.channels]
-        self._dir = Path(tempfile.mkdtemp(prefix="qolo-pins-"))
-        self.shared = PinsShared.create(self._dir / "pins.shm")
+        self.pins = EmulatedPins(self.ads, params)
+        self.shared = self.pins.shared
+        self.config_path = self.pins.config_path
         self.chip = Dac8568Model(
             external_vref_mv=None if params.dac.internal_reference else params.dac.vref_mv,
             zero_code_error_mv=params.dac.zero_code_error_mv, clock_ns=time.monotonic_ns,
@@ -87,24 +84,13 @@ class DacChain:
         self._seen_reads = 0
         self._bad_since_ns: list[int | None] = [None] * len(self.channels)
         self._k_of_ain = {a: k for k, a in enumerate(self._ain)}
-        self.config_path = self._dir / "shim.json"
-        self.config_path.write_text(ShimConfig(
-            shared_path=str(self.shared.path), analog=params.analog, vref_mv=self.ads.vref_mv,
-            clkin_hz=self.ads.clkin_hz, sclk_hz=self.ads.spi_max_speed_hz,
-            cs_line=self.ads.cs_line, reset_line=self.ads.reset_line).model_dump_json(),
-            encoding="utf-8")
 
     def _on_output(self, t_ns: int, volts_mv: list[float]) -> None:
-        pins = [0.0] * ADC_INPUTS     # an input no DAC output drives sits at ground
-        for ch, ain in self.params.dac.wiring.items():
-            pins[ain] = volts_mv[ch]
-        self.shared.write_dac(t_ns, pins)
+        self.shared.write_dac(t_ns, pins_of_outputs(self.params.dac.wiring, volts_mv))
 
     def program_env(self) -> dict[str, str]:
         """The program's environment: the stand-ins first on its path, their config."""
-        path = os.environ.get("PYTHONPATH", "")
-        return {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(SHIM_DIR), path) if p),
-                ENV_CONFIG: str(self.config_path)}
+        return self.pins.env()
 
     def codes_of(self, scripted_mv: np.ndarray) -> list[int]:
         """The 8 DAC codes for one sample (channels in vehicle order, mV): each channel's
@@ -198,10 +184,7 @@ class DacChain:
 
     def close(self) -> None:
         """Remove the shared file and the config (safe to call twice)."""
-        if self._dir.exists():
-            self.shared.close(remove=True)
-            self.config_path.unlink(missing_ok=True)
-            self._dir.rmdir()
+        self.pins.close()
 
 
 def scans(table: dict[str, np.ndarray], n_channels: int) -> tuple[np.ndarray, np.ndarray]:

@@ -23,15 +23,29 @@ from pydantic import Field
 from firmware_bridge.config.strict import PosFloat, PosInt, Strict
 from hil.sim.pins.ads1256 import AINCOM, Ads1256Model, Value
 from hil.sim.pins.analog import AnalogPath, PinFault
-from hil.sim.pins.config import ADC_INPUTS, AnalogPathConfig
+from hil.sim.pins.config import ADC_INPUTS, AdcInput, AnalogPathConfig, DacChannel
+from hil.sim.pins.dac8568 import Dac8568Model
 from hil.sim.pins.shared import PinsShared
 
 #: the environment variable naming the bench's :class:`ShimConfig` file
 ENV_CONFIG = "QOLO_HIL_PINS"
 
 
+class DacShim(Strict):
+    """The bench's DAC behind the stand-in ``spidev`` (``hil bench --stimulus dac`` on the
+    emulated bench): where it answers, its reference and wiring (``stimulus.dac``)."""
+
+    spi_bus: Annotated[int, Field(ge=0, le=255)]
+    spi_device: Annotated[int, Field(ge=0, le=255)]
+    external_vref_mv: PosFloat | None = None
+    zero_code_error_mv: Annotated[float, Field(ge=0, le=10.0, allow_inf_nan=False)]
+    wiring: dict[DacChannel, AdcInput]
+
+
 class ShimConfig(Strict):
-    """What the shim needs: the shared file, the analog path, the chip's clocks."""
+    """What the shim needs: the shared file, the analog path, the chip's clocks; ``dac``:
+    the bench's DAC too, where the bench process opens it through the shim (None: the
+    bench writes the DAC model directly)."""
 
     shared_path: str = Field(min_length=1)
     analog: AnalogPathConfig
@@ -40,6 +54,7 @@ class ShimConfig(Strict):
     sclk_hz: PosInt
     cs_line: Annotated[int, Field(ge=0)]
     reset_line: Annotated[int, Field(ge=0)] | None = None
+    dac: DacShim | None = None
 
 
 class PinsDevice:
@@ -94,33 +109,83 @@ class PinsDevice:
         return self.chip.drdy_low()
 
 
+def pins_of_outputs(wiring: dict[int, int], volts_mv: list[float]) -> list[float]:
+    """The ADC inputs' DAC voltages (mV, AIN0..7) from the DAC's outputs through ``wiring``
+    (output -> input); an input no output drives sits at ground."""
+    pins = [0.0] * ADC_INPUTS
+    for ch, ain in wiring.items():
+        pins[ain] = volts_mv[ch]
+    return pins
+
+
+class DacDevice:
+    """The bench's DAC (:class:`~hil.sim.pins.dac8568.Dac8568Model`) whose outputs, through
+    the wiring, are the ADC inputs' DAC voltages in the shared file."""
+
+    def __init__(self, cfg: ShimConfig) -> None:
+        assert cfg.dac is not None
+        self.wiring = cfg.dac.wiring
+        self.shared = PinsShared.attach(Path(cfg.shared_path))
+        self.chip = Dac8568Model(external_vref_mv=cfg.dac.external_vref_mv,
+                                 zero_code_error_mv=cfg.dac.zero_code_error_mv,
+                                 clock_ns=time.monotonic_ns, on_output=self._on_output)
+
+    def _on_output(self, t_ns: int, volts_mv: list[float]) -> None:
+        self.shared.write_dac(t_ns, pins_of_outputs(self.wiring, volts_mv))
+
+
 @dataclass
 class _Holder:
     device: PinsDevice | None = None
+    dac: DacDevice | None = None
 
 
 _HOLDER = _Holder()
 _OPEN_LOCK = threading.Lock()
 
 
-def device() -> PinsDevice:
-    """The process's one chip (spidev and gpiod share it), made at the first call.
+def shim_config() -> ShimConfig:
+    """The configuration :data:`ENV_CONFIG` names.
 
     Raises:
-        OSError: :data:`ENV_CONFIG` is not set, or its file or the shared file cannot be read.
+        OSError: :data:`ENV_CONFIG` is not set, or its file cannot be read or is not valid.
+    """
+    path = os.environ.get(ENV_CONFIG)
+    if not path:
+        raise OSError(f"the --stimulus dac device shim needs {ENV_CONFIG} (set by the bench)")
+    try:
+        return ShimConfig.model_validate_json(Path(path).read_text(encoding="utf-8"))
+    except ValueError as err:
+        raise OSError(f"{path}: {err}") from None
+
+
+def device() -> PinsDevice:
+    """The process's one ADC chip (spidev and gpiod share it), made at the first call.
+
+    Raises:
+        OSError: as :func:`shim_config`, or the shared file cannot be read.
     """
     with _OPEN_LOCK:
         if _HOLDER.device is None:
-            path = os.environ.get(ENV_CONFIG)
-            if not path:
-                raise OSError(f"the --stimulus dac device shim needs {ENV_CONFIG} "
-                              "(set by the bench)")
-            try:
-                cfg = ShimConfig.model_validate_json(Path(path).read_text(encoding="utf-8"))
-            except ValueError as err:
-                raise OSError(f"{path}: {err}") from None
-            _HOLDER.device = PinsDevice(cfg)
+            _HOLDER.device = PinsDevice(shim_config())
         return _HOLDER.device
 
 
-__all__ = ["ENV_CONFIG", "PinsDevice", "ShimConfig", "device"]
+def dac_device(bus: int, dev: int) -> DacDevice | None:
+    """The bench's DAC when the configuration puts one at ``spidev<bus>.<dev>``, else None
+    (the ADC is there). Made at the first call.
+
+    Raises:
+        OSError: as :func:`shim_config`, or the shared file cannot be read.
+    """
+    with _OPEN_LOCK:
+        cfg = shim_config()
+        if cfg.dac is None or (cfg.dac.spi_bus, cfg.dac.spi_device) != (bus, dev):
+            return None
+        if _HOLDER.dac is None:
+            _HOLDER.dac = DacDevice(cfg)
+        return _HOLDER.dac
+
+
+__all__ = ["ENV_CONFIG", "DacDevice", "DacShim", "PinsDevice", "ShimConfig", "dac_device", "device",
+           "pins_of_outputs", "shim_config"]
