@@ -6,6 +6,15 @@ Example (wheels lifted, two ODrives on can0)::
     hil bench scenarios/bench/forward.yaml --vehicle qolo --interface socketcan \\
         --channel can0 --wheels-lifted
 
+At the ADC's pins (``--dut process --stimulus dac``, docs/hil-wiring.md): the vehicle
+computer runs its own program, started by you with ``--adc ads1256`` on this bus and a
+vehicle file at the bench's limits; the bench writes each scripted sample to its DAC
+through spidev (``stimulus.dac`` of ``--bench-config``) and watches the bus::
+
+    hil bench scenarios/bench/forward.yaml --vehicle qolo --dut process \\
+        --stimulus dac --bench-config bench.yaml --interface socketcan --channel can0 \\
+        --wheels-lifted
+
 Refuses to start unless the wheels are confirmed off the ground
 (``--wheels-lifted``, or typing ``lifted`` at the prompt on a terminal). The
 vehicle's limits are scaled by ``--limits-scale`` (default 0.25, at most 1).
@@ -98,6 +107,11 @@ def add_subparser(sub: Any) -> None:
     p.add_argument("--dut", choices=["in-process", "process"], default="in-process",
                    help="the controller in the bench's process (default) or qolo-controller "
                    "as its own process on this bus, observed on the bus (docs/observing.md)")
+    p.add_argument("--stimulus", choices=["inject", "dac"], default="inject",
+                   help="with --dut process: inject (default: the bench starts the program "
+                   "and sends the samples to its injection port) or dac (the program runs "
+                   "already on the vehicle computer with --adc ads1256; the bench writes the "
+                   "samples to its DAC through spidev, at the ADC's pins)")
     p.set_defaults(func=_do_bench)
 
 
@@ -107,7 +121,11 @@ def process_refusals(args: argparse.Namespace, entries: list[SuiteEntry]) -> Non
     Raises:
         ConfigError: naming the option or the scenario file and why.
     """
-    from hil.dut.process import external_unsupported, process_unsupported
+    from hil.dut.process import (
+        external_program_unsupported,
+        external_unsupported,
+        process_unsupported,
+    )
 
     live_why = ("the trace is written after the wall-clock run, from the frames observed "
                 "on the bus; nothing is streamed while it runs")
@@ -119,7 +137,10 @@ def process_refusals(args: argparse.Namespace, entries: list[SuiteEntry]) -> Non
         if given:
             raise ConfigError(flag, "", f"not with --dut process ({why})")
     for e in entries:
-        refused = process_unsupported(e.scenario) or external_unsupported(e.scenario)
+        refused = (process_unsupported(e.scenario, args.stimulus)
+                   or external_unsupported(e.scenario)
+                   or (external_program_unsupported(e.scenario) if args.stimulus == "dac"
+                       else None))
         if refused is not None:
             raise ConfigError(str(e.path), "", f"{refused}; not with hil bench --dut process")
 
@@ -132,6 +153,10 @@ def refuse_simulator_faults(entries: list[SuiteEntry]) -> None:
     """
     for e in entries:
         for i, f in enumerate(e.scenario.faults):
+            if isinstance(f, sf.PIN_FAULTS):
+                raise ConfigError(str(e.path), f"faults[{i}].kind", (
+                    f"{f.kind} is set in the emulated chain (hil run --dut process "
+                    "--stimulus dac); a real bench's pins are wired, not set"))
             if not isinstance(f, (*sf.SENSOR_FAULTS, sf.CanSendFailure)):
                 raise ConfigError(str(e.path), f"faults[{i}].kind",
                                   f"{f.kind} needs simulated drives; not possible on the bench")
@@ -233,6 +258,9 @@ def _do_bench(args: argparse.Namespace) -> int:
             raise ConfigError(str(e.path), "vehicle", f"scenario is for vehicle "
                               f"{e.scenario.resolved.vehicle.name!r}, not {vehicle.name!r}")
     refuse_simulator_faults(entries)
+    if args.stimulus == "dac" and args.dut != "process":
+        raise ConfigError("--stimulus", "", "dac: only with --dut process (the program at the "
+                          "ADC's pins is its own process, observed on the bus)")
     if args.dut == "process":
         process_refusals(args, entries)
     refuse_scale_mismatch(entries, scale)
@@ -247,8 +275,12 @@ def _do_bench(args: argparse.Namespace) -> int:
     opts = BenchOptions(vehicle=scaled_vehicle(vehicle, scale), can_cfg=can_cfg,
                         limits_scale=scale, params=params, trace=not args.no_trace,
                         can_log_suffix="." + args.can_log, realtime=realtime,
-                        live_url=live_url)
+                        live_url=live_url, stimulus=args.stimulus)
     probe_bus(can_cfg)  # a bad interface, option or channel: refused before any output
+    if args.stimulus == "dac":   # no DAC (no spidev, no device, no shim): refused here too
+        from hil.dut.pins.sink import DacSink
+
+        DacSink.open(vehicle, params.stimulus, str(args.vehicle)).close()
     out = args.out if args.out is not None else timestamp_dir(Path("runs") / "bench")
     claim_output_dir(out, force=args.force)
     print(f"hil bench: {len(entries)} scenario(s) on {can_cfg.interface}:{can_cfg.channel}, "
@@ -261,7 +293,8 @@ def _do_bench(args: argparse.Namespace) -> int:
         outcome = run_bench_process(entries, out, opts)
     else:
         outcome = run_bench(entries, out, opts)
-    meta = {"command": "bench", "dut": args.dut, "paths": [str(p) for p in args.paths],
+    meta = {"command": "bench", "dut": args.dut, **({"stimulus": "dac"} if args.stimulus == "dac" else {}),
+            "paths": [str(p) for p in args.paths],
             "out": str(out),
             "vehicle": vehicle.name, "limits_scale": scale, "interface": can_cfg.interface,
             "channel": str(can_cfg.channel), "bitrate": can_cfg.bitrate,

@@ -145,18 +145,23 @@ def run_bench_process_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOpti
     bench section, abort message or None: the program exited non-zero, e.g. a drive did
     not come up)."""
     scn, params = entry.scenario, opts.params
+    external = opts.stimulus == "dac"
     vpath = write_vehicle_file(opts.vehicle, out_dir / "dut_vehicle.yaml")
     setup = DutSetup(bus=opts.can_cfg, simulate_drives=False, vehicle=opts.vehicle,
                      vehicle_path=vpath, should_stop=lambda: stop.requested,
-                     linger_s=params.stop_confirm_timeout_s, params=params)
+                     linger_s=params.stop_confirm_timeout_s, params=params,
+                     stimulus=opts.stimulus, external_program=external)
     suffix = opts.can_log_suffix
     obs = observe_process(scn, out_dir, setup, can_log_suffix=suffix)
     t0 = obs.t0_real if obs.t0_real is not None else 0.0
     traffic = drive_traffic(obs.frames, obs.vehicle, t0)
     checks = process_checks(scn, obs)
-    checks += startup_checks(traffic)
-    stops, confirm, stopped = stop_checks(traffic, params)
-    checks += stops
+    confirm: dict[str, float | None] = dict.fromkeys(traffic)
+    stopped = True
+    if not external:   # a program the user started was up before, and goes on after
+        checks += startup_checks(traffic)
+        stops, confirm, stopped = stop_checks(traffic, params)
+        checks += stops
     record = obs.run.dut_record()
     t = obs.signals.columns["t_s"]
     run_s = float(t[-1]) if len(t) else 0.0
@@ -174,9 +179,16 @@ def run_bench_process_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOpti
     checks.append(bc.check_error_frames(sum(m.is_error_frame for m in obs.frames)))
     early = obs.run.stopped_early_t_s
     code = record["exit_code"]
-    completed = early is None and not record["died"] and code == 0
+    if external:
+        silent = _status_silent_at_end(obs, scn.duration_s)
+        failed = silent is not None
+        completed = early is None and not failed
+    else:
+        failed = code != 0 or record["died"]
+        completed = early is None and not failed and code == 0
     reason = (f"interrupted (bench stop at t = {early:.3f} s)" if early is not None
-              else f"the controller exited with code {code}" if code != 0 or record["died"]
+              else silent or "" if external and failed
+              else f"the controller exited with code {code}" if failed
               else "completed")
     checks.append(bc.make_check("bench.completed", completed,
                                 f"{reason}: ran {run_s:.3f} s of {scn.duration_s:g} s", run_s))
@@ -190,12 +202,31 @@ def run_bench_process_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOpti
     }
     if not stopped:
         bench["fallback_stop"] = _fallback_stop(obs)
+    if external:
+        bench["program"] = ("external (started by the user, --adc ads1256); the stimulus "
+                            "through the bench's DAC; start-up and stop not judged")
     result = finish_process_result(scn, obs, out_dir, checks, trace=opts.trace)
     abort = None
-    if early is None and (code != 0 or record["died"]):
-        abort = (f"the controller exited with code {code}: "
+    if early is None and failed:
+        abort = (f"the controller: {reason}" if external else
+                 f"the controller exited with code {code}: "
                  f"{_last_error(out_dir / 'controller.log')}")
     return result, bench, abort
+
+
+def _status_silent_at_end(obs: ObservedRun, duration_s: float) -> str | None:
+    """A program the bench did not start: why it is not seen running to the scenario's
+    end (no status frame within two status periods of it), or None."""
+    from firmware_bridge.can.status import STATUS_FRAME_ID
+
+    if obs.t0_real is None:
+        return "no status frame of the controller seen"
+    last = max(m.timestamp for m in obs.frames if m.arbitration_id == STATUS_FRAME_ID)
+    margin_s = 2 * obs.vehicle.status.period_ns / NS_PER_S
+    if last - obs.t0_real < duration_s - margin_s:
+        return (f"its last status frame came at t = {last - obs.t0_real:.3f} s, before the "
+                f"scenario's end ({duration_s:g} s)")
+    return None
 
 
 def _last_error(log_path: Path) -> str:

@@ -77,6 +77,8 @@ class BenchSection(TypedDict, total=False):
     drives: dict[str, Any]
     loop: dict[str, Any]
     fallback_stop: str
+    #: ``--stimulus dac``: the program is the user's (what the bench did not judge)
+    program: str
 
 
 @dataclass(frozen=True)
@@ -92,6 +94,10 @@ class BenchOptions:
     realtime: dict[str, str] = field(default_factory=dict)
     #: also stream the trace to the Rerun viewer at this gRPC URL (``--live``, hil.outputs.live)
     live_url: str | None = None
+    #: ``--stimulus``: ``inject`` (the bench starts the program on its injection port) or
+    #: ``dac`` (the program runs already, started by the user with ``--adc ads1256``; the
+    #: bench writes the DAC at its pins: hil.run.bench_process)
+    stimulus: str = "inject"
 
 
 

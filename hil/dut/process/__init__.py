@@ -43,6 +43,7 @@ from hil.dut.process.result import (
 )
 from hil.dut.process.setup import (
     DutSetup,
+    external_program_unsupported,
     external_unsupported,
     process_unsupported,
     write_vehicle_file,
@@ -50,6 +51,7 @@ from hil.dut.process.setup import (
 from hil.dut.process.table import NOT_OBSERVABLE
 from hil.dut.process.trace import write_observed_trace
 
-__all__ = ["NOT_OBSERVABLE", "DutSetup", "ObservedRun", "ProcessRun", "external_unsupported",
+__all__ = ["NOT_OBSERVABLE", "DutSetup", "ObservedRun", "ProcessRun",
+           "external_program_unsupported", "external_unsupported",
            "finish_process_result", "observe_process", "process_checks", "process_unsupported",
            "run_scenario_process", "socket_drops", "write_observed_trace", "write_vehicle_file"]

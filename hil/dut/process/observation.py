@@ -30,6 +30,7 @@ from hil.checks.bench import BenchParams
 from hil.dut.faults import sim_faults
 from hil.dut.pins.chain import DacChain
 from hil.dut.pins.faults import pin_steps
+from hil.dut.pins.sink import DacSink
 from hil.dut.process.setup import NS_PER_S, STOP_WITHIN_S
 from hil.dut.process.table import observed_signals
 from hil.record.signals import Signals
@@ -104,13 +105,15 @@ class ProcessRun:
                  rng: np.random.Generator, inject_port: int, can_log_path: Path | None, *,
                  simulate_drives: bool = True, should_stop: Callable[[], bool] | None = None,
                  linger_s: float = 0.1, params: BenchParams | None = None,
-                 chain: DacChain | None = None) -> None:
+                 chain: DacChain | None = None, sink: DacSink | None = None) -> None:
         self.vehicle, self.scn = vehicle, scn
         #: the bench config (its observation: how exactly the bench sees the program)
         self.params = params or BenchParams()
         self.stim = stim
         #: --stimulus dac: the samples go to the DAC (else to the injection port)
         self.chain = chain
+        #: hil bench --stimulus dac: the samples go to the bench's DAC through spidev
+        self.sink = sink
         self.t0_mono_ns: int | None = None
         #: --stimulus dac: every conversion the program read (DacChain.table), after close
         self.pins_table: dict[str, np.ndarray] | None = None
@@ -165,6 +168,9 @@ class ProcessRun:
         if self.chain is not None:
             self.chain.send(vals, t_mono_ns)
             return
+        if self.sink is not None:
+            self.sink.send(vals.tolist())
+            return
         self.tx.sendto(encode_datagram(self.seq, t_mono_ns, vals.tolist()), self.addr)
         self.seq = (self.seq + 1) & 0xFFFFFFFF
 
@@ -214,7 +220,10 @@ class ProcessRun:
 
         return msg.arbitration_id == STATUS_FRAME_ID
 
-    def execute(self, cmd: list[str], log_path: Path) -> None:
+    def execute(self, cmd: list[str] | None, log_path: Path) -> None:
+        """Start the program (``cmd``; None: it runs already, started by the user: its
+        first frame is awaited as a start's would be, it is not stopped at the end) and run
+        the bench's loop until the scenario's end; then its controlled stop."""
         period_ns = NS_PER_S // self.vehicle.motion.rate_hz
         start_within_ns = round(self.params.observation.program_start_timeout_s * NS_PER_S)
         mono0 = time.monotonic_ns()
@@ -224,9 +233,10 @@ class ProcessRun:
         # collected and frozen first and the collector stays off while the run lasts
         # (garbage without cycles is freed as it goes; a run is bounded by duration_s)
         with log_path.open("wb") as log_file, gc_paused():
-            self.proc = subprocess.Popen(
-                cmd, stdout=subprocess.DEVNULL, stderr=log_file,
-                env=None if self.chain is None else self.chain.program_env())
+            if cmd is not None:
+                self.proc = subprocess.Popen(
+                    cmd, stdout=subprocess.DEVNULL, stderr=log_file,
+                    env=None if self.chain is None else self.chain.program_env())
             stim_t = self.stim.t_ns
             frozen = self.stim.frozen
             n = len(stim_t)
@@ -249,7 +259,7 @@ class ProcessRun:
                     elif now - last_neutral >= NS_PER_S // 200:
                         self._send_sample(0, now)
                         last_neutral = now
-                    if self.proc.poll() is not None:
+                    if self.proc is not None and self.proc.poll() is not None:
                         self.exit_code = self.proc.returncode
                         self.events.append((0.0, (f"controller exited with code "
                                                  f"{self.exit_code} before its first frame")))
@@ -274,7 +284,7 @@ class ProcessRun:
                         a += 1
                     self._watchdog_step(rel)
                     kill = self.scn.dut_kill_s
-                    if (kill is not None and self.killed_t_s is None
+                    if (kill is not None and self.killed_t_s is None and self.proc is not None
                             and rel >= kill * NS_PER_S):
                         self.proc.send_signal(signal.SIGKILL)
                         self.killed_t_s = rel / NS_PER_S
@@ -294,7 +304,8 @@ class ProcessRun:
                         self.events.append((self.stopped_early_t_s,
                                             "bench stop requested: SIGTERM to the controller"))
                         break
-                    if self.proc.poll() is not None and self.exit_code is None:
+                    if (self.proc is not None and self.proc.poll() is not None
+                            and self.exit_code is None):
                         self.exit_code = self.proc.returncode
                         self.died_t_s = rel / NS_PER_S
                         self.events.append((self.died_t_s, (f"controller died (exit code "
@@ -309,8 +320,10 @@ class ProcessRun:
 
     def _stop(self, mono0: int) -> None:
         """SIGTERM (the program's controlled stop); keep the drives and the observer
-        running until it exits."""
-        assert self.proc is not None
+        running until it exits; a program the bench did not start: only the linger."""
+        if self.proc is None:
+            self._linger(mono0)
+            return
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
         deadline = time.monotonic() + STOP_WITHIN_S
@@ -324,6 +337,9 @@ class ProcessRun:
         code = self.proc.wait()
         if self.exit_code is None:
             self.exit_code = code
+        self._linger(mono0)
+
+    def _linger(self, mono0: int) -> None:
         linger_end = time.monotonic() + self._linger_s
         while time.monotonic() < linger_end:
             if self.sims is not None:
@@ -344,6 +360,9 @@ class ProcessRun:
                     bus.shutdown()
         if self.can_log is not None:
             self.can_log.stop()
+        if self.sink is not None:
+            self.sink.close()
+            self.sink = None
         if self.chain is not None:
             if self.t0_mono_ns is not None and self.pins_table is None:
                 self.pins_table = self.chain.table(self.t0_mono_ns)

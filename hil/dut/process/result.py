@@ -34,6 +34,7 @@ from hil.dut.process.setup import (
     RT_PRIORITY,
     UDP_PORTS,
     DutSetup,
+    external_program_unsupported,
     external_unsupported,
     free_udp_port,
     fresh_group,
@@ -89,6 +90,8 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     why = process_unsupported(scn, setup.stimulus)
     if why is None and not setup.simulate_drives:
         why = external_unsupported(scn)
+    if why is None and setup.external_program:
+        why = external_program_unsupported(scn)
     if why is not None:
         raise ConfigError(str(scn.resolved.file), "", why)
     res = scn.resolved
@@ -108,8 +111,12 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     write_profile(profile, profile_path)
     stim = build_stimulus(scn, vehicle, profile, rng_stim)
     inject_port = free_udp_port()
-    chain = None
-    if setup.stimulus == "dac":
+    chain = sink = None
+    if setup.external_program:   # hil bench --stimulus dac: the bench's DAC, the user's program
+        from hil.dut.pins.sink import DacSink
+
+        sink = DacSink.open(vehicle, setup.params.stimulus, str(vehicle_path))
+    elif setup.stimulus == "dac":
         from hil.dut.pins.chain import DacChain
 
         chain = DacChain(vehicle, setup.params.stimulus, str(vehicle_path))
@@ -129,10 +136,10 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     wall0 = time.perf_counter()
     run = ProcessRun(vehicle, scn, cfg, stim, rng_sim, inject_port, can_log_path,
                simulate_drives=setup.simulate_drives, should_stop=setup.should_stop,
-               linger_s=setup.linger_s, params=setup.params, chain=chain)
+               linger_s=setup.linger_s, params=setup.params, chain=chain, sink=sink)
     try:
         with realtime_priority(RT_PRIORITY):
-            run.execute(cmd, out_dir / "controller.log")
+            run.execute(None if setup.external_program else cmd, out_dir / "controller.log")
     finally:
         run.close()
     wall_s = time.perf_counter() - wall0

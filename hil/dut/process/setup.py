@@ -83,6 +83,20 @@ def external_unsupported(scn: sc.Scenario) -> str | None:
     return None
 
 
+def external_program_unsupported(scn: sc.Scenario) -> str | None:
+    """Why a scenario cannot run against a program the bench did not start (``hil bench
+    --stimulus dac``), or None: a pin fault is set in the emulated chain, and a
+    dut_freeze signals the program's process."""
+    for i, f in enumerate(scn.faults):
+        if isinstance(f, sf.PIN_FAULTS):
+            return (f"faults[{i}]: {f.kind} is set in the emulated chain (hil run --dut "
+                    "process --stimulus dac); a real bench's pins are wired")
+        if isinstance(f, sf.DutFreeze):
+            return (f"faults[{i}]: {f.kind} signals the program's process, which the bench "
+                    "did not start")
+    return None
+
+
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -122,6 +136,10 @@ class DutSetup:
     linger_s: float = 0.1
     params: BenchParams = field(default_factory=BenchParams)
     stimulus: str = "inject"
+    #: the program started by the bench (False), or already running, started by the
+    #: user on the vehicle computer (True: ``hil bench --stimulus dac``; the bench writes
+    #: the DAC through spidev and observes the bus, it neither starts nor stops it)
+    external_program: bool = False
 
 
 def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:
@@ -149,5 +167,6 @@ def realtime_priority(priority: int) -> Any:
             os.sched_setscheduler(0, before[0], before[1])
 
 
-__all__ = ["DUT_RT_PRIORITY", "RT_PRIORITY", "STOP_WITHIN_S", "DutSetup", "external_unsupported",
-           "process_unsupported", "write_vehicle_file"]
+__all__ = ["DUT_RT_PRIORITY", "RT_PRIORITY", "STOP_WITHIN_S", "DutSetup",
+           "external_program_unsupported", "external_unsupported", "process_unsupported",
+           "write_vehicle_file"]
