@@ -31,6 +31,7 @@ from typing import Any
 import can
 
 from firmware_bridge.adc import AdcSample, AdcSource
+from firmware_bridge.can.adc_debug import ADC_DEBUG_FRAME_ID
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.status import STATUS_FRAME_ID
 from firmware_bridge.clock import SimClock
@@ -52,6 +53,10 @@ from hil.record.results import CheckResult
 NS_PER_S = 1_000_000_000
 #: the program's own acts on the controller, repeated where recorded (by fault kind)
 EXTERNAL_FAULTS = (FaultKind.STOP_REQUESTED, FaultKind.ESTOP_REQUESTED)
+
+#: the controller's own frames that are not the drives' commands: the status and the ADC
+#: debug frame (on when the recorded vehicle file turned it on), not compared
+_NOT_COMPARED = frozenset({STATUS_FRAME_ID, ADC_DEBUG_FRAME_ID})
 
 
 class LogAdc(AdcSource):
@@ -223,7 +228,7 @@ class _Replay:
         sent: list[tuple[int, bytes]] = []
         got = self.feeder.recv(0.0)
         while got is not None:
-            if got.arbitration_id != STATUS_FRAME_ID:
+            if got.arbitration_id not in _NOT_COMPARED:
                 sent.append((got.arbitration_id, bytes(got.data)))
             got = self.feeder.recv(0.0)
         recorded_tx, self._tx = self._tx, []
@@ -277,7 +282,7 @@ class _Replay:
                 self._rx.append((r.t_ns, _message(r.fields, r.t_ns)))
             elif topic == "/can/tx":
                 _t, fid, _, _, _, data = r.fields
-                if fid != STATUS_FRAME_ID:
+                if fid not in _NOT_COMPARED:
                     self._tx.append((fid, data))
             elif topic == "/qolo/adc":
                 t_sample, values = r.fields

@@ -54,6 +54,9 @@ class ShimConfig(Strict):
     sclk_hz: PosInt
     cs_line: Annotated[int, Field(ge=0)]
     reset_line: Annotated[int, Field(ge=0)] | None = None
+    #: the ADS1256's SPI address (``adc_driver.ads1256``): spidev answers there
+    spi_bus: Annotated[int, Field(ge=0, le=255)] = 0
+    spi_device: Annotated[int, Field(ge=0, le=255)] = 0
     dac: DacShim | None = None
 
 
@@ -176,11 +179,17 @@ def dac_device(bus: int, dev: int) -> DacDevice | None:
     (the ADC is there). Made at the first call.
 
     Raises:
-        OSError: as :func:`shim_config`, or the shared file cannot be read.
+        OSError: as :func:`shim_config`, or the shared file cannot be read, or neither
+            chip is at that address.
     """
     with _OPEN_LOCK:
         cfg = shim_config()
         if cfg.dac is None or (cfg.dac.spi_bus, cfg.dac.spi_device) != (bus, dev):
+            if (cfg.spi_bus, cfg.spi_device) != (bus, dev):
+                raise OSError(f"no emulated chip at spidev{bus}.{dev} (the ADS1256 is at "
+                              f"spidev{cfg.spi_bus}.{cfg.spi_device}" + (
+                                  "" if cfg.dac is None else f", the DAC at spidev"
+                                  f"{cfg.dac.spi_bus}.{cfg.dac.spi_device}") + ")")
             return None
         if _HOLDER.dac is None:
             _HOLDER.dac = DacDevice(cfg)

@@ -52,7 +52,8 @@ class EmulatedPins:
         self.config_path.write_text(ShimConfig(
             shared_path=str(self.shared.path), analog=params.analog, vref_mv=ads.vref_mv,
             clkin_hz=ads.clkin_hz, sclk_hz=ads.spi_max_speed_hz, cs_line=ads.cs_line,
-            reset_line=ads.reset_line, dac=shim_dac).model_dump_json(), encoding="utf-8")
+            reset_line=ads.reset_line, spi_bus=ads.spi_bus, spi_device=ads.spi_device,
+            dac=shim_dac).model_dump_json(), encoding="utf-8")
 
     def env(self) -> dict[str, str]:
         """This process's environment with the shim selected (module docstring)."""
