@@ -20,9 +20,11 @@ VCmd 16|12 signed 0.001 m/s                    OmegaCmd 28|12 signed 0.001 rad/s
 Cop 40|10 signed 0.002                         Pressure 50|14 unsigned 0.5
 ======================  ====================  =================
 
-Only one frame: at 500 kbit/s the drives' cyclic traffic is already about a
-third of the bus, and the budget (``status.bus_load_max``, 35 %) leaves room for
-one 8-byte frame every 20 ms plus event frames at most every 40 ms, counted at
+Only one frame (besides the ADC debug frame a vehicle file may turn on for a bench,
+:mod:`firmware_bridge.can.adc_debug`, counted in the same budget): at 500 kbit/s the
+drives' cyclic traffic is already about a third of the bus, and the budget
+(``status.bus_load_max``, 35 %) leaves room for one 8-byte frame every 20 ms plus
+event frames at most every 40 ms, counted at
 that worst-case rate (:func:`check_status_config`, run at vehicle load by the
 drive protocol's ``check_vehicle``): 34.97 % for the shipped vehicle.
 
@@ -197,11 +199,9 @@ class StatusPublisher:
         between, send it when state, fault cause or gate differ from the last frame
         sent and the last event frame is ``event_gap_ticks`` old or more; then the ADC
         debug publisher's tick, when there is one."""
-        if self.adc_debug is not None:
-            self._tick(controller, t_ns)
-            self.adc_debug.tick(controller, t_ns)
-            return
         self._tick(controller, t_ns)
+        if self.adc_debug is not None:
+            self.adc_debug.tick(controller, t_ns)
 
     def _tick(self, controller: Any, t_ns: int) -> None:
         n = self._n
