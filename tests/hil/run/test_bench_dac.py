@@ -6,6 +6,7 @@ scenario passes; bad combinations are refused in one line, exit 2."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import random
@@ -30,6 +31,9 @@ ROOT = Path(__file__).resolve().parents[3]
 VEHICLE = ROOT / "scenarios" / "process" / "vehicles" / "qolo_process.yaml"
 SCENARIO = ROOT / "scenarios" / "process" / "forward.yaml"
 TIMING = {"cycle.jitter", "latency.sample_to_command"}   # machine-dependent: reported
+#: the drive simulators' and the program's real-time priorities, where permitted (as a
+#: user starts the program on the vehicle, and as hil run --dut process does)
+RT_PRIORITY, DUT_RT_PRIORITY = 20, 30
 
 
 @pytest.fixture
@@ -67,13 +71,15 @@ def test_bench_drives_an_external_program_through_the_dac(
                             str(VEHICLE), "--duration", "60", "--status-period", "100"],
                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                            text=True))
+        with contextlib.suppress(OSError, AttributeError):   # where permitted
+            os.sched_setscheduler(procs[0].pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
         log = tmp_path / "program.log"
         with log.open("w") as log_file:
             procs.append(start([
                 sys.executable, "-m", "firmware_bridge", "--vehicle", str(VEHICLE),
                 "--profile", str(nominal_profile_path(VEHICLE)), "--adc", "ads1256",
                 "--interface", "udp_multicast", "--channel", group, "--can-option",
-                f"port={port}", "--no-record"], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                f"port={port}", "--rt-priority", str(DUT_RT_PRIORITY), "--no-record"], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
                 stderr=log_file, text=True))
         out = tmp_path / "out"
         r = run([sys.executable, "-m", "hil.cli.main", "bench", str(SCENARIO), "--dut",

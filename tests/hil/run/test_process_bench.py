@@ -144,7 +144,7 @@ def test_bench_process_refuses_what_it_cannot_honour(tmp_path: Path) -> None:
     from hil.run.suite import load_suite
 
     entries = load_suite([ROOT / "scenarios" / "process" / "forward.yaml"], [])
-    base = {"live": None, "rt_priority": None, "cpu": None}
+    base = {"live": None, "rt_priority": None, "cpu": None, "stimulus": "inject"}
     process_refusals(argparse.Namespace(**base), entries)   # nothing to refuse
     for key, value, flag in (("rt_priority", 10, "--rt-priority"), ("cpu", 0, "--cpu"),
                              ("live", "rerun+http://127.0.0.1:1/proxy", "--live")):
