@@ -28,6 +28,7 @@ import numpy as np
 
 from firmware_bridge.adc import AdcSource
 from firmware_bridge.can import make_drive_protocol
+from firmware_bridge.can.adc_debug import AdcDebugPublisher, adc_debug_period_ticks
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.can.log import CanLog
 from firmware_bridge.can.status import (
@@ -193,10 +194,14 @@ class Rig:
         #: injected send failure hits them too; the same log, so a capture has them)
         #: and the link notes each as its own, so a bus that hands it back (udp_multicast)
         #: does not show it as another controller's
+        status_log = _tee(frame_log, self.drives.note_sent)
+        debug_ticks = adc_debug_period_ticks(vehicle)   # the ADC debug frame, when on
         self.status = StatusPublisher(self.link_bus,  # type: ignore[arg-type]
-                                      status_period_ticks(vehicle),
-                                      log=_tee(frame_log, self.drives.note_sent),
-                                      event_gap_ticks=status_event_gap_ticks(vehicle))
+                                      status_period_ticks(vehicle), log=status_log,
+                                      event_gap_ticks=status_event_gap_ticks(vehicle),
+                                      adc_debug=None if debug_ticks is None else
+                                      AdcDebugPublisher(self.link_bus,  # type: ignore[arg-type]
+                                                        debug_ticks, log=status_log))
         self.recorder = SignalRecorder(vehicle.channels, on_chunk=on_chunk, keep=keep_signals)
         if self.frame_stats is not None:  # with every chunk of rows, the frames go to disk
             self.recorder.add_sink(self.frame_stats.spill)

@@ -94,3 +94,45 @@ def test_the_controllers_adc_debug_frames_are_its_own_not_ignored() -> None:
     for f in build_adc_debug_frames([100.0] * 7, 0, 0):
         obs.on_frame(f)
     assert (obs.adc_debug_frames, obs.ignored) == (3, 0)
+
+
+def test_the_rigs_adc_debug_frames_carry_the_samples_the_controller_read() -> None:
+    """With ``status.adc_debug_period_ns`` on, the in-process rig sends the ADC debug frame
+    as the program does: each decoded sample is the controller's newest at that tick, to
+    half a 0.25 mV step."""
+    from firmware_bridge.can.adc_debug import ADC_DEBUG_FRAME_ID, MV_PER_COUNT
+    from hil.dut.adc_readback import AdcReadback
+
+    scn = load_scenario(Path("scenarios/backward/one_thumb.yaml"))
+    base = scn.resolved.vehicle
+    vehicle = base.model_copy(update={"status": base.status.model_copy(
+        update={"adc_debug_period_ns": 20_000_000})})
+    with tempfile.TemporaryDirectory() as tmp:
+        profile, adc, rng = prepare_inputs(scn, vehicle, Path(tmp), scn.seed)
+    rb = AdcReadback(len(vehicle.channels))
+    sent: list[tuple[float, ...]] = []
+    holder: list[Rig] = []
+
+    def tap(msg: object) -> None:
+        import can
+
+        assert isinstance(msg, can.Message)
+        if msg.arbitration_id == ADC_DEBUG_FRAME_ID:
+            rb.on_message_received(msg)
+            if len(rb.samples) > len(sent):
+                sample = holder[0].controller.sample
+                assert sample is not None
+                sent.append(sample.values)
+    sched = Scheduler(SimClock())
+    rig = Rig(vehicle, profile, adc, sched, sim_params=scn.drives, rng=rng, frame_stats=False,
+              frame_tap=tap)
+    holder.append(rig)
+    rig.add_tasks()
+    end = round(2.0 * 1e9)
+    try:
+        sched.run(end)
+    finally:
+        rig.shutdown(end)
+    assert len(rb.samples) >= 90 and rb.incomplete == 0   # 50 per s, each sample once
+    for got, want in zip(rb.samples, sent, strict=True):
+        assert np.allclose(got.values_mv, want, atol=MV_PER_COUNT / 2)
