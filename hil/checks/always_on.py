@@ -16,6 +16,7 @@ Checks (name: rule):
   ``|omega_cmd| <= omega_max + CMD_EPS``; ``speed.wheel_max``:
   ``|wheel_{left,right}_cmd| <= geometry.wheel_max_radps + CMD_EPS``.
 - ``accel.v`` / ``accel.omega``: per row, ``|Δcmd| <= a * max(Δt, T) + CMD_EPS``
+  (plus twice the context's ``cmd_error_*``: the commands' rounding on the bus)
   with ``a = a_emergency`` (``alpha_emergency``) when the state of this row or
   the previous one is FAULT/ESTOP or the fault is latched, else ``a_max``.
 - ``gate.v_ref``: ``v_ref >= -CMD_EPS`` on every row with ``backward_gate == 0``.

@@ -53,6 +53,14 @@ class CheckContext:
     #: stamped on receipt, samples delivered over a socket). Widens the time
     #: interval a change is judged over, never a limit.
     time_tolerance_s: float = 0.0
+    #: how far an observed command may be from the controller's own (m/s and rad/s):
+    #: 0 in process and for float commands on the bus; in process mode with drives
+    #: commanded in integer units (CiA 402 RPDO target velocity, rpm or increments/s)
+    #: half a unit at each wheel, as v and ω (process mode sets it from the drive
+    #: protocol's decoder). A change between two rows may be off by twice this: it widens
+    #: ``accel.*`` by that much, never a limit.
+    cmd_error_mps: float = 0.0
+    cmd_error_radps: float = 0.0
     #: what the stopping-distance bounds add to the vehicle file (``stop.distance``;
     #: the bench config's ``stopping:`` section)
     stopping: StoppingParams = field(default_factory=StoppingParams)
@@ -68,6 +76,7 @@ class CheckContext:
         jitter_bound_ns: float | None = None,
         time_tolerance_s: float = 0.0,
         stopping: StoppingParams | None = None,
+        cmd_error: tuple[float, float] = (0.0, 0.0),
     ) -> CheckContext:
         """A context with p_neutral and periods taken from the vehicle file."""
         fs = tuple(f if isinstance(f, InjectedFault) else InjectedFault(*f) for f in faults)
@@ -85,6 +94,8 @@ class CheckContext:
             jitter_bound_ns=jitter_bound_ns,
             time_tolerance_s=time_tolerance_s,
             stopping=StoppingParams() if stopping is None else stopping,
+            cmd_error_mps=cmd_error[0],
+            cmd_error_radps=cmd_error[1],
         )
 
 

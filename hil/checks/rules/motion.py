@@ -82,13 +82,14 @@ class AccelRule(Rule):
             return
         pair_emerg = emerg[1:] | emerg[:-1]
         dt = np.maximum(np.diff(t), self.ctx.motion_period_ns / NS_PER_S)
-        lim = self.ctx.vehicle.limits
-        for (name, _), x, a_n, a_e in zip(
+        lim, ctx = self.ctx.vehicle.limits, self.ctx
+        for (name, _), x, a_n, a_e, err in zip(
                 self._QTY, cols, (lim.a_max_mps2, lim.alpha_max_radps2),
-                (lim.a_emergency_mps2, lim.alpha_emergency_radps2), strict=True):
+                (lim.a_emergency_mps2, lim.alpha_emergency_radps2),
+                (ctx.cmd_error_mps, ctx.cmd_error_radps), strict=True):
             d = np.abs(np.diff(x))
             a = np.where(pair_emerg, a_e, a_n)
-            margin = a * dt + CMD_EPS - d
+            margin = a * dt + (CMD_EPS + 2.0 * err) - d
             self.bad[name] += int(np.count_nonzero(~(margin >= 0)))
             self.best[name].offer(margin, _accel_at(d, a, dt, t))
 

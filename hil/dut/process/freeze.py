@@ -4,7 +4,8 @@ While the program is stopped nothing of it runs: the drives (simulated in the be
 must go IDLE by their own command watchdog within ``drive.command_watchdog_s`` + two
 motion ticks + the delivery tolerance of the freeze (as ``dut.drive_watchdog`` after
 SIGKILL), and the wheels (the plant: the drives' encoder frames on the bus, as the
-observed table has no rows while the program sends nothing) must stand still
+observed table has no rows while the program sends nothing; the velocity feedback of
+the drive protocol, :mod:`hil.dut.drive_frames`) must stand still
 within the coasting bound of :func:`hil.checks.stopping.coasting_bounds` (the drives
 hold the last command for their watchdog, then coast). On resume the program has lost
 time: its status frames must show a fault latched within two motion ticks and one
@@ -26,11 +27,11 @@ from collections.abc import Sequence
 
 import can
 
-from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.config import VehicleConfig
 from firmware_bridge.faults import FaultKind
 from hil.checks.bench import BenchParams
 from hil.checks.stopping import coasting_bounds
+from hil.dut.drive_frames import drive_frames
 from hil.record.results import CheckResult
 from hil.record.signals import Event
 
@@ -44,23 +45,24 @@ RESUME_CAUSES = STOPPED_DRIVE_CAUSES | {FaultKind.CONTROLLER_STALLED}
 
 def standstill_after(frames: Sequence[can.Message], t0_real: float, t0_s: float,
                      vehicle: VehicleConfig) -> tuple[float, float, float] | None:
-    """From the drives' encoder frames on the bus (ODrive Get_Encoder_Estimates; their
-    receive times less ``t0_real``, s of run time): (forward speed m/s at ``t0_s``, time
-    s and distance m from ``t0_s`` to the first frame at standstill), or None when the
-    wheels never stand still."""
-    geo, d = vehicle.geometry, vehicle.drive
-    k = {oc.arbitration_id(d.node_ids.left, oc.CMD_GET_ENCODER_ESTIMATES):
-         (0, 2 * math.pi / (geo.gear_ratio * d.wheel_signs.left)),
-         oc.arbitration_id(d.node_ids.right, oc.CMD_GET_ENCODER_ESTIMATES):
-         (1, 2 * math.pi / (geo.gear_ratio * d.wheel_signs.right))}
+    """From the drives' velocity feedback frames on the bus (ODrive Get_Encoder_Estimates,
+    CiA 402 TPDO1; their receive times less ``t0_real``, s of run time): (forward speed
+    m/s at ``t0_s``, time s and distance m from ``t0_s`` to the first frame at
+    standstill), or None when the wheels never stand still."""
+    geo = vehicle.geometry
+    dec = drive_frames(vehicle)
+    ids = dec.measured_ids
     wheel = [0.0, 0.0]
     v0: float | None = None
     dist, t_prev, v_prev = 0.0, t0_s, 0.0
     for m in frames:
-        hit = k.get(m.arbitration_id)
-        if hit is None or m.is_remote_frame or m.dlc != 8:
+        side = ids.get(m.arbitration_id)
+        if side is None or m.is_remote_frame:
             continue
-        wheel[hit[0]] = oc.unpack_ff(bytes(m.data))[1] * hit[1]
+        meas = dec.measured_radps(side, m.data)
+        if meas is None:
+            continue
+        wheel[side] = meas
         t = m.timestamp - t0_real
         v = abs(0.5 * geo.wheel_radius_m * (wheel[0] + wheel[1]))
         if t < t0_s:

@@ -27,6 +27,7 @@ from hil.checks.expectations import evaluate
 from hil.checks.latency import check_sample_to_command, intent_changes
 from hil.checks.metrics import metrics_from_columns
 from hil.checks.observed_cycle import observed_cycle_check
+from hil.dut.drive_frames import drive_frames
 from hil.dut.process.freeze import freeze_check
 from hil.dut.process.observation import ProcessRun
 from hil.dut.process.setup import (
@@ -160,7 +161,8 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
               for f in scn.faults]
     ctx = CheckContext.from_vehicle(judge, faults, time_tolerance_s=seen.delivery_tolerance_s,
-                                    stopping=obs.run.params.stopping)
+                                    stopping=obs.run.params.stopping,
+                                    cmd_error=drive_frames(obs.vehicle).command_error())
     # first: when the program never came up, this says why (nothing else can be judged)
     checks = [_started_check(obs.run), *run_checks(obs.signals, ctx)]
     # the period as the bus shows it (the program's loop statistics are not on the bus)

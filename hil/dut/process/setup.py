@@ -21,6 +21,7 @@ import yaml
 from firmware_bridge.config import CanConfig, VehicleConfig
 from hil.checks.bench import BenchParams
 from hil.dut.bus_observer import observer_unsupported
+from hil.dut.drive_frames import traffic_unsupported
 from hil.dut.process.table import NOT_OBSERVABLE
 from hil.scenario import faults as sf
 from hil.scenario import schema as sc
@@ -73,7 +74,12 @@ def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | Non
 def external_unsupported(scn: sc.Scenario) -> str | None:
     """Why a scenario cannot run with external drives (``hil bench --dut process``), or
     None: drive faults need simulated drives, and the SIGKILL scenario judges the drives'
-    own stop at the instant it happens (external drives show it only in a heartbeat)."""
+    own stop at the instant it happens (external drives show it only in a heartbeat); the
+    bench's per-drive start-up and stop checks read ODrive CAN Simple only
+    (:func:`hil.dut.drive_frames.traffic_unsupported`)."""
+    why = traffic_unsupported(scn.resolved.vehicle)
+    if why is not None:
+        return why
     for i, f in enumerate(scn.faults):
         if not isinstance(f, sf.SENSOR_FAULTS):
             return f"faults[{i}]: {f.kind} needs the drives simulated in the bench"

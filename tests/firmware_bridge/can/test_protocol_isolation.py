@@ -23,9 +23,10 @@ ALLOWED = {
     "hil/sim/cia402/drive.py": "the CiA 402 drive simulator: speaks the protocol as the drive",
     "hil/sim/cia402/power.py": "the CiA 402 simulator's power state machine",
     "hil/sim/cia402/stage.py": "the CiA 402 simulator's power stage (its power states)",
-    "hil/dut/bus_observer.py": "rebuilds the controller's ticks from the ODrive frames it sees on the bus",
-    "hil/dut/process/freeze.py": "the frozen controller's wheels, from the ODrive encoder frames "
-                                 "on the bus (process mode reads ODrive only)",
+    "hil/dut/drive_frames/odrive.py": "the bench's decoder of the ODrive frames it sees on the "
+                                      "bus (process mode's eyes)",
+    "hil/dut/drive_frames/cia402.py": "the bench's decoder of the CiA 402 frames it sees on the "
+                                      "bus (process mode's eyes)",
     "bench/process_bench.py": "latency to the first ODrive Set_Input_Vel of the process controller",
     "hil/capture/decode.py": "decodes a captured ODrive log with the vendor's DBC (a capture's peer)",
     "bench/codec_bench.py": "benchmarks the ODrive codec against cantools",

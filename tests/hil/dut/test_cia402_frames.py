@@ -1,0 +1,182 @@
+"""The bus observer reads CiA 402 drives: the controller's RPDO1 target velocities and
+the drives' TPDO1 velocity actual values, as the real CiA 402 protocol and the real
+CiA 402 drive simulator put them on the bus, back in wheel rad/s."""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from firmware_bridge.can import make_drive_protocol
+from firmware_bridge.can import status as sf
+from firmware_bridge.clock import SimClock
+from firmware_bridge.config import load_vehicle
+from firmware_bridge.scheduler import Scheduler
+from hil.checks.base import CheckContext
+from hil.checks.rules.motion import AccelRule
+from hil.dut.bus_observer import BusObserver, drive_traffic, observer_unsupported
+from hil.dut.drive_frames import drive_frames, traffic_unsupported
+from hil.dut.rig import Rig
+from hil.run.runner import drive_actions, prepare_inputs
+from hil.scenario.load import load_scenario
+
+REPO = Path(__file__).resolve().parents[3]
+CIA = load_vehicle("qolo_cia402")
+#: CiA 402 (restated, a second specification): RPDO1 is 200h + node, TPDO1 180h + node
+RPDO1, TPDO1 = 0x200, 0x180
+#: the shipped vehicle: rpm at the motor, gear 12.64, so one rpm is this much at the wheel
+RPM_AT_WHEEL_RADPS = 2 * math.pi / 60 / 12.64
+
+
+@pytest.fixture
+def virtual_pair() -> Iterator[tuple[can.BusABC, can.BusABC]]:
+    """Two ends of one python-can ``virtual`` channel: the controller's and the bench's."""
+    channel = f"cia402-observer-{uuid.uuid4().hex}"
+    tx = can.Bus(interface="virtual", channel=channel)
+    rx = can.Bus(interface="virtual", channel=channel)
+    try:
+        yield tx, rx
+    finally:
+        tx.shutdown()
+        rx.shutdown()
+
+
+def _received(rx: can.BusABC) -> list[can.Message]:
+    """What the bench's end got, stamped as one tick (the virtual bus stamps the wall
+    clock, which a loaded machine may spread over more than the observer's tick gap)."""
+    out = []
+    while (m := rx.recv(timeout=0.0)) is not None:
+        m.timestamp = 0.0
+        out.append(m)
+    return out
+
+
+def test_cia402_is_observed_and_odrive_still_is() -> None:
+    assert observer_unsupported(CIA) is None
+    assert observer_unsupported(load_vehicle("qolo")) is None
+    assert traffic_unsupported(load_vehicle("qolo")) is None
+    why = traffic_unsupported(CIA)   # hil bench --dut process judges ODrive start-ups only
+    assert why is not None and "cia402" in why and "odrive_can_simple" in why
+    assert "\n" not in why
+
+
+@pytest.mark.parametrize(("left", "right"), [(0.0, 0.0), (3.0, -2.5), (-7.25, 9.9),
+                                              (1e-3, -1e-3)])
+def test_rpdo1_of_the_real_protocol_decodes_to_the_wheel_setpoints(
+        virtual_pair: tuple[can.BusABC, can.BusABC], left: float, right: float) -> None:
+    tx, rx = virtual_pair
+    proto = make_drive_protocol(CIA, tx)
+    for frame in proto.make_command(left, right):
+        tx.send(frame)
+    got = _received(rx)
+    assert [m.arbitration_id for m in got] == [RPDO1 + CIA.drive.node_ids.left,
+                                                RPDO1 + CIA.drive.node_ids.right]
+    dec = drive_frames(CIA)
+    cmds = [dec.command_radps(dec.command_ids[m.arbitration_id], m.data) for m in got]
+    # integer rpm on the wire: within half an rpm of the setpoint
+    assert cmds[0] == pytest.approx(left, abs=RPM_AT_WHEEL_RADPS / 2 + 1e-12)
+    assert cmds[1] == pytest.approx(right, abs=RPM_AT_WHEEL_RADPS / 2 + 1e-12)
+    obs = BusObserver(CIA)
+    for m in got:
+        obs.on_frame(m)
+    (tick,) = obs.finish()
+    assert (tick.frames_left, tick.frames_right) == (1, 1)
+    assert (tick.left_radps, tick.right_radps) == (cmds[0], cmds[1])
+    v_err, w_err = dec.command_error()
+    assert abs(tick.v_cmd_mps - CIA.geometry.wheel_radius_m * (left + right) / 2) <= v_err + 1e-12
+    assert abs(tick.omega_cmd_radps - CIA.geometry.wheel_radius_m * (right - left)
+               / CIA.geometry.track_m) <= w_err + 1e-12
+
+
+def test_stop_frames_are_zero_commands_and_bad_lengths_are_ignored(
+        virtual_pair: tuple[can.BusABC, can.BusABC]) -> None:
+    tx, rx = virtual_pair
+    proto = make_drive_protocol(CIA, tx)
+    for frame in [*proto.make_stop(), *proto.make_estop()]:
+        tx.send(frame)
+    frames = _received(rx)
+    dec = drive_frames(CIA)
+    assert [dec.command_radps(dec.command_ids[m.arbitration_id], m.data) for m in frames] == [
+        0.0] * 4
+    node = CIA.drive.node_ids.left
+    short = can.Message(arbitration_id=RPDO1 + node, is_extended_id=False, data=b"\x0f\x00")
+    bad_fb = can.Message(arbitration_id=TPDO1 + node, is_extended_id=False, data=b"\x27")
+    obs = BusObserver(CIA)
+    for m in (short, bad_fb):
+        obs.on_frame(m)
+    assert obs.finish() == [] and obs.ignored == 2
+
+
+def test_the_command_error_is_half_an_rpm_and_widens_accel_only_by_twice_it() -> None:
+    v_err, w_err = drive_frames(CIA).command_error()
+    r, track = CIA.geometry.wheel_radius_m, CIA.geometry.track_m
+    assert v_err == pytest.approx(r * RPM_AT_WHEEL_RADPS / 2)
+    assert w_err == pytest.approx(r * RPM_AT_WHEEL_RADPS / track)
+    assert drive_frames(load_vehicle("qolo")).command_error() == (0.0, 0.0)
+    a, dt = CIA.limits.a_max_mps2, 0.002
+    t = np.array([0.0, dt])
+    for err, step, verdict in ((0.0, a * dt + 1e-4, "fail"), (v_err, a * dt + 1e-4, "pass"),
+                               (v_err, a * dt + 2 * v_err + 1e-4, "fail")):
+        ctx = CheckContext.from_vehicle(CIA, cmd_error=(err, w_err))
+        rule = AccelRule(ctx)
+        rule.feed({"t_s": t, "state": np.zeros(2), "fault_latched": np.zeros(2),
+                   "v_cmd_mps": np.array([0.0, step]), "omega_cmd_radps": np.zeros(2)})
+        assert rule.results([])[0].verdict == verdict, (err, step)
+
+
+def test_bench_traffic_of_cia402_is_refused_in_one_line() -> None:
+    from firmware_bridge.errors import ConfigError
+    with pytest.raises(ConfigError) as info:
+        drive_traffic([], CIA, 0.0)
+    assert "cia402" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_observed_ticks_and_feedback_equal_the_in_process_rig() -> None:
+    """The real CiA 402 controller and simulator in the rig: every tick the bench sees on
+    the bus carries the controller's wheel commands to half an rpm, and the TPDO1 velocity
+    actual the controller itself decoded."""
+    scn = load_scenario(REPO / "scenarios" / "cia402" / "postures" / "forward.yaml")
+    vehicle = scn.resolved.vehicle
+    with tempfile.TemporaryDirectory() as tmp:
+        profile, adc, rng = prepare_inputs(scn, vehicle, Path(tmp), scn.seed)
+    sched = Scheduler(SimClock())
+    obs = BusObserver(vehicle)
+    rig = Rig(vehicle, profile, adc, sched, sim_params=scn.drives, rng=rng, frame_stats=False,
+              frame_tap=obs.on_frame)
+    rig.controller.status = sf.StatusPublisher(
+        rig.bus, sf.status_period_ticks(vehicle), log=obs.on_frame,
+        event_gap_ticks=sf.status_event_gap_ticks(vehicle))
+    rig.add_actions(drive_actions(rig, scn))
+    rig.add_tasks()
+    end = round(scn.duration_s * 1e9)
+    try:
+        sched.run(end)
+    finally:
+        rig.shutdown(end)
+    c = rig.recorder.finish().columns
+    by_t = {round(o.t_s * 1e9): o for o in obs.finish() if o.t_s < scn.duration_s}
+    rows = [i for i, t in enumerate(c["t_s"]) if round(t * 1e9) in by_t
+            and c["cmd_frames_left"][i] == 1 and c["cmd_frames_right"][i] == 1]
+    assert len(rows) > len(c["t_s"]) // 2
+    ticks = [by_t[round(c["t_s"][i] * 1e9)] for i in rows]
+    half = RPM_AT_WHEEL_RADPS / 2 + 1e-9
+    for side, got in (("left", [o.left_radps for o in ticks]),
+                      ("right", [o.right_radps for o in ticks])):
+        want = c[f"wheel_{side}_cmd_radps"][rows]
+        assert np.max(np.abs(np.asarray(got) - want)) <= half, side
+        assert np.max(np.abs(want)) > 1.0   # the scenario drives
+    # a tick closes at the next one's first command, so it holds the TPDO1 the
+    # controller decoded by then: its own row's value, or the next row's
+    for side in ("left", "right"):
+        meas = np.array([getattr(o, f"{side}_meas_radps") for o in ticks[:-1]])
+        col = c[f"wheel_{side}_meas_radps"]
+        now, nxt = col[rows[:-1]], col[np.array(rows[:-1]) + 1]
+        assert np.all((meas == now) | (meas == nxt)), side
+        assert np.mean(meas == now) > 0.5 and np.max(np.abs(now)) > 1.0
