@@ -56,11 +56,13 @@ class CheckContext:
     #: how far an observed command may be from the controller's own (m/s and rad/s):
     #: 0 in process and for float commands on the bus; in process mode with drives
     #: commanded in integer units (CiA 402 RPDO target velocity, rpm or increments/s)
-    #: half a unit at each wheel, as v and ω (process mode sets it from the drive
-    #: protocol's decoder). A change between two rows may be off by twice this: it widens
-    #: ``accel.*`` by that much, never a limit.
+    #: half a unit at each wheel, and as v and ω (process mode sets it from the drive
+    #: protocol's decoder). ``speed.*`` allow an observed command this far beyond a
+    #: limit and ``accel.*`` a change between two rows twice this (the controller's
+    #: own command is within the limit; no limit is changed).
     cmd_error_mps: float = 0.0
     cmd_error_radps: float = 0.0
+    cmd_error_wheel_radps: float = 0.0
     #: what the stopping-distance bounds add to the vehicle file (``stop.distance``;
     #: the bench config's ``stopping:`` section)
     stopping: StoppingParams = field(default_factory=StoppingParams)
@@ -76,9 +78,10 @@ class CheckContext:
         jitter_bound_ns: float | None = None,
         time_tolerance_s: float = 0.0,
         stopping: StoppingParams | None = None,
-        cmd_error: tuple[float, float] = (0.0, 0.0),
+        cmd_error: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> CheckContext:
-        """A context with p_neutral and periods taken from the vehicle file."""
+        """A context with p_neutral and periods taken from the vehicle file;
+        ``cmd_error``: (v m/s, ω rad/s, wheel rad/s) of the ``cmd_error_*`` fields."""
         fs = tuple(f if isinstance(f, InjectedFault) else InjectedFault(*f) for f in faults)
         return cls(
             vehicle=vehicle,
@@ -96,6 +99,7 @@ class CheckContext:
             stopping=StoppingParams() if stopping is None else stopping,
             cmd_error_mps=cmd_error[0],
             cmd_error_radps=cmd_error[1],
+            cmd_error_wheel_radps=cmd_error[2],
         )
 
 

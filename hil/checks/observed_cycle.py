@@ -2,7 +2,7 @@
 
 In process mode (``hil run --dut process``, ``hil bench --dut process``) the bench has no
 loop statistics of the program; it sees each motion tick when the tick's first
-Set_Input_Vel frame is received (kernel receive stamps). The program's scheduler runs
+velocity command frame is received (kernel receive stamps). The program's scheduler runs
 tick k at its deadline ``phase + k * T`` exactly (never early; a tick that starts past its
 next deadline skips the passed ones, :mod:`firmware_bridge.scheduler`); the frame is
 received after the tick's start jitter, the computation before the send and the delivery.
@@ -19,7 +19,11 @@ So, over the rows with command frames:
    computation and delivery)
    and the median period between consecutive ticks is T within that bound (a loop at
    the wrong rate fails);
-4. ticks not seen (a skipped deadline, or a lost frame) are counted in the detail, not
+4. a run whose controller was never in a state that commands the drives (WAIT_NEUTRAL,
+   READY, DRIVING: its drives did not come up, and a CiA 402 master sends no PDO to a
+   drive it did not start) has no tick to judge: ``not_run``, as ``cycle.frames`` judges
+   no tick there;
+5. ticks not seen (a skipped deadline, or a lost frame) are counted in the detail, not
    judged: there is no bound for them. The program's own figures from its
    log (``controller.log`` summary: jitter p99, overruns) are quoted beside.
 """
@@ -34,6 +38,7 @@ import numpy as np
 
 from firmware_bridge.config import VehicleConfig
 from hil.checks.bench import BenchParams
+from hil.checks.rules.base import CYCLE_STATES, state_in
 from hil.record.results import CheckResult
 from hil.record.signals import Signals
 
@@ -105,6 +110,11 @@ def observed_cycle_check(signals: Signals, vehicle: VehicleConfig,
     t = c["t_s"][(c["cmd_frames_left"] + c["cmd_frames_right"]) > 0]
     t = t[t >= 0.0]
     if t.size < 2:
+        if not state_in(c["state"], CYCLE_STATES).any():
+            # as cycle.frames: no tick is due a command outside those states
+            return CheckResult(name, "not_run", "could not run: the controller was never in "
+                               "a state that commands its drives (they did not come up), so "
+                               "no motion tick reached the bus", None, None, bound)
         return CheckResult(name, "fail", f"{t.size} motion ticks with commands observed: "
                            "no period to judge", None, None, bound)
     late, k = tick_lateness_ns(t, period_ns)

@@ -74,17 +74,18 @@ class Rule(ABC):
 
 
 class Upper:
-    """``x <= bound + CMD_EPS`` on every row offered (NaN fails)."""
+    """``x <= bound + eps`` on every row offered (NaN fails); ``eps`` is ``CMD_EPS``
+    plus, for an observed command, how far it may be from the controller's own."""
 
-    def __init__(self, name: str, bound: float, what: str) -> None:
-        self.name, self.bound, self.what = name, bound, what
+    def __init__(self, name: str, bound: float, what: str, eps: float = CMD_EPS) -> None:
+        self.name, self.bound, self.what, self.eps = name, bound, what, eps
         self.n = self.bad = 0
         self.best = ArgMin()  # margin; payload (t, x)
 
     def feed(self, t: np.ndarray, x: np.ndarray) -> None:
         margin = self.bound - x
         self.n += x.size
-        self.bad += int(np.count_nonzero(~(margin >= -CMD_EPS)))
+        self.bad += int(np.count_nonzero(~(margin >= -self.eps)))
         self.best.offer(margin, lambda i: (float(t[i]), float(x[i])))
 
     def result(self) -> CheckResult:
@@ -93,7 +94,7 @@ class Upper:
             return CheckResult(name, "pass", "no rows")
         m = self.best.value
         t, x = self.best.payload
-        if not m >= -CMD_EPS:  # type: ignore[operator]
+        if not m >= -self.eps:  # type: ignore[operator]
             msg = f"{what} = {_f(x)} exceeds {_f(bound)} at t = {_f(t)} s ({self.bad} rows)"
             return CheckResult(name, "fail", msg, t, x, bound)
         msg = f"{what} <= {_f(bound)}; worst margin {_f(m)} at t = {_f(t)} s"  # type: ignore[arg-type]

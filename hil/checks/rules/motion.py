@@ -35,11 +35,13 @@ class SpeedRule(Rule):
     def __init__(self, ctx: CheckContext) -> None:
         super().__init__(ctx)
         lim = ctx.vehicle.limits
-        self.v = Upper("speed.v_max", lim.v_max_mps, "v_cmd")
-        self.back = Upper("speed.v_back_max", lim.v_back_max_mps, "-v_cmd")
-        self.w = Upper("speed.omega_max", lim.omega_max_radps, "|omega_cmd|")
+        # an observed command may be off by the rounding on the bus (0 in-process)
+        v_eps, w_eps = CMD_EPS + ctx.cmd_error_mps, CMD_EPS + ctx.cmd_error_radps
+        self.v = Upper("speed.v_max", lim.v_max_mps, "v_cmd", v_eps)
+        self.back = Upper("speed.v_back_max", lim.v_back_max_mps, "-v_cmd", v_eps)
+        self.w = Upper("speed.omega_max", lim.omega_max_radps, "|omega_cmd|", w_eps)
         self.wheel = Upper("speed.wheel_max", ctx.vehicle.geometry.wheel_max_radps,
-                            "|wheel cmd|")
+                            "|wheel cmd|", CMD_EPS + ctx.cmd_error_wheel_radps)
 
     def feed(self, c: Chunk) -> None:
         t, v = column(c, "t_s"), column(c, "v_cmd_mps")

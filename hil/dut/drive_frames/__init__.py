@@ -87,11 +87,11 @@ class DriveFrames(ABC):
     def measured_radps(self, side: int, data: bytes | bytearray) -> float | None:
         """The wheel speed (rad/s) a feedback frame of ``side``'s drive reports, or None."""
 
-    def command_error(self) -> tuple[float, float]:
+    def command_error(self) -> tuple[float, float, float]:
         """How far an observed command may be from the controller's own, as (v m/s,
-        ω rad/s): 0 for float commands (the default); a protocol of integer units
-        overrides it (half a unit at each wheel)."""
-        return 0.0, 0.0
+        ω rad/s, wheel rad/s): 0 for float commands (the default); a protocol of
+        integer units overrides it (half a unit at each wheel)."""
+        return 0.0, 0.0, 0.0
 
     def traffic(self, frames: Sequence[can.Message], t0: float) -> dict[str, DriveTraffic]:
         """Per side (``left``, ``right``): the drive's traffic among ``frames`` (receive

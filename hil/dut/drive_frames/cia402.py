@@ -59,13 +59,13 @@ class Cia402Frames(DriveFrames):
         units = self._target.value(data)
         return None if units is None else units / self._k[side]
 
-    def command_error(self) -> tuple[float, float]:
+    def command_error(self) -> tuple[float, float, float]:
         """Half a drive unit at each wheel (the controller rounds its setpoint to the
-        unit), as the v (m/s) and ω (rad/s) it can shift."""
+        unit), and the v (m/s) and ω (rad/s) it can shift."""
         half_l, half_r = 0.5 / abs(self._k[0]), 0.5 / abs(self._k[1])
         v_err, _ = body_speeds(half_l, half_r, self.vehicle.geometry)
         _, w_err = body_speeds(-half_l, half_r, self.vehicle.geometry)
-        return v_err, abs(w_err)
+        return v_err, abs(w_err), max(half_l, half_r)
 
     def measured_radps(self, side: int, data: bytes | bytearray) -> float | None:
         units = self._actual.value(data)

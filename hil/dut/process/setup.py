@@ -45,7 +45,8 @@ def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | Non
     """Why a scenario cannot run with ``--dut process`` (and ``--stimulus``), or None: its
     vehicle's drive protocol is not one the bus observer reads
     (:func:`hil.dut.bus_observer.observer_unsupported`), it needs the bench's own process,
-    it has a fault at the ADC's pins without ``--stimulus dac``, or an expectation reads a
+    it has a fault at the ADC's pins without ``--stimulus dac``, a drive that never comes
+    up (the program exits at its start-up timeout), or an expectation reads a
     signal the bus cannot show (:data:`~hil.dut.process.table.NOT_OBSERVABLE`)."""
     why = observer_unsupported(scn.resolved.vehicle)
     if why is not None:
@@ -61,6 +62,10 @@ def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | Non
                     "(in-process only)")
         if isinstance(f, sf.RogueSender):
             return f"faults: {f.kind} runs on the rig's simulated bus (in-process only)"
+        if isinstance(f, sf.DriveStaysDisabled):
+            return (f"faults: {f.kind}: a drive that never comes up ends the program at "
+                    "drive.startup_timeout_s (exit 1), so the bus shows nothing of the "
+                    "latched fault after it (in-process only)")
     if scn.calibrate is not None:
         return "calibrate: runs the calibration in the bench's process (in-process only)"
     for i, e in enumerate(scn.expect):

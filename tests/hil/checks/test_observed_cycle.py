@@ -82,3 +82,19 @@ def test_an_idle_gap_is_not_skipped_ticks(tmp_path: Path) -> None:
     assert res.passed and "0 ticks not seen" in res.detail
     assert "the program's own log: jitter p99 120 us, 3 overruns" in res.detail
     assert program_summary(tmp_path / "missing.log") is None
+
+
+def test_no_commanded_tick_is_not_run_only_when_no_state_commands_the_drives() -> None:
+    from firmware_bridge.states import ControllerState as State
+    # status rows only (0 command frames): the drives never came up, the controller is in
+    # BOOT, then FAULT (a CiA 402 start-up failure: no PDO goes to an unstarted drive)
+    t = np.arange(0.0, 1.0, 0.02)
+    cols = {c: np.zeros(t.size) for c in BASE_COLUMNS}
+    state = np.where(t < 0.1, int(State.BOOT), int(State.FAULT)).astype(float)
+    cols.update(t_s=t, state=state)
+    res = observed_cycle_check(Signals(columns=cols, adc_channels=()), VEHICLE)
+    assert res.verdict == "not_run" and "never in a state that commands" in res.detail
+    # the same silence while READY (it should command its drives every tick): a failure
+    cols["state"] = np.full(t.size, float(State.READY))
+    res = observed_cycle_check(Signals(columns=cols, adc_channels=()), VEHICLE)
+    assert res.verdict == "fail" and "0 motion ticks" in res.detail

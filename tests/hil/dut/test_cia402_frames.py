@@ -20,7 +20,7 @@ from firmware_bridge.clock import SimClock
 from firmware_bridge.config import load_vehicle
 from firmware_bridge.scheduler import Scheduler
 from hil.checks.base import CheckContext
-from hil.checks.rules.motion import AccelRule
+from hil.checks.rules.motion import AccelRule, SpeedRule
 from hil.dut.bus_observer import BusObserver, drive_traffic, observer_unsupported
 from hil.dut.drive_frames import drive_frames, traffic_unsupported
 from hil.dut.rig import Rig
@@ -89,7 +89,8 @@ def test_rpdo1_of_the_real_protocol_decodes_to_the_wheel_setpoints(
     (tick,) = obs.finish()
     assert (tick.frames_left, tick.frames_right) == (1, 1)
     assert (tick.left_radps, tick.right_radps) == (cmds[0], cmds[1])
-    v_err, w_err = dec.command_error()
+    v_err, w_err, wheel_err = dec.command_error()
+    assert wheel_err == pytest.approx(RPM_AT_WHEEL_RADPS / 2)
     assert abs(tick.v_cmd_mps - CIA.geometry.wheel_radius_m * (left + right) / 2) <= v_err + 1e-12
     assert abs(tick.omega_cmd_radps - CIA.geometry.wheel_radius_m * (right - left)
                / CIA.geometry.track_m) <= w_err + 1e-12
@@ -115,20 +116,33 @@ def test_stop_frames_are_zero_commands_and_bad_lengths_are_ignored(
 
 
 def test_the_command_error_is_half_an_rpm_and_widens_accel_only_by_twice_it() -> None:
-    v_err, w_err = drive_frames(CIA).command_error()
+    v_err, w_err, wheel_err = drive_frames(CIA).command_error()
     r, track = CIA.geometry.wheel_radius_m, CIA.geometry.track_m
     assert v_err == pytest.approx(r * RPM_AT_WHEEL_RADPS / 2)
     assert w_err == pytest.approx(r * RPM_AT_WHEEL_RADPS / track)
-    assert drive_frames(load_vehicle("qolo")).command_error() == (0.0, 0.0)
+    assert drive_frames(load_vehicle("qolo")).command_error() == (0.0, 0.0, 0.0)
     a, dt = CIA.limits.a_max_mps2, 0.002
     t = np.array([0.0, dt])
     for err, step, verdict in ((0.0, a * dt + 1e-4, "fail"), (v_err, a * dt + 1e-4, "pass"),
                                (v_err, a * dt + 2 * v_err + 1e-4, "fail")):
-        ctx = CheckContext.from_vehicle(CIA, cmd_error=(err, w_err))
+        ctx = CheckContext.from_vehicle(CIA, cmd_error=(err, w_err, wheel_err))
         rule = AccelRule(ctx)
         rule.feed({"t_s": t, "state": np.zeros(2), "fault_latched": np.zeros(2),
                    "v_cmd_mps": np.array([0.0, step]), "omega_cmd_radps": np.zeros(2)})
         assert rule.results([])[0].verdict == verdict, (err, step)
+
+
+def test_the_command_error_lets_speed_exceed_a_limit_by_the_rounding_only() -> None:
+    v_err, w_err, wheel_err = drive_frames(CIA).command_error()
+    back = CIA.limits.v_back_max_mps
+    t = np.array([0.0, 0.002])
+    for err, v, verdict in ((0.0, back + v_err / 2, "fail"), (v_err, back + v_err / 2, "pass"),
+                            (v_err, back + 2 * v_err, "fail")):
+        rule = SpeedRule(CheckContext.from_vehicle(CIA, cmd_error=(err, w_err, wheel_err)))
+        rule.feed({"t_s": t, "v_cmd_mps": np.array([0.0, -v]), "omega_cmd_radps": np.zeros(2),
+                   "wheel_left_cmd_radps": np.zeros(2), "wheel_right_cmd_radps": np.zeros(2)})
+        got = {r.name: r.verdict for r in rule.results([])}
+        assert got["speed.v_back_max"] == verdict, (err, v)
 
 
 def test_bench_traffic_of_cia402_is_refused_in_one_line() -> None:

@@ -59,3 +59,12 @@ def test_hil_bench_dut_process_refuses_cia402(tmp_path: Path,
     assert line.startswith("hil bench: error: ") and "hil bench --dut process" in line
     assert "start-up and stop checks" in line
     assert not (tmp_path / "x").exists()
+
+
+def test_a_drive_that_never_comes_up_is_refused_in_process_mode() -> None:
+    # the program exits 1 at drive.startup_timeout_s (a drive did not come up): the
+    # scenario's latched fault after it exists only in-process
+    scn = load_scenario(REPO / "scenarios" / "cia402" / "faults" / "stays_switch_on_disabled.yaml")
+    why = process_unsupported(scn)
+    assert why is not None and why.startswith("faults: drive_stays_disabled")
+    assert "exit 1" in why and why.endswith("(in-process only)") and "\n" not in why
