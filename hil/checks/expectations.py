@@ -94,8 +94,9 @@ class _Eval(ABC):
 class _Bounds(_Eval):
     e: BoundsExpect
 
-    def __init__(self, e: BoundsExpect) -> None:
+    def __init__(self, e: BoundsExpect, slack: float = 0.0) -> None:
         super().__init__(e)
+        self.slack = slack
         self.lo = -np.inf if e.min is None else e.min
         self.hi = np.inf if e.max is None else e.max
         self.worst = ArgMin()  # payload: (t, x)
@@ -107,6 +108,8 @@ class _Bounds(_Eval):
         tw, xw = t[m], x[m]
         self.n += tw.size
         margin = np.minimum(xw - self.lo, self.hi - xw)  # NaN stays NaN: a violation
+        if self.slack:
+            margin = margin + self.slack
         bad = np.flatnonzero(~(margin >= 0))
         if bad.size:
             self.bad += bad.size
@@ -167,8 +170,9 @@ class _StateAt(_Eval):
 class _Reaches(_Eval):
     e: ReachesExpect
 
-    def __init__(self, e: ReachesExpect) -> None:
+    def __init__(self, e: ReachesExpect, slack: float = 0.0) -> None:
         super().__init__(e)
+        self.tolerance = e.tolerance + slack if slack else e.tolerance
         self.until = e.from_s + e.within_s
         self.hit: tuple[float, float] | None = None
         self.closest = ArgMin()  # |error| (NaN as inf); payload (t, x)
@@ -180,7 +184,7 @@ class _Reaches(_Eval):
         tw, xw = t[m], x[m]
         self.n += tw.size
         err = np.abs(xw - self.e.value)
-        hit = np.flatnonzero(err <= self.e.tolerance)
+        hit = np.flatnonzero(err <= self.tolerance)
         if hit.size:
             self.hit = (float(tw[hit[0]]), float(xw[hit[0]]))
             return
@@ -250,13 +254,13 @@ class _Op(_Eval):
                            ti, xi, e.value)
 
 
-def _evaluator(e: Expectation) -> _Eval:
+def _evaluator(e: Expectation, slack: float = 0.0) -> _Eval:
     if isinstance(e, BoundsExpect):
-        return _Bounds(e)
+        return _Bounds(e, slack)
     if isinstance(e, StateAtExpect):
         return _StateAt(e)
     if isinstance(e, ReachesExpect):
-        return _Reaches(e)
+        return _Reaches(e, slack)
     return _Op(e)
 
 
@@ -264,16 +268,21 @@ class ExpectStream:
     """A scenario's ``expect`` entries as one streaming pass over the table:
     :meth:`feed` each chunk in order (a recorder sink), then :meth:`results`.
     ``columns``: the names the table has (an entry on another signal fails,
-    naming it)."""
+    naming it). ``slack``: per signal, how far an observed value may be from the
+    controller's own (process mode's commands rounded on the bus): ``bounds`` and
+    ``reaches`` accept that much more; none by default."""
 
-    def __init__(self, expectations: Sequence[Expectation], columns: Iterable[str]) -> None:
+    def __init__(self, expectations: Sequence[Expectation], columns: Iterable[str],
+                 slack: Mapping[str, float] | None = None) -> None:
         have = set(columns)
+        slack = slack or {}
         #: (entry, its signal, its evaluator, or the missing column that stops it)
         self._items: list[tuple[Expectation, str, _Eval | str]] = []
         for e in expectations:
             col = expectation_signals(e)[0]
             missing = "t_s" if "t_s" not in have else col if col not in have else None
-            self._items.append((e, col, missing if missing else _evaluator(e)))
+            self._items.append((e, col, missing if missing
+                                else _evaluator(e, slack.get(col, 0.0))))
 
     def feed(self, chunk: Mapping[str, np.ndarray]) -> None:
         """The next rows of the table (``{column: array}``)."""
@@ -294,12 +303,14 @@ class ExpectStream:
         return out
 
 
-def evaluate(expectations: Sequence[Expectation], signals: Signals) -> list[CheckResult]:
+def evaluate(expectations: Sequence[Expectation], signals: Signals,
+             slack: Mapping[str, float] | None = None) -> list[CheckResult]:
     """Evaluate a scenario's ``expect`` entries on a table in memory (the streaming
-    pass fed with it as one chunk); one result per entry, in order.
+    pass fed with it as one chunk); one result per entry, in order; ``slack`` as in
+    :class:`ExpectStream`.
 
     A signal absent from the table gives a ``fail`` naming it (no exception).
     """
-    stream = ExpectStream(expectations, signals.columns)
+    stream = ExpectStream(expectations, signals.columns, slack)
     stream.feed(signals.columns)
     return stream.results()

@@ -151,13 +151,20 @@ class ProcessRun:
         self.sent_t_s: list[float] = []
         self.sent_idx: list[int] = []
         self.observer_drops: int | None = None
+        #: faults that act at the drives' start-up (t_s 0 only) and stay, armed before the
+        #: program starts: its first frames (the SDO configuration) may come before its
+        #: first status frame, the scenario's t = 0
+        self._armed: list[FaultStep] = []
         self._actions = self._drive_actions()
 
     def _drive_actions(self) -> list[FaultStep]:
         pins = [] if self.chain is None else pin_steps(self.scn, self.chain)
         if self.sims is None:
             return pins   # external drives: drive faults are refused at start
-        drive = self.sims.timeline(sim_faults(self.scn, self.vehicle))
+        faults = sim_faults(self.scn, self.vehicle)
+        armed = [f for f in faults if f.label in sf.STARTUP_FAULT_KINDS and f.until_s is None]
+        self._armed = self.sims.timeline(armed)
+        drive = self.sims.timeline([f for f in faults if f not in armed])
         return sorted(drive + pins, key=lambda s: s.t_s) if pins else drive
 
     def _send_sample(self, i: int, t_mono_ns: int) -> None:
@@ -223,6 +230,9 @@ class ProcessRun:
         # (sensor_stale on a quiet machine), so, as hil bench's loop does, everything is
         # collected and frozen first and the collector stays off while the run lasts
         # (garbage without cycles is freed as it goes; a run is bounded by duration_s)
+        for step in self._armed:
+            step.apply()
+            self.events.append((0.0, step.text))
         with log_path.open("wb") as log_file, gc_paused():
             self.proc = subprocess.Popen(
                 cmd, stdout=subprocess.DEVNULL, stderr=log_file,

@@ -160,16 +160,19 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     seen = obs.run.params.observation
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
               for f in scn.faults]
+    cmd_error = drive_frames(obs.vehicle).command_error()
     ctx = CheckContext.from_vehicle(judge, faults, time_tolerance_s=seen.delivery_tolerance_s,
-                                    stopping=obs.run.params.stopping,
-                                    cmd_error=drive_frames(obs.vehicle).command_error())
+                                    stopping=obs.run.params.stopping, cmd_error=cmd_error)
     # first: when the program never came up, this says why (nothing else can be judged)
     checks = [_started_check(obs.run), *run_checks(obs.signals, ctx)]
     # the period as the bus shows it (the program's loop statistics are not on the bus)
     checks.append(observed_cycle_check(obs.signals, obs.vehicle, obs.controller_log,
                                        obs.run.params))
     checks.append(sample_latency_check(obs, judge))
-    checks += evaluate(scn.expect, obs.signals)
+    v_err, w_err, wheel_err = cmd_error   # the commands' rounding on the bus
+    slack = {"v_cmd_mps": v_err, "omega_cmd_radps": w_err, "wheel_left_cmd_radps": wheel_err,
+             "wheel_right_cmd_radps": wheel_err}
+    checks += evaluate(scn.expect, obs.signals, slack)
     if scn.dut_kill_s is not None:
         checks.append(_drive_watchdog_check(obs.run, obs.vehicle))
     if obs.run.chain is not None:

@@ -194,3 +194,25 @@ def test_observed_ticks_and_feedback_equal_the_in_process_rig() -> None:
         now, nxt = col[rows[:-1]], col[np.array(rows[:-1]) + 1]
         assert np.all((meas == now) | (meas == nxt)), side
         assert np.mean(meas == now) > 0.5 and np.max(np.abs(now)) > 1.0
+
+
+def test_an_expectation_on_a_command_allows_the_rounding_only_where_given() -> None:
+    from hil.checks.expectations import evaluate
+    from hil.record.signals import BASE_COLUMNS, Signals
+    from hil.scenario.expect import BoundsExpect, ReachesExpect
+
+    v_err = drive_frames(CIA).command_error()[0]
+    back = -CIA.limits.v_back_max_mps
+    cap = BoundsExpect(name="capped", check="bounds", signal="v_cmd_mps", min=back,
+                       max=back + 0.01, from_s=0.0)
+    reach = ReachesExpect(name="reaches the cap", check="reaches", signal="v_cmd_mps",
+                          value=back - 2 * v_err, tolerance=0.0, within_s=1.0, from_s=0.0)
+    t = np.array([0.0, 0.002])
+    cols = {c: np.zeros(2) for c in BASE_COLUMNS}
+    cols.update(t_s=t, v_cmd_mps=np.full(2, back - v_err / 2))   # half the rounding beyond
+    sig = Signals(columns=cols, adc_channels=())
+    assert [r.verdict for r in evaluate([cap, reach], sig)] == ["fail", "fail"]
+    got = evaluate([cap, reach], sig, {"v_cmd_mps": v_err, "omega_cmd_radps": 1.0})
+    assert [r.verdict for r in got] == ["pass", "fail"]   # 1.5 v_err from the target
+    got = evaluate([cap, reach], sig, {"v_cmd_mps": 2 * v_err})
+    assert [r.verdict for r in got] == ["pass", "pass"]
