@@ -35,11 +35,13 @@ class SpeedRule(Rule):
     def __init__(self, ctx: CheckContext) -> None:
         super().__init__(ctx)
         lim = ctx.vehicle.limits
-        self.v = Upper("speed.v_max", lim.v_max_mps, "v_cmd")
-        self.back = Upper("speed.v_back_max", lim.v_back_max_mps, "-v_cmd")
-        self.w = Upper("speed.omega_max", lim.omega_max_radps, "|omega_cmd|")
+        # an observed command may be off by the rounding on the bus (0 in-process)
+        v_eps, w_eps = CMD_EPS + ctx.cmd_error_mps, CMD_EPS + ctx.cmd_error_radps
+        self.v = Upper("speed.v_max", lim.v_max_mps, "v_cmd", v_eps)
+        self.back = Upper("speed.v_back_max", lim.v_back_max_mps, "-v_cmd", v_eps)
+        self.w = Upper("speed.omega_max", lim.omega_max_radps, "|omega_cmd|", w_eps)
         self.wheel = Upper("speed.wheel_max", ctx.vehicle.geometry.wheel_max_radps,
-                            "|wheel cmd|")
+                            "|wheel cmd|", CMD_EPS + ctx.cmd_error_wheel_radps)
 
     def feed(self, c: Chunk) -> None:
         t, v = column(c, "t_s"), column(c, "v_cmd_mps")
@@ -82,13 +84,14 @@ class AccelRule(Rule):
             return
         pair_emerg = emerg[1:] | emerg[:-1]
         dt = np.maximum(np.diff(t), self.ctx.motion_period_ns / NS_PER_S)
-        lim = self.ctx.vehicle.limits
-        for (name, _), x, a_n, a_e in zip(
+        lim, ctx = self.ctx.vehicle.limits, self.ctx
+        for (name, _), x, a_n, a_e, err in zip(
                 self._QTY, cols, (lim.a_max_mps2, lim.alpha_max_radps2),
-                (lim.a_emergency_mps2, lim.alpha_emergency_radps2), strict=True):
+                (lim.a_emergency_mps2, lim.alpha_emergency_radps2),
+                (ctx.cmd_error_mps, ctx.cmd_error_radps), strict=True):
             d = np.abs(np.diff(x))
             a = np.where(pair_emerg, a_e, a_n)
-            margin = a * dt + CMD_EPS - d
+            margin = a * dt + (CMD_EPS + 2.0 * err) - d
             self.bad[name] += int(np.count_nonzero(~(margin >= 0)))
             self.best[name].offer(margin, _accel_at(d, a, dt, t))
 

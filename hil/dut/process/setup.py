@@ -21,6 +21,7 @@ import yaml
 from firmware_bridge.config import CanConfig, VehicleConfig
 from hil.checks.bench import BenchParams
 from hil.dut.bus_observer import observer_unsupported
+from hil.dut.drive_frames import traffic_unsupported
 from hil.dut.process.table import NOT_OBSERVABLE
 from hil.scenario import faults as sf
 from hil.scenario import schema as sc
@@ -44,7 +45,8 @@ def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | Non
     """Why a scenario cannot run with ``--dut process`` (and ``--stimulus``), or None: its
     vehicle's drive protocol is not one the bus observer reads
     (:func:`hil.dut.bus_observer.observer_unsupported`), it needs the bench's own process,
-    it has a fault at the ADC's pins without ``--stimulus dac``, or an expectation reads a
+    it has a fault at the ADC's pins without ``--stimulus dac``, a drive that never comes
+    up (the program exits at its start-up timeout), or an expectation reads a
     signal the bus cannot show (:data:`~hil.dut.process.table.NOT_OBSERVABLE`)."""
     why = observer_unsupported(scn.resolved.vehicle)
     if why is not None:
@@ -60,6 +62,10 @@ def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | Non
                     "(in-process only)")
         if isinstance(f, sf.RogueSender):
             return f"faults: {f.kind} runs on the rig's simulated bus (in-process only)"
+        if isinstance(f, sf.DriveStaysDisabled):
+            return (f"faults: {f.kind}: a drive that never comes up ends the program at "
+                    "drive.startup_timeout_s (exit 1), so the bus shows nothing of the "
+                    "latched fault after it (in-process only)")
     if scn.calibrate is not None:
         return "calibrate: runs the calibration in the bench's process (in-process only)"
     for i, e in enumerate(scn.expect):
@@ -73,7 +79,12 @@ def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | Non
 def external_unsupported(scn: sc.Scenario) -> str | None:
     """Why a scenario cannot run with external drives (``hil bench --dut process``), or
     None: drive faults need simulated drives, and the SIGKILL scenario judges the drives'
-    own stop at the instant it happens (external drives show it only in a heartbeat)."""
+    own stop at the instant it happens (external drives show it only in a heartbeat); the
+    bench's per-drive start-up and stop checks read ODrive CAN Simple only
+    (:func:`hil.dut.drive_frames.traffic_unsupported`)."""
+    why = traffic_unsupported(scn.resolved.vehicle)
+    if why is not None:
+        return why
     for i, f in enumerate(scn.faults):
         if not isinstance(f, sf.SENSOR_FAULTS):
             return f"faults[{i}]: {f.kind} needs the drives simulated in the bench"
