@@ -17,6 +17,9 @@ from tests.support.leak_check import (  # noqa: F401 (a fixture and a hook, foun
     pytest_runtest_protocol,
 )
 
+# ``procs``: the processes a test starts, ended (SIGKILL, with their groups) after it
+from tests.support.processes import procs  # noqa: F401 (a fixture, found by name)
+
 settings.register_profile(
     "ci", max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow]
 )

@@ -7,11 +7,13 @@ check returns None when the interface works, else the reason it does not.
 from __future__ import annotations
 
 import os
+import random
 import socket
 import threading
 import time
 
 import can
+import pytest
 
 from firmware_bridge.can.odrive import codec as oc
 
@@ -46,6 +48,16 @@ def vcan0_unusable() -> str | None:
 def unique_udp_group(tag: int) -> str:
     """An IPv6 multicast group of this process and moment (``tag`` tells the tests apart)."""
     return f"ff15::{tag:x}:{os.getpid() & 0xFFFF:x}:{time.monotonic_ns() & 0xFFFF:x}"
+
+
+def udp_bus_or_skip(tag: int) -> tuple[str, int]:
+    """A multicast group of its own (:func:`unique_udp_group`) and a random port for a
+    cross-process test; the test is skipped, with the reason, when they do not work."""
+    group, port = unique_udp_group(tag), random.randint(20_000, 60_000)
+    why = udp_multicast_unusable(group, port)
+    if why is not None:
+        pytest.skip(f"udp_multicast unusable here: {why}")
+    return group, port
 
 
 def udp_multicast_unusable(group: str, port: int | None = None) -> str | None:

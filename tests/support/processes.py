@@ -22,6 +22,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 #: how long (s) a group has to exit after the polite signal before it is killed
 GRACE_S = 20.0
 #: how long (s) to wait for a killed group to be gone
@@ -167,5 +169,16 @@ def rerun_binary() -> str:
     return str(exe)
 
 
-__all__ = ["GRACE_S", "end", "make_realtime", "realtime_here", "rerun_binary", "run", "start",
+
+@pytest.fixture
+def procs() -> Iterator[list[subprocess.Popen[str]]]:
+    """A fixture: the processes a test appends to this list are ended, each with what it
+    started (SIGKILL to it and its group), when the test ends, whatever happens."""
+    started: list[subprocess.Popen[str]] = []
+    yield started
+    for p in started:
+        end(p, signal.SIGKILL)
+
+
+__all__ = ["GRACE_S", "end", "make_realtime", "procs", "realtime_here", "rerun_binary", "run", "start",
            "started"]

@@ -14,37 +14,15 @@ from firmware_bridge.clock import SimClock
 from firmware_bridge.scheduler import Scheduler
 from hil.dut.bus_observer import BusObserver
 from hil.dut.rig import Rig
-from hil.run.runner import drive_actions, prepare_inputs
+from hil.run.runner import prepare_inputs
 from hil.scenario.load import load_scenario
+from tests.support.observed_rig import observed_run
 
 
 @pytest.mark.parametrize("path", ["scenarios/backward/one_thumb.yaml",
                                   "scenarios/faults/sensor_nan.yaml"])
 def test_observed_ticks_equal_the_recorded_ones(path: str) -> None:
-    scn = load_scenario(Path(path))
-    vehicle = scn.resolved.vehicle
-    with tempfile.TemporaryDirectory() as tmp:
-        profile, adc, rng = prepare_inputs(scn, vehicle, Path(tmp), scn.seed)
-    sched = Scheduler(SimClock())
-    obs = BusObserver(vehicle)
-    # every frame the controller's link sends or receives, stamped with run time, in
-    # bus order (the rig's frame tap), plus the status frames (their log callback)
-    rig = Rig(vehicle, profile, adc, sched, sim_params=scn.drives, rng=rng, frame_stats=False,
-              frame_tap=obs.on_frame)
-    rig.controller.status = sf.StatusPublisher(
-        rig.bus, sf.status_period_ticks(vehicle), log=obs.on_frame,
-        event_gap_ticks=sf.status_event_gap_ticks(vehicle))
-    rig.add_actions(drive_actions(rig, scn))
-    rig.add_tasks()
-    end = round(scn.duration_s * 1e9)
-    try:
-        sched.run(end)
-    finally:
-        rig.shutdown(end)
-    sig = rig.recorder.finish()
-    c = sig.columns
-    ticks = [o for o in obs.finish() if o.t_s < scn.duration_s]  # not the shutdown's stop
-    by_t = {round(o.t_s * 1e9): o for o in ticks}
+    vehicle, c, by_t, obs = observed_run(Path(path))
     sent = np.array([round(t * 1e9) in by_t for t in c["t_s"]])
     # every tick the recorder counted frames in was seen on the bus, at its time
     counted = (c["cmd_frames_left"] == 1) & (c["cmd_frames_right"] == 1)

@@ -5,7 +5,6 @@ CiA 402 drive simulator put them on the bus, back in wheel rad/s."""
 from __future__ import annotations
 
 import math
-import tempfile
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -15,17 +14,12 @@ import numpy as np
 import pytest
 
 from firmware_bridge.can import make_drive_protocol
-from firmware_bridge.can import status as sf
-from firmware_bridge.clock import SimClock
 from firmware_bridge.config import load_vehicle
-from firmware_bridge.scheduler import Scheduler
 from hil.checks.base import CheckContext
 from hil.checks.rules.motion import AccelRule, SpeedRule
 from hil.dut.bus_observer import BusObserver, drive_traffic, observer_unsupported
 from hil.dut.drive_frames import drive_frames, traffic_unsupported
-from hil.dut.rig import Rig
-from hil.run.runner import drive_actions, prepare_inputs
-from hil.scenario.load import load_scenario
+from tests.support.observed_rig import observed_run
 
 REPO = Path(__file__).resolve().parents[3]
 CIA = load_vehicle("qolo_cia402")
@@ -156,26 +150,7 @@ def test_observed_ticks_and_feedback_equal_the_in_process_rig() -> None:
     """The real CiA 402 controller and simulator in the rig: every tick the bench sees on
     the bus carries the controller's wheel commands to half an rpm, and the TPDO1 velocity
     actual the controller itself decoded."""
-    scn = load_scenario(REPO / "scenarios" / "cia402" / "postures" / "forward.yaml")
-    vehicle = scn.resolved.vehicle
-    with tempfile.TemporaryDirectory() as tmp:
-        profile, adc, rng = prepare_inputs(scn, vehicle, Path(tmp), scn.seed)
-    sched = Scheduler(SimClock())
-    obs = BusObserver(vehicle)
-    rig = Rig(vehicle, profile, adc, sched, sim_params=scn.drives, rng=rng, frame_stats=False,
-              frame_tap=obs.on_frame)
-    rig.controller.status = sf.StatusPublisher(
-        rig.bus, sf.status_period_ticks(vehicle), log=obs.on_frame,
-        event_gap_ticks=sf.status_event_gap_ticks(vehicle))
-    rig.add_actions(drive_actions(rig, scn))
-    rig.add_tasks()
-    end = round(scn.duration_s * 1e9)
-    try:
-        sched.run(end)
-    finally:
-        rig.shutdown(end)
-    c = rig.recorder.finish().columns
-    by_t = {round(o.t_s * 1e9): o for o in obs.finish() if o.t_s < scn.duration_s}
+    _, c, by_t, _ = observed_run(REPO / "scenarios" / "cia402" / "postures" / "forward.yaml")
     rows = [i for i, t in enumerate(c["t_s"]) if round(t * 1e9) in by_t
             and c["cmd_frames_left"][i] == 1 and c["cmd_frames_right"][i] == 1]
     assert len(rows) > len(c["t_s"]) // 2

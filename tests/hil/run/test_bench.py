@@ -121,14 +121,6 @@ def _sim(channel: str, node_ids: str | None = None, interface: str = "udp_multic
                            text=True))
 
 
-@pytest.fixture
-def procs() -> Iterator[list[subprocess.Popen[str]]]:
-    started: list[subprocess.Popen[str]] = []
-    yield started
-    for p in started:   # each with what it started (a bench's live process)
-        end(p, signal.SIGKILL)
-
-
 def _bench(args: list[str], procs: list[subprocess.Popen[str]]) -> subprocess.Popen[str]:
     p = start([sys.executable, "-m", "hil.cli.main", "bench", *args], cwd=ROOT,
               stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,

@@ -9,12 +9,9 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import random
-import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -24,8 +21,8 @@ from firmware_bridge.config import load_vehicle, nominal_profile_path
 from hil.checks.bench import BenchParams
 from hil.cli.main import main as hil_main
 from hil.sim.pins.emulated import EmulatedPins
-from tests.support.can_env import DRIVE_SIM_LAUNCH, udp_multicast_unusable
-from tests.support.processes import end, run, start
+from tests.support.can_env import DRIVE_SIM_LAUNCH, udp_bus_or_skip
+from tests.support.processes import run, start
 
 ROOT = Path(__file__).resolve().parents[3]
 VEHICLE = ROOT / "scenarios" / "process" / "vehicles" / "qolo_process.yaml"
@@ -38,20 +35,7 @@ RT_PRIORITY, DUT_RT_PRIORITY = 20, 30
 
 @pytest.fixture
 def bus() -> tuple[str, int]:
-    group = f"ff15::5149:{os.getpid() & 0xFFFF:x}:{random.getrandbits(16):x}"
-    port = random.randint(20_000, 60_000)
-    why = udp_multicast_unusable(group, port)
-    if why is not None:
-        pytest.skip(f"udp_multicast unusable here: {why}")
-    return group, port
-
-
-@pytest.fixture
-def procs() -> Iterator[list[subprocess.Popen[str]]]:
-    started: list[subprocess.Popen[str]] = []
-    yield started
-    for p in started:
-        end(p, signal.SIGKILL)
+    return udp_bus_or_skip(0x5149)
 
 
 @pytest.mark.wallclock

@@ -9,10 +9,8 @@ from __future__ import annotations
 import json
 import os
 import random
-import signal
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import can
@@ -20,8 +18,12 @@ import pytest
 
 from firmware_bridge.can.odrive import codec as oc
 from hil.dut.bus_observer import DriveTraffic
-from tests.support.can_env import DRIVE_SIM_LAUNCH, FrameListener, udp_multicast_unusable
-from tests.support.processes import end, run, start
+from tests.support.can_env import (
+    DRIVE_SIM_LAUNCH,
+    FrameListener,
+    udp_bus_or_skip,
+)
+from tests.support.processes import run, start
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
 #: never beside other tests (conftest.py, --wallclock)
@@ -36,20 +38,7 @@ TIMING = {"cycle.jitter", "latency.sample_to_command"}   # judged from the bus, 
 
 @pytest.fixture
 def bus() -> tuple[str, int]:
-    group = f"ff15::5148:{os.getpid() & 0xFFFF:x}:{random.getrandbits(16):x}"
-    port = random.randint(20_000, 60_000)
-    why = udp_multicast_unusable(group, port)
-    if why is not None:
-        pytest.skip(f"udp_multicast unusable here: {why}")
-    return group, port
-
-
-@pytest.fixture
-def procs() -> Iterator[list[subprocess.Popen[str]]]:
-    started: list[subprocess.Popen[str]] = []
-    yield started
-    for p in started:
-        end(p, signal.SIGKILL)
+    return udp_bus_or_skip(0x5148)
 
 
 def _drive_sim(group: str, port: int) -> subprocess.Popen[str]:
