@@ -167,6 +167,7 @@ class Controller:
         self._last_motion_ns: int | None = None
         self._drives_idle = False
         self._idle_calibration = False
+        self._startup_failed = False
 
     # State changes -----------------------------------------------------------
     def _go(self, t_ns: int, dst: ControllerState, reason: str,
@@ -225,6 +226,7 @@ class Controller:
         self.drives.reset_startup()
         self._drives_idle = False
         self._idle_calibration = False
+        self._startup_failed = False
         self._send_failures = 0
         self._go(t_ns, S.BOOT, "fault reset (neutral seen, reset requested)")
         return True
@@ -423,6 +425,7 @@ class Controller:
         elif status.failed:
             # The drive that did come up is in closed-loop control: send it zero
             # velocity and IDLE (_stop_step) instead of leaving it to its own watchdog.
+            self._startup_failed = True
             self.trip(status.cause or FaultCause(FaultKind.DRIVE_STARTUP_FAILED,
                                                  detail=status.message), t_ns)
         else:
@@ -483,6 +486,14 @@ class Controller:
     def fault_cause(self) -> FaultCause | None:
         """The typed cause of the latched fault (the first one), or None."""
         return self.latch.cause
+
+    @property
+    def startup_failed(self) -> bool:
+        """True once the drives' start-up failed (a drive that did not come up, or whose
+        configuration it refused: ``DRIVE_STARTUP_FAILED``, ``DRIVE_SDO_ABORT``,
+        ``DRIVE_MODE_MISMATCH``, ``DRIVE_IDENTITY_MISMATCH``); the latched fault is its
+        cause. False again after an accepted reset."""
+        return self._startup_failed
 
     @property
     def drives_idle(self) -> bool:

@@ -14,8 +14,10 @@ A supervisor task after each motion tick:
   with ``stop requested (SIGTERM)`` (kind STOP_REQUESTED): the command ramps to
   zero at the emergency decelerations, then zero velocity and IDLE go to both
   drives; then the loop ends, exit 0;
-* a drive start-up failure: once the controlled stop has sent zero + IDLE, the
-  loop ends, exit 1 (the log names the drive);
+* a drive start-up failure (a drive that did not come up, or one that refused its
+  configuration: an SDO abort, another mode of operation, another identity): once the
+  controlled stop has sent zero + IDLE, the loop ends, exit 1 (the log names the drive
+  and the cause);
 * logs one line per start-up step (heartbeat of each drive first seen), per
   start interlock refusal (rider not neutral while WAIT_NEUTRAL, once per episode)
   and, when the drives are up before any ADC sample came, one line while it waits
@@ -49,7 +51,6 @@ from firmware_bridge.can.protocol import DriveProtocol, DriveSide
 from firmware_bridge.can.status import (
     STATUS_FRAME_ID,
     StatusPublisher,
-    fault_kind_of,
     status_event_gap_ticks,
     status_period_ticks,
 )
@@ -213,8 +214,7 @@ class Program:
             log.info("%s: controlled stop, then zero velocity and IDLE", self.end_reason,
                      extra=_fields(event="stop_requested", signal=self.stop.name))
             c.trip(FaultCause(FaultKind.STOP_REQUESTED, detail=f"signal {self.stop.name}"), t_ns)
-        if c.fault_latched and not self._stopping and (
-                fault_kind_of(c.fault_cause) is FaultKind.DRIVE_STARTUP_FAILED):
+        if c.startup_failed and not self._stopping:   # any start-up failure: exit 1
             self._stopping = True
             self.exit_code = EXIT_FAILED
             self.end_reason = str(c.fault_cause)

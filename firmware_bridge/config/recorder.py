@@ -43,6 +43,13 @@ class RecorderConfig(Strict):
         fsync: ``fsync`` each written chunk (a power cut keeps what was written).
         compression: of each chunk.
         odometry_rate_hz: ``nav_msgs/Odometry`` from the drive feedback at this rate.
+        start_timeout_s: at the program's start, how long its loop waits for the writer
+            process to serve (its Python start-up); past it the loop starts anyway and
+            the queue holds the records until the writer serves, s.
+        close_timeout_s: at the program's end, how long it waits for the writer to take
+            what is left and close its file, summary included; past it the writer is
+            killed (its last chunk is lost), s. The program's own stop takes at most
+            this long more than the controlled stop.
     """
 
     enabled: bool = True
@@ -56,6 +63,8 @@ class RecorderConfig(Strict):
     fsync: bool = True
     compression: Literal["zstd", "lz4", "none"] = "zstd"
     odometry_rate_hz: Annotated[int, Field(ge=1, le=1000)] = 50
+    start_timeout_s: Timeout = 10.0
+    close_timeout_s: Timeout = 10.0
 
     @model_validator(mode="after")
     def _bounds(self) -> RecorderConfig:

@@ -54,8 +54,6 @@ log = logging.getLogger("qolo.recorder")
 DROPPED_NOTE = "recorder: records dropped from run time"
 #: the ring's index goes to the writer every this many motion ticks (and at close)
 HAND_OVER_TICKS = 16
-#: how long :meth:`FlightRecorder.start` waits for the writer to serve, s
-START_WAIT_S = 10.0
 
 _INTENT_REC, _SAMPLE_HEAD, _MOTION_REC = wire.INTENT_REC, wire.SAMPLE_HEAD, wire.MOTION_REC
 _FRAME8, _FRAME8_SIZE = wire.FRAME8_REC.pack_into, wire.FRAME8_REC.size
@@ -333,8 +331,8 @@ class FlightRecorder:
 
     # -- life ----------------------------------------------------------------------------
     def start(self) -> None:
-        """Start the writer and wait (up to :data:`START_WAIT_S`) until it serves (it
-        opens the first file; a failure is a warning)."""
+        """Start the writer and wait (up to ``recorder.start_timeout_s``) until it serves
+        (it opens the first file; a failure is a warning)."""
         r, w = os.pipe()
         os.set_blocking(w, False)
         try:
@@ -345,15 +343,22 @@ class FlightRecorder:
             return
         self._fd = w
         self._hand_over()
-        deadline = time.monotonic() + START_WAIT_S  # the loop starts once the writer runs
+        # the loop starts once the writer runs
+        deadline = time.monotonic() + self.cfg.start_timeout_s
         while not self._n.get(SERVING) and time.monotonic() < deadline:
             time.sleep(0.005)
+        if not self._n.get(SERVING) and self._host.alive():
+            log.warning("recorder: the writer does not serve yet after %g s "
+                        "(recorder.start_timeout_s): the loop starts, the queue holds "
+                        "the records until it does", self.cfg.start_timeout_s,
+                        extra={"fields": {"event": "recorder", "step": "start_wait",
+                                          "timeout_s": self.cfg.start_timeout_s}})
 
-    def close(self, timeout_s: float = 10.0) -> None:
+    def close(self) -> None:
         """Note the drops not yet noted, hand the writer the ring's index, close the pipe
         (the writer takes the rest and closes its file, summary included), wait up to
-        ``timeout_s`` for it."""
-        deadline = time.monotonic() + timeout_s
+        ``recorder.close_timeout_s`` for it."""
+        deadline = time.monotonic() + self.cfg.close_timeout_s
         t_drop = self._drop_from_ns
         if t_drop is not None and not self._gone:  # drops not yet noted: the note goes last
             while not self._put_drop_note(t_drop) and self._fd is not None \

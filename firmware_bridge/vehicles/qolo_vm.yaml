@@ -32,7 +32,7 @@ intent:
   sample_to_command_s: 1.0    # emulation (qolo: 0.0025): the guest stalls ~0.5 s on a busy host
 motion:
   rate_hz: 50                 # emulation (qolo: 500): ~140 frames/s on the bus in all
-  wall_spin_ns: 0             # emulation (qolo: 200 us): no busy-wait; 2 vCPUs for 3 processes
+  wall_spin_ns: 0             # emulation (qolo: 200 us): no busy-wait; the guest runs 3 real-time processes
   stall_s: 1.0                # emulation (qolo: 0.05): the guest stalls ~0.5 s on a busy host
 limits:
   v_max_mps: 1.5
@@ -49,7 +49,7 @@ geometry:
   motor_rpm_max: 1200.0
 safety:
   neutral_hold_s: 1.0         # start interlock: neutral held this long before READY
-  stale_sample_s: 1.0         # emulation (qolo: 0.02): the guest stalls ~0.5 s on a busy host
+  stale_sample_s: 2.5         # emulation (qolo: 0.02): the guest stalls ~0.5 s on a busy host, and starved the bench's sender 1.04 s once (CI, 2026-12-24)
   first_sample_timeout_s: 1.0 # started before samples flow: wait this long from power-up for the first
   stuck_s: 2.0                # a channel reading exactly the same for this long is stuck
   stuck_tolerance: 0.0        # ADC units; |change| <= this counts as "no change"
@@ -85,3 +85,10 @@ can:
   channel: qolo
   bitrate: 500000
   options: {}
+recorder:
+  # the writer is a Python process of its own at SCHED_OTHER, below the program and the drive
+  # simulator (SCHED_FIFO): its start-up took 8.6 s in a quiet guest and more than 21 s on a
+  # loaded host, where it served only after the run's end, and the bench killed the program
+  # waiting 10 s for it to close its file (CI, 2026-12-24)
+  start_timeout_s: 120.0      # emulation (qolo: 10)
+  close_timeout_s: 60.0       # emulation (qolo: 10)

@@ -35,6 +35,7 @@ DB = load_status_dbc()
 #: generous sanity bounds for a loaded CI machine (not timing checks)
 READY_WITHIN_S = 30.0
 EXIT_WITHIN_S = 20.0
+DRAIN_AFTER_EXIT_S = 1.0
 
 
 def free_udp_port() -> int:
@@ -140,6 +141,13 @@ def test_ready_after_neutral_then_sigterm_stops_with_zero_and_idle(group: str) -
                 if msg is not None:
                     frames.append(msg)
             code = proc.wait(timeout=EXIT_WITHIN_S)
+            # the program (SCHED_FIFO) can send its last frames and exit before this
+            # process has read them: what its socket holds still counts (the simulated
+            # drives keep talking, so this reads for a while rather than until quiet)
+            t_end = time.monotonic() + DRAIN_AFTER_EXIT_S
+            while time.monotonic() < t_end:
+                if (msg := spy.recv(0.05)) is not None:
+                    frames.append(msg)
             err = proc.stderr.read().decode() if proc.stderr else ""
         finally:
             end(proc, signal.SIGKILL)
@@ -188,6 +196,32 @@ def test_a_drive_that_never_comes_up_exits_1_naming_it(group: str) -> None:
     assert cp.returncode == 1, err
     last = err.strip().splitlines()[-1]
     assert "drive start-up failed" in last and "left, node 0" in last
+
+
+def test_a_cia402_drive_refusing_its_configuration_exits_1_naming_it(group: str) -> None:
+    # an SDO abort at start-up is a drive that did not come up: exit 1 (systemd's
+    # Restart=on-failure, docs/deploy.md), not a program latched in FAULT forever
+    port = free_udp_port()
+    sim = start([sys.executable, "-m", "hil.cli.main", "drive-sim", "--interface",
+                 "udp_multicast", "--channel", group, "--vehicle", "qolo_cia402",
+                 "--can-option", f"port={CAN_PORT[0]}", "--duration", "60",
+                 "--fault", "sdo_abort@right"],
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sender = Sender(port)
+    sender.start()
+    cmd = controller_cmd(group, port)
+    cmd[cmd.index("--vehicle") + 1] = "qolo_cia402"
+    cmd[cmd.index("--profile") + 1] = "firmware_bridge/vehicles/qolo_cia402_nominal.yaml"
+    try:
+        cp = subprocess.run(cmd, capture_output=True, timeout=60, check=False)
+    finally:
+        sender.stop.set()
+        end(sim)
+    err = cp.stderr.decode()
+    assert cp.returncode == 1, err
+    last = err.strip().splitlines()[-1]
+    assert "drive start-up failed" in last and "sdo abort" in last.lower(), last
+    assert "6060h" in last and "right" in last, last
 
 
 @pytest.mark.parametrize(("args", "needle"), [

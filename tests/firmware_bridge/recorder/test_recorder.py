@@ -137,6 +137,55 @@ def test_a_recorder_that_cannot_write_is_a_warning_and_counts_its_losses(
     assert "controller goes on" in caplog.text
 
 
+def test_a_writer_slow_to_start_is_waited_for_start_timeout_s_then_catches_up(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """recorder.start_timeout_s bounds the program's wait for its writer (a writer's
+    Python start-up under emulation took 21 s); past it the loop goes on with a warning,
+    the queue holds the records, and the writer writes them all once it serves, within
+    recorder.close_timeout_s of the close."""
+    gate = threading.Event()
+
+    def opener(path: Path) -> IO[bytes]:
+        assert gate.wait(30.0), "the test never let the writer start"
+        return path.open("wb")
+    rec = recorder(tmp_path, opener=opener, start_timeout_s=0.1, close_timeout_s=30.0)
+    t0 = time.monotonic()
+    rec.start()
+    waited = time.monotonic() - t0
+    assert 0.1 <= waited < 10.0                       # the bound, not the writer
+    assert "does not serve yet after 0.1 s (recorder.start_timeout_s)" in caplog.text
+    feed(rec, 300)                                    # taken while the writer starts
+    gate.set()
+    rec.close()
+    assert rec.figures()["written"] == 300 and rec.figures()["dropped"] == 0
+    assert len(list(open_recording(recording_files(tmp_path)).records())) == 300
+
+
+def test_close_waits_at_most_close_timeout_s_for_a_stuck_writer(tmp_path: Path) -> None:
+    gate = threading.Event()
+
+    def opener(path: Path) -> IO[bytes]:
+        gate.wait(30.0)
+        return path.open("wb")
+    rec = recorder(tmp_path, opener=opener, start_timeout_s=0.05, close_timeout_s=0.2)
+    rec.start()
+    feed(rec, 10)
+    t0 = time.monotonic()
+    rec.close()
+    took = time.monotonic() - t0
+    gate.set()
+    assert 0.2 <= took < 10.0 and rec.figures()["written"] == 0
+
+
+@pytest.mark.parametrize("key", ["start_timeout_s", "close_timeout_s"])
+@pytest.mark.parametrize("bad", [0.0, -1.0, 601.0, float("nan"), "10"])
+def test_the_writer_timeouts_are_bounded(key: str, bad: object) -> None:
+    from firmware_bridge.config.recorder import RecorderConfig
+
+    with pytest.raises(ValueError, match=key):
+        RecorderConfig.model_validate({key: bad}, strict=True)   # as a vehicle file is read
+
+
 def test_a_full_queue_drops_and_counts_without_waiting(tmp_path: Path) -> None:
     rec = recorder(tmp_path, queue_records=1024)  # not started: nothing drains the ring
     feed(rec, 5000)  # 29 bytes a frame record; the ring: 1024 records of 64 bytes
