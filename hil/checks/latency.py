@@ -17,7 +17,9 @@ the controller was given says where the rider's intent turns on or off
 * **stop**: the intent turns off while DRIVING, the command not already falling at
   the full deceleration (a release ramped through the dead zone has): the first row
   at or after the sample whose command falls by a full deceleration step
-  (``a_max_mps2`` or ``alpha_max_radps2`` over one motion period), or to zero, reflects it.
+  (``a_max_mps2`` or ``alpha_max_radps2`` over one motion period; on a drive protocol
+  of integer units, CiA 402's rpm, less the rounding of the two observed commands), or
+  to zero, reflects it.
 
 Latency = that row's time - the sample's time; the check passes when every judged
 latency is at most the vehicle file's ``intent.sample_to_command_s``. A change after
@@ -83,19 +85,23 @@ def intent_changes(t_s: np.ndarray, values: np.ndarray, vehicle: VehicleConfig,
 
 def _reflected(kind: Kind, v: np.ndarray, w: np.ndarray, i0: int, dv: float,
                dw: float) -> np.ndarray:
-    """Rows from ``i0`` on whose command reflects a change of ``kind``."""
+    """Rows from ``i0`` on whose command reflects a change of ``kind``; ``dv``/``dw``: the
+    least fall (m/s, rad/s) between two rows that counts as a full deceleration step."""
     if kind == "start":
         return (v[i0:] != 0.0) | (w[i0:] != 0.0)
     pv, pw = np.abs(v[i0 - 1:-1]), np.abs(w[i0 - 1:-1])
     cv, cw = np.abs(v[i0:]), np.abs(w[i0:])
-    falls = ((pv - cv >= dv * (1 - DECEL_TOLERANCE)) | (pw - cw >= dw * (1 - DECEL_TOLERANCE))
+    falls = (((pv - cv >= dv) & (pv > cv)) | ((pw - cw >= dw) & (pw > cw))
              | ((cv == 0.0) & (cw == 0.0) & ((pv > 0.0) | (pw > 0.0))))
     return falls & (cv <= pv) & (cw <= pw)
 
 
-def measure(signals: Signals, changes: list[IntentChange],
-            vehicle: VehicleConfig) -> list[dict[str, Any]]:
-    """Each change with its latency (``latency_s``; None: not judged, ``why``)."""
+def measure(signals: Signals, changes: list[IntentChange], vehicle: VehicleConfig,
+            cmd_error: tuple[float, float] = (0.0, 0.0)) -> list[dict[str, Any]]:
+    """Each change with its latency (``latency_s``; None: not judged, ``why``).
+    ``cmd_error``: how far an observed command (v m/s, ω rad/s) may be from the
+    controller's own (a drive protocol of integer units, CiA 402's rpm: half a unit at
+    each wheel); a full deceleration step may then look that much shorter at each end."""
     c = signals.columns
     t = np.asarray(c["t_s"], dtype=np.float64)
     st = np.asarray(c["state"]).astype(np.int64)
@@ -103,7 +109,9 @@ def measure(signals: Signals, changes: list[IntentChange],
     w = np.asarray(c["omega_cmd_radps"], dtype=np.float64)
     latched = np.asarray(c["fault_latched"], dtype=np.float64)
     dt = 1.0 / vehicle.motion.rate_hz
-    dv, dw = vehicle.limits.a_max_mps2 * dt, vehicle.limits.alpha_max_radps2 * dt
+    v_err, w_err = cmd_error
+    dv = vehicle.limits.a_max_mps2 * dt * (1 - DECEL_TOLERANCE) - 2 * v_err
+    dw = vehicle.limits.alpha_max_radps2 * dt * (1 - DECEL_TOLERANCE) - 2 * w_err
     out: list[dict[str, Any]] = []
     for ch in changes:
         rec: dict[str, Any] = {"t_s": ch.t_s, "kind": ch.kind, "latency_s": None}
@@ -133,11 +141,13 @@ def measure(signals: Signals, changes: list[IntentChange],
 
 
 def check_sample_to_command(signals: Signals, changes: list[IntentChange],
-                            vehicle: VehicleConfig) -> tuple[CheckResult, dict[str, Any]]:
+                            vehicle: VehicleConfig, cmd_error: tuple[float, float] = (0.0, 0.0),
+                            ) -> tuple[CheckResult, dict[str, Any]]:
     """``latency.sample_to_command`` (module docstring) against ``vehicle``'s
-    ``intent.sample_to_command_s``, and its figures (each change, p50/p99/max, s)."""
+    ``intent.sample_to_command_s``, and its figures (each change, p50/p99/max, s);
+    ``cmd_error`` as :func:`measure`'s."""
     bound = vehicle.intent.sample_to_command_s
-    recs = measure(signals, changes, vehicle)
+    recs = measure(signals, changes, vehicle, cmd_error)
     lat = np.array([r["latency_s"] for r in recs if r["latency_s"] is not None])
     missing = [r for r in recs if r.get("failed")]
     figures: dict[str, Any] = {"bound_s": bound, "changes": recs, "judged": int(lat.size)}

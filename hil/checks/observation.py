@@ -29,6 +29,11 @@ class ObservationParams(BaseModel):
     """the program's first frame on the bus must come this long after it is started
     (s): its Python start-up, imports and drive start-up; else the run ends with
     "sent no frame" (a sanity bound on start-up, not a timing check)"""
+    program_stop_timeout_s: float = Field(default=10.0, gt=0, le=600.0, allow_inf_nan=False)
+    """after the end's SIGTERM, the program must exit within this long (s) beyond its
+    flight recorder's own bound on closing (the vehicle's ``recorder.close_timeout_s``,
+    when it records): its controlled stop and exit; else the bench kills it (SIGKILL)
+    and the run fails ``bench.completed`` (a sanity bound, not a timing check)"""
 
 
 __all__ = ["ObservationParams"]

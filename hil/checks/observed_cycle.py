@@ -26,11 +26,24 @@ So, over the rows with command frames:
 5. ticks not seen (a skipped deadline, or a lost frame) are counted in the detail, not
    judged: there is no bound for them. The program's own figures from its
    log (``controller.log`` summary: jitter p99, overruns) are quoted beside.
+
+``cycle.send_spread`` (:func:`send_spread_check`): the program sends a tick's two
+commands back to back, so the second must reach the bus within half a motion
+period plus the delivery tolerance of the first (the observer's tick gap,
+:func:`hil.dut.process.table.tick_gap_s`). One later than that was sent late: the
+program was stalled between the two sends, and for that long one wheel had its new
+command and the other its old one. The observer keeps such a command in its tick
+(:class:`~hil.dut.bus_observer.BusObserver`), so ``cycle.frames`` counts it as sent;
+this check fails on it, naming the tick and the spread. Every tick of WAIT_NEUTRAL,
+READY or DRIVING with a command is judged, but the ticks a ``dut_freeze`` cut (the
+bench stopped the program: :func:`hil.checks.rules.link.freeze_windows`), which are
+counted in the detail.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -140,4 +153,47 @@ def observed_cycle_check(signals: Signals, vehicle: VehicleConfig,
     return CheckResult(name, "pass" if ok else "fail", detail, None, p99, bound)
 
 
-__all__ = ["observed_cycle_check", "program_summary", "tick_lateness_ns"]
+def send_spread_check(signals: Signals, spread_s: np.ndarray, bound_s: float,
+                      cut: Sequence[tuple[float, float]] = ()) -> CheckResult:
+    """``cycle.send_spread`` (see the module docstring): each judged tick's command spread
+    (``spread_s``, s, one per row of ``signals``) within ``bound_s``; ticks inside the
+    ``cut`` intervals (``[from, to)`` s of run time) are counted, not judged."""
+    name = "cycle.send_spread"
+    c = signals.columns
+    t = c["t_s"]
+    if spread_s.shape != t.shape:
+        raise ValueError(f"{spread_s.size} command spreads for {t.size} rows")
+    in_states = state_in(c["state"], CYCLE_STATES)
+    if not in_states.any():
+        return CheckResult(name, "not_run", "could not run: the controller was never in a "
+                           "state that commands its drives, so no tick's commands reached "
+                           "the bus", None, None, bound_s)
+    judged = in_states & ((c["cmd_frames_left"] + c["cmd_frames_right"]) > 0)
+    in_cut = np.zeros(t.size, dtype=bool)
+    for lo, hi in cut:
+        in_cut |= (t >= lo) & (t < hi)
+    n_cut = int((judged & in_cut).sum())
+    judged &= ~in_cut
+    cut_txt = f" ({n_cut} ticks cut by the bench's SIGSTOP/SIGCONT not judged)" if n_cut else ""
+    if not judged.any():
+        return CheckResult(name, "fail", f"no tick with commands observed{cut_txt}", None,
+                           None, bound_s)
+    spread = np.where(judged, spread_s, 0.0)
+    worst = int(np.argmax(spread))
+    late = judged & (spread_s > bound_s)
+    if late.any():
+        first = int(np.flatnonzero(late)[0])
+        return CheckResult(
+            name, "fail", f"the tick at t = {t[first]:.5f} s sent its second command "
+            f"{spread_s[first] * 1e3:.2f} ms after its first (> {bound_s * 1e3:.2f} ms: half "
+            f"a motion period plus the delivery tolerance; the program stalled between its "
+            f"sends); {int(late.sum())} of {int(judged.sum())} ticks so late, the worst "
+            f"{spread[worst] * 1e3:.2f} ms at t = {t[worst]:.5f} s{cut_txt}",
+            float(t[first]), float(spread[worst]), bound_s)
+    return CheckResult(name, "pass", f"each of {int(judged.sum())} ticks sent its commands "
+                       f"within {bound_s * 1e3:.2f} ms (the worst {spread[worst] * 1e3:.3f} ms "
+                       f"at t = {t[worst]:.5f} s){cut_txt}", None, float(spread[worst]),
+                       bound_s)
+
+
+__all__ = ["observed_cycle_check", "program_summary", "send_spread_check", "tick_lateness_ns"]

@@ -62,6 +62,8 @@ class Observation:
     left_meas_radps: float
     right_meas_radps: float
     status_fresh: bool = False   # the status frame was sent in this very tick
+    #: s from the tick's first velocity command frame to its last (0 for one frame)
+    spread_s: float = 0.0
 
 
 class BusObserver:
@@ -82,7 +84,12 @@ class BusObserver:
     next one on time can reach the bus less than ``tick_gap_s`` apart; the
     controller sends one command per drive per tick, so a repeat is the next tick.
     (Then a duplicated command cannot be told from such a pair; a missing one still
-    shows as a tick with 0 frames to that drive.)
+    shows as a tick with 0 frames to that drive.) And a command to the drive the
+    open tick lacks joins that tick however late it comes: the program was stalled
+    between the tick's two sends (its process descheduled), and the tick's
+    :attr:`Observation.spread_s` says how long; a split there would show a command
+    sent late as one missing (``cycle.send_spread`` judges the spread); the status
+    frame then belongs to the tick when within ``tick_gap_s`` of its last command.
 
     ``status_rows`` (process mode): a status frame outside any tick (the controller
     sends no commands: drives IDLE after a stop, or before start-up) is a row of its
@@ -112,6 +119,7 @@ class BusObserver:
         self._count = [0, 0]
         self._meas = [0.0, 0.0]
         self._open_t: float | None = None
+        self._last_t = 0.0   # the open tick's last velocity command frame (s)
         self._fresh = False
 
     def on_frame(self, msg: can.Message) -> None:
@@ -122,7 +130,8 @@ class BusObserver:
             return
         if aid == STATUS_FRAME_ID and msg.dlc == 8:
             self.status_frames += 1
-            if self._open_t is not None and t - self._open_t > self._gap:
+            if self._open_t is not None and t - (self._last_t if self._split
+                                                 else self._open_t) > self._gap:
                 self._close()
             self.status = st = decode_status(msg.data)
             self._fresh = self._open_t is not None
@@ -141,11 +150,12 @@ class BusObserver:
             if cmd is None:
                 self.ignored += 1
                 return
-            if self._open_t is not None and (t - self._open_t > self._gap
-                                             or (self._split and self._count[side])):
+            if self._open_t is not None and (
+                    self._count[side] if self._split else t - self._open_t > self._gap):
                 self._close()
             if self._open_t is None:
                 self._open_t = t
+            self._last_t = t
             self._cmd[side] = cmd
             self._count[side] += 1
             return
@@ -169,7 +179,7 @@ class BusObserver:
         v, w = body_speeds(left, right, self._geometry)
         self.ticks.append(Observation(self._open_t, left, right, v, w, self._count[0],
                                       self._count[1], self.status, self._meas[0],
-                                      self._meas[1], self._fresh))
+                                      self._meas[1], self._fresh, self._last_t - self._open_t))
         self._count = [0, 0]
         self._open_t = None
         self._fresh = False
@@ -184,7 +194,7 @@ def drive_traffic(frames: list[can.Message], vehicle: VehicleConfig,
 
     Raises:
         ConfigError: no decoder reads the vehicle's drive protocol, or its traffic is
-            not one the bench's per-drive checks read (ODrive CAN Simple only).
+            not one the bench's per-drive checks read.
     """
     return drive_frames(vehicle).traffic(frames, t0)
 

@@ -17,7 +17,6 @@ intent (pinned by a test) at one scheduler dispatch less per tick.
 from __future__ import annotations
 
 import contextlib
-import math
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -49,7 +48,6 @@ from hil.sim.plant import Plant
 from hil.sim.registry import make_sim_pair as _make_sim_pair
 
 NS_PER_S = 1_000_000_000
-TWO_PI = 2.0 * math.pi
 
 
 def _tee(log: Callable[[can.Message], None] | None,
@@ -213,9 +211,7 @@ class Rig:
         #: called at the start of every motion tick with the fault timeline (a rogue
         #: sender's frames), each closed at :meth:`shutdown`
         self._tickers: list[Ticker] = []
-        g = vehicle.geometry
-        s = vehicle.drive.wheel_signs
-        self._sim_k = (TWO_PI / (g.gear_ratio * s.left), TWO_PI / (g.gear_ratio * s.right))
+        self._sim_k = self.sims.wheel_k if self.sims is not None else (0.0, 0.0)
         self._zeros = (0.0,) * len(vehicle.channels)
         self._closed = False
         #: the sample-driven intent step once :meth:`add_tasks` ran (None: fixed ticks)
@@ -284,8 +280,7 @@ class Rig:
     def wheel_speeds_true(self) -> tuple[float, float]:
         """The wheels' actual speeds (rad/s): the simulators' state, else the feedback."""
         if self.sims is not None:
-            kl, kr = self._sim_k
-            return self.sims.left.vel_turns_s * kl, self.sims.right.vel_turns_s * kr
+            return self.sims.wheel_speeds_radps()
         c = self.controller
         return c._fb_left.wheel_radps, c._fb_right.wheel_radps
 

@@ -9,12 +9,14 @@ drives are observed only on the bus (:mod:`hil.dut.process`, ``DutSetup(bus=...,
 simulate_drives=False)``). Besides the always-on checks and the expectations, the
 bench's own checks as far as the bus shows them:
 
-* ``bench.startup.<side>``: the controller asked the drive for closed-loop control and
-  the drive's heartbeat then reported it;
+* ``bench.startup.<side>``: the controller asked the drive to run (ODrive closed-loop
+  control; CiA 402 enable operation) and the drive then reported it (its heartbeat's
+  axis state; its statusword: Operation enabled);
 * ``bench.stop_sequence.<side>``: the last commands the drive got were zero velocity,
-  then IDLE (the program's controlled stop on SIGTERM);
-* ``bench.stop.<side>``: a heartbeat reporting IDLE came within
-  ``stop_confirm_timeout_s`` of that IDLE command;
+  then its stop (ODrive IDLE, then nothing; CiA 402 quick stop, then target 0 kept
+  alive): the program's controlled stop on SIGTERM;
+* ``bench.stop.<side>``: the drive reported itself stopped (ODrive IDLE; CiA 402 a
+  disabled power state) within ``stop_confirm_timeout_s`` of that stop command;
 * ``bench.heartbeat_rate`` / ``feedback_rate`` / ``alive`` per side, tracking and
   response latency per side, ``bench.error_frames`` (:mod:`hil.checks.bench`);
 * ``bench.completed``: the program ran the whole scenario and exited 0.
@@ -23,8 +25,9 @@ Not judged (no loop statistics of the program on the bus): ``bench.loop.*``; the
 program logs its own loop figures (``controller.log``).
 
 Safety: if the program's stop sequence is not seen for a drive (it crashed, or was
-killed), the bench sends zero velocity and IDLE to both drives itself and says so in
-the report (``bench.fallback_stop``); the check still fails.
+killed), the bench stops both drives itself (ODrive: zero velocity and IDLE; CiA 402:
+target 0 with disable voltage in each drive's RPDO1) and says so in the report
+(``bench.fallback_stop``); the check still fails.
 """
 
 from __future__ import annotations
@@ -34,12 +37,15 @@ import json
 import time
 from pathlib import Path
 
+import can
+
 from firmware_bridge.can import make_drive_protocol
 from firmware_bridge.can.bus import open_bus
 from firmware_bridge.errors import CanLinkError, QoloError
 from firmware_bridge.rt import StopRequest
 from hil.checks import bench as bc
 from hil.dut.bus_observer import DriveTraffic, drive_traffic
+from hil.dut.drive_frames import RUN, RUNNING, STOP, STOPPED, VEL, drive_frames
 from hil.dut.process import (
     DutSetup,
     ObservedRun,
@@ -61,77 +67,99 @@ def _who(side: str, tr: DriveTraffic) -> str:
 
 
 def startup_checks(traffic: dict[str, DriveTraffic]) -> list[CheckResult]:
-    """``bench.startup.<side>``: CLOSED_LOOP_CONTROL requested by the controller, then
-    reported by the drive's heartbeat (times in run s)."""
+    """``bench.startup.<side>``: the controller asked the drive to run (ODrive
+    closed-loop control, CiA 402 enable operation), then the drive reported it running
+    (its heartbeat's axis state, its statusword; times in run s)."""
     out = []
     for side, tr in traffic.items():
-        asked = next((t for t, what, x in tr.commands
-                      if what == "state" and int(x) == tr.closed_loop), None)
+        w = tr.words
+        asked = next((t for t, what, _ in tr.commands if what == RUN), None)
         seen = None if asked is None else next(
-            (t for t, st in tr.heartbeats if t >= asked and st == tr.closed_loop), None)
+            (t for t, st in tr.reports if t >= asked and st == RUNNING), None)
         if asked is None:
-            detail = f"{_who(side, tr)}: the controller never asked for closed-loop control"
+            detail = f"{_who(side, tr)}: the controller never asked for {w.run}"
         elif seen is None:
-            detail = (f"{_who(side, tr)}: closed-loop control asked at t = {asked:.3f} s, "
-                      "no heartbeat reported it")
+            detail = (f"{_who(side, tr)}: {w.run} asked at t = {asked:.3f} s, "
+                      f"no {w.report} reported it")
         else:
-            detail = (f"{_who(side, tr)}: closed-loop control asked at t = {asked:.3f} s, "
+            detail = (f"{_who(side, tr)}: {w.run} asked at t = {asked:.3f} s, "
                       f"reported at {seen:.3f} s")
         out.append(bc.make_check(f"bench.startup.{side}", seen is not None, detail, asked))
     return out
 
 
 def stop_sequence(tr: DriveTraffic) -> tuple[bool, float | None, str]:
-    """(the last commands to the drive are zero velocity then IDLE, the time of that
-    IDLE command in run s or None, the evidence)."""
-    cmds = tr.commands
+    """(the last commands to the drive are zero velocity then its stop command, and after
+    it nothing, or only zero velocity where the protocol keeps the drive's command
+    alive (CiA 402), the time of that stop command in run s or None, the evidence)."""
+    cmds, w = tr.commands, tr.words
     if not cmds:
         return False, None, "no command was sent to it"
-    t_last, what, x = cmds[-1]
-    vels = [(t, v) for t, w, v in cmds if w == "vel"]
-    if what != "state" or int(x) != tr.idle:
-        last = f"Set_Input_Vel {x:g} turns/s" if what == "vel" else f"Set_Axis_State {int(x)}"
-        return False, None, f"the last command was {last} at t = {t_last:.3f} s, not IDLE"
+    k = max((i for i, (_, what, _) in enumerate(cmds) if what != VEL), default=None)
+    if k is None or cmds[k][1] != STOP:
+        if k is None:
+            return False, None, f"no {w.stop} was sent to it (only {w.vel})"
+        t_k, _, code = cmds[k]
+        return False, None, (f"the last state command was code {int(code)} at t = "
+                             f"{t_k:.3f} s, not {w.stop}")
+    t_stop = cmds[k][0]
+    after = [(t, v) for t, _, v in cmds[k + 1:]]
+    moving = next(((t, v) for t, v in after if v != 0.0), None)
+    if after and (not w.keep_alive or moving is not None):
+        t, v = moving or after[0]
+        return False, t_stop, (f"{w.stop} at t = {t_stop:.3f} s, then {w.vel} {v:g} {w.unit} "
+                               f"at {t:.3f} s")
+    vels = [(t, v) for t, what, v in cmds[:k + 1] if what == VEL]
     if not vels or vels[-1][1] != 0.0:
-        got = "none" if not vels else f"{vels[-1][1]:g} turns/s at t = {vels[-1][0]:.3f} s"
-        return False, t_last, f"IDLE at t = {t_last:.3f} s, but the last velocity was {got}"
-    return True, t_last, (f"zero velocity at t = {vels[-1][0]:.3f} s, then IDLE at "
-                          f"{t_last:.3f} s (last commands)")
+        got = "none" if not vels else f"{vels[-1][1]:g} {w.unit} at t = {vels[-1][0]:.3f} s"
+        return False, t_stop, f"{w.stop} at t = {t_stop:.3f} s, but the last velocity was {got}"
+    kept = f", then zero kept alive ({len(after)} frames)" if after else ""
+    return True, t_stop, (f"zero velocity at t = {vels[-1][0]:.3f} s, then {w.stop} at "
+                          f"{t_stop:.3f} s (last commands{kept})")
 
 
 def stop_checks(traffic: dict[str, DriveTraffic], params: bc.BenchParams
                 ) -> tuple[list[CheckResult], dict[str, float | None], bool]:
-    """``bench.stop_sequence.<side>`` and ``bench.stop.<side>`` (the drive's heartbeat
-    reports IDLE within ``stop_confirm_timeout_s`` of the IDLE command); the seconds each
-    took (None: never); whether every drive got the sequence."""
+    """``bench.stop_sequence.<side>`` and ``bench.stop.<side>`` (the drive reports itself
+    stopped, its heartbeat IDLE or its statusword disabled, within
+    ``stop_confirm_timeout_s`` of the stop command); the seconds each took (None: never);
+    whether every drive got the sequence."""
     out: list[CheckResult] = []
     confirm: dict[str, float | None] = {}
     all_ok = True
     for side, tr in traffic.items():
-        ok, t_idle, detail = stop_sequence(tr)
+        ok, t_stop, detail = stop_sequence(tr)
         all_ok &= ok
         out.append(bc.make_check(f"bench.stop_sequence.{side}", ok, f"{_who(side, tr)}: "
-                                 f"{detail}", t_idle))
+                                 f"{detail}", t_stop))
         confirm[side] = None
-        if t_idle is not None:
-            seen = next((t for t, st in tr.heartbeats if t > t_idle and st == tr.idle), None)
-            if seen is not None and seen - t_idle <= params.stop_confirm_timeout_s:
-                confirm[side] = seen - t_idle
+        if t_stop is not None:
+            seen = next((t for t, st in tr.reports if t > t_stop and st == STOPPED), None)
+            if seen is not None and seen - t_stop <= params.stop_confirm_timeout_s:
+                confirm[side] = seen - t_stop
     out += bc.check_stop(confirm, {s: tr.node_id for s, tr in traffic.items()}, params)
     return out, confirm, all_ok
 
 
 def _fallback_stop(obs: ObservedRun) -> str:
-    """Zero velocity and IDLE to both drives from the bench (the program's own stop was
-    not seen); what was done."""
+    """Both drives stopped by the bench (the program's own stop was not seen): ODrive
+    zero velocity and IDLE (the controller's own stop frames); CiA 402 target 0 with
+    disable voltage in each drive's RPDO1 (the program started them, so they take it;
+    the bench's master never did, so the protocol's own stop would send nothing). What
+    was done."""
     try:
         bus = open_bus(obs.cfg)
     except (CanLinkError, QoloError, OSError) as err:
         return f"could not open the bus to stop the drives: {err}"
     try:
+        frames = drive_frames(obs.vehicle).stop_frames()
+        if frames is not None:
+            for m in frames:
+                bus.send(m)
+            return "target 0 with disable voltage sent to both drives (RPDO1) by the bench"
         make_drive_protocol(obs.vehicle, bus).stop(time.monotonic_ns())
         return "zero velocity and IDLE sent to both drives by the bench"
-    except CanLinkError as err:
+    except (CanLinkError, can.CanError) as err:
         return f"the bench's stop frames could not be sent: {err}"
     finally:
         with contextlib.suppress(Exception):
@@ -166,7 +194,7 @@ def run_bench_process_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOpti
     t = obs.signals.columns["t_s"]
     run_s = float(t[-1]) if len(t) else 0.0
     tap = bc.DriveFrameTap(node_ids={s: tr.node_id for s, tr in traffic.items()})
-    tap.heartbeats = {s: [x for x, _ in tr.heartbeats] for s, tr in traffic.items()}
+    tap.heartbeats = {s: list(tr.heartbeats) for s, tr in traffic.items()}
     tap.encoders = {s: list(tr.encoders) for s, tr in traffic.items()}
     link, drives = bc.check_link(tap, obs.vehicle, run_s, params)
     checks += link
@@ -188,6 +216,8 @@ def run_bench_process_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOpti
         completed = early is None and not failed and code == 0
     reason = (f"interrupted (bench stop at t = {early:.3f} s)" if early is not None
               else silent or "" if external and failed
+              else next(c.detail for c in checks if c.name == "dut.stopped")
+              if record["killed_after_stop"]
               else f"the controller exited with code {code}" if failed
               else "completed")
     checks.append(bc.make_check("bench.completed", completed,
@@ -207,10 +237,10 @@ def run_bench_process_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOpti
                             "through the bench's DAC; start-up and stop not judged")
     result = finish_process_result(scn, obs, out_dir, checks, trace=opts.trace)
     abort = None
+    stuck = bool(record["killed_after_stop"])
     if early is None and failed:
         abort = (f"the controller: {reason}" if external else
-                 f"the controller exited with code {code}: "
-                 f"{_last_error(out_dir / 'controller.log')}")
+                 f"{reason}: {_last_error(out_dir / 'controller.log', any_level=stuck)}")
     return result, bench, abort
 
 
@@ -229,14 +259,17 @@ def _status_silent_at_end(obs: ObservedRun, duration_s: float) -> str | None:
     return None
 
 
-def _last_error(log_path: Path) -> str:
-    """The message of the program's last ERROR log line (its JSON log), or a pointer."""
+def _last_error(log_path: Path, *, any_level: bool = False) -> str:
+    """The message of the program's last ERROR log line (its JSON log; ``any_level``: its
+    last line of any level, with its time), or a pointer to the log."""
     last = f"see {log_path}"
     with contextlib.suppress(OSError):
         for line in log_path.read_text(encoding="utf-8", errors="replace").splitlines():
             with contextlib.suppress(ValueError, TypeError, AttributeError):
                 rec = json.loads(line)
-                if rec.get("level") == "ERROR":
+                if any_level:
+                    last = f"its last log line ({rec.get('time')}): {rec.get('message')}"
+                elif rec.get("level") == "ERROR":
                     last = str(rec.get("message"))
     return last
 

@@ -23,6 +23,7 @@ simulated time are deterministic for a seed.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -49,6 +50,8 @@ from hil.sim.faults import (
     validate_fault,
 )
 from hil.sim.params import SimDriveParams
+
+TWO_PI = 2.0 * math.pi
 
 _UBUF = 1024  # uniforms drawn from the rng at a time (drop/corrupt decisions)
 _CanError = can.CanError
@@ -270,6 +273,10 @@ class SimPairABC(ABC):
         self.right = self._make_drive(ids[1], vehicle, rr, params)
         self._by_side = {DriveSide.LEFT: self.left, DriveSide.RIGHT: self.right}
         self._step_left, self._step_right = self.left.step, self.right.step
+        g, signs = vehicle.geometry, vehicle.drive.wheel_signs
+        #: wheel rad/s per motor turn/s of (left, right): the gear and the wheel's sign
+        self.wheel_k = (TWO_PI / (g.gear_ratio * signs.left),
+                        TWO_PI / (g.gear_ratio * signs.right))
 
     @classmethod
     def fault_kinds(cls) -> tuple[FaultKind, ...]:
@@ -285,6 +292,12 @@ class SimPairABC(ABC):
     @abstractmethod
     def _deliver(self, msg: can.Message, now_ns: int) -> None:
         """Hand one received frame to the drive(s) it is for."""
+
+    def wheel_speeds_radps(self) -> tuple[float, float]:
+        """The wheels' actual speeds (rad/s, left, right): the drives' own state, whatever
+        their frames say (a silent drive's wheel still turns or stops)."""
+        kl, kr = self.wheel_k
+        return self.left.vel_turns_s * kl, self.right.vel_turns_s * kr
 
     # -- the tick ---------------------------------------------------------------------
     def tick(self, now_ns: int) -> None:

@@ -1,4 +1,5 @@
-"""The always-on link rule: one Set_Input_Vel per drive per motion tick, and jitter.
+"""The always-on link rule: one velocity command frame per drive per motion tick (ODrive
+Set_Input_Vel, CiA 402 RPDO1), and jitter.
 
 ``cycle.frames`` (exactly one command frame to each drive in every tick of
 WAIT_NEUTRAL, READY or DRIVING after the first) and, in wall-clock mode,
@@ -48,7 +49,8 @@ def freeze_windows(ctx: CheckContext) -> list[tuple[float, float]]:
 
 
 class CycleRule(Rule):
-    """One Set_Input_Vel per drive per motion tick; jitter (ns) in wall-clock mode."""
+    """One velocity command frame per drive per motion tick (ODrive Set_Input_Vel, CiA 402
+    RPDO1); jitter (ns) in wall-clock mode."""
 
     def __init__(self, ctx: CheckContext) -> None:
         super().__init__(ctx)
@@ -82,7 +84,7 @@ class CycleRule(Rule):
         ctx = self.ctx
         if self.first is not None:
             t, side, got, st = self.first
-            msg = (f"{_f(got)} Set_Input_Vel frames to the {side} drive in the tick at t = "
+            msg = (f"{_f(got)} velocity command frames to the {side} drive in the tick at t = "
                    f"{_f(t)} s (state {S(st).name}; {self.bad} bad ticks)")
             out = [CheckResult("cycle.frames", "fail", msg, t, got, 1.0)]
         else:

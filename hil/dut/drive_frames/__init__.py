@@ -15,7 +15,7 @@ from __future__ import annotations
 import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import can
@@ -34,22 +34,50 @@ OBSERVED_PROTOCOLS = tuple(DECODERS)
 LEFT, RIGHT = 0, 1
 
 
+#: a velocity command (``DriveTraffic.commands``): its value in the protocol's unit
+VEL = "vel"
+#: a state command: asks the drive to run (ODrive closed-loop control, CiA 402 enable
+#: operation), to stop (ODrive IDLE, CiA 402 quick stop or disable voltage), or else
+RUN, STOP, OTHER = "run", "stop", "other"
+#: a state report (``DriveTraffic.reports``): running (ODrive closed-loop control, CiA 402
+#: Operation enabled), stopped (ODrive IDLE, CiA 402 a disabled state or a finished quick
+#: stop), or else (``OTHER``)
+RUNNING, STOPPED = "running", "stopped"
+
+
+@dataclass(frozen=True)
+class TrafficWords:
+    """How a protocol names what :class:`DriveTraffic` holds (the checks' messages), and
+    whether a master keeps sending zero velocity after its stop command (CiA 402 keeps
+    each drive's RPDO alive: its deadline is watched in every power state)."""
+
+    vel: str          # "Set_Input_Vel"
+    unit: str         # "turns/s"
+    run: str          # "closed-loop control"
+    stop: str         # "IDLE"
+    report: str       # "heartbeat"
+    keep_alive: bool = False
+
+
 @dataclass
 class DriveTraffic:
-    """What went over the bus to and from one drive (ODrive CAN Simple), run times in s.
+    """What went over the bus to and from one drive, run times in s.
 
-    ``heartbeats``: (t, axis state) of each Heartbeat; ``encoders``: t of each encoder
-    estimate; ``commands``: (t, name, value) of each command the host sent the drive,
-    ``("vel", turns/s)`` for Set_Input_Vel, ``("state", requested axis state)`` for
-    Set_Axis_State. ``idle`` / ``closed_loop``: the generation's axis state codes.
+    ``heartbeats``: t of each of the drive's alive frames (ODrive Heartbeat, CiA 402 NMT
+    heartbeat); ``reports``: (t, :data:`RUNNING` | :data:`STOPPED` | :data:`OTHER`) of each
+    state the drive reported (ODrive Heartbeat's axis state, CiA 402 TPDO1 statusword);
+    ``encoders``: t of each velocity feedback; ``commands``: (t, kind, value) of each
+    command the host sent the drive: (:data:`VEL`, the velocity in ``words.unit``) or
+    (:data:`RUN` | :data:`STOP` | :data:`OTHER`, the protocol's code: ODrive requested axis
+    state, CiA 402 controlword, listed when it changes).
     """
 
     node_id: int
-    idle: int
-    closed_loop: int
-    heartbeats: list[tuple[float, int]]
-    encoders: list[float]
-    commands: list[tuple[float, str, float]]
+    words: TrafficWords
+    heartbeats: list[float] = field(default_factory=list)
+    reports: list[tuple[float, str]] = field(default_factory=list)
+    encoders: list[float] = field(default_factory=list)
+    commands: list[tuple[float, str, float]] = field(default_factory=list)
 
 
 def plain_frame(msg: can.Message) -> bool:
@@ -92,6 +120,12 @@ class DriveFrames(ABC):
         ω rad/s, wheel rad/s): 0 for float commands (the default); a protocol of
         integer units overrides it (half a unit at each wheel)."""
         return 0.0, 0.0, 0.0
+
+    def stop_frames(self) -> list[can.Message] | None:
+        """Frames that stop both drives when sent by a bench that never started them
+        (the program's own stop was not seen), or None: the protocol's own stop does
+        (:meth:`~firmware_bridge.can.protocol.DriveProtocol.stop`)."""
+        return None
 
     def traffic(self, frames: Sequence[can.Message], t0: float) -> dict[str, DriveTraffic]:
         """Per side (``left``, ``right``): the drive's traffic among ``frames`` (receive
@@ -147,5 +181,6 @@ def drive_frames(vehicle: VehicleConfig) -> DriveFrames:
     return _decoder(vehicle)(vehicle)
 
 
-__all__ = ["DECODERS", "LEFT", "OBSERVED_PROTOCOLS", "RIGHT", "DriveFrames", "DriveTraffic",
-           "drive_frames", "plain_frame", "traffic_unsupported", "unsupported"]
+__all__ = ["DECODERS", "LEFT", "OBSERVED_PROTOCOLS", "OTHER", "RIGHT", "RUN", "RUNNING", "STOP",
+           "STOPPED", "VEL", "DriveFrames", "DriveTraffic", "TrafficWords", "drive_frames",
+           "plain_frame", "traffic_unsupported", "unsupported"]

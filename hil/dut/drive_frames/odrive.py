@@ -15,13 +15,28 @@ import can
 from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.odrive.config import OdriveDriveConfig
 from firmware_bridge.config import VehicleConfig
-from hil.dut.drive_frames import DriveFrames, DriveTraffic, plain_frame
+from hil.dut.drive_frames import (
+    OTHER,
+    RUN,
+    RUNNING,
+    STOP,
+    STOPPED,
+    VEL,
+    DriveFrames,
+    DriveTraffic,
+    TrafficWords,
+    plain_frame,
+)
 
 TWO_PI = 2.0 * math.pi
 #: the payload length of Set_Input_Vel and Get_Encoder_Estimates (two float32)
 FF_BYTES = 8
 _TRAFFIC = (oc.CMD_HEARTBEAT, oc.CMD_GET_ENCODER_ESTIMATES, oc.CMD_SET_INPUT_VEL,
             oc.CMD_SET_AXIS_STATE)
+#: the bench's words for an ODrive's traffic (its stop: zero velocity, then IDLE, then
+#: nothing)
+WORDS = TrafficWords(vel="Set_Input_Vel", unit="turns/s", run="closed-loop control",
+                     stop="IDLE", report="heartbeat")
 
 
 class OdriveFrames(DriveFrames):
@@ -51,15 +66,18 @@ class OdriveFrames(DriveFrames):
         return oc.unpack_ff(bytes(data))[1] * self._k[side]
 
     def traffic(self, frames: Sequence[can.Message], t0: float) -> dict[str, DriveTraffic]:
-        """Heartbeats (axis state), encoder estimates and the host's Set_Input_Vel /
-        Set_Axis_State, decoded for the vehicle's ODrive firmware generation; a frame
-        that does not decode is left out (never raised on)."""
+        """Heartbeats (their axis state: closed-loop control is running, IDLE stopped),
+        encoder estimates and the host's Set_Input_Vel (turns/s) / Set_Axis_State,
+        decoded for the vehicle's ODrive firmware generation; a frame that does not
+        decode is left out (never raised on)."""
         d = self.vehicle.drive
         assert isinstance(d, OdriveDriveConfig)  # chosen by drive.protocol
         gen = oc.GENERATIONS[d.firmware]
         idle = int(gen.axis_state["IDLE"])  # type: ignore[misc]
         closed = int(gen.axis_state["CLOSED_LOOP_CONTROL"])  # type: ignore[misc]
-        out = {side: DriveTraffic(node, idle, closed, [], [], [])
+        reported = {closed: RUNNING, idle: STOPPED}
+        asked = {closed: RUN, idle: STOP}
+        out = {side: DriveTraffic(node, WORDS)
                for side, node in zip(("left", "right"), self.node_ids, strict=True)}
         by_node = {x.node_id: x for x in out.values()}
         for m in frames:
@@ -75,13 +93,15 @@ class OdriveFrames(DriveFrames):
             except oc.FrameError:
                 continue
             if isinstance(msg, oc.Heartbeat):
-                tr.heartbeats.append((t, msg.axis_state))
+                tr.heartbeats.append(t)
+                tr.reports.append((t, reported.get(msg.axis_state, OTHER)))
             elif isinstance(msg, oc.EncoderEstimates):
                 tr.encoders.append(t)
             elif isinstance(msg, oc.SetInputVel):
-                tr.commands.append((t, "vel", msg.vel_turns_s))
+                tr.commands.append((t, VEL, msg.vel_turns_s))
             elif isinstance(msg, oc.SetAxisState):
-                tr.commands.append((t, "state", float(msg.requested_state)))
+                state = int(msg.requested_state)
+                tr.commands.append((t, asked.get(state, OTHER), float(state)))
         return out
 
 

@@ -31,9 +31,8 @@ from hil.dut.faults import sim_faults
 from hil.dut.pins.chain import DacChain
 from hil.dut.pins.faults import pin_steps
 from hil.dut.pins.sink import DacSink
-from hil.dut.process.setup import NS_PER_S, STOP_WITHIN_S
-from hil.dut.process.table import observed_signals
-from hil.record.signals import Signals
+from hil.dut.process.setup import NS_PER_S, stop_within_s
+from hil.dut.process.table import ObservedTable, observed_signals
 from hil.scenario import faults as sf
 from hil.scenario import schema as sc
 from hil.sim.base import SimPairABC
@@ -144,6 +143,13 @@ class ProcessRun:
         self.events: list[tuple[float, str]] = []
         self.seq = 0
         self.killed_t_s: float | None = None      # when the bench sent SIGKILL
+        #: the end's SIGTERM to the program's exit (s; None: not stopped by the bench) and
+        #: whether the bench had to kill it past :func:`stop_within_s`
+        self.stop_exit_s: float | None = None
+        self.stop_killed = False
+        #: when the end's SIGTERM went to the running program (s of run time; None: it
+        #: had ended before, or the bench did not start it)
+        self.stop_sent_t_s: float | None = None
         self.died_t_s: float | None = None        # when the bench saw the process gone
         self.drives_idle_t_s: float | None = None  # both simulated drives IDLE after the kill
         #: a dut_freeze: (SIGSTOP at, SIGCONT at) s of run time, from the scenario
@@ -153,6 +159,9 @@ class ProcessRun:
         self.resumed_t_s: float | None = None      # when the bench sent SIGCONT
         self.sent_t_s: list[float] = []
         self.sent_idx: list[int] = []
+        #: the simulated drives' own wheel speeds at each bench tick (s of scenario time,
+        #: rad/s left, right): the pose's source when the bench simulates the drives
+        self.true_wheels: list[tuple[float, float, float]] = []
         self.observer_drops: int | None = None
         #: faults that act at the drives' start-up (t_s 0 only) and stay, armed before the
         #: program starts: its first frames (the SDO configuration) may come before its
@@ -222,6 +231,10 @@ class ProcessRun:
                     self.program_faulted = _status_faulted(msg)
             msg = self.spy.recv(0.0)
 
+    def _run_s(self, now_ns: int) -> float:
+        """A monotonic time as s of run time (from the program's first frame; 0 before)."""
+        return 0.0 if self.t0_mono_ns is None else (now_ns - self.t0_mono_ns) / NS_PER_S
+
     def _is_controller(self, msg: can.Message) -> bool:
         from firmware_bridge.can.status import STATUS_FRAME_ID
 
@@ -282,6 +295,8 @@ class ProcessRun:
                         return
                 else:
                     rel = now - t0_mono
+                    if self.sims is not None:
+                        self.true_wheels.append((rel / NS_PER_S, *self.sims.wheel_speeds_radps()))
                     while i < n and stim_t[i] <= rel:
                         if frozen is None or not frozen[i]:
                             self._send_sample(i, now)
@@ -334,17 +349,25 @@ class ProcessRun:
         if self.proc is None:
             self._linger(mono0)
             return
+        term_ns = time.monotonic_ns()
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + STOP_WITHIN_S
-        while self.proc.poll() is None and time.monotonic() < deadline:
+            self.stop_sent_t_s = self._run_s(term_ns)
+        within_s = stop_within_s(self.vehicle, self.params)
+        deadline_ns = term_ns + round(within_s * NS_PER_S)
+        while self.proc.poll() is None and time.monotonic_ns() < deadline_ns:
             if self.sims is not None:
                 self.sims.tick(time.monotonic_ns() - mono0)
             self._drain()
             time.sleep(0.002)
         if self.proc.poll() is None:
             self.proc.kill()
+            self.stop_killed = True
+            self.events.append((self._run_s(time.monotonic_ns()), (
+                f"controller still running {within_s:g} s after SIGTERM: "
+                "killed by the bench (SIGKILL)")))
         code = self.proc.wait()
+        self.stop_exit_s = (time.monotonic_ns() - term_ns) / NS_PER_S
         if self.exit_code is None:
             self.exit_code = code
         self._linger(mono0)
@@ -383,6 +406,8 @@ class ProcessRun:
         return {"mode": "process", "exit_code": self.exit_code, "died": died,
                 "died_t_s": None if self.died_t_s is None else round(self.died_t_s, 4),
                 "killed_t_s": None if self.killed_t_s is None else round(self.killed_t_s, 4),
+                "stop_exit_s": None if self.stop_exit_s is None else round(self.stop_exit_s, 4),
+                "killed_after_stop": self.stop_killed,
                 "drives_idle_t_s": (None if self.drives_idle_t_s is None
                                     else round(self.drives_idle_t_s, 4)),
                 **({} if self.freeze is None else {
@@ -395,12 +420,14 @@ class ProcessRun:
                 "frames_dropped_by_observer": self.observer_drops,
                 "events": [{"t_s": round(t, 4), "text": x} for t, x in self.events]}
 
-    def signals(self) -> tuple[Signals, Signals]:
-        """(the signals the checks judge, the full table for signals.csv)."""
+    def signals(self) -> ObservedTable:
+        """The observed tables (the signals the checks judge, the full table for
+        signals.csv) and each row's command spread."""
         return observed_signals(
             self.vehicle, self.frames, t0_real=self.t0_real, duration_s=self.scn.duration_s,
             delivery_tolerance_s=self.params.observation.delivery_tolerance_s, stim=self.stim,
-            sent_t_s=self.sent_t_s, sent_idx=self.sent_idx, bench_events=self.events)
+            sent_t_s=self.sent_t_s, sent_idx=self.sent_idx, bench_events=self.events,
+            true_wheels=self.true_wheels if self.sims is not None else None)
 
 
 __all__ = ["RECEIVE_BUFFER_BYTES", "ProcessRun", "socket_drops"]

@@ -26,7 +26,8 @@ from hil.checks.bench import BenchParams
 from hil.checks.expectations import evaluate
 from hil.checks.latency import check_sample_to_command, intent_changes
 from hil.checks.metrics import metrics_from_columns
-from hil.checks.observed_cycle import observed_cycle_check
+from hil.checks.observed_cycle import observed_cycle_check, send_spread_check
+from hil.checks.rules.link import freeze_windows
 from hil.dut.drive_frames import drive_frames
 from hil.dut.process.freeze import freeze_check
 from hil.dut.process.observation import ProcessRun
@@ -41,8 +42,10 @@ from hil.dut.process.setup import (
     fresh_group,
     process_unsupported,
     realtime_priority,
+    stop_within_s,
     write_vehicle_file,
 )
+from hil.dut.process.table import tick_gap_s
 from hil.dut.process.trace import write_observed_trace
 from hil.outputs.report import ScenarioResult, fault_records
 from hil.record.results import CheckResult, InjectedFault
@@ -66,6 +69,8 @@ class ObservedRun:
     cfg: CanConfig
     can_log_path: Path | None
     controller_log: Path
+    #: per row of ``signals``, s from the tick's first command frame to its last
+    send_spread_s: np.ndarray
 
     @property
     def frames(self) -> list[can.Message]:
@@ -144,14 +149,14 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
     finally:
         run.close()
     wall_s = time.perf_counter() - wall0
-    signals, full = run.signals()
+    signals, full, spread = run.signals()
     full.write_csv(out_dir / "signals.csv")
     if run.pins_table is not None:
         from hil.dut.pins.chain import write_pins_csv
 
         write_pins_csv(run.pins_table, tuple(vehicle.channels), out_dir / "pins.csv")
     return ObservedRun(name, vehicle, profile, signals, full, run, wall_s, cfg, can_log_path,
-                       out_dir / "controller.log")
+                       out_dir / "controller.log", spread)
 
 
 def process_checks(scn: sc.Scenario, obs: ObservedRun,
@@ -159,7 +164,7 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     """The always-on checks and the scenario's expectations over the observed table,
     judged against ``judge`` (default: the scenario's ``checks_vehicle`` or the vehicle
     that ran), with the run's delivery tolerance (the bench config's observation);
-    ``cycle.jitter`` from the command frames' receive times
+    ``cycle.jitter`` from the command frames' receive times and ``cycle.send_spread``
     (:mod:`hil.checks.observed_cycle`, the vehicle that ran); ``latency.sample_to_command``
     (:mod:`hil.checks.latency`); ``dut.started`` (first) and the SIGKILL scenario's
     ``dut.drive_watchdog``."""
@@ -175,13 +180,18 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     # the period as the bus shows it (the program's loop statistics are not on the bus)
     checks.append(observed_cycle_check(obs.signals, obs.vehicle, obs.controller_log,
                                        obs.run.params))
-    checks.append(sample_latency_check(obs, judge))
+    checks.append(send_spread_check(obs.signals, obs.send_spread_s,
+                                    tick_gap_s(obs.vehicle, seen.delivery_tolerance_s),
+                                    freeze_windows(ctx)))
+    checks.append(sample_latency_check(obs, judge, cmd_error[:2]))
     v_err, w_err, wheel_err = cmd_error   # the commands' rounding on the bus
     slack = {"v_cmd_mps": v_err, "omega_cmd_radps": w_err, "wheel_left_cmd_radps": wheel_err,
              "wheel_right_cmd_radps": wheel_err}
     checks += evaluate(scn.expect, obs.signals, slack)
     if scn.dut_kill_s is not None:
         checks.append(_drive_watchdog_check(obs.run, obs.vehicle))
+    if obs.run.stop_sent_t_s is not None:
+        checks.append(_stopped_check(obs.run))
     if obs.run.chain is not None:
         from hil.dut.pins.faults import pin_stop_checks
 
@@ -196,22 +206,24 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     return checks
 
 
-def sample_latency_check(obs: ObservedRun, judge: VehicleConfig) -> CheckResult:
+def sample_latency_check(obs: ObservedRun, judge: VehicleConfig,
+                         error: tuple[float, float]) -> CheckResult:
     """``latency.sample_to_command`` (:mod:`hil.checks.latency`): the samples as the bench
     sent them (its send times; with ``--stimulus dac`` the scans the program's driver
     completed, :func:`hil.dut.pins.chain.scans`), the commands as the bus showed them
-    (receive stamps), against ``judge``'s bound."""
+    (receive stamps, as the protocol rounds them: ``error``, v m/s and ω rad/s of its
+    ``command_error``), against ``judge``'s bound."""
     run = obs.run
     if run.pins_table is not None:   # --stimulus dac: the samples as the ADC took them
         from hil.dut.pins.chain import scans
 
         t_s, values = scans(run.pins_table, len(obs.vehicle.channels))
         changes = intent_changes(t_s, values, obs.vehicle, obs.profile)
-        return check_sample_to_command(obs.signals, changes, judge)[0]
+        return check_sample_to_command(obs.signals, changes, judge, error)[0]
     values = np.asarray(run.stim.values, dtype=np.float64)[np.asarray(run.sent_idx, dtype=np.int64)]
     changes = intent_changes(np.asarray(run.sent_t_s), values.reshape(-1, values.shape[-1]),
                              obs.vehicle, obs.profile)
-    return check_sample_to_command(obs.signals, changes, judge)[0]
+    return check_sample_to_command(obs.signals, changes, judge, error)[0]
 
 
 def finish_process_result(scn: sc.Scenario, obs: ObservedRun, out_dir: Path,
@@ -272,6 +284,23 @@ def _started_check(run: ProcessRun) -> CheckResult:
     return CheckResult(name, "pass", f"first frame {run.start_s:.3f} s after the program "
                        f"was started (at most {bound:g} s: observation.program_start_timeout_s)",
                        0.0, run.start_s, bound)
+
+
+def _stopped_check(run: ProcessRun) -> CheckResult:
+    """``dut.stopped``: after the end's SIGTERM (the bench's stop, to a program still
+    running) the program exited 0 by itself within :func:`stop_within_s` (value: SIGTERM
+    to exit, s); killed by the bench past it, or another exit code, fails."""
+    name = "dut.stopped"
+    bound = stop_within_s(run.vehicle, run.params)
+    t, took, code = run.stop_sent_t_s or 0.0, run.stop_exit_s, run.exit_code
+    if run.stop_killed:
+        return CheckResult(name, "fail", f"SIGTERM at t = {t:.3f} s: still running {bound:g} s "
+                           "later (observation.program_stop_timeout_s + "
+                           "recorder.close_timeout_s): killed by the bench", t, took, bound)
+    ok = code == 0
+    return CheckResult(name, "pass" if ok else "fail",
+                       f"SIGTERM at t = {t:.3f} s: exited with code {code} {took or 0.0:.3f} s "
+                       f"later (0 wanted, within {bound:g} s)", t, took, bound)
 
 
 def _drive_watchdog_check(run: ProcessRun, vehicle: VehicleConfig) -> CheckResult:

@@ -28,8 +28,8 @@ from hil.scenario import schema as sc
 from hil.scenario.expect import expectation_signals
 
 NS_PER_S = 1_000_000_000
-#: sanity bound on the program's stop (not a timing check); its start's is the bench
-#: config's observation.program_start_timeout_s
+#: sanity bound on the stop of a program run without its flight recorder (the
+#: read-back calibration's; not a timing check); a run's is :func:`stop_within_s`
 STOP_WITHIN_S = 10.0
 UDP_PORTS = (20_000, 60_000)
 #: SCHED_FIFO priority for the bench's loop (and above it the controller), where
@@ -45,9 +45,11 @@ def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | Non
     """Why a scenario cannot run with ``--dut process`` (and ``--stimulus``), or None: its
     vehicle's drive protocol is not one the bus observer reads
     (:func:`hil.dut.bus_observer.observer_unsupported`), it needs the bench's own process,
-    it has a fault at the ADC's pins without ``--stimulus dac``, a drive that never comes
-    up (the program exits at its start-up timeout), or an expectation reads a
-    signal the bus cannot show (:data:`~hil.dut.process.table.NOT_OBSERVABLE`)."""
+    it has a fault at the ADC's pins without ``--stimulus dac``, a closed-loop rider (it
+    steers from the pose in simulated time) or a named course (its checks are judged
+    in-process), a drive whose start-up fails (:data:`~hil.scenario.faults.STARTUP_FAULT_KINDS`: the program exits), or an
+    expectation reads a signal the bus cannot show
+    (:data:`~hil.dut.process.table.NOT_OBSERVABLE`)."""
     why = observer_unsupported(scn.resolved.vehicle)
     if why is not None:
         return why
@@ -62,12 +64,20 @@ def process_unsupported(scn: sc.Scenario, stimulus: str = "inject") -> str | Non
                     "(in-process only)")
         if isinstance(f, sf.RogueSender):
             return f"faults: {f.kind} runs on the rig's simulated bus (in-process only)"
-        if isinstance(f, sf.DriveStaysDisabled):
-            return (f"faults: {f.kind}: a drive that never comes up ends the program at "
-                    "drive.startup_timeout_s (exit 1), so the bus shows nothing of the "
+        if f.kind in sf.STARTUP_FAULT_KINDS:
+            return (f"faults: {f.kind}: a drive whose start-up fails ends the program "
+                    "(exit 1: at drive.startup_timeout_s for a drive that never comes up, "
+                    "at once for a refused configuration), so the bus shows nothing of the "
                     "latched fault after it (in-process only)")
     if scn.calibrate is not None:
         return "calibrate: runs the calibration in the bench's process (in-process only)"
+    if scn.resolved.closed_loop is not None:
+        return ("rider: closed_loop: the rider steers from the vehicle's pose tick by tick in "
+                "the rig's simulated time, where the bench sends a stimulus made before the "
+                "run (in-process only)")
+    if scn.resolved.course is not None:
+        return (f"course: {scn.resolved.course.spec.name}: the course checks (gates, lap "
+                "time) are judged in-process only")
     for i, e in enumerate(scn.expect):
         hidden = sorted(set(expectation_signals(e)) & set(NOT_OBSERVABLE))
         if hidden:
@@ -80,8 +90,9 @@ def external_unsupported(scn: sc.Scenario) -> str | None:
     """Why a scenario cannot run with external drives (``hil bench --dut process``), or
     None: drive faults need simulated drives, and the SIGKILL scenario judges the drives'
     own stop at the instant it happens (external drives show it only in a heartbeat); the
-    bench's per-drive start-up and stop checks read ODrive CAN Simple only
-    (:func:`hil.dut.drive_frames.traffic_unsupported`)."""
+    bench's per-drive start-up and stop checks read the protocols whose decoder reads
+    their traffic (:func:`hil.dut.drive_frames.traffic_unsupported`: ODrive CAN Simple
+    and CiA 402)."""
     why = traffic_unsupported(scn.resolved.vehicle)
     if why is not None:
         return why
@@ -153,11 +164,23 @@ class DutSetup:
     external_program: bool = False
 
 
+def stop_within_s(vehicle: VehicleConfig, params: BenchParams) -> float:
+    """How long after the end's SIGTERM the bench waits for the program to exit before
+    it kills it, s: the bench config's ``observation.program_stop_timeout_s`` plus, when
+    the vehicle records, its ``recorder.close_timeout_s`` (the program waits that long
+    for its recorder's writer before it exits: a bound below it would kill a program
+    doing what it was built to do)."""
+    rec = vehicle.recorder
+    return params.observation.program_stop_timeout_s + (
+        rec.close_timeout_s if rec.enabled else 0.0)
+
+
 def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:
     """A vehicle (the bench's scaled one, a scenario's at its ``limits_scale``) as a
-    YAML file the program loads (``path``)."""
+    YAML file the program loads (``path``): every key, a None one too (the strict
+    loader wants each present, e.g. a CiA 402 drive's ``increments_per_rev``)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(vehicle.model_dump(mode="json", exclude_none=True),
+    path.write_text(yaml.safe_dump(vehicle.model_dump(mode="json"),
                                    sort_keys=False), encoding="utf-8")
     return path
 
@@ -180,4 +203,4 @@ def realtime_priority(priority: int) -> Any:
 
 __all__ = ["DUT_RT_PRIORITY", "RT_PRIORITY", "STOP_WITHIN_S", "DutSetup",
            "external_program_unsupported", "external_unsupported", "process_unsupported",
-           "write_vehicle_file"]
+           "stop_within_s", "write_vehicle_file"]

@@ -397,7 +397,10 @@ def test_a_tick_cut_by_the_benchs_freeze_is_not_judged_any_other_tick_is(
     with_freeze = ctx(faults=[FREEZE])
     r = results(sig, with_freeze)["cycle.frames"]
     assert r.verdict == "pass" and "1 ticks cut by the bench" in r.detail, r
-    assert results(sig, ctx(faults=[]))["cycle.frames"].verdict == "fail"
+    r = results(sig, ctx(faults=[]))["cycle.frames"]
+    # named for what it counts on either protocol (ODrive Set_Input_Vel, CiA 402 RPDO1)
+    drive = side.rsplit("_", 1)[1]
+    assert r.verdict == "fail" and f"velocity command frames to the {drive} drive" in r.detail
     elsewhere = doctored(**{side: (at + off_s + FREEZE_CUT_TICKS * T, None, frames)})
     r = results(elsewhere, with_freeze)["cycle.frames"]
     assert r.verdict == "fail", r

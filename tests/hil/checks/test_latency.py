@@ -81,6 +81,27 @@ def test_a_stop_is_reflected_by_the_first_full_deceleration_step() -> None:
     assert res.passed and fig["judged"] == 0
 
 
+def test_a_stop_seen_through_integer_units_counts_its_first_rounded_step() -> None:
+    # CiA 402's rpm on the wire: the controller's full step (3 mm/s) shows as 2 or 3
+    # quanta of 1.26 mm/s; with the protocol's rounding (half a quantum at each end) the
+    # first falling row reflects the stop, without it only a later, larger step did
+    q = 0.00126
+    quanta = [893] * 10 + [891, 889, 886, 884, 881, 879, 876, 874, 871, 869]   # release at 10
+    quanta += [quanta[-1] - 2 * k - (k + 1) // 2 for k in range(1, 11)]
+    v = np.array(quanta, dtype=float) * q      # steps of 2, 2, 3, 2, 3... quanta
+    st = np.full(30, int(S.DRIVING))
+    changes = [IntentChange(9 * T_S + 1e-4, "stop")]
+    assert -np.diff(v[9:12]).max() < DV * (1 - 1e-3)   # the first two steps look short
+    res, _ = check_sample_to_command(_table(v, st), changes, VEHICLE, (q / 2, 0.0))
+    assert res.passed and res.value == pytest.approx(10 * T_S - (9 * T_S + 1e-4))
+    res, _ = check_sample_to_command(_table(v, st), changes, VEHICLE)   # float commands' rule
+    assert not res.passed and res.value == pytest.approx(12 * T_S - (9 * T_S + 1e-4))
+    # a command that holds its value is no step, whatever the rounding allows
+    flat = np.full(30, np.round(1.0 / q) * q)
+    res, fig = check_sample_to_command(_table(flat, st), changes, VEHICLE, (DV, 0.0))
+    assert fig["changes"][0].get("failed") and not res.passed
+
+
 def test_changes_the_controller_could_not_act_on_are_not_judged_a_missing_command_fails() -> None:
     v = np.zeros(20)
     st = np.full(20, int(S.READY))

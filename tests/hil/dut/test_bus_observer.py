@@ -22,7 +22,7 @@ from tests.support.observed_rig import observed_run
 @pytest.mark.parametrize("path", ["scenarios/backward/one_thumb.yaml",
                                   "scenarios/faults/sensor_nan.yaml"])
 def test_observed_ticks_equal_the_recorded_ones(path: str) -> None:
-    vehicle, c, by_t, obs = observed_run(Path(path))
+    vehicle, c, by_t, obs, _ = observed_run(Path(path))
     sent = np.array([round(t * 1e9) in by_t for t in c["t_s"]])
     # every tick the recorder counted frames in was seen on the bus, at its time
     counted = (c["cmd_frames_left"] == 1) & (c["cmd_frames_right"] == 1)

@@ -56,9 +56,7 @@ def test_cia402_is_observed_and_odrive_still_is() -> None:
     assert observer_unsupported(CIA) is None
     assert observer_unsupported(load_vehicle("qolo")) is None
     assert traffic_unsupported(load_vehicle("qolo")) is None
-    why = traffic_unsupported(CIA)   # hil bench --dut process judges ODrive start-ups only
-    assert why is not None and "cia402" in why and "odrive_can_simple" in why
-    assert "\n" not in why
+    assert traffic_unsupported(CIA) is None   # hil bench --dut process reads both
 
 
 @pytest.mark.parametrize(("left", "right"), [(0.0, 0.0), (3.0, -2.5), (-7.25, 9.9),
@@ -139,18 +137,34 @@ def test_the_command_error_lets_speed_exceed_a_limit_by_the_rounding_only() -> N
         assert got["speed.v_back_max"] == verdict, (err, v)
 
 
-def test_bench_traffic_of_cia402_is_refused_in_one_line() -> None:
-    from firmware_bridge.errors import ConfigError
-    with pytest.raises(ConfigError) as info:
-        drive_traffic([], CIA, 0.0)
-    assert "cia402" in str(info.value) and "\n" not in str(info.value)
+def test_bench_traffic_of_the_real_cia402_link_reads_its_start_up_and_stop() -> None:
+    """The real CiA 402 controller and simulator in the rig, the run ended by the rig's
+    stop: each drive was asked to enable operation, reported Operation enabled in its
+    statusword, and got target 0 with quick stop last (hil bench --dut process's eyes)."""
+    from hil.dut.drive_frames import RUN, RUNNING, STOP, VEL
+    from hil.run.bench_process import startup_checks, stop_sequence
+
+    run = observed_run(REPO / "scenarios" / "cia402" / "postures" / "forward.yaml")
+    traffic = drive_traffic(run.frames, CIA, 0.0)
+    assert [tr.node_id for tr in traffic.values()] == [CIA.drive.node_ids.left,
+                                                        CIA.drive.node_ids.right]
+    for check in startup_checks(traffic):
+        assert check.verdict == "pass", check
+    for tr in traffic.values():
+        assert tr.heartbeats and tr.encoders and len(tr.reports) == len(tr.encoders)
+        asked = next(t for t, what, _ in tr.commands if what == RUN)
+        assert next(t for t, st in tr.reports if st == RUNNING) >= asked
+        assert max(abs(v) for _, what, v in tr.commands if what == VEL) > 0   # it drove
+        ok, _, detail = stop_sequence(tr)
+        assert ok, detail
+        assert [(w, int(c)) for t, w, c in tr.commands if w == STOP] == [(STOP, 0x0002)]
 
 
 def test_observed_ticks_and_feedback_equal_the_in_process_rig() -> None:
     """The real CiA 402 controller and simulator in the rig: every tick the bench sees on
     the bus carries the controller's wheel commands to half an rpm, and the TPDO1 velocity
     actual the controller itself decoded."""
-    _, c, by_t, _ = observed_run(REPO / "scenarios" / "cia402" / "postures" / "forward.yaml")
+    _, c, by_t, _, _ = observed_run(REPO / "scenarios" / "cia402" / "postures" / "forward.yaml")
     rows = [i for i, t in enumerate(c["t_s"]) if round(t * 1e9) in by_t
             and c["cmd_frames_left"][i] == 1 and c["cmd_frames_right"][i] == 1]
     assert len(rows) > len(c["t_s"]) // 2

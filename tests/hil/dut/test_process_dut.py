@@ -25,7 +25,7 @@ pytestmark = pytest.mark.wallclock
 REPO = Path(__file__).resolve().parents[3]
 PROCESS_DIR = REPO / "scenarios" / "process"
 #: judged from the bus, machine-dependent (hil/checks/observed_cycle.py): reported, not required
-TIMING = {"cycle.jitter", "latency.sample_to_command"}
+TIMING = {"cycle.jitter", "cycle.send_spread", "latency.sample_to_command"}
 
 
 def _hil(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
@@ -82,8 +82,14 @@ def test_process_scenarios_meet_their_expectations(
             assert 3.5 <= dut["killed_t_s"] <= dut["died_t_s"]
             assert dut["drives_idle_t_s"] > dut["killed_t_s"]
             assert {c["name"]: c["verdict"] for c in s["checks"]}["dut.drive_watchdog"] == "pass"
+            assert "dut.stopped" not in {c["name"] for c in s["checks"]}  # no end's SIGTERM
         else:
             assert dut["exit_code"] == 0 and dut["died"] is False   # SIGTERM at the end
+            # its controlled stop: exit 0 within the bench's bound, its recorder's included
+            stopped = next(c for c in s["checks"] if c["name"] == "dut.stopped")
+            assert stopped["verdict"] == "pass" and stopped["bound"] == 20.0, stopped
+            assert 0.0 < stopped["value"] == pytest.approx(dut["stop_exit_s"], abs=1e-4)
+            assert dut["killed_after_stop"] is False
         checks = {c["name"]: c["verdict"] for c in s["checks"]}
         # every always-on check ran, except the one the bus cannot feed
         assert checks["gate.v_ref"] == "not_run"
@@ -199,6 +205,39 @@ def test_a_program_that_does_not_come_up_in_time_fails_dut_started_first(
     assert first["name"] == "dut.started" and first["bound"] == 0.05
     assert "sent no frame within 0.05 s (observation.program_start_timeout_s)" in first["detail"]
     assert scn["metrics"]["dut"]["start_s"] is None
+
+
+def test_a_program_still_running_past_the_stop_bound_is_killed_and_fails_dut_stopped(
+        tmp_path: Path) -> None:
+    """After the end's SIGTERM the bench waits observation.program_stop_timeout_s plus the
+    vehicle's recorder.close_timeout_s for the program's exit; past it the bench kills it,
+    and dut.stopped fails saying so (exit code -9 in metrics.dut). A vehicle without its
+    recorder and a 1 ms bound: no Python program exits that fast."""
+    import shutil
+
+    shutil.copytree(PROCESS_DIR / "vehicles", tmp_path / "vehicles")
+    vfile = tmp_path / "vehicles" / "qolo_process.yaml"
+    assert "\nrecorder:" not in vfile.read_text()
+    vfile.write_text(vfile.read_text() + "recorder:\n  enabled: false\n")
+    scn = tmp_path / "short.yaml"
+    scn.write_text("description: neutral, then the end's SIGTERM\n"
+                   "vehicle: vehicles/qolo_process.yaml\nduration_s: 2\nseed: 1\n"
+                   "input:\n  - {t_s: 0, posture: neutral}\n")
+    bench = tmp_path / "bench.yaml"
+    bench.write_text("observation:\n  program_stop_timeout_s: 0.001\n")
+    out = tmp_path / "out"
+    r = _hil("--dut", "process", str(scn), "--bench-config", str(bench), "--out", str(out),
+             "-q", timeout=120)
+    assert r.returncode == 1, r.stderr[-2000:]
+    (res,) = json.loads((out / "report.json").read_text())["scenarios"]
+    stopped = next(c for c in res["checks"] if c["name"] == "dut.stopped")
+    assert stopped["verdict"] == "fail" and stopped["bound"] == 0.001, stopped
+    assert "killed by the bench" in stopped["detail"]
+    dut = res["metrics"]["dut"]
+    assert dut["exit_code"] == -9 and dut["killed_after_stop"] is True
+    assert any("killed by the bench (SIGKILL)" in e["text"] for e in dut["events"])
+    # everything else of the run was judged and kept
+    assert (out / "short" / "signals.csv").is_file() and (out / "short" / "can.blf").is_file()
 
 
 def test_bench_config_is_refused_where_no_bench_setting_is_read(tmp_path: Path) -> None:

@@ -27,7 +27,7 @@ from tests.support.processes import run, start
 ROOT = Path(__file__).resolve().parents[3]
 VEHICLE = ROOT / "scenarios" / "process" / "vehicles" / "qolo_process.yaml"
 SCENARIO = ROOT / "scenarios" / "process" / "forward.yaml"
-TIMING = {"cycle.jitter", "latency.sample_to_command"}   # machine-dependent: reported
+TIMING = {"cycle.jitter", "cycle.send_spread", "latency.sample_to_command"}   # machine-dependent: reported
 #: the drive simulators' and the program's real-time priorities, where permitted (as a
 #: user starts the program on the vehicle, and as hil run --dut process does)
 RT_PRIORITY, DUT_RT_PRIORITY = 20, 30

@@ -12,12 +12,15 @@ import random
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import can
 import pytest
 
 from firmware_bridge.can.odrive import codec as oc
 from hil.dut.bus_observer import DriveTraffic
+from hil.dut.drive_frames import OTHER, RUN, RUNNING, STOP, STOPPED, VEL, TrafficWords
+from hil.dut.drive_frames.odrive import WORDS as ODRIVE
 from tests.support.can_env import (
     DRIVE_SIM_LAUNCH,
     FrameListener,
@@ -31,9 +34,13 @@ pytestmark = pytest.mark.wallclock
 
 ROOT = Path(__file__).resolve().parents[3]
 VEHICLE = ROOT / "scenarios" / "process" / "vehicles" / "qolo_process.yaml"
+#: a CiA 402 drive's words (the decoder's, for an rpm vehicle)
+CIA402 = TrafficWords(vel="RPDO1 target velocity", unit="rpm", run="Operation enabled",
+                      stop="quick stop or disable voltage", report="statusword",
+                      keep_alive=True)
 V_MAX_MPS, SCALE = 1.5, 0.25     # qolo limits.v_max_mps and the bench's default scale, restated
 RT_PRIORITY = 20                 # the simulators, where permitted (as tests/hil/run/test_bench.py)
-TIMING = {"cycle.jitter", "latency.sample_to_command"}   # judged from the bus, machine-dependent: reported, not required
+TIMING = {"cycle.jitter", "cycle.send_spread", "latency.sample_to_command"}   # judged from the bus, machine-dependent: reported, not required
 
 
 @pytest.fixture
@@ -41,10 +48,10 @@ def bus() -> tuple[str, int]:
     return udp_bus_or_skip(0x5148)
 
 
-def _drive_sim(group: str, port: int) -> subprocess.Popen[str]:
+def _drive_sim(group: str, port: int, vehicle: str = "qolo") -> subprocess.Popen[str]:
     p = start([sys.executable, "-c", DRIVE_SIM_LAUNCH, str(port), "drive-sim",
                "--interface", "udp_multicast", "--channel", group, "--vehicle",
-               "qolo", "--duration", "60", "--status-period", "100"], cwd=ROOT,
+               vehicle, "--duration", "60", "--status-period", "100"], cwd=ROOT,
               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         os.sched_setscheduler(p.pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
@@ -53,11 +60,11 @@ def _drive_sim(group: str, port: int) -> subprocess.Popen[str]:
     return p
 
 
-def _scenario(tmp: Path) -> Path:
+def _scenario(tmp: Path, vehicle: str | Path = VEHICLE) -> Path:
     p = tmp / "bench_forward.yaml"
     p.write_text(f"""name: bench_forward
 description: process mode on the bench; neutral until READY (the start-up margin of scenarios/process/), forward lean, release
-vehicle: {VEHICLE}
+vehicle: {vehicle}
 limits_scale: 0.25
 golden: none
 duration_s: 5.4
@@ -80,14 +87,26 @@ def _bench(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]
                stdin=subprocess.DEVNULL, text=True)
 
 
-def test_bench_drives_the_program_against_external_drives(
-        bus: tuple[str, int], tmp_path: Path, procs: list[subprocess.Popen[str]]) -> None:
+class BenchSession(NamedTuple):
+    run: subprocess.CompletedProcess[str]
+    report: dict[str, Any]
+    scenario: dict[str, Any]
+    checks: dict[str, dict[str, Any]]
+    out: Path
+    listener: FrameListener
+
+
+def _session(bus: tuple[str, int], tmp: Path, procs: list[subprocess.Popen[str]],
+             vehicle: str, sim_vehicle: str) -> BenchSession:
+    """``hil bench --dut process`` of the forward scenario on ``vehicle``, its drives a
+    ``hil drive-sim`` process of ``sim_vehicle``, with an independent listener's frames.
+    No check failed but the machine-dependent timing ones (asserted here)."""
     group, port = bus
-    procs.append(_drive_sim(group, port))
+    procs.append(_drive_sim(group, port, sim_vehicle))
     lis = FrameListener(group, port)
-    out = tmp_path / "out"
+    out = tmp / "out"
     try:
-        r = _bench(str(_scenario(tmp_path)), "--dut", "process", "--vehicle", str(VEHICLE),
+        r = _bench(str(_scenario(tmp, vehicle)), "--dut", "process", "--vehicle", vehicle,
                    "--interface", "udp_multicast", "--channel", group,
                    "--can-option", f"port={port}", "--wheels-lifted", "--out", str(out))
     finally:
@@ -98,6 +117,12 @@ def test_bench_drives_the_program_against_external_drives(
     bad = {n: c["detail"] for n, c in checks.items()
            if c["verdict"] == "fail" and n not in TIMING}
     assert not bad, (bad, r.stderr[-2000:])
+    return BenchSession(r, report, scn, checks, out, lis)
+
+
+def test_bench_drives_the_program_against_external_drives(
+        bus: tuple[str, int], tmp_path: Path, procs: list[subprocess.Popen[str]]) -> None:
+    r, report, scn, checks, out, lis = _session(bus, tmp_path, procs, str(VEHICLE), "qolo")
     assert r.returncode in (0, 1) and (r.returncode == 0) == (scn["verdict"] == "pass")
     assert report["meta"]["dut"] == "process"
     assert scn["metrics"]["dut"]["exit_code"] == 0           # SIGTERM: its controlled stop
@@ -125,6 +150,32 @@ def test_bench_drives_the_program_against_external_drives(
     assert (out / "junit.xml").is_file()
 
 
+def test_bench_drives_the_program_against_external_cia402_drives(
+        bus: tuple[str, int], tmp_path: Path, procs: list[subprocess.Popen[str]]) -> None:
+    # the same session on CiA 402 drives (hil drive-sim --protocol cia402): the bench
+    # reads their start-up (enable operation, then the statusword's Operation enabled)
+    # and their stop (target 0 with quick stop, then the statusword disabled)
+    _, _, scn, checks, _, lis = _session(bus, tmp_path, procs, "qolo_cia402", "qolo_cia402")
+    assert scn["metrics"]["dut"]["exit_code"] == 0
+    for side in ("left", "right"):
+        for name in ("bench.startup", "bench.stop_sequence", "bench.stop", "bench.alive",
+                     "bench.tracking", "bench.heartbeat_rate", "bench.feedback_rate"):
+            assert checks[f"{name}.{side}"]["verdict"] == "pass", checks.get(f"{name}.{side}")
+    # the program exits right after its stop: nothing kept alive by it, the drive disabled
+    assert "then quick stop or disable voltage" in checks["bench.stop_sequence.left"]["detail"]
+    assert "fallback_stop" not in scn["bench"]
+    # the independent listener: each drive's last RPDO1 is target 0 with quick stop
+    from firmware_bridge.can.cia402.od import drive_model
+    from firmware_bridge.config import load_vehicle
+
+    cia = load_vehicle("qolo_cia402")
+    layout = drive_model(cia).rpdo1
+    for node in (cia.drive.node_ids.left, cia.drive.node_ids.right):
+        last = [m for m in lis.frames if m.arbitration_id == 0x200 + node][-1]
+        fields = dict(zip(layout.entries, layout.codec.unpack(bytes(last.data)), strict=True))
+        assert fields[(0x6040, 0)] == 0x0002 and fields[(0x60FF, 0)] == 0   # CiA 402-2
+
+
 def test_bench_process_refuses_what_it_cannot_honour(tmp_path: Path) -> None:
     import argparse
 
@@ -150,11 +201,8 @@ def test_bench_process_refuses_what_it_cannot_honour(tmp_path: Path) -> None:
 
 
 def _traffic(commands: list[tuple[float, str, float]],
-             heartbeats: list[tuple[float, int]]) -> DriveTraffic:
-    from hil.dut.bus_observer import DriveTraffic
-
-    idle, closed = int(oc.AxisState.IDLE), int(oc.AxisState.CLOSED_LOOP_CONTROL)
-    return DriveTraffic(0, idle, closed, heartbeats, [], commands)
+             reports: list[tuple[float, str]], words: TrafficWords = ODRIVE) -> DriveTraffic:
+    return DriveTraffic(0, words, [t for t, _ in reports], reports, [], commands)
 
 
 def test_the_stop_sequence_must_end_in_zero_then_idle() -> None:
@@ -162,24 +210,42 @@ def test_the_stop_sequence_must_end_in_zero_then_idle() -> None:
     from hil.run.bench_process import startup_checks, stop_checks, stop_sequence
 
     idle, closed = float(oc.AxisState.IDLE), float(oc.AxisState.CLOSED_LOOP_CONTROL)
-    up = [(0.0, "state", closed), (1.0, "vel", 3.0)]
-    good = _traffic([*up, (5.0, "vel", 0.0), (5.001, "state", idle)],
-                    [(0.05, 8), (5.05, 1)])
+    up = [(0.0, RUN, closed), (1.0, VEL, 3.0)]
+    good = _traffic([*up, (5.0, VEL, 0.0), (5.001, STOP, idle)],
+                    [(0.05, RUNNING), (5.05, STOPPED)])
     assert stop_sequence(good)[:2] == (True, 5.001)
-    for cmds in ([*up, (5.0, "vel", 0.5), (5.001, "state", idle)],   # not zero before IDLE
-                 [*up, (5.0, "vel", 0.0)],                           # never IDLE
-                 [*up, (5.0, "state", idle), (5.1, "vel", 0.0)],     # a command after IDLE
+    for cmds in ([*up, (5.0, VEL, 0.5), (5.001, STOP, idle)],   # not zero before IDLE
+                 [*up, (5.0, VEL, 0.0)],                         # never IDLE
+                 [*up, (5.0, STOP, idle), (5.1, VEL, 0.0)],      # a command after IDLE
+                 [*up, (5.0, VEL, 0.0), (5.1, OTHER, 3.0)],      # another state last
                  []):
         assert not stop_sequence(_traffic(cmds, []))[0], cmds
-    late = _traffic(good.commands, [(0.05, 8), (5.9, 1)])             # IDLE reported too late
+    late = _traffic(good.commands, [(0.05, RUNNING), (5.9, STOPPED)])   # IDLE too late
     checks, confirm, ok = stop_checks({"left": good, "right": late}, BenchParams())
     verdicts = {c.name: c.verdict for c in checks}
     assert ok and confirm["right"] is None and abs(confirm["left"] - 0.049) < 1e-9
     assert verdicts == {"bench.stop_sequence.left": "pass", "bench.stop_sequence.right": "pass",
                         "bench.stop.left": "pass", "bench.stop.right": "fail"}
-    never = _traffic([(0.0, "state", closed)], [(0.01, 1)])            # asked, never reported
+    never = _traffic([(0.0, RUN, closed)], [(0.01, STOPPED)])        # asked, never reported
     v = {c.name: c.verdict for c in startup_checks({"left": good, "right": never})}
     assert v == {"bench.startup.left": "pass", "bench.startup.right": "fail"}
+
+
+def test_a_cia402_stop_keeps_zero_alive_and_nothing_else() -> None:
+    # CiA 402: the master keeps each drive's RPDO alive after its quick stop (target 0,
+    # the same controlword), since the drive watches its RPDO deadline in every state
+    from hil.run.bench_process import stop_sequence
+
+    qs, eo = 0x0002, 0x000F
+    up = [(0.0, OTHER, 0x06), (0.01, OTHER, 0x07), (0.02, RUN, eo), (1.0, VEL, 300.0)]
+    stop = [(5.0, VEL, 0.0), (5.0, STOP, qs)]
+    alive = [(5.0 + k / 500, VEL, 0.0) for k in range(1, 50)]
+    ok, t_stop, detail = stop_sequence(_traffic([*up, *stop, *alive], [], CIA402))
+    assert ok and t_stop == 5.0 and "kept alive (49 frames)" in detail, detail
+    for bad in ([*up, (5.0, VEL, 12.0), (5.0, STOP, qs), *alive],      # not zero at the stop
+                [*up, *stop, *alive, (5.2, VEL, 40.0)],                # moving again after it
+                [*up, *alive]):                                         # never stopped
+        assert not stop_sequence(_traffic(bad, [], CIA402))[0], bad
 
 
 def test_the_fallback_stop_sends_zero_then_idle_to_both_drives() -> None:
@@ -198,3 +264,29 @@ def test_the_fallback_stop_sends_zero_then_idle_to_both_drives() -> None:
     for node in (0, 1):
         mine = [oc.decode(cmd, data) for n, cmd, data in got if n == node]
         assert mine[-2:] == [oc.SetInputVel(0.0, 0.0), oc.SetAxisState(int(oc.AxisState.IDLE))]
+
+
+def test_the_fallback_stop_disables_both_cia402_drives() -> None:
+    # the bench's master never started them, so the protocol's own stop would send
+    # nothing: each drive's RPDO1 with target 0 and disable voltage instead
+    from firmware_bridge.can.cia402.od import drive_model
+    from firmware_bridge.config import CanConfig, load_vehicle
+    from hil.run.bench_process import _fallback_stop
+
+    cia = load_vehicle("qolo_cia402")
+    cfg = CanConfig(interface="virtual", channel=f"fallback-{random.getrandbits(32)}",
+                    bitrate=500_000)
+    obs = type("Obs", (), {"cfg": cfg, "vehicle": cia})()
+    with can.Bus(interface="virtual", channel=cfg.channel) as spy:
+        text = _fallback_stop(obs)   # type: ignore[arg-type]
+        got = []
+        while (m := spy.recv(0.2)) is not None:
+            got.append(m)
+    assert text == "target 0 with disable voltage sent to both drives (RPDO1) by the bench"
+    layout = drive_model(cia).rpdo1
+    ids = cia.drive.node_ids
+    assert [m.arbitration_id for m in got] == [0x200 + ids.left, 0x200 + ids.right]
+    for m in got:
+        fields = dict(zip(layout.entries, layout.codec.unpack(bytes(m.data)), strict=True))
+        assert fields[(0x6040, 0)] == 0x0000 and fields[(0x60FF, 0)] == 0   # CiA 402-2
+

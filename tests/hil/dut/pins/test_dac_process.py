@@ -18,7 +18,7 @@ pytestmark = pytest.mark.wallclock
 
 REPO = Path(__file__).resolve().parents[4]
 #: judged from the bus, machine-dependent: reported, not required (as test_process_dut)
-TIMING = {"cycle.jitter", "latency.sample_to_command"}
+TIMING = {"cycle.jitter", "cycle.send_spread", "latency.sample_to_command"}
 #: scripted and read agree this closely on a settled, unfaulted conversion (mV): the
 #: DAC's LSB, its zero-code error, the path's noise
 AGREE_MV = 2.0
