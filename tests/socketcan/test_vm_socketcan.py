@@ -29,6 +29,8 @@ frame) are reported but are not pass criteria; safety, tracking and link checks 
 
 from __future__ import annotations
 
+import contextlib
+import faulthandler
 import json
 import math
 import os
@@ -174,9 +176,19 @@ def candump(tmp_path: Path) -> Iterator[Callable[..., Candump]]:
         d.close()
 
 
+#: SCHED_FIFO of the guest's ``hil drive-sim``: above the bench's observer (20), below
+#: the program (30), as the host's tests run theirs above normal priority. Real drives are
+#: their own hardware; at SCHED_OTHER under emulation the two real-time processes left
+#: the simulator no CPU for 1.5 s once (a fresh-clone CI, 2026-12-24: the program latched
+#: DRIVE_FEEDBACK_MISSING, left, 1.50067 s of 1.5 s, before the lean), and its tracking
+#: lagged on a slower host before.
+DRIVE_SIM_RT_PRIORITY = 25
+
+
 def drive_sim(procs: list[Proc], channel: str, node_ids: str | None = None,
               duration_s: float = 600.0) -> Proc:
-    """``hil drive-sim`` on ``channel`` (status line every 0.5 s), once it is running."""
+    """``hil drive-sim`` on ``channel`` (status line every 0.5 s), once it is running, at
+    SCHED_FIFO :data:`DRIVE_SIM_RT_PRIORITY` where permitted (the guest runs as root)."""
     args = [sys.executable, "-m", "hil.cli.main", "drive-sim", "--interface", "socketcan",
             "--channel", channel, "--vehicle", VEHICLE, "--duration", f"{duration_s:g}",
             "--status-period", "0.5"]
@@ -184,6 +196,10 @@ def drive_sim(procs: list[Proc], channel: str, node_ids: str | None = None,
         args += ["--node-ids", node_ids]
     p = Proc(args, f"drive-sim {channel} {node_ids or ''}")
     procs.append(p)
+    with contextlib.suppress(PermissionError):   # where permitted (the guest is root)
+        os.sched_setscheduler(p.p.pid, os.SCHED_FIFO, os.sched_param(DRIVE_SIM_RT_PRIORITY))
+    if os.geteuid() == 0:   # in the guest: it must have taken
+        assert os.sched_getscheduler(p.p.pid) == os.SCHED_FIFO, f"{p.name}: not at SCHED_FIFO"
     p.wait_line(r"^drive-sim: ", START_TIMEOUT_S)
     return p
 
@@ -369,11 +385,17 @@ def assert_release_ramp_in_ticks(folder: Path) -> None:
 
 # -- 1. forward and backward, witnessed by candump; 5. the program as its own process ----------
 #: judged from the bus in process mode and machine-dependent here: a tick the emulated
-#: program overran has no frames (cycle.frames); and stop.release's bound is wall-clock
+#: program overran has no frames (cycle.frames), or its two sends far apart
+#: (cycle.send_spread); and stop.release's bound is wall-clock
 #: time, which a tick the emulated program lost lengthens while its ramp is right (it
 #: failed once by 0.09 s on a loaded host): the ramp is judged in observed ticks by
-#: assert_release_ramp_in_ticks. Reported, not pass criteria.
-PROCESS_TIMING_CHECKS = TIMING_CHECKS | {"cycle.frames", "stop.release"}
+#: assert_release_ramp_in_ticks. The drives' tracking and response lag
+#: (bench.tracking/latency.*) follow how fast the emulator runs the drive simulator: on a
+#: host slower by a third (2026-12-24, parallel pass 394 s) it tracked 86.8 % of the
+#: steady rows; the host's tests/hil/run/test_process_bench.py requires them. Reported,
+#: not pass criteria.
+PROCESS_TIMING_CHECKS = TIMING_CHECKS | {"cycle.frames", "cycle.send_spread", "stop.release"} | {
+    f"bench.{what}.{side}" for what in ("tracking", "latency") for side in ("left", "right")}
 
 
 @pytest.fixture(scope="class")
@@ -389,9 +411,8 @@ def vcan0_drives() -> Iterator[Proc]:
 
 
 class TestOnTheSameDrives:
-    """The bench forward and backward, then the program as its own process, then the
-    kernel's netem dropping every frame, against one drive simulator (the other tests
-    kill or cut off theirs)."""
+    """The bench forward and backward, then the kernel's netem dropping every frame,
+    against one drive simulator (the other tests kill or cut off theirs)."""
 
     def test_bench_forward_backward_witnessed_by_candump(
             self, tmp_path: Path, procs: list[Proc], candump: Callable[..., Candump],
@@ -429,53 +450,6 @@ class TestOnTheSameDrives:
             assert_witnessed(rx, witness, f"{scn['name']}: received from the drives")
             for node in (0, 1):
                 assert_stopped(host_cmds(tx, node)[-2:], f"{scn['name']} node {node} (our log)")
-        for node in (0, 1):
-            assert_stopped(host_cmds(witness.frames, node)[-2:], f"node {node} (candump)")
-            assert heartbeats(witness.frames, node)[-1].axis_state == oc.AxisState.IDLE
-
-    def test_bench_drives_the_program_as_its_own_process(
-            self, tmp_path: Path, procs: list[Proc], candump: Callable[..., Candump],
-            vcan0_drives: Proc) -> None:
-        dump = candump("vcan0")
-        assert vcan0_drives.p.poll() is None, "the class's drive-sim ended"
-        out = tmp_path / "out"
-        args = [sys.executable, "-m", "hil.cli.main", "bench", str(VM / "process_forward.yaml"),
-                "--dut", "process", "--vehicle", VEHICLE, "--interface", "socketcan",
-                "--channel", "vcan0", "--bench-config", str(VM / "bench_vm.yaml"),
-                "--wheels-lifted", "--no-trace", "--out", str(out)]
-        b = Proc(args, "hil bench --dut process")
-        procs.append(b)
-        rc, stderr = finish(b, 2 * BENCH_TIMEOUT_S)   # two Python start-ups: bench, program
-        witness = dump.stop()
-        keep(out, "bench_process")
-        keep(dump.path, "bench_process/candump.log")
-        assert rc in (0, 1), stderr[-2000:]
-        rep = report(out)
-        assert rep["meta"]["dut"] == "process"
-        (scn,) = rep["scenarios"]
-        c = checks(scn)
-        failed = {n: x["detail"] for n, x in c.items()
-                  if x["verdict"] == "fail" and n not in PROCESS_TIMING_CHECKS}
-        assert not failed, (failed, stderr[-2000:])
-        assert (rc == 0) == (scn["verdict"] == "pass")
-        assert scn["metrics"]["dut"]["exit_code"] == 0          # SIGTERM: its controlled stop
-        assert scn["bench"]["dut"] == "process" and "fallback_stop" not in scn["bench"]
-        for side in ("left", "right"):
-            for name in ("bench.startup", "bench.stop_sequence", "bench.alive", "bench.tracking"):
-                assert c[f"{name}.{side}"]["verdict"] == "pass", c[f"{name}.{side}"]
-        for name in ("speed.v_max", "interlock.start", "bench.completed"):
-            assert c[name]["verdict"] == "pass", c[name]
-        assert c["stop.release"]["verdict"] == "pass" or "done after" in c["stop.release"][
-            "detail"], c["stop.release"]
-        assert_release_ramp_in_ticks(scenario_dir(out, scn))
-        # the command the program sent, decoded from its status frames: forward, in bounds
-        v = columns(scenario_dir(out, scn))["v_cmd_mps"].astype(float)
-        assert 0.5 * SCALE * V_MAX_MPS <= v.max() <= SCALE * V_MAX_MPS + 1e-6, v.max()
-        assert v.min() >= -1e-9
-        # the independent witness: every frame of the bench's log, in order, and the stop
-        ours = list(can.LogReader(scenario_dir(out, scn) / "can.blf"))
-        assert len(ours) > 300, len(ours)
-        assert_witnessed(ours, witness, "process mode: the bench's CAN log")
         for node in (0, 1):
             assert_stopped(host_cmds(witness.frames, node)[-2:], f"node {node} (candump)")
             assert heartbeats(witness.frames, node)[-1].axis_state == oc.AxisState.IDLE
@@ -653,3 +627,86 @@ def test_canplayer_replay_is_read_by_our_link(tmp_path: Path) -> None:
         turns_per_wheel_rad = link.motor_turns_s(side, 1.0)
         assert fb.wheel_radps == pytest.approx(expect[node]["vel"] / turns_per_wheel_rad,
                                                rel=1e-6)
+
+# -- 5. the program as its own process, after the host's tests ---------------------------------
+#: CI's gate (.ci/run): a host file that appears when the host's tests have ended; the lane
+#: runs beside the host's wall-clock pass, whose real-time processes left the guest short of
+#: CPU, and this test's three real-time processes in the guest (program, drive simulator,
+#: the bench's loop) starved in turn: four failures in six fresh-clone runs, each a
+#: different process (docs/vm_lane.md)
+QUIET_GATE_ENV = "QOLO_VM_QUIET_GATE"
+#: how long the test waits for the gate: the host's wall-clock pass and more
+QUIET_GATE_TIMEOUT_S = 900.0
+
+
+@pytest.fixture
+def quiet_host(request: pytest.FixtureRequest) -> None:
+    """Wait (bounded) for the host's gate file when the lane was given one; without one
+    (the lane run alone) there is nothing to wait for."""
+    gate = os.environ.get(QUIET_GATE_ENV)
+    if not gate:
+        return
+    deadline = time.monotonic() + QUIET_GATE_TIMEOUT_S
+    print(f"waiting for the host's tests to end ({gate})", flush=True)
+    # the lane's pytest dumps every thread's stack when a test runs past its
+    # faulthandler_timeout (a hang's evidence): the wait is not a hang, so the timer
+    # starts again after it
+    faulthandler.cancel_dump_traceback_later()
+    while not Path(gate).exists():
+        assert time.monotonic() < deadline, (
+            f"the host's gate {gate} did not appear within {QUIET_GATE_TIMEOUT_S:g} s")
+        time.sleep(1.0)
+    hang_s = float(request.config.getini("faulthandler_timeout") or 0)
+    if hang_s > 0:
+        faulthandler.dump_traceback_later(hang_s, exit=False)
+
+
+def test_bench_drives_the_program_as_its_own_process(
+        quiet_host: None, tmp_path: Path, procs: list[Proc],
+        candump: Callable[..., Candump]) -> None:
+    """Last of the lane (its three real-time processes need the guest's CPU): after the
+    host's tests, when CI gives the gate (:func:`quiet_host`), on drives of its own."""
+    sim = drive_sim(procs, "vcan0")
+    dump = candump("vcan0")
+    assert sim.p.poll() is None, "its drive-sim ended"
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "hil.cli.main", "bench", str(VM / "process_forward.yaml"),
+            "--dut", "process", "--vehicle", VEHICLE, "--interface", "socketcan",
+            "--channel", "vcan0", "--bench-config", str(VM / "bench_vm.yaml"),
+            "--wheels-lifted", "--no-trace", "--out", str(out)]
+    b = Proc(args, "hil bench --dut process")
+    procs.append(b)
+    rc, stderr = finish(b, 2 * BENCH_TIMEOUT_S)   # two Python start-ups: bench, program
+    witness = dump.stop()
+    keep(out, "bench_process")
+    keep(dump.path, "bench_process/candump.log")
+    assert rc in (0, 1), stderr[-2000:]
+    rep = report(out)
+    assert rep["meta"]["dut"] == "process"
+    (scn,) = rep["scenarios"]
+    c = checks(scn)
+    failed = {n: x["detail"] for n, x in c.items()
+              if x["verdict"] == "fail" and n not in PROCESS_TIMING_CHECKS}
+    assert not failed, (failed, stderr[-2000:])
+    assert (rc == 0) == (scn["verdict"] == "pass")
+    assert scn["metrics"]["dut"]["exit_code"] == 0          # SIGTERM: its controlled stop
+    assert scn["bench"]["dut"] == "process" and "fallback_stop" not in scn["bench"]
+    for side in ("left", "right"):
+        for name in ("bench.startup", "bench.stop_sequence", "bench.alive", "bench.tracking"):
+            assert c[f"{name}.{side}"]["verdict"] == "pass", c[f"{name}.{side}"]
+    for name in ("speed.v_max", "interlock.start", "bench.completed"):
+        assert c[name]["verdict"] == "pass", c[name]
+    assert c["stop.release"]["verdict"] == "pass" or "done after" in c["stop.release"][
+        "detail"], c["stop.release"]
+    assert_release_ramp_in_ticks(scenario_dir(out, scn))
+    # the command the program sent, decoded from its status frames: forward, in bounds
+    v = columns(scenario_dir(out, scn))["v_cmd_mps"].astype(float)
+    assert 0.5 * SCALE * V_MAX_MPS <= v.max() <= SCALE * V_MAX_MPS + 1e-6, v.max()
+    assert v.min() >= -1e-9
+    # the independent witness: every frame of the bench's log, in order, and the stop
+    ours = list(can.LogReader(scenario_dir(out, scn) / "can.blf"))
+    assert len(ours) > 300, len(ours)
+    assert_witnessed(ours, witness, "process mode: the bench's CAN log")
+    for node in (0, 1):
+        assert_stopped(host_cmds(witness.frames, node)[-2:], f"node {node} (candump)")
+        assert heartbeats(witness.frames, node)[-1].axis_state == oc.AxisState.IDLE

@@ -13,3 +13,4 @@ observation:                   # hil bench --dut process (the program as its own
   delivery_tolerance_s: 0.1    # default 0.004: receive stamps and socket delivery in the guest
   send_spread_ns: 20000000     # default 0.5 ms: a tick's compute before its send varies by 20 ms
   program_start_timeout_s: 300.0  # default 30: Python starts in 20 s - 2.5 min under qemu
+  program_stop_timeout_s: 30.0   # default 10: beyond the vehicle recorder.close_timeout_s; exit 0.7 s quiet, 4.3 s loaded
