@@ -68,8 +68,10 @@ MAX_GAP_TICKS = 50
 PHASE_BINS = 40
 
 
-def program_summary(log_path: Path) -> dict[str, Any] | None:
-    """The program's own loop summary (its JSON log's ``summary`` line), or None."""
+def program_log_record(log_path: Path, event: str, step: str | None = None,
+                       ) -> dict[str, Any] | None:
+    """The last record of the program's JSON log whose ``event`` (and ``step``, when
+    given) match, or None (no such line, or no log)."""
     found = None
     try:
         lines = log_path.read_text(encoding="utf-8", errors="replace").splitlines()
@@ -80,9 +82,25 @@ def program_summary(log_path: Path) -> dict[str, Any] | None:
             rec = json.loads(line)
         except ValueError:
             continue
-        if isinstance(rec, dict) and rec.get("event") == "summary":
+        if isinstance(rec, dict) and rec.get("event") == event and (
+                step is None or rec.get("step") == step):
             found = rec
     return found
+
+
+def program_summary(log_path: Path) -> dict[str, Any] | None:
+    """The program's own loop summary (its JSON log's ``summary`` line), or None."""
+    return program_log_record(log_path, "summary")
+
+
+def program_realtime(log_path: Path) -> str:
+    """What the program's real-time set-up got, as its log's start-up line says it
+    (``sched_fifo=priority 30; ...``), or why that is not known."""
+    rec = program_log_record(log_path, "startup", "realtime")
+    if rec is None:
+        return "not known (no real-time line in the program's log)"
+    keys = ("sched_fifo", "affinity", "threads", "mlockall")
+    return "; ".join(f"{k}={rec[k]}" for k in keys if k in rec)
 
 
 def tick_lateness_ns(t_s: np.ndarray, period_ns: int) -> tuple[np.ndarray, np.ndarray]:
@@ -196,4 +214,5 @@ def send_spread_check(signals: Signals, spread_s: np.ndarray, bound_s: float,
                        bound_s)
 
 
-__all__ = ["observed_cycle_check", "program_summary", "send_spread_check", "tick_lateness_ns"]
+__all__ = ["observed_cycle_check", "program_log_record", "program_realtime", "program_summary",
+           "send_spread_check", "tick_lateness_ns"]

@@ -115,6 +115,16 @@ def add_subparser(sub: Any) -> None:
     p.set_defaults(func=_do_bench)
 
 
+def process_realtime_plan() -> dict[str, str]:
+    """``--dut process``: what each run asks for (the banner, and the report's
+    ``meta.realtime``); what each got is in its ``bench.realtime``."""
+    from hil.dut.process.setup import DUT_RT_PRIORITY, RT_PRIORITY
+
+    return {"sched_fifo": f"asked per run: the bench's loop {RT_PRIORITY}, the program "
+                          f"{DUT_RT_PRIORITY} (each scenario's report says what each got)",
+            "affinity": "not pinned"}
+
+
 def process_refusals(args: argparse.Namespace, entries: list[SuiteEntry]) -> None:
     """What ``--dut process`` cannot honour, before anything is sent or written.
 
@@ -271,7 +281,10 @@ def _do_bench(args: argparse.Namespace) -> int:
     if not confirm_wheels_lifted(args.wheels_lifted, sys.stdin, sys.stderr):
         return _fail("refusing to start: confirm that the wheels are off the ground "
                      "(--wheels-lifted)")
-    realtime = apply_realtime(args.rt_priority, args.cpu)
+    # --dut process: this process asks for nothing (--rt-priority and --cpu are refused);
+    # each run's loop and the program ask for their own, and the report says what they got
+    realtime = (process_realtime_plan() if args.dut == "process"
+                else apply_realtime(args.rt_priority, args.cpu))
     opts = BenchOptions(vehicle=scaled_vehicle(vehicle, scale), can_cfg=can_cfg,
                         limits_scale=scale, params=params, trace=not args.no_trace,
                         can_log_suffix="." + args.can_log, realtime=realtime,

@@ -106,6 +106,8 @@ class ProcessRun:
                  linger_s: float = 0.1, params: BenchParams | None = None,
                  chain: DacChain | None = None, sink: DacSink | None = None) -> None:
         self.vehicle, self.scn = vehicle, scn
+        #: what the bench's own loop got of SCHED_FIFO (set by the caller that asked)
+        self.bench_realtime = "not requested"
         #: the bench config (its observation: how exactly the bench sees the program)
         self.params = params or BenchParams()
         self.stim = stim

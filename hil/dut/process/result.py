@@ -26,7 +26,7 @@ from hil.checks.bench import BenchParams
 from hil.checks.expectations import evaluate
 from hil.checks.latency import check_sample_to_command, intent_changes
 from hil.checks.metrics import metrics_from_columns
-from hil.checks.observed_cycle import observed_cycle_check, send_spread_check
+from hil.checks.observed_cycle import observed_cycle_check, program_realtime, send_spread_check
 from hil.checks.rules.link import freeze_windows
 from hil.dut.drive_frames import drive_frames
 from hil.dut.process.freeze import freeze_check
@@ -71,6 +71,8 @@ class ObservedRun:
     controller_log: Path
     #: per row of ``signals``, s from the tick's first command frame to its last
     send_spread_s: np.ndarray
+    #: the program was started by the user (``hil bench --stimulus dac``), not the bench
+    external_program: bool = False
 
     @property
     def frames(self) -> list[can.Message]:
@@ -144,7 +146,8 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
                simulate_drives=setup.simulate_drives, should_stop=setup.should_stop,
                linger_s=setup.linger_s, params=setup.params, chain=chain, sink=sink)
     try:
-        with realtime_priority(RT_PRIORITY):
+        with realtime_priority(RT_PRIORITY) as got:
+            run.bench_realtime = got
             run.execute(None if setup.external_program else cmd, out_dir / "controller.log")
     finally:
         run.close()
@@ -156,7 +159,7 @@ def observe_process(scn: sc.Scenario, out_dir: Path, setup: DutSetup | None = No
 
         write_pins_csv(run.pins_table, tuple(vehicle.channels), out_dir / "pins.csv")
     return ObservedRun(name, vehicle, profile, signals, full, run, wall_s, cfg, can_log_path,
-                       out_dir / "controller.log", spread)
+                       out_dir / "controller.log", spread, setup.external_program)
 
 
 def process_checks(scn: sc.Scenario, obs: ObservedRun,
@@ -237,7 +240,7 @@ def finish_process_result(scn: sc.Scenario, obs: ObservedRun, out_dir: Path,
                                                         p_max=obs.profile.p_max).as_dict())
     wall_s = obs.wall_s
     metrics["real_time_factor"] = round(scn.duration_s / wall_s, 2) if wall_s > 0 else None
-    metrics["dut"] = obs.run.dut_record()
+    metrics["dut"] = {**obs.run.dut_record(), "realtime": realtime_record(obs)}
     outputs = {"signals": str(out_dir / "signals.csv"),
                "controller_log": str(out_dir / "controller.log")}
     if obs.can_log_path is not None:
@@ -271,6 +274,16 @@ def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = 
     setup = DutSetup(params=params or BenchParams(), stimulus=stimulus)
     obs = observe_process(scn, out_dir, setup, seed=seed, can_log_suffix=can_log_suffix)
     return finish_process_result(scn, obs, out_dir, process_checks(scn, obs), trace=trace)
+
+
+def realtime_record(obs: ObservedRun) -> dict[str, str]:
+    """What each side got of its real-time set-up: the bench's loop (SCHED_FIFO
+    :data:`~hil.dut.process.setup.RT_PRIORITY`, where permitted) and the program
+    (``--rt-priority`` :data:`~hil.dut.process.setup.DUT_RT_PRIORITY`, as its log says;
+    a program the user started is not the bench's to know)."""
+    program = ("external (started by the user): see its own log" if obs.external_program
+               else program_realtime(obs.controller_log))
+    return {"bench": f"sched_fifo={obs.run.bench_realtime}", "program": program}
 
 
 def _started_check(run: ProcessRun) -> CheckResult:
@@ -324,4 +337,4 @@ def _drive_watchdog_check(run: ProcessRun, vehicle: VehicleConfig) -> CheckResul
 
 
 __all__ = ["ObservedRun", "finish_process_result", "observe_process", "process_checks",
-           "run_scenario_process"]
+           "realtime_record", "run_scenario_process"]

@@ -187,15 +187,17 @@ def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:
 
 @contextlib.contextmanager
 def realtime_priority(priority: int) -> Any:
-    """SCHED_FIFO ``priority`` for this process while the run lasts, where permitted."""
+    """SCHED_FIFO ``priority`` for this process while the run lasts, where permitted;
+    yields what it got, in :func:`firmware_bridge.rt.apply_realtime`'s words
+    (``"priority 20"``, or ``"SCHED_FIFO refused: ..."``)."""
     try:
         before = os.sched_getscheduler(0), os.sched_getparam(0)
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (OSError, AttributeError):
-        yield
+    except (OSError, AttributeError, ValueError) as err:
+        yield f"SCHED_FIFO refused: {err}"
         return
     try:
-        yield
+        yield f"priority {priority}"
     finally:
         with contextlib.suppress(OSError):
             os.sched_setscheduler(0, before[0], before[1])

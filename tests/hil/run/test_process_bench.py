@@ -126,6 +126,12 @@ def test_bench_drives_the_program_against_external_drives(
     assert r.returncode in (0, 1) and (r.returncode == 0) == (scn["verdict"] == "pass")
     assert report["meta"]["dut"] == "process"
     assert scn["metrics"]["dut"]["exit_code"] == 0           # SIGTERM: its controlled stop
+    # real time: what was asked (the banner), and what each side got (the report)
+    assert "sched_fifo=asked per run: the bench's loop 20, the program 30" in r.stderr
+    rt = scn["bench"]["realtime"]
+    assert rt == scn["metrics"]["dut"]["realtime"]
+    assert rt["bench"].startswith(("sched_fifo=priority 20", "sched_fifo=SCHED_FIFO refused")), rt
+    assert rt["program"].startswith(("sched_fifo=priority 30", "sched_fifo=SCHED_FIFO refused")), rt
     # the bench's own checks, judged from the bus
     for side in ("left", "right"):
         for name in ("bench.startup", "bench.stop_sequence", "bench.stop", "bench.alive",
