@@ -14,8 +14,21 @@ runs in the 500 Hz motion task. Pure: no clock, no I/O.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Protocol
 
-from firmware_bridge.config import GeometryConfig
+if TYPE_CHECKING:
+    from firmware_bridge.config import GeometryConfig
+
+
+class WheelBase(Protocol):
+    """What :func:`body_speeds` reads of a geometry: wheel radius and track, m (the
+    vehicle file's ``geometry:``, or the plain values the recorder's writer gets)."""
+
+    @property
+    def wheel_radius_m(self) -> float: ...
+
+    @property
+    def track_m(self) -> float: ...
 
 _TWO_PI = 2.0 * math.pi
 
@@ -39,7 +52,7 @@ def wheel_speeds(
 
 
 def body_speeds(
-    left_radps: float, right_radps: float, geometry: GeometryConfig
+    left_radps: float, right_radps: float, geometry: WheelBase
 ) -> tuple[float, float]:
     """Body command from wheel speeds (inverse of :func:`wheel_speeds`).
 

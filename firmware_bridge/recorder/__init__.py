@@ -14,13 +14,27 @@ import logging
 import time
 import uuid
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from firmware_bridge import __version__
-from firmware_bridge.config import VehicleConfig
 from firmware_bridge.recorder.files import SessionInfo
-from firmware_bridge.recorder.recorder import FlightRecorder
+
+if TYPE_CHECKING:
+    from firmware_bridge.config import VehicleConfig
+    from firmware_bridge.recorder.recorder import FlightRecorder
 
 log = logging.getLogger("qolo.recorder")
+
+
+def __getattr__(name: str) -> Any:
+    """``FlightRecorder`` on first use: the writer process imports this package (for
+    :mod:`~firmware_bridge.recorder.host`) and must not pay for the program's side (the
+    config's validation, the CAN protocol)."""
+    if name == "FlightRecorder":
+        from firmware_bridge.recorder.recorder import FlightRecorder
+
+        return FlightRecorder
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def open_recorder(vehicle: VehicleConfig, vehicle_text: str, profile_text: str, rider: str,
@@ -38,6 +52,8 @@ def open_recorder(vehicle: VehicleConfig, vehicle_text: str, profile_text: str, 
     Never raises for the disk: a folder that cannot be written is a logged warning
     (the recorder retries and counts what it loses).
     """
+    from firmware_bridge.recorder.recorder import FlightRecorder
+
     cfg = vehicle.recorder
     if not cfg.enabled:
         return None

@@ -3,8 +3,10 @@
 :class:`ProcessHost` starts ``python -c`` :func:`child_main` with two descriptors: the
 read end of the hand-over pipe and a ``memfd`` holding the shared counters
 (:class:`~firmware_bridge.recorder.writer.Counters`) and the records' ring
-(:mod:`~firmware_bridge.recorder.ring`); its setup (the bounds, the
-folder, the session) comes pickled on its standard input, once; its log lines and,
+(:mod:`~firmware_bridge.recorder.ring`); its setup (the bounds as plain
+:class:`~firmware_bridge.recorder.writer.WriterBounds`, the folder, the session) comes
+pickled on its standard input, once (the child imports no config validation: its
+start-up is its Python's and the MCAP library's); its log lines and,
 at its end, the names of the files it wrote and deleted come back as JSON lines on
 its standard output, read by a thread of the program that sleeps in ``read`` (it
 wakes for a log line, a few a file). The child ignores SIGINT and SIGTERM (a Ctrl-C
@@ -35,17 +37,20 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
-from firmware_bridge.config import GeometryConfig, RecorderConfig
 from firmware_bridge.recorder.files import SessionInfo
 from firmware_bridge.recorder.ring import RingConsumer, block_bytes
 from firmware_bridge.recorder.writer import (
     COUNTERS_BYTES,
     Counters,
     RecordWriter,
+    WriterBounds,
     leave_real_time,
 )
+
+if TYPE_CHECKING:   # the child gets plain WriterBounds: it never imports the config
+    from firmware_bridge.config import GeometryConfig, RecorderConfig
 
 log = logging.getLogger("qolo.recorder")
 
@@ -69,7 +74,8 @@ class ThreadHost:
         self.counters = Counters(shared[:COUNTERS_BYTES])
         #: the records' ring (:mod:`.ring`), shared with the writer
         self.ring = shared[COUNTERS_BYTES:]
-        self._writer = RecordWriter(cfg, folder, info, geometry, self.counters, _log,
+        self._writer = RecordWriter(WriterBounds.of(cfg, geometry), folder, info, self.counters,
+                                    _log,
                                     opener=opener, clock_s=clock_s,
                                     cpu_ns=time.thread_time_ns)
         self._thread: threading.Thread | None = None
@@ -102,7 +108,8 @@ class ProcessHost:
 
     def __init__(self, cfg: RecorderConfig, folder: Path, info: SessionInfo,
                  geometry: GeometryConfig) -> None:
-        self._setup = (cfg, folder, info, geometry)
+        #: what the child gets on its stdin (plain values: no config models to unpickle)
+        self._setup = (WriterBounds.of(cfg, geometry), folder, info)
         size = COUNTERS_BYTES + block_bytes(cfg.queue_records)
         self._memfd = os.memfd_create("qolo-recorder", os.MFD_CLOEXEC)
         os.ftruncate(self._memfd, size)
@@ -189,7 +196,7 @@ def child_main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     leave_real_time()
-    cfg, folder, info, geometry, fd, memfd = pickle.load(sys.stdin.buffer)
+    cfg, folder, info, fd, memfd = pickle.load(sys.stdin.buffer)
     mm = mmap.mmap(memfd, COUNTERS_BYTES + block_bytes(cfg.queue_records))
     out = sys.stdout
     parent = os.getppid()
@@ -200,7 +207,7 @@ def child_main() -> None:
             out.flush()
         except (OSError, ValueError):  # the program is gone: nobody to tell
             pass
-    writer = RecordWriter(cfg, folder, info, geometry, Counters(mm), emit)
+    writer = RecordWriter(cfg, folder, info, Counters(mm), emit)
     writer.serve(fd, RingConsumer(memoryview(mm)[COUNTERS_BYTES:]),
                  alive=lambda: os.getppid() == parent)
     try:

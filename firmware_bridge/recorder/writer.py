@@ -23,10 +23,10 @@ import os
 import struct
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
-from firmware_bridge.config import GeometryConfig, RecorderConfig
 from firmware_bridge.kinematics import body_speeds
 from firmware_bridge.recorder import schemas as sc
 from firmware_bridge.recorder import wire
@@ -39,6 +39,9 @@ from firmware_bridge.recorder.files import (
 )
 from firmware_bridge.recorder.mcapfile import McapFile
 from firmware_bridge.recorder.ring import RingConsumer
+
+if TYPE_CHECKING:   # the writer process never imports the config's validation (pydantic)
+    from firmware_bridge.config import GeometryConfig, RecorderConfig
 
 #: the writer's pause between reads of the pipe (records gather there meanwhile), s
 IDLE_PAUSE_S = 0.02
@@ -84,23 +87,54 @@ def leave_real_time() -> None:
         pass
 
 
+@dataclass(frozen=True)
+class WriterBounds:
+    """What the writer reads of the vehicle file (``recorder:`` and ``geometry:``), as
+    plain values taken from the validated models (:meth:`of`): the writer process gets
+    these, so it starts without importing the config's validation, which was most of
+    its Python start-up (0.35 of 0.59 s here)."""
+
+    queue_records: int
+    chunk_bytes: int         # uncompressed chunk size, bytes
+    flush_period_s: float
+    max_file_bytes: int
+    max_file_age_s: float
+    disk_budget_bytes: int
+    compression: str         # zstd, lz4, none
+    fsync: bool
+    odometry_rate_hz: int
+    wheel_radius_m: float
+    track_m: float
+
+    @classmethod
+    def of(cls, cfg: RecorderConfig, geometry: GeometryConfig) -> WriterBounds:
+        """The bounds of ``cfg`` (``recorder:``) and the wheels of ``geometry``."""
+        return cls(queue_records=cfg.queue_records, chunk_bytes=cfg.chunk_bytes,
+                   flush_period_s=cfg.flush_period_s, max_file_bytes=cfg.max_file_bytes,
+                   max_file_age_s=cfg.max_file_age_s, disk_budget_bytes=cfg.disk_budget_bytes,
+                   compression=cfg.compression, fsync=cfg.fsync,
+                   odometry_rate_hz=cfg.odometry_rate_hz,
+                   wheel_radius_m=geometry.wheel_radius_m, track_m=geometry.track_m)
+
+
 class RecordWriter:
     """Writes one run's records into rotating MCAP files.
 
     Args:
-        cfg: the vehicle file's ``recorder:`` bounds.
-        folder: where the files go; ``info``: the session; ``geometry``: for odometry.
+        cfg: the vehicle file's bounds (:class:`WriterBounds`: its ``recorder:``, and
+            the wheels for odometry).
+        folder: where the files go; ``info``: the session.
         counters: the shared figures; ``emit``: where log lines go.
         opener: opens a file for writing (default ``open``; a test's full disk).
         clock_s: the monotonic clock of file ages (s).
     """
 
-    def __init__(self, cfg: RecorderConfig, folder: Path, info: SessionInfo,
-                 geometry: GeometryConfig, counters: Counters, emit: Emit, *,
+    def __init__(self, cfg: WriterBounds, folder: Path, info: SessionInfo,
+                 counters: Counters, emit: Emit, *,
                  opener: Callable[[Path], IO[bytes]] | None = None,
                  clock_s: Callable[[], float] = time.monotonic,
                  cpu_ns: Callable[[], int] = time.process_time_ns) -> None:
-        self.cfg, self.folder, self.info, self.geometry = cfg, folder, info, geometry
+        self.cfg, self.folder, self.info = cfg, folder, info
         self.n, self._emit = counters, emit
         self._opener, self._clock_s, self._cpu_ns = opener, clock_s, cpu_ns
         self._origin = info.origin_unix_ns
@@ -246,7 +280,7 @@ class RecordWriter:
     def _odometry(self, f: McapFile, t_run_ns: int, t_unix_ns: int, wl: float, wr: float,
                   seq: int) -> None:
         x, y, h, last = self._odo
-        v, w = body_speeds(wl, wr, self.geometry)
+        v, w = body_speeds(wl, wr, self.cfg)
         if last >= 0:
             dt = (t_run_ns - last) * 1e-9
             x += v * math.cos(h) * dt
@@ -331,4 +365,4 @@ class RecordWriter:
             self._emit(logging.INFO, f"recorder: {text}", {})
 
 
-__all__ = ["COUNTERS_BYTES", "Counters", "RecordWriter", "leave_real_time"]
+__all__ = ["COUNTERS_BYTES", "Counters", "RecordWriter", "WriterBounds", "leave_real_time"]

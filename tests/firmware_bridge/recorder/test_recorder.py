@@ -7,6 +7,8 @@ from __future__ import annotations
 import errno
 import io
 import os
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -389,3 +391,15 @@ def test_a_program_killed_leaves_no_writer_and_a_whole_file(tmp_path: Path) -> N
     got = [r.t_ns for r in rec.records()]
     assert got == [k * 2_000_000 for k in range(n)]
     assert not rec.notes  # closed with its summary: nothing read chunk by chunk
+
+
+def test_the_writer_process_imports_no_config_validation() -> None:
+    # the writer's start-up is its own Python's and the MCAP library's: it gets plain
+    # bounds (WriterBounds), not the config models, so neither pydantic nor the CAN
+    # side is imported (in the emulated guest that import took most of 8.6-41 s)
+    code = ("import sys; from firmware_bridge.recorder.host import child_main; "
+            "print(sorted(m for m in ('pydantic', 'can', 'firmware_bridge.config', "
+            "'firmware_bridge.recorder.recorder') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=60).stdout
+    assert out.strip() == "[]", out
