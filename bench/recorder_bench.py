@@ -160,13 +160,21 @@ def _run(seconds: float, mode: str, wall: bool, folder: Path) -> dict[str, Any]:
 
 #: motion ticks of each block of the interleaved run (with the taps, then without, ...)
 BLOCK_TICKS = 50
+#: the interleaved run's kinds of block: every tap, none; with ``--frame-variants`` also
+#: the task and status taps with the received frames only (``rx_frames``: what is left
+#: if the command frames cost nothing, e.g. folded into the motion record) and with no
+#: frame at all (``no_frames``: the task taps alone)
+VARIANTS = ("with", "without")
+FRAME_VARIANTS = ("with", "without", "rx_frames", "no_frames")
 
 
-def _interleaved(seconds: float, folder: Path, wall: bool = True) -> dict[str, Any]:
-    """One wall-clock run with the writer process, its taps on and off in alternate
-    blocks of :data:`BLOCK_TICKS` motion ticks (the program's frame, status and task
-    taps all switched together), so the host's load falls on both alike: the CPU time
-    of each task call, kept per block kind (DRIVING ticks)."""
+def _interleaved(seconds: float, folder: Path, wall: bool = True,
+                 variants: tuple[str, ...] = VARIANTS) -> dict[str, Any]:
+    """One wall-clock run with the writer process, its taps switched by block of
+    :data:`BLOCK_TICKS` motion ticks, the ``variants`` in turn (``with``: the program's
+    frame, status and task taps; ``without``: none; see :data:`FRAME_VARIANTS`), so the
+    host's load falls on all alike: the CPU time of each task call, kept per block kind
+    (DRIVING ticks)."""
     scn = load_scenario(SCENARIO)
     res = scn.resolved
     vehicle = res.vehicle
@@ -183,15 +191,23 @@ def _interleaved(seconds: float, folder: Path, wall: bool = True) -> dict[str, A
     def status_tapped(msg: Any) -> None:  # as the program tees the status frames
         on_tx(msg)
         note_sent(msg)
-    plain = (c.intent_task, c.motion_task, None, note_sent)
-    tapped = (rec.tap_intent(c), rec.tap_motion(c), rec.on_frame, status_tapped)
+    on_frame = rec.on_frame
+
+    def rx_frames(msg: Any) -> None:
+        if msg.is_rx:
+            on_frame(msg)
+    t_intent_tap, t_motion_tap = rec.tap_intent(c), rec.tap_motion(c)
+    kinds = {"without": (c.intent_task, c.motion_task, None, note_sent),
+             "with": (t_intent_tap, t_motion_tap, on_frame, status_tapped),
+             "rx_frames": (t_intent_tap, t_motion_tap, rx_frames, status_tapped),
+             "no_frames": (t_intent_tap, t_motion_tap, None, status_tapped)}
     cpu: dict[str, dict[str, list[int]]] = {k: {"motion": [], "intent": []}
-                                            for k in ("without", "with")}
-    mode: list[Any] = ["with", *tapped]
+                                            for k in variants}
+    mode: list[Any] = ["with", *kinds["with"]]
     n_tick = [0]
 
-    def switch(on: bool) -> None:
-        mode[:] = ["with", *tapped] if on else ["without", *plain]
+    def switch(label: str) -> None:
+        mode[:] = [label, *kinds[label]]
         drives._log = mode[3]
         status._log = mode[4]
 
@@ -211,11 +227,11 @@ def _interleaved(seconds: float, folder: Path, wall: bool = True) -> dict[str, A
     def bench_motion(t: int) -> None:
         n_tick[0] += 1
         if n_tick[0] % BLOCK_TICKS == 0:
-            switch(mode[0] == "without")
+            switch(variants[(n_tick[0] // BLOCK_TICKS) % len(variants)])
         sims.tick(t)
         t_motion(t)
         rig.record_task(t)
-    switch(True)
+    switch("with")
     sched.add_task("intent", vehicle.intent.rate_hz, t_intent, order=20)
     sched.add_task("motion", vehicle.motion.rate_hz, bench_motion, order=30)
     gc.collect()
@@ -224,13 +240,13 @@ def _interleaved(seconds: float, folder: Path, wall: bool = True) -> dict[str, A
         sched.run(until_ns=round(seconds * NS))
     finally:
         gc.enable()
-        switch(True)
+        switch("with")
         rig.shutdown(sched.clock.now_ns())
         rec.close()
     per = vehicle.intent.rate_hz / vehicle.motion.rate_hz
     out: dict[str, Any] = {"block_ticks": BLOCK_TICKS, "seconds": seconds,
                            "dropped": rec.dropped}
-    for label in ("without", "with"):
+    for label in variants:
         m, i = cpu[label]["motion"], cpu[label]["intent"]
         out[label] = {"driving_ticks": len(m), **{
             f"tick_cpu_{q}_us": round(_pct(m, float(q[1:])) + per * _pct(i, float(q[1:])), 2)
@@ -265,7 +281,7 @@ PAIRED = ("tick_cpu_p50_us", "tick_cpu_p99_us", "tick_wall_p99_us", "jitter_p99_
 
 def run(seconds: float = 30.0, rounds: int = 3, disk_seconds: float = 180.0,
         rt_priority: int | None = None, cpu: int | None = None,
-        interleaved_s: float = 0.0) -> dict[str, Any]:
+        interleaved_s: float = 0.0, frame_variants: bool = False) -> dict[str, Any]:
     """The figures (µs, bytes) of the three modes, the paired ratios, the disk per hour.
 
     ``seconds``: wall-clock seconds of each mode, split into ``rounds`` rounds;
@@ -273,7 +289,8 @@ def run(seconds: float = 30.0, rounds: int = 3, disk_seconds: float = 180.0,
     (first, at the caller's policy: simulated time never sleeps, so never at FIFO);
     ``rt_priority``, ``cpu``: the wall-clock runs at SCHED_FIFO / pinned, where permitted;
     ``interleaved_s``: wall-clock seconds of the interleaved run (:func:`_interleaved`),
-    split over the rounds (0: none).
+    split over the rounds (0: none); ``frame_variants``: its blocks of
+    :data:`FRAME_VARIANTS`, not only with and without.
     """
     with tempfile.TemporaryDirectory() as d:
         disk = _run(disk_seconds, "process", False, Path(d))
@@ -291,7 +308,9 @@ def run(seconds: float = 30.0, rounds: int = 3, disk_seconds: float = 180.0,
                     runs[mode].append(_run(seconds / rounds, mode, True, Path(d)))
             if interleaved_s > 0:
                 with tempfile.TemporaryDirectory() as d:
-                    inter.append(_interleaved(interleaved_s / rounds, Path(d)))
+                    inter.append(_interleaved(
+                        interleaved_s / rounds, Path(d),
+                        variants=FRAME_VARIANTS if frame_variants else VARIANTS))
     finally:
         if rt_priority is not None:
             os.sched_setscheduler(0, *policy)
@@ -308,6 +327,22 @@ def run(seconds: float = 30.0, rounds: int = 3, disk_seconds: float = 180.0,
                 "disk_session_s": disk_seconds, "disk_records": disk["recorder"]["written"],
                 "disk_dropped": disk["recorder"]["dropped"]})
     return out
+
+
+def _print_interleaved(rounds: list[dict[str, Any]], clock: str) -> None:
+    """Each interleaved round: tick CPU p50 and p99 of each kind of block and its ratio
+    to the blocks without the taps."""
+    for i, x in enumerate(rounds):
+        o = x["without"]
+        kinds = [k for k in FRAME_VARIANTS if k in x and k != "without"]
+        print(f"interleaved round {i + 1} ({clock}, blocks of {x['block_ticks']} ticks): "
+              f"tick CPU without p50 {o['tick_cpu_p50_us']} us, p99 {o['tick_cpu_p99_us']} us "
+              f"({o['driving_ticks']} ticks); " + "; ".join(
+                  f"{k} p50 {x[k]['tick_cpu_p50_us']} (ratio "
+                  f"{x[k]['tick_cpu_p50_us'] / o['tick_cpu_p50_us']:.3f}), p99 "
+                  f"{x[k]['tick_cpu_p99_us']} (ratio "
+                  f"{x[k]['tick_cpu_p99_us'] / o['tick_cpu_p99_us']:.3f})" for k in kinds)
+              + f"; {x['dropped']} dropped")
 
 
 def main() -> None:
@@ -327,12 +362,32 @@ def main() -> None:
     ap.add_argument("--interleaved", type=float, default=0.0, metavar="S",
                     help="also S wall-clock seconds (all rounds) of one run with the taps "
                     "on and off in alternate blocks of 50 ticks (default 0: none)")
+    ap.add_argument("--frame-variants", action="store_true",
+                    help="the interleaved run also has blocks with the task taps and the "
+                    "received frames only, and with the task taps alone (what recording "
+                    "the command frames costs)")
+    ap.add_argument("--simulated", action="store_true",
+                    help="only the interleaved run, in simulated time (--interleaved S of "
+                    "simulated time per round; no wall-clock modes, no disk run)")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = ap.parse_args()
     if not 0 < args.disk_seconds <= 600 or args.rounds < 1 or args.seconds <= 0:
         ap.error("--seconds > 0, --rounds >= 1, 0 < --disk-seconds <= 600")
+    variants = FRAME_VARIANTS if args.frame_variants else VARIANTS
+    if args.simulated:
+        if args.interleaved <= 0:
+            ap.error("--simulated: needs --interleaved S > 0")
+        inter = []
+        for _ in range(args.rounds):
+            with tempfile.TemporaryDirectory() as d:
+                inter.append(_interleaved(args.interleaved, Path(d), wall=False,
+                                          variants=variants))
+        _print_interleaved(inter, "simulated time")
+        if args.json is not None:
+            args.json.write_text(json.dumps({"interleaved": inter}, indent=2) + "\n")
+        return
     r = run(args.seconds, args.rounds, args.disk_seconds, args.rt_priority, args.cpu,
-            args.interleaved)
+            args.interleaved, args.frame_variants)
     print(f"real time: {r['realtime']['sched_fifo']}; {r['realtime']['affinity']}")
     print(f"{'(us; DRIVING ticks)':28}" + "".join(f"{m:>10}" for m in MODES))
     for k in ("motion_cpu_p50_us", "motion_cpu_p99_us", "motion_wall_p99_us",
@@ -344,14 +399,7 @@ def main() -> None:
         print(f"paired, {m} / without, per round: " + "; ".join(
             f"{k} {r[f'{m}_ratios'][k]}" for k in PAIRED)
             + f"; overruns (without, with) {r[f'{m}_overruns']}")
-    for i, x in enumerate(r["interleaved"]):
-        w, o = x["with"], x["without"]
-        print(f"interleaved round {i + 1} (blocks of {x['block_ticks']} ticks): tick CPU "
-              f"p50 {o['tick_cpu_p50_us']} -> {w['tick_cpu_p50_us']} us "
-              f"(ratio {w['tick_cpu_p50_us'] / o['tick_cpu_p50_us']:.3f}), "
-              f"p99 {o['tick_cpu_p99_us']} -> {w['tick_cpu_p99_us']} us "
-              f"(ratio {w['tick_cpu_p99_us'] / o['tick_cpu_p99_us']:.3f}); "
-              f"{o['driving_ticks']} / {w['driving_ticks']} ticks, {x['dropped']} dropped")
+    _print_interleaved(r["interleaved"], "wall clock")
     print(f"disk per hour of driving: {r['disk_bytes_per_hour'] / 2**20:.1f} MiB "
           f"(the figure-8 session's first {r['disk_session_s']:g} s, zstd; "
           f"{r['disk_records']} records, {r['disk_dropped']} dropped)")
