@@ -168,7 +168,8 @@ def run_check(prep: PreparedCheck, out_dir: Path | None, *, trace: bool = True
     ctx = replace(CheckContext.from_vehicle(prep.vehicle, prep.faults,
                                             time_tolerance_s=prep.time_tolerance_s),
                   faults_known=prep.faults_known)
-    checks: list[CheckResult] = run_checks(sig, ctx) + evaluate(prep.expect, sig)
+    checks: list[CheckResult] = run_checks(sig, ctx) + evaluate(prep.expect, sig,
+                                                                late_s=prep.time_tolerance_s)
     checks += [CheckResult(n, "not_run", f"could not run from a capture: {why}")
                for n, why in prep.unjudged.items()]
     outputs = {"capture": str(prep.capture)}

@@ -14,7 +14,9 @@ Kinds:
 - ``state_at``: the controller state at ``t_s`` (the last row at or before
   ``t_s``) is ``state``.
 - ``reaches``: ``|signal - value| <= tolerance`` at some row in
-  ``[from_s, from_s + within_s]``.
+  ``[from_s, from_s + within_s]`` (observed on a bus, process mode and its capture: the
+  deadline plus the observation's delivery tolerance, as the always-on checks' reaction
+  bounds; the detail says so).
 - ``never``: ``signal <op> value`` holds on no row in the window.
 - ``always``: ``signal <op> value`` holds on every row in the window.
 
@@ -170,10 +172,12 @@ class _StateAt(_Eval):
 class _Reaches(_Eval):
     e: ReachesExpect
 
-    def __init__(self, e: ReachesExpect, slack: float = 0.0) -> None:
+    def __init__(self, e: ReachesExpect, slack: float = 0.0, late_s: float = 0.0) -> None:
         super().__init__(e)
         self.tolerance = e.tolerance + slack if slack else e.tolerance
-        self.until = e.from_s + e.within_s
+        #: how much later than the deadline a row may still count, s (observed on a bus)
+        self.late_s = late_s
+        self.until = e.from_s + e.within_s + late_s
         self.hit: tuple[float, float] | None = None
         self.closest = ArgMin()  # |error| (NaN as inf); payload (t, x)
 
@@ -195,20 +199,23 @@ class _Reaches(_Eval):
         e = self.e
         win = _window_text(e.from_s, self.until)
         target = f"{_fmt(e.value)} ± {_fmt(e.tolerance)}"
+        bound = (f"{_fmt(e.within_s)} s" if not self.late_s else
+                 f"{_fmt(e.within_s)} s + {_fmt(self.late_s)} s delivery tolerance")
         if self.hit is not None:
             ti, xi = self.hit
             return CheckResult(
                 e.name, "pass",
                 f"{e.signal} reached {target} at t = {_fmt(ti)} s"
-                f" ({_fmt(ti - e.from_s)} s after {_fmt(e.from_s)} s, bound {_fmt(e.within_s)} s)",
+                f" ({_fmt(ti - e.from_s)} s after {_fmt(e.from_s)} s, bound {bound})",
                 ti, xi, e.value)
         if self.n == 0:
             return CheckResult(e.name, "fail", f"no rows in window {win}")
         ti, xi = self.closest.payload
+        late = f" (bound {bound})" if self.late_s else ""
         return CheckResult(
             e.name, "fail",
-            f"{e.signal} never reached {target} in {win}; closest {_fmt(xi)} at t = {_fmt(ti)} s",
-            ti, xi, e.value)
+            f"{e.signal} never reached {target} in {win}{late}; closest {_fmt(xi)} at "
+            f"t = {_fmt(ti)} s", ti, xi, e.value)
 
 
 class _Op(_Eval):
@@ -254,13 +261,13 @@ class _Op(_Eval):
                            ti, xi, e.value)
 
 
-def _evaluator(e: Expectation, slack: float = 0.0) -> _Eval:
+def _evaluator(e: Expectation, slack: float = 0.0, late_s: float = 0.0) -> _Eval:
     if isinstance(e, BoundsExpect):
         return _Bounds(e, slack)
     if isinstance(e, StateAtExpect):
         return _StateAt(e)
     if isinstance(e, ReachesExpect):
-        return _Reaches(e, slack)
+        return _Reaches(e, slack, late_s)
     return _Op(e)
 
 
@@ -270,10 +277,13 @@ class ExpectStream:
     ``columns``: the names the table has (an entry on another signal fails,
     naming it). ``slack``: per signal, how far an observed value may be from the
     controller's own (process mode's commands rounded on the bus): ``bounds`` and
-    ``reaches`` accept that much more; none by default."""
+    ``reaches`` accept that much more; none by default. ``late_s``: how much later than
+    its deadline a ``reaches`` row may come (s; a table observed on a bus: the
+    observation's delivery tolerance, which the always-on checks' reaction bounds
+    also get); 0 by default."""
 
     def __init__(self, expectations: Sequence[Expectation], columns: Iterable[str],
-                 slack: Mapping[str, float] | None = None) -> None:
+                 slack: Mapping[str, float] | None = None, late_s: float = 0.0) -> None:
         have = set(columns)
         slack = slack or {}
         #: (entry, its signal, its evaluator, or the missing column that stops it)
@@ -282,7 +292,7 @@ class ExpectStream:
             col = expectation_signals(e)[0]
             missing = "t_s" if "t_s" not in have else col if col not in have else None
             self._items.append((e, col, missing if missing
-                                else _evaluator(e, slack.get(col, 0.0))))
+                                else _evaluator(e, slack.get(col, 0.0), late_s)))
 
     def feed(self, chunk: Mapping[str, np.ndarray]) -> None:
         """The next rows of the table (``{column: array}``)."""
@@ -304,13 +314,14 @@ class ExpectStream:
 
 
 def evaluate(expectations: Sequence[Expectation], signals: Signals,
-             slack: Mapping[str, float] | None = None) -> list[CheckResult]:
+             slack: Mapping[str, float] | None = None, late_s: float = 0.0,
+             ) -> list[CheckResult]:
     """Evaluate a scenario's ``expect`` entries on a table in memory (the streaming
-    pass fed with it as one chunk); one result per entry, in order; ``slack`` as in
-    :class:`ExpectStream`.
+    pass fed with it as one chunk); one result per entry, in order; ``slack`` and
+    ``late_s`` as in :class:`ExpectStream`.
 
     A signal absent from the table gives a ``fail`` naming it (no exception).
     """
-    stream = ExpectStream(expectations, signals.columns, slack)
+    stream = ExpectStream(expectations, signals.columns, slack, late_s)
     stream.feed(signals.columns)
     return stream.results()

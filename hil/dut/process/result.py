@@ -190,7 +190,9 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     v_err, w_err, wheel_err = cmd_error   # the commands' rounding on the bus
     slack = {"v_cmd_mps": v_err, "omega_cmd_radps": w_err, "wheel_left_cmd_radps": wheel_err,
              "wheel_right_cmd_radps": wheel_err}
-    checks += evaluate(scn.expect, obs.signals, slack)
+    # a deadline of the scenario's judged as the always-on checks' reaction bounds are:
+    # give or take the delivery tolerance of a table observed on the bus
+    checks += evaluate(scn.expect, obs.signals, slack, seen.delivery_tolerance_s)
     if scn.dut_kill_s is not None:
         checks.append(_drive_watchdog_check(obs.run, obs.vehicle))
     if obs.run.stop_sent_t_s is not None:

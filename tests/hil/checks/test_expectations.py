@@ -126,6 +126,26 @@ def test_state_at_reaches_never_always() -> None:
     assert "at t = 0.9 s" in res[5][1]
 
 
+@given(late_ms=st.integers(min_value=1, max_value=20))
+def test_a_deadline_observed_on_a_bus_allows_the_delivery_tolerance_and_no_more(
+        late_ms: int) -> None:
+    # v first reaches 1.0 at t = 1.0 s; a deadline of 0.5 s from 0.5 - late s misses it by
+    # late; the table observed on a bus (process mode) may show it up to late_s later
+    miss_s = late_ms * T
+    (e,) = TA.validate_python([{"name": "r", "check": "reaches", "signal": "v_cmd_mps",
+                                "value": 1.0, "within_s": 0.5, "from_s": 0.5 - miss_s}])
+    exact = evaluate([e], sig())[0]
+    assert exact.verdict == "fail" and "tolerance" not in exact.detail
+    ok = evaluate([e], sig(), late_s=miss_s + T / 2)[0]
+    assert ok.verdict == "pass" and "delivery tolerance" in ok.detail, ok.detail
+    short = evaluate([e], sig(), late_s=miss_s - T / 2)[0]
+    assert short.verdict == "fail" and "delivery tolerance" in short.detail, short.detail
+    # the other kinds are not moved by it
+    (b,) = TA.validate_python([{"name": "b", "check": "bounds", "signal": "v_cmd_mps",
+                                "max": 0.5, "until_s": 0.5 + miss_s}])
+    assert evaluate([b], sig(), late_s=1.0)[0].verdict == "fail"
+
+
 def test_names_and_evidence() -> None:
     es = TA.validate_python(
         [{"name": "slow", "check": "bounds", "signal": "v_cmd_mps", "max": 0.5}]
