@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from firmware_bridge.config import VehicleConfig
+from firmware_bridge.rt import describe_realtime
 from hil.checks.bench import BenchParams
 from hil.checks.rules.base import CYCLE_STATES, state_in
 from hil.record.results import CheckResult
@@ -99,8 +100,8 @@ def program_realtime(log_path: Path) -> str:
     rec = program_log_record(log_path, "startup", "realtime")
     if rec is None:
         return "not known (no real-time line in the program's log)"
-    keys = ("sched_fifo", "affinity", "threads", "mlockall")
-    return "; ".join(f"{k}={rec[k]}" for k in keys if k in rec)
+    keys = ("sched_fifo", "affinity", "threads", "mlockall")   # the program's, in its order
+    return describe_realtime({k: str(rec[k]) for k in keys if k in rec})
 
 
 def tick_lateness_ns(t_s: np.ndarray, period_ns: int) -> tuple[np.ndarray, np.ndarray]:

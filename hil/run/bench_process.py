@@ -52,7 +52,6 @@ from hil.dut.process import (
     finish_process_result,
     observe_process,
     process_checks,
-    realtime_record,
     write_vehicle_file,
 )
 from hil.outputs.report import ScenarioResult
@@ -228,7 +227,7 @@ def run_bench_process_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOpti
         "limits": opts.vehicle.limits.model_dump(),
         "bus": {"interface": obs.cfg.interface, "channel": str(obs.cfg.channel),
                 "bitrate": obs.cfg.bitrate, "options": dict(obs.cfg.options)},
-        "realtime": realtime_record(obs), "params": params.model_dump(), "drives": drives,
+        "realtime": dict(obs.realtime), "params": params.model_dump(), "drives": drives,
         "ended": {"reason": reason, "t_s": run_s, "exit_code": code},
     }
     if not stopped:

@@ -39,7 +39,6 @@ from hil.dut.process.result import (
     finish_process_result,
     observe_process,
     process_checks,
-    realtime_record,
     run_scenario_process,
 )
 from hil.dut.process.setup import (
@@ -55,4 +54,4 @@ from hil.dut.process.trace import write_observed_trace
 __all__ = ["NOT_OBSERVABLE", "DutSetup", "ObservedRun", "ProcessRun",
            "external_program_unsupported", "external_unsupported",
            "finish_process_result", "observe_process", "process_checks", "process_unsupported",
-           "realtime_record", "run_scenario_process", "socket_drops", "write_observed_trace", "write_vehicle_file"]
+           "run_scenario_process", "socket_drops", "write_observed_trace", "write_vehicle_file"]

@@ -8,6 +8,7 @@ makes the result; :func:`run_scenario_process` is ``hil run --dut process``.
 
 from __future__ import annotations
 
+import functools
 import sys
 import time
 from dataclasses import dataclass
@@ -73,6 +74,16 @@ class ObservedRun:
     send_spread_s: np.ndarray
     #: the program was started by the user (``hil bench --stimulus dac``), not the bench
     external_program: bool = False
+
+    @functools.cached_property
+    def realtime(self) -> dict[str, str]:
+        """What each side got of its real-time set-up: the bench's loop (SCHED_FIFO
+        :data:`~hil.dut.process.setup.RT_PRIORITY`, where permitted) and the program
+        (``--rt-priority`` :data:`~hil.dut.process.setup.DUT_RT_PRIORITY`, as its log
+        says, read once; a program the user started is not the bench's to know)."""
+        program = ("external (started by the user): see its own log" if self.external_program
+                   else program_realtime(self.controller_log))
+        return {"bench": f"sched_fifo={self.run.bench_realtime}", "program": program}
 
     @property
     def frames(self) -> list[can.Message]:
@@ -242,7 +253,7 @@ def finish_process_result(scn: sc.Scenario, obs: ObservedRun, out_dir: Path,
                                                         p_max=obs.profile.p_max).as_dict())
     wall_s = obs.wall_s
     metrics["real_time_factor"] = round(scn.duration_s / wall_s, 2) if wall_s > 0 else None
-    metrics["dut"] = {**obs.run.dut_record(), "realtime": realtime_record(obs)}
+    metrics["dut"] = {**obs.run.dut_record(), "realtime": obs.realtime}
     outputs = {"signals": str(out_dir / "signals.csv"),
                "controller_log": str(out_dir / "controller.log")}
     if obs.can_log_path is not None:
@@ -276,16 +287,6 @@ def run_scenario_process(scn: sc.Scenario, out_dir: Path, *, seed: int | None = 
     setup = DutSetup(params=params or BenchParams(), stimulus=stimulus)
     obs = observe_process(scn, out_dir, setup, seed=seed, can_log_suffix=can_log_suffix)
     return finish_process_result(scn, obs, out_dir, process_checks(scn, obs), trace=trace)
-
-
-def realtime_record(obs: ObservedRun) -> dict[str, str]:
-    """What each side got of its real-time set-up: the bench's loop (SCHED_FIFO
-    :data:`~hil.dut.process.setup.RT_PRIORITY`, where permitted) and the program
-    (``--rt-priority`` :data:`~hil.dut.process.setup.DUT_RT_PRIORITY`, as its log says;
-    a program the user started is not the bench's to know)."""
-    program = ("external (started by the user): see its own log" if obs.external_program
-               else program_realtime(obs.controller_log))
-    return {"bench": f"sched_fifo={obs.run.bench_realtime}", "program": program}
 
 
 def _started_check(run: ProcessRun) -> CheckResult:
@@ -339,4 +340,4 @@ def _drive_watchdog_check(run: ProcessRun, vehicle: VehicleConfig) -> CheckResul
 
 
 __all__ = ["ObservedRun", "finish_process_result", "observe_process", "process_checks",
-           "realtime_record", "run_scenario_process"]
+           "run_scenario_process"]

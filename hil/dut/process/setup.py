@@ -19,6 +19,7 @@ from typing import Any
 import yaml
 
 from firmware_bridge.config import CanConfig, VehicleConfig
+from firmware_bridge.rt import apply_realtime
 from hil.checks.bench import BenchParams
 from hil.dut.bus_observer import observer_unsupported
 from hil.dut.drive_frames import traffic_unsupported
@@ -188,19 +189,19 @@ def write_vehicle_file(vehicle: VehicleConfig, path: Path) -> Path:
 @contextlib.contextmanager
 def realtime_priority(priority: int) -> Any:
     """SCHED_FIFO ``priority`` for this process while the run lasts, where permitted;
-    yields what it got, in :func:`firmware_bridge.rt.apply_realtime`'s words
-    (``"priority 20"``, or ``"SCHED_FIFO refused: ..."``)."""
+    yields what it got: :func:`firmware_bridge.rt.apply_realtime`'s answer
+    (``"priority 20"``, or ``"SCHED_FIFO refused: ..."``); the policy before is put back."""
     try:
         before = os.sched_getscheduler(0), os.sched_getparam(0)
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (OSError, AttributeError, ValueError) as err:
-        yield f"SCHED_FIFO refused: {err}"
-        return
+    except (OSError, AttributeError):
+        before = None
+    got = apply_realtime(priority, None)["sched_fifo"]
     try:
-        yield f"priority {priority}"
+        yield got
     finally:
-        with contextlib.suppress(OSError):
-            os.sched_setscheduler(0, before[0], before[1])
+        if before is not None and got.startswith("priority"):
+            with contextlib.suppress(OSError):
+                os.sched_setscheduler(0, *before)
 
 
 __all__ = ["DUT_RT_PRIORITY", "RT_PRIORITY", "STOP_WITHIN_S", "DutSetup",
