@@ -38,7 +38,6 @@ import re
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -55,9 +54,11 @@ from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.can.odrive import codec as oc
 from firmware_bridge.can.protocol import DriveSide
 from firmware_bridge.config import load_vehicle
+from hil.cli.main import main as hil_main
+from tests.support import forked
 from tests.support.can_env import vcan0_unusable
 from tests.support.candump import Candump, Capture, compare
-from tests.support.processes import end, start
+from tests.support.processes import end
 
 ROOT = Path(__file__).resolve().parents[2]
 VM = ROOT / "tests" / "vm"
@@ -95,6 +96,13 @@ def _unusable() -> str | None:
 _WHY = _unusable()
 pytestmark = [pytest.mark.socketcan, pytest.mark.skipif(_WHY is not None, reason=str(_WHY))]
 
+#: what the lane's ``hil`` processes import (drive-sim, a bench on SocketCAN, process mode),
+#: loaded once into this process for :class:`Proc`'s forks
+PRELOAD = ("hil.cli.drive_sim", "hil.cli.bench", "hil.run.bench_process",
+           "hil.dut.drive_frames.odrive", "can.interfaces.socketcan", "numpy.random")
+if _WHY is None:
+    forked.preload(PRELOAD)
+
 
 # -- processes -------------------------------------------------------------------------------
 def _log_dir() -> Path:
@@ -107,18 +115,20 @@ def _log_dir() -> Path:
 
 
 class Proc:
-    """A child process whose stdout lines are collected by a thread (and copied, with
-    its stderr, to files named after ``name``)."""
+    """A ``hil`` command (``hil ARGS...``) in a child process of its own, forked from this
+    one (``tests/support/forked.py``: the modules a ``hil`` process imports are loaded
+    here once, :data:`PRELOAD`, instead of in every new interpreter under emulation),
+    whose stdout lines are collected by a thread (and copied, with its stderr, to files
+    named after ``name``)."""
 
-    def __init__(self, args: list[str], name: str) -> None:
+    def __init__(self, hil_args: list[str], name: str) -> None:
         self.name = name
         stem = _log_dir() / re.sub(r"[^\w.-]", "_", name)
         self.err_path = stem.with_suffix(".stderr")
         self._err = self.err_path.open("w")
         self._out = stem.with_suffix(".stdout").open("w")
         # a group of its own: a bench's program (--dut process) ends with it
-        self.p = start(args, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                       stderr=self._err, text=True)
+        self.p = forked.start(hil_main, hil_args, argv0="hil", stderr=self._err, cwd=ROOT)
         self.lines: list[str] = []
         self._t = threading.Thread(target=self._read, daemon=True)
         self._t.start()
@@ -189,7 +199,7 @@ def drive_sim(procs: list[Proc], channel: str, node_ids: str | None = None,
               duration_s: float = 600.0) -> Proc:
     """``hil drive-sim`` on ``channel`` (status line every 0.5 s), once it is running, at
     SCHED_FIFO :data:`DRIVE_SIM_RT_PRIORITY` where permitted (the guest runs as root)."""
-    args = [sys.executable, "-m", "hil.cli.main", "drive-sim", "--interface", "socketcan",
+    args = ["drive-sim", "--interface", "socketcan",
             "--channel", channel, "--vehicle", VEHICLE, "--duration", f"{duration_s:g}",
             "--status-period", "0.5"]
     if node_ids:
@@ -224,7 +234,7 @@ def wait_driving(sim: Proc, side: str, timeout_s: float, bench: Proc, since: int
 
 
 def bench(procs: list[Proc], scenarios: list[str], out: Path, channel: str = "vcan0") -> Proc:
-    args = [sys.executable, "-m", "hil.cli.main", "bench", *[str(VM / s) for s in scenarios],
+    args = ["bench", *[str(VM / s) for s in scenarios],
             "--vehicle", VEHICLE, "--interface", "socketcan", "--channel", channel,
             "--bench-config", str(VM / "bench_vm.yaml"), "--wheels-lifted", "--no-trace",
             "--rt-priority", "20", "--out", str(out)]
@@ -670,7 +680,7 @@ def test_bench_drives_the_program_as_its_own_process(
     dump = candump("vcan0")
     assert sim.p.poll() is None, "its drive-sim ended"
     out = tmp_path / "out"
-    args = [sys.executable, "-m", "hil.cli.main", "bench", str(VM / "process_forward.yaml"),
+    args = ["bench", str(VM / "process_forward.yaml"),
             "--dut", "process", "--vehicle", VEHICLE, "--interface", "socketcan",
             "--channel", "vcan0", "--bench-config", str(VM / "bench_vm.yaml"),
             "--wheels-lifted", "--no-trace", "--out", str(out)]

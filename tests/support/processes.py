@@ -42,6 +42,12 @@ def start(args: Sequence[str], **popen: Any) -> subprocess.Popen[Any]:
     return proc
 
 
+def adopt(pid: int) -> None:
+    """Count ``pid`` (the leader of a process group of its own, made some other way than
+    :func:`start`: ``tests/support/forked.py``) among the groups :func:`end` signals."""
+    _GROUP_LEADERS.add(pid)
+
+
 def _signal(proc: subprocess.Popen[Any], sig: int, group: bool) -> None:
     with contextlib.suppress(ProcessLookupError, PermissionError):
         if group:
@@ -180,5 +186,5 @@ def procs() -> Iterator[list[subprocess.Popen[str]]]:
         end(p, signal.SIGKILL)
 
 
-__all__ = ["GRACE_S", "end", "make_realtime", "procs", "realtime_here", "rerun_binary", "run", "start",
+__all__ = ["GRACE_S", "adopt", "end", "make_realtime", "procs", "realtime_here", "rerun_binary", "run", "start",
            "started"]
