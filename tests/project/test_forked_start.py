@@ -52,8 +52,8 @@ def _report(argv: list[str]) -> int:
 
 
 def _sleep_then_print(argv: list[str]) -> int:
-    print("up", flush=True)
-    try:
+    try:   # "up" inside: a SIGINT right after it is still this handler's
+        print("up", flush=True)
         time.sleep(60)
     except KeyboardInterrupt:
         print("interrupted", flush=True)

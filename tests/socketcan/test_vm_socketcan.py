@@ -74,7 +74,7 @@ INTENT_TICKS = 1             # qolo_vm intent period (50 Hz) in motion ticks
 TIMING_CHECKS = {"cycle.jitter", "bench.loop.overruns", "bench.loop.sample_to_frame",
                  "latency.sample_to_command"}
 HOST_CMDS = (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE)
-START_TIMEOUT_S = 180.0      # a process's first line (python start-up under emulation)
+START_TIMEOUT_S = 180.0      # a process's first line (its set-up under emulation)
 BENCH_TIMEOUT_S = 300.0      # one hil bench process, start-up included
 #: the netem outage: longer than qolo_vm's feedback timeout (1.5 s, the controller
 #: faults) and the drives' command watchdog (2.0 s, they stop by themselves)
@@ -410,9 +410,9 @@ PROCESS_TIMING_CHECKS = TIMING_CHECKS | {"cycle.frames", "cycle.send_spread", "s
 
 @pytest.fixture(scope="class")
 def vcan0_drives() -> Iterator[Proc]:
-    """One ``hil drive-sim`` (both drives) on vcan0 for the tests of a class: a Python
-    start under emulation costs 20-45 s. Each test brings the drives up and stops them
-    (zero, IDLE) itself, and checks both in its own capture."""
+    """One ``hil drive-sim`` (both drives) on vcan0 for the tests of a class: one simulator
+    serving several benches in turn. Each test brings the drives up and stops them (zero,
+    IDLE) itself, and checks both in its own capture."""
     started: list[Proc] = []
     sim = drive_sim(started, "vcan0", duration_s=3600.0)
     yield sim
@@ -686,7 +686,7 @@ def test_bench_drives_the_program_as_its_own_process(
             "--wheels-lifted", "--no-trace", "--out", str(out)]
     b = Proc(args, "hil bench --dut process")
     procs.append(b)
-    rc, stderr = finish(b, 2 * BENCH_TIMEOUT_S)   # two Python start-ups: bench, program
+    rc, stderr = finish(b, 2 * BENCH_TIMEOUT_S)   # the program's Python start-up too
     witness = dump.stop()
     keep(out, "bench_process")
     keep(dump.path, "bench_process/candump.log")
