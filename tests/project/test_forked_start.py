@@ -10,6 +10,7 @@ import faulthandler
 import json
 import logging
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -129,6 +130,22 @@ def test_signals_reach_the_child_and_end_ends_its_group() -> None:
     assert end(q, signal.SIGTERM) == -signal.SIGTERM
     with pytest.raises(ProcessLookupError):
         os.killpg(q.pid, 0)
+
+
+def test_the_child_holds_none_of_the_tests_descriptors() -> None:
+    """A pipe's write end open here when the child is made: closed here, its reader sees
+    the end of file at once, not when the child ends (as with Popen's close_fds)."""
+    r, w = os.pipe()
+    p = forked.start(_sleep_then_print, [], argv0="x")
+    try:
+        assert p.stdout is not None and p.stdout.readline() == "up\n"
+        os.close(w)
+        # readable at once, and at its end (while the child held w it would not be)
+        assert select.select([r], [], [], 5.0)[0] == [r], "the child holds the write end"
+        assert os.read(r, 1) == b""
+    finally:
+        os.close(r)
+        end(p, signal.SIGKILL)
 
 
 def test_a_hil_command_runs_as_it_does_from_the_shell() -> None:

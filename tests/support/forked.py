@@ -13,7 +13,7 @@ interpreter stays covered there.
 
 What a fork would otherwise carry over from pytest is put back to what a new interpreter
 has: standard streams on the child's own descriptors (new objects: another thread of the
-test may have held the old ones' locks at the fork), every signal's default disposition
+test may have held the old ones' locks at the fork) and no other descriptor of the test's, every signal's default disposition
 (SIGINT raising KeyboardInterrupt, SIGPIPE ignored, as Python sets them), no
 ``faulthandler`` handlers (pytest's hang timer stays behind, inert: its thread is not
 forked), the interpreter's warning filters, no logging handlers, no exit handlers of the
@@ -67,6 +67,9 @@ def _reset_child(stdin_fd: int, stdout_fd: int, stderr_fd: int, argv0: str,
     for fd, target in ((stdin_fd, 0), (stdout_fd, 1), (stderr_fd, 2)):
         if fd != target:
             os.dup2(fd, target)
+    # none of the test's other descriptors, as Popen's close_fds: a pipe's write end kept
+    # here would hold back its reader's end of file, a socket would stay open
+    os.closerange(3, os.sysconf("SC_OPEN_MAX"))
     for sig in signal.valid_signals():
         with contextlib.suppress(OSError, ValueError, RuntimeError):
             signal.signal(sig, signal.SIG_DFL)
