@@ -207,19 +207,24 @@ def run_bench_process_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOpti
     checks.append(bc.check_error_frames(sum(m.is_error_frame for m in obs.frames)))
     early = obs.run.stopped_early_t_s
     code = record["exit_code"]
+    stuck = bool(record["killed_after_stop"])   # still running past the stop bound
+    silent = _status_silent_at_end(obs, scn.duration_s) if external else None
     if external:
-        silent = _status_silent_at_end(obs, scn.duration_s)
         failed = silent is not None
         completed = early is None and not failed
     else:
         failed = code != 0 or record["died"]
         completed = early is None and not failed and code == 0
-    reason = (f"interrupted (bench stop at t = {early:.3f} s)" if early is not None
-              else silent or "" if external and failed
-              else next(c.detail for c in checks if c.name == "dut.stopped")
-              if record["killed_after_stop"]
-              else f"the controller exited with code {code}" if failed
-              else "completed")
+    if early is not None:
+        reason = f"interrupted (bench stop at t = {early:.3f} s)"
+    elif silent is not None:
+        reason = silent
+    elif stuck:
+        reason = next(c.detail for c in checks if c.name == "dut.stopped")
+    elif failed:
+        reason = f"the controller exited with code {code}"
+    else:
+        reason = "completed"
     checks.append(bc.make_check("bench.completed", completed,
                                 f"{reason}: ran {run_s:.3f} s of {scn.duration_s:g} s", run_s))
     bench: BenchSection = {
@@ -237,7 +242,6 @@ def run_bench_process_scenario(entry: SuiteEntry, out_dir: Path, opts: BenchOpti
                             "through the bench's DAC; start-up and stop not judged")
     result = finish_process_result(scn, obs, out_dir, checks, trace=opts.trace)
     abort = None
-    stuck = bool(record["killed_after_stop"])
     if early is None and failed:
         abort = (f"the controller: {reason}" if external else
                  f"{reason}: {_last_error(out_dir / 'controller.log', any_level=stuck)}")
