@@ -66,6 +66,11 @@ class CheckContext:
     #: what the stopping-distance bounds add to the vehicle file (``stop.distance``;
     #: the bench config's ``stopping:`` section)
     stopping: StoppingParams = field(default_factory=StoppingParams)
+    #: instants (s of run time) at which the bench itself cut the program short other
+    #: than by a ``dut_freeze`` fault: its SIGKILL (process mode's ``dut_kill_s``, when
+    #: it was sent); a tick it cut between its two sends is counted, not judged
+    #: (:func:`hil.checks.rules.link.bench_cut_windows`)
+    bench_cuts_s: tuple[float, ...] = ()
 
     @classmethod
     def from_vehicle(
@@ -79,6 +84,7 @@ class CheckContext:
         time_tolerance_s: float = 0.0,
         stopping: StoppingParams | None = None,
         cmd_error: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        bench_cuts_s: Sequence[float] = (),
     ) -> CheckContext:
         """A context with p_neutral and periods taken from the vehicle file;
         ``cmd_error``: (v m/s, ω rad/s, wheel rad/s) of the ``cmd_error_*`` fields."""
@@ -100,6 +106,7 @@ class CheckContext:
             cmd_error_mps=cmd_error[0],
             cmd_error_radps=cmd_error[1],
             cmd_error_wheel_radps=cmd_error[2],
+            bench_cuts_s=tuple(bench_cuts_s),
         )
 
 

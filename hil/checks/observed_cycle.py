@@ -35,9 +35,9 @@ program was stalled between the two sends, and for that long one wheel had its n
 command and the other its old one. The observer keeps such a command in its tick
 (:class:`~hil.dut.bus_observer.BusObserver`), so ``cycle.frames`` counts it as sent;
 this check fails on it, naming the tick and the spread. Every tick of WAIT_NEUTRAL,
-READY or DRIVING with a command is judged, but the ticks a ``dut_freeze`` cut (the
-bench stopped the program: :func:`hil.checks.rules.link.freeze_windows`), which are
-counted in the detail.
+READY or DRIVING with a command is judged, but the ticks the bench cut (a
+``dut_freeze``'s SIGSTOP and SIGCONT, a ``dut_kill_s``'s SIGKILL:
+:func:`hil.checks.rules.link.bench_cut_windows`), which are counted in the detail.
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ from firmware_bridge.config import VehicleConfig
 from firmware_bridge.rt import describe_realtime
 from hil.checks.bench import BenchParams
 from hil.checks.rules.base import CYCLE_STATES, state_in
+from hil.checks.rules.link import CUT_TEXT
 from hil.record.results import CheckResult
 from hil.record.signals import Signals
 
@@ -193,7 +194,7 @@ def send_spread_check(signals: Signals, spread_s: np.ndarray, bound_s: float,
         in_cut |= (t >= lo) & (t < hi)
     n_cut = int((judged & in_cut).sum())
     judged &= ~in_cut
-    cut_txt = f" ({n_cut} ticks cut by the bench's SIGSTOP/SIGCONT not judged)" if n_cut else ""
+    cut_txt = f" ({n_cut} ticks {CUT_TEXT})" if n_cut else ""
     if not judged.any():
         return CheckResult(name, "fail", f"no tick with commands observed{cut_txt}", None,
                            None, bound_s)

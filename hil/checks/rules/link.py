@@ -8,9 +8,10 @@ Streaming: :mod:`hil.checks.rules.base`.
 
 A ``dut_freeze`` (process mode: the bench stops the program with SIGSTOP and resumes
 it with SIGCONT) can land between a tick's two sends: that tick's first frame goes out
-before the freeze, its second after the resume. The ticks within
-:data:`FREEZE_CUT_TICKS` motion periods (plus the run's time tolerance) of either
-instant were cut by the bench, not by the program: they are counted in the detail and
+before the freeze, its second after the resume. The bench's SIGKILL (``dut_kill_s``)
+can too: the first frame goes out, the second never. The ticks within
+:data:`FREEZE_CUT_TICKS` motion periods (plus the run's time tolerance) of any of those
+instants were cut by the bench, not by the program: they are counted in the detail and
 not judged; every other tick is.
 """
 
@@ -29,23 +30,23 @@ from hil.record.signals import Event
 
 #: jitter bound used in wall-clock mode when the context gives none: this fraction of T
 DEFAULT_JITTER_FRACTION = 0.25
-#: the motion periods after a dut_freeze's SIGSTOP or SIGCONT whose ticks the bench cut
+#: the motion periods after the bench's SIGSTOP, SIGCONT or SIGKILL whose ticks it cut
 #: (the signal is sent within one period of the scenario's instant; the cut tick's
 #: frames fall in that period or the next)
 FREEZE_CUT_TICKS = 2
+#: how a check's detail names the ticks :func:`bench_cut_windows` leaves out
+CUT_TEXT = "cut by the bench's SIGSTOP/SIGCONT/SIGKILL not judged"
 
 
-def freeze_windows(ctx: CheckContext) -> list[tuple[float, float]]:
-    """The ``[from, to)`` intervals (s) of the ticks a ``dut_freeze`` of ``ctx`` cut: from
-    the instant (less the run's time tolerance) for :data:`FREEZE_CUT_TICKS` periods (and
+def bench_cut_windows(ctx: CheckContext) -> list[tuple[float, float]]:
+    """The ``[from, to)`` intervals (s) of the ticks the bench cut: a ``dut_freeze`` of
+    ``ctx`` (its SIGSTOP and SIGCONT) and ``ctx.bench_cuts_s`` (its SIGKILL); from the
+    instant (less the run's time tolerance) for :data:`FREEZE_CUT_TICKS` periods (and
     the tolerance), less a nanosecond (the tick after them is judged)."""
     span = FREEZE_CUT_TICKS * ctx.motion_period_ns / 1e9 + ctx.time_tolerance_s - 1e-9
-    out: list[tuple[float, float]] = []
-    for f in ctx.faults:
-        if f.kind == "dut_freeze":
-            out += [(at - ctx.time_tolerance_s, at + span)
-                    for at in (f.t_s, f.until_s) if at is not None]
-    return out
+    instants = [at for f in ctx.faults if f.kind == "dut_freeze"
+                for at in (f.t_s, f.until_s) if at is not None]
+    return [(at - ctx.time_tolerance_s, at + span) for at in (*instants, *ctx.bench_cuts_s)]
 
 
 class CycleRule(Rule):
@@ -56,7 +57,7 @@ class CycleRule(Rule):
         super().__init__(ctx)
         self.prev_live: bool | None = None
         self.live = self.bad = self.cut = 0
-        self.cut_windows = freeze_windows(ctx)
+        self.cut_windows = bench_cut_windows(ctx)
         self.first: tuple[float, str, float, int] | None = None  # t, side, frames, state
 
     def feed(self, c: Chunk) -> None:
@@ -88,8 +89,7 @@ class CycleRule(Rule):
                    f"{_f(t)} s (state {S(st).name}; {self.bad} bad ticks)")
             out = [CheckResult("cycle.frames", "fail", msg, t, got, 1.0)]
         else:
-            cut = (f" ({self.cut} ticks cut by the bench's SIGSTOP/SIGCONT not judged)"
-                   if self.cut else "")
+            cut = f" ({self.cut} ticks {CUT_TEXT})" if self.cut else ""
             out = [CheckResult("cycle.frames", "pass",
                                f"exactly one command per drive in each of {self.live - self.cut} ticks"
                                f"{cut}", None, 1.0, 1.0)]
@@ -109,4 +109,4 @@ class CycleRule(Rule):
         return out
 
 
-__all__ = ["DEFAULT_JITTER_FRACTION", "FREEZE_CUT_TICKS", "CycleRule", "freeze_windows"]
+__all__ = ["CUT_TEXT", "DEFAULT_JITTER_FRACTION", "FREEZE_CUT_TICKS", "CycleRule", "bench_cut_windows"]

@@ -28,7 +28,7 @@ from hil.checks.expectations import evaluate
 from hil.checks.latency import check_sample_to_command, intent_changes
 from hil.checks.metrics import metrics_from_columns
 from hil.checks.observed_cycle import observed_cycle_check, program_realtime, send_spread_check
-from hil.checks.rules.link import freeze_windows
+from hil.checks.rules.link import bench_cut_windows
 from hil.dut.drive_frames import drive_frames
 from hil.dut.process.freeze import freeze_check
 from hil.dut.process.observation import ProcessRun
@@ -187,8 +187,10 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
     faults = [InjectedFault(f.t_s, f.until_s, f.kind, reaction_bound_s(f.kind, judge))
               for f in scn.faults]
     cmd_error = drive_frames(obs.vehicle).command_error()
+    killed = obs.run.killed_t_s   # the bench's SIGKILL, when it was sent (dut_kill_s)
     ctx = CheckContext.from_vehicle(judge, faults, time_tolerance_s=seen.delivery_tolerance_s,
-                                    stopping=obs.run.params.stopping, cmd_error=cmd_error)
+                                    stopping=obs.run.params.stopping, cmd_error=cmd_error,
+                                    bench_cuts_s=() if killed is None else (killed,))
     # first: when the program never came up, this says why (nothing else can be judged)
     checks = [_started_check(obs.run), *run_checks(obs.signals, ctx)]
     # the period as the bus shows it (the program's loop statistics are not on the bus)
@@ -196,7 +198,7 @@ def process_checks(scn: sc.Scenario, obs: ObservedRun,
                                        obs.run.params))
     checks.append(send_spread_check(obs.signals, obs.send_spread_s,
                                     tick_gap_s(obs.vehicle, seen.delivery_tolerance_s),
-                                    freeze_windows(ctx)))
+                                    bench_cut_windows(ctx)))
     checks.append(sample_latency_check(obs, judge, cmd_error[:2]))
     v_err, w_err, wheel_err = cmd_error   # the commands' rounding on the bus
     slack = {"v_cmd_mps": v_err, "omega_cmd_radps": w_err, "wheel_left_cmd_radps": wheel_err,

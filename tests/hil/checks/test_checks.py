@@ -404,3 +404,26 @@ def test_a_tick_cut_by_the_benchs_freeze_is_not_judged_any_other_tick_is(
     elsewhere = doctored(**{side: (at + off_s + FREEZE_CUT_TICKS * T, None, frames)})
     r = results(elsewhere, with_freeze)["cycle.frames"]
     assert r.verdict == "fail", r
+
+
+@given(side=st.sampled_from(["cmd_frames_left", "cmd_frames_right"]),
+       kill_s=st.floats(3.0, 8.0),
+       tick=st.integers(-1, 1),
+       off_s=st.floats(0.3, 2.0))
+def test_a_tick_cut_by_the_benchs_sigkill_is_not_judged_any_other_tick_is(
+        side: str, kill_s: float, tick: int, off_s: float) -> None:
+    """cycle.frames with the bench's SIGKILL (process mode's dut_kill_s) sent at
+    ``kill_s``, process mode's delivery tolerance (4 ms): the tick it cut between its two
+    sends (one frame out, the other never; that tick began up to a period before the
+    kill) is counted, not judged; a tick short of a frame elsewhere fails, and so does the
+    cut tick when the bench killed nothing."""
+    from hil.checks.rules.link import CUT_TEXT, FREEZE_CUT_TICKS
+
+    tol = 0.004
+    sig = doctored(**{side: (kill_s + tick * T, None, 0.0)})
+    killed = ctx(faults=[], bench_cuts_s=(kill_s,), time_tolerance_s=tol)
+    r = results(sig, killed)["cycle.frames"]
+    assert r.verdict == "pass" and f"1 ticks {CUT_TEXT}" in r.detail, r
+    assert results(sig, ctx(faults=[], time_tolerance_s=tol))["cycle.frames"].verdict == "fail"
+    elsewhere = doctored(**{side: (kill_s + off_s + FREEZE_CUT_TICKS * T + tol, None, 0.0)})
+    assert results(elsewhere, killed)["cycle.frames"].verdict == "fail"
