@@ -66,6 +66,8 @@ class PreparedCheck:
     faults_known: bool = False
     time_tolerance_s: float = 0.0
     unjudged: dict[str, str] = field(default_factory=dict)
+    #: the log is a wall-clock loop's own: its stops are timed on the ticks that ran
+    wall_clock: bool = False
 
 
 def load_expect(path: str | Path, columns: set[str]) -> list[Any]:
@@ -127,7 +129,7 @@ def prepare_check(capture: str | Path, vehicle: VehicleConfig, profile: RiderPro
     name = p.parent.name if p.stem == "can" and p.parent.name else p.stem
     return PreparedCheck(p, name, vehicle, profile, decoded, expect,
                          None if status is None else status.path, time.perf_counter() - t0,
-                         faults, scenario is not None, time_tolerance_s, unjudged)
+                         faults, scenario is not None, time_tolerance_s, unjudged, wall_clock)
 
 
 def scenario_vehicle(scenario: Scenario) -> VehicleConfig:
@@ -165,8 +167,11 @@ def run_check(prep: PreparedCheck, out_dir: Path | None, *, trace: bool = True
     sig = prep.decoded.signals
     # a capture does not say when a fault was injected: watchdog.reaction cannot run,
     # unless the capture is a scenario's own run (prepare_check's scenario)
+    # a wall-clock loop's log: its stops timed on the ticks that ran, as the run's own
+    # judge times them (no loop statistics: cycle.jitter is not judged from a capture)
     ctx = replace(CheckContext.from_vehicle(prep.vehicle, prep.faults,
-                                            time_tolerance_s=prep.time_tolerance_s),
+                                            time_tolerance_s=prep.time_tolerance_s,
+                                            ticks_run_clock=prep.wall_clock),
                   faults_known=prep.faults_known)
     checks: list[CheckResult] = run_checks(sig, ctx) + evaluate(prep.expect, sig,
                                                                 late_s=prep.time_tolerance_s)

@@ -43,6 +43,11 @@ class CheckContext:
     intent_period_ns: int
     faults: tuple[InjectedFault, ...] = ()
     realtime: bool = False
+    #: the rows are a wall-clock loop's ticks: a stop's latency is timed on the motion
+    #: ticks that ran (:class:`TickClock`), a lost tick left to ``cycle.jitter``. A
+    #: wall-clock run's own rows (``realtime``) and the capture of one (``hil check-log
+    #: --wall-clock``, which has no loop statistics to judge the jitter with)
+    ticks_run_clock: bool = False
     jitter_p99_ns: float | None = None
     jitter_bound_ns: float | None = None
     #: whether ``faults`` lists every injected fault (False for a captured log)
@@ -79,6 +84,7 @@ class CheckContext:
         faults: Sequence[InjectedFault | tuple[float, float | None, str, float | None]] = (),
         *,
         realtime: bool = False,
+        ticks_run_clock: bool | None = None,
         jitter_p99_ns: float | None = None,
         jitter_bound_ns: float | None = None,
         time_tolerance_s: float = 0.0,
@@ -87,7 +93,8 @@ class CheckContext:
         bench_cuts_s: Sequence[float] = (),
     ) -> CheckContext:
         """A context with p_neutral and periods taken from the vehicle file;
-        ``cmd_error``: (v m/s, ω rad/s, wheel rad/s) of the ``cmd_error_*`` fields."""
+        ``cmd_error``: (v m/s, ω rad/s, wheel rad/s) of the ``cmd_error_*`` fields;
+        ``ticks_run_clock``: None is ``realtime``'s value."""
         fs = tuple(f if isinstance(f, InjectedFault) else InjectedFault(*f) for f in faults)
         return cls(
             vehicle=vehicle,
@@ -99,6 +106,7 @@ class CheckContext:
             intent_period_ns=NS_PER_S // vehicle.intent.rate_hz,
             faults=fs,
             realtime=realtime,
+            ticks_run_clock=realtime if ticks_run_clock is None else ticks_run_clock,
             jitter_p99_ns=jitter_p99_ns,
             jitter_bound_ns=jitter_bound_ns,
             time_tolerance_s=time_tolerance_s,

@@ -65,7 +65,8 @@ def add_subparser(sub: Any) -> None:
                    "observation.delivery_tolerance_s, 0.004)")
     p.add_argument("--wall-clock", action="store_true",
                    help="the log is a wall-clock loop's own (hil bench's can.blf): a tick "
-                   "the loop skipped is lateness (cycle.jitter), not a tick without frames")
+                   "the loop skipped is lateness (cycle.jitter), not a tick without "
+                   "frames, and stops are timed on the ticks that ran")
     p.add_argument("--profile", default=None, metavar="P",
                    help="rider profile (default: the vehicle's nominal one)")
     p.add_argument("--expect", type=Path, default=None, metavar="FILE",

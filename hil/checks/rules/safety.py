@@ -110,16 +110,17 @@ class InterlockRule(Rule):
 class StopsRule(Rule):
     """Stop latency after release (a_max) and after a fault (a_emergency), in s; once
     stopped after a fault, the command stays zero while it is latched. In a wall-clock
-    run a latency is timed on the motion ticks that ran (:class:`TickClock`): a tick
-    the host lost is ``cycle.jitter``'s failure, not the stop's; the count is named."""
+    run, and in its capture (``CheckContext.ticks_run_clock``), a latency is timed on the
+    motion ticks that ran (:class:`TickClock`): a tick the host lost is
+    ``cycle.jitter``'s failure, not the stop's; the count is named."""
 
     def __init__(self, ctx: CheckContext) -> None:
         super().__init__(ctx)
         self.prev: tuple[float, float, bool, bool] | None = None  # v, w, unactive, latched
         self.release = Latency("stop.release", "release")
         self.fault = Latency("stop.fault", "fault latch")
-        # a wall-clock run's stops are timed on the ticks that ran (TickClock)
-        self.clock = TickClock(ctx.motion_period_ns) if ctx.realtime else None
+        # a wall-clock loop's stops are timed on the ticks that ran (TickClock)
+        self.clock = TickClock(ctx.motion_period_ns) if ctx.ticks_run_clock else None
         self.latch = False       # inside a latch (after its rise, before its reset)
         self.zeroed = False      # that latch has seen the zero command
         self.moved: tuple[float, float] | None = None  # first non-zero after zero: t, |cmd|

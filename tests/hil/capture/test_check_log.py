@@ -309,3 +309,44 @@ def test_a_skipped_tick_is_a_missing_tick_unless_the_log_is_a_wall_clock_loops(
     assert rc == 1 and _verdicts(report)["cycle.frames"] == "fail"
     rc, report = _check_log(gap, tmp_path / "wall", "--wall-clock")
     assert _verdicts(report)["cycle.frames"] == "pass", report
+
+
+def test_a_wall_clock_loops_capture_times_a_stop_on_the_ticks_that_ran(
+        bench_run: Path, tmp_path: Path) -> None:
+    """A wall-clock loop whose host stalls during a stop (no frame for ten periods, every
+    later tick ten periods later: the ramp steps once per tick that ran) still stopped in
+    time on the ticks that ran, as the run's own judge times it (TickClock). With
+    --wall-clock its capture times it so too and names the lost ticks; read as an
+    in-process log (the gap filled in) the same frames are a late stop."""
+    run = Signals.read_csv(bench_run / "signals.csv")
+    active = run["intent_active"] > 0.5
+    release = int(np.flatnonzero(active[:-1] & ~active[1:])[0]) + 1
+    period = 1.0 / VEHICLE.motion.rate_hz
+    lost = 10   # 20 ms: more than the stop's margin (about 10 ms in this run)
+    # after the release as the capture sees it (its first status frame with the intent
+    # inactive, up to a status period later) and well before the stop's end (0.14 s)
+    cut_s = float(run["t_s"][release]) + VEHICLE.status.period_ns / 1e9 + 2.5 * period
+    with can.LogReader(str(bench_run / "can.blf")) as reader:
+        msgs = list(reader)
+    t0 = msgs[0].timestamp
+    stalled = tmp_path / "stalled.blf"
+    with can.Logger(str(stalled)) as log:
+        for m in msgs:
+            if m.timestamp - t0 >= cut_s:
+                m.timestamp += lost * period
+            log.on_message_received(m)
+    _, report = _check_log(stalled, tmp_path / "filled")
+    assert _verdicts(report)["stop.release"] == "fail", report
+
+    def release_check(capture: Path, out: Path) -> dict:
+        _, report = _check_log(capture, out, "--wall-clock")
+        return next(c for c in report["scenarios"][0]["checks"] if c["name"] == "stop.release")
+
+    rel = release_check(stalled, tmp_path / "wall")
+    assert rel["verdict"] == "pass", rel
+    # the lost ticks taken out exactly: the latency of the capture without the stall
+    # (the count also has the start-up's ticks without frames: a difference of two
+    # times on the ticks-run clock does not)
+    assert rel["value"] == pytest.approx(release_check(bench_run / "can.blf",
+                                                       tmp_path / "plain")["value"], abs=1e-9)
+    assert "motion tick(s) lost" in rel["detail"], rel
