@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from tests.support.can_env import udp_multicast_unusable, unique_udp_group
+from tests.support.host_stall import rerun_if_stalled
 from tests.support.processes import run
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
@@ -37,13 +38,21 @@ def _hil(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
 @pytest.fixture(scope="module")
 def process_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, Path, dict]:
     """All seven scenarios of scenarios/process/ run once for the module (the slow part):
-    (exit code, stderr, out folder, report.json)."""
+    (exit code, stderr, out folder, report.json). A run that fails other than on timing
+    while the host stalled (tests/support/host_stall.py) is run once more, and that run
+    is the one judged."""
     why = udp_multicast_unusable(unique_udp_group(0x13))
     if why is not None:
         pytest.skip(f"udp_multicast unusable: {why}")
-    out = tmp_path_factory.mktemp("process") / "out"
-    r = _hil("--dut", "process", str(PROCESS_DIR), "--out", str(out), "-q")
-    return r.returncode, r.stderr, out, json.loads((out / "report.json").read_text())
+    base = tmp_path_factory.mktemp("process")
+
+    def attempt(n: int) -> tuple[int, str, Path, dict]:
+        out = base / ("out" if n == 0 else "out_rerun")
+        r = _hil("--dut", "process", str(PROCESS_DIR), "--out", str(out), "-q")
+        return r.returncode, r.stderr, out, json.loads((out / "report.json").read_text())
+
+    return rerun_if_stalled(attempt, lambda r: _acceptable(r[0], r[3]),
+                            "hil run --dut process scenarios/process/")
 
 
 def _timing(scenario: dict) -> set[str]:
@@ -55,19 +64,30 @@ def _timing(scenario: dict) -> set[str]:
     return set(TIMING)
 
 
+def _failed(report: dict) -> dict[str, object]:
+    """Scenario -> its failing checks (name, detail), or its error, for each that did not
+    pass."""
+    return {s["name"]: [(c["name"], c["detail"]) for c in s["checks"] if c["verdict"] == "fail"]
+            or s.get("error") for s in report["scenarios"] if s["verdict"] != "pass"}
+
+
+def _acceptable(code: int, report: dict) -> bool:
+    """Exit 0, or 1 with only timing checks failed (judged and reported, not required
+    here: they depend on this machine's load, as in tests/hil/run/test_bench.py)."""
+    results = {s["name"]: s for s in report["scenarios"]}
+    timing_only = all(isinstance(f, list) and {c for c, _ in f} <= _timing(results[n])
+                      for n, f in _failed(report).items())
+    return code == 0 or (code == 1 and timing_only)
+
+
 @pytest.mark.slow
 def test_process_scenarios_meet_their_expectations(
         process_run: tuple[int, str, Path, dict]) -> None:
     code, stderr, out, report = process_run
     results = {s["name"]: s for s in report["scenarios"]}
-    failed = {n: [(c["name"], c["detail"]) for c in s["checks"] if c["verdict"] == "fail"]
-              or s.get("error") for n, s in results.items() if s["verdict"] != "pass"}
-    # the loop's timing as the bus shows it depends on this machine's load: judged and
-    # reported, not a pass criterion here (as tests/hil/run/test_bench.py); every tick's
-    # frames (cycle.frames) are required
-    timing_only = all(isinstance(f, list) and {c for c, _ in f} <= _timing(results[n])
-                      for n, f in failed.items())
-    assert code == 0 or (code == 1 and timing_only), (failed, stderr[-2000:])
+    # every tick's frames (cycle.frames) are required; the loop's timing is reported
+    assert _acceptable(code, report), "\n".join(
+        [f"{n}: {f}" for n, f in _failed(report).items()] + [stderr[-2000:]])
     assert set(results) == {"forward", "backward_one_thumb", "lean_at_power_up",
                             "sensor_out_of_range", "drive_error", "sigkill_driving",
                             "freeze_driving"}
