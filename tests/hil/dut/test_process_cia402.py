@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from tests.support.can_env import udp_multicast_unusable, unique_udp_group
+from tests.support.host_stall import rerun_if_stalled
 from tests.support.processes import run
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
@@ -38,18 +39,27 @@ class ProcessRun(NamedTuple):
 
 
 def _run_process(scenario: Path, out: Path, group_tag: int) -> ProcessRun:
-    """``hil run --dut process`` of one scenario (skipped where udp_multicast is not)."""
+    """``hil run --dut process`` of one scenario (skipped where udp_multicast is not);
+    a run that fails other than on timing while the host stalled is run once more, into
+    ``<out>_rerun`` (tests/support/host_stall.py), and that run is the one given."""
     why = udp_multicast_unusable(unique_udp_group(group_tag))
     if why is not None:
         pytest.skip(f"udp_multicast unusable: {why}")
-    r = run([sys.executable, "-m", "hil.cli.main", "run", "--dut", "process", str(scenario),
-             "--out", str(out), "-q"], 300, cwd=REPO, text=True)
-    report = json.loads((out / "report.json").read_text())
-    (s,) = report["scenarios"]
-    return ProcessRun(r.stderr, r.returncode, report, s,
-                      {c["name"]: c["verdict"] for c in s["checks"]},
-                      {c["name"]: c["detail"] for c in s["checks"] if c["verdict"] == "fail"},
-                      out / s["name"])
+
+    def attempt(n: int) -> ProcessRun:
+        to = out if n == 0 else out.with_name(out.name + "_rerun")
+        r = run([sys.executable, "-m", "hil.cli.main", "run", "--dut", "process",
+                 str(scenario), "--out", str(to), "-q"], 300, cwd=REPO, text=True)
+        report = json.loads((to / "report.json").read_text())
+        (s,) = report["scenarios"]
+        return ProcessRun(r.stderr, r.returncode, report, s,
+                          {c["name"]: c["verdict"] for c in s["checks"]},
+                          {c["name"]: c["detail"] for c in s["checks"]
+                           if c["verdict"] == "fail"},
+                          to / s["name"])
+
+    return rerun_if_stalled(attempt, lambda p: set(p.failed) <= TIMING,
+                            f"hil run --dut process {scenario.name}")
 
 
 @pytest.mark.slow

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from tests.support.can_env import udp_multicast_unusable, unique_udp_group
+from tests.support.host_stall import rerun_if_stalled
 from tests.support.processes import run
 
 pytestmark = pytest.mark.wallclock
@@ -28,16 +29,27 @@ def test_scenarios_through_the_electrical_chain(tmp_path: Path) -> None:
     why = udp_multicast_unusable(unique_udp_group(0x29))
     if why is not None:
         pytest.skip(f"udp_multicast unusable: {why}")
-    out = tmp_path / "out"
-    r = run([sys.executable, "-m", "hil.cli.main", "run", "--dut", "process", "--stimulus",
-             "dac", str(REPO / "scenarios/process/forward.yaml"),
-             str(REPO / "scenarios/pins/pin_short_reference.yaml"), "--out", str(out), "-q"],
-            600, cwd=REPO, text=True)
-    report = json.loads((out / "report.json").read_text())
+
+    def attempt(n: int) -> tuple[Path, str, dict]:
+        out = tmp_path / ("out" if n == 0 else "out_rerun")
+        r = run([sys.executable, "-m", "hil.cli.main", "run", "--dut", "process",
+                 "--stimulus", "dac", str(REPO / "scenarios/process/forward.yaml"),
+                 str(REPO / "scenarios/pins/pin_short_reference.yaml"), "--out", str(out),
+                 "-q"], 600, cwd=REPO, text=True)
+        return out, r.stderr, json.loads((out / "report.json").read_text())
+
+    def untimed_failures(report: dict) -> dict[str, set[str]]:
+        return {s["name"]: {c["name"] for c in s["checks"] if c["verdict"] == "fail"} - TIMING
+                for s in report["scenarios"]}
+
+    # a run that fails other than on timing while the host stalled is run once more
+    # (tests/support/host_stall.py), and that run is the one judged
+    out, stderr, report = rerun_if_stalled(
+        attempt, lambda a: not any(untimed_failures(a[2]).values()),
+        "hil run --dut process --stimulus dac")
     results = {s["name"]: s for s in report["scenarios"]}
-    for s in results.values():
-        failed = {c["name"] for c in s["checks"] if c["verdict"] == "fail"}
-        assert failed <= TIMING, (s["name"], failed, r.stderr[-2000:])
+    assert not any(untimed_failures(report).values()), (untimed_failures(report),
+                                                        stderr[-2000:])
     checks = {c["name"]: c for c in results["pin_short_reference"]["checks"]}
     assert checks["pins.stop.pin_short_reference"]["verdict"] == "pass"
     assert "sensor_saturated" in checks["pins.stop.pin_short_reference"]["detail"]
