@@ -9,22 +9,34 @@ import pytest
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption(
-        "--wallclock", choices=("all", "only", "none"), default="all",
+        "--wallclock", choices=("all", "only", "none", "realtime", "rest"), default="all",
         help="which tests to run by their @pytest.mark.wallclock mark: all (default), "
-             "only the marked ones, or none of them. scripts/test runs 'none' in parallel "
-             "(pytest-xdist), then 'only' alone, so that nothing judged against the wall "
-             "clock shares the cores with other tests")
+             "only the marked ones, or none of them; 'realtime' and 'rest' split the "
+             "marked ones: those marked wallclock(realtime=False) (they start no "
+             "SCHED_FIFO process) are 'rest', the others 'realtime'. scripts/test runs "
+             "'none' in parallel (pytest-xdist), then 'realtime' and 'rest' one test at "
+             "a time, so that nothing judged against the wall clock shares the cores "
+             "with other tests")
+
+
+def _side(item: pytest.Item) -> str:
+    """'none' (not marked wallclock), 'rest' (marked realtime=False) or 'realtime'."""
+    mark = item.get_closest_marker("wallclock")
+    if mark is None:
+        return "none"
+    return "realtime" if mark.kwargs.get("realtime", True) else "rest"
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """``--wallclock only|none``: deselect the tests on the other side of the mark."""
+    """``--wallclock only|none|realtime|rest``: deselect the tests on the other side."""
     mode = config.getoption("--wallclock")
     if mode == "all":
         return
     keep, drop = [], []
     for item in items:
-        marked = item.get_closest_marker("wallclock") is not None
-        (keep if marked == (mode == "only") else drop).append(item)
+        side = _side(item)
+        selected = side != "none" if mode == "only" else side == mode
+        (keep if selected else drop).append(item)
     if drop:
         config.hook.pytest_deselected(items=drop)
         items[:] = keep

@@ -47,7 +47,9 @@ import pytest
 from markdown_it import MarkdownIt
 from markdown_it.token import Token
 
-pytestmark = pytest.mark.wallclock
+#: starts processes (the commands, --help): in the serial pass, among the tests that start
+#: no SCHED_FIFO process (the docs' runnable blocks run none), which run last
+pytestmark = pytest.mark.wallclock(realtime=False)
 
 REPO = Path(__file__).resolve().parents[2]
 PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]

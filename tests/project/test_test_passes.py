@@ -1,5 +1,6 @@
-"""scripts/test's two passes: ``--wallclock only|none`` selects each side of the
-``wallclock`` mark, and a test that watches the wall clock carries the mark."""
+"""scripts/test's passes: ``--wallclock only|none`` selects each side of the
+``wallclock`` mark, ``realtime|rest`` split the marked ones by ``realtime=False``, and a
+test that watches the wall clock carries the mark."""
 
 from __future__ import annotations
 
@@ -35,6 +36,21 @@ def test_wallclock_only_and_none_split_the_tests() -> None:
     assert all(t.startswith("tests/firmware_bridge/test_intent.py") for t in none)
     # the option exists whatever the paths: the scenarios alone (the root conftest.py)
     assert _collect("--wallclock", "none", "scenarios/postures")
+
+
+def test_realtime_and_rest_split_the_wallclock_tests() -> None:
+    """scripts/test's passes 2 and 3: the marked tests that may start SCHED_FIFO
+    processes, then those marked ``wallclock(realtime=False)`` (the VM lane's real-time
+    test runs beside the latter); together exactly the marked ones, none twice."""
+    files = ["tests/firmware_bridge/test_scheduler.py", "tests/hil/cli/test_cli_run.py",
+             "tests/firmware_bridge/test_intent.py"]
+    only = _collect("--wallclock", "only", *files)
+    realtime, rest = (_collect("--wallclock", "realtime", *files),
+                      _collect("--wallclock", "rest", *files))
+    assert realtime and rest
+    assert sorted(realtime + rest) == sorted(only)
+    assert all(t.startswith("tests/firmware_bridge/test_scheduler.py") for t in realtime)
+    assert all(t.startswith("tests/hil/cli/test_cli_run.py") for t in rest)
 
 
 def _marked(decorators: list[ast.expr]) -> bool:

@@ -19,8 +19,9 @@ from hil.cli.main import main
 from tests.support.processes import end, start
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
-#: never beside other tests (conftest.py, --wallclock)
-pytestmark = pytest.mark.wallclock
+#: never beside other tests (conftest.py, --wallclock); `hil run` in simulated time
+#: starts no SCHED_FIFO process, so among the tests that run last
+pytestmark = pytest.mark.wallclock(realtime=False)
 
 REPO = Path(__file__).resolve().parents[3]
 
