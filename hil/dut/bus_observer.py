@@ -93,7 +93,11 @@ class BusObserver:
 
     ``status_rows`` (process mode): a status frame outside any tick (the controller
     sends no commands: drives IDLE after a stop, or before start-up) is a row of its
-    own, with 0 command frames and v/ω from the status frame (1 mm/s resolution).
+    own, with 0 command frames and v/ω from the status frame (1 mm/s resolution),
+    unless a velocity command follows it within ``tick_gap_s``: then it is that tick's
+    (``status_fresh``). A program that was late by a few periods runs its overdue
+    status task before the next motion tick, so the status frame comes first; as a row
+    of its own it would be a tick without commands while the controller drives.
 
     Raises:
         ConfigError: no decoder reads the vehicle's drive protocol
@@ -121,6 +125,9 @@ class BusObserver:
         self._open_t: float | None = None
         self._last_t = 0.0   # the open tick's last velocity command frame (s)
         self._fresh = False
+        #: a status frame outside any tick, kept until it is known whether a velocity
+        #: command follows within the gap (then it is that tick's) or not (a row)
+        self._pending: Observation | None = None
 
     def on_frame(self, msg: can.Message) -> None:
         """One frame (its timestamp in seconds, run time or receive time)."""
@@ -136,9 +143,10 @@ class BusObserver:
             self.status = st = decode_status(msg.data)
             self._fresh = self._open_t is not None
             if self._status_rows and self._open_t is None:
+                self._flush_pending()
                 wl, wr = wheel_speeds(st.v_cmd_mps, st.omega_cmd_radps, self._geometry)
-                self.ticks.append(Observation(t, wl, wr, st.v_cmd_mps, st.omega_cmd_radps, 0, 0,
-                                              st, self._meas[0], self._meas[1], True))
+                self._pending = Observation(t, wl, wr, st.v_cmd_mps, st.omega_cmd_radps, 0, 0,
+                                            st, self._meas[0], self._meas[1], True)
                 self._fresh = False
             return
         if aid == ADC_DEBUG_FRAME_ID:
@@ -154,6 +162,10 @@ class BusObserver:
                     self._count[side] if self._split else t - self._open_t > self._gap):
                 self._close()
             if self._open_t is None:
+                if self._pending is not None and t - self._pending.t_s <= self._gap:
+                    self._pending = None   # the status frame went out first: this tick's
+                    self._fresh = True
+                self._flush_pending()
                 self._open_t = t
             self._last_t = t
             self._cmd[side] = cmd
@@ -171,7 +183,14 @@ class BusObserver:
         """Close the open tick; the ticks observed."""
         if self._open_t is not None:
             self._close()
+        self._flush_pending()
         return self.ticks
+
+    def _flush_pending(self) -> None:
+        """The status frame kept outside any tick becomes a row of its own."""
+        if self._pending is not None:
+            self.ticks.append(self._pending)
+            self._pending = None
 
     def _close(self) -> None:
         assert self._open_t is not None

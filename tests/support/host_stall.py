@@ -160,11 +160,15 @@ T = TypeVar("T")
 def rerun_if_stalled(attempt: Callable[[int], T], acceptable: Callable[[T], bool],
                      what: str) -> T:
     """``attempt(0)`` with a witness. Its result if ``acceptable``, or if the witness saw
-    no stall; else a :class:`HostStalled` warning naming ``what`` and the stalls, and
+    no stall (then the witness's largest gap is printed to stderr, in the failing test's
+    report); else a :class:`HostStalled` warning naming ``what`` and the stalls, and
     ``attempt(1)``'s result, whatever it is (the caller's assertions judge it)."""
     with witnessed() as seen:
         first = attempt(0)
-    if acceptable(first) or not seen[0].stalls:
+    if acceptable(first):
+        return first
+    if not seen[0].stalls:   # the failure stands; what the witness saw, for its report
+        print(f"{what}: failed with {seen[0].summary()}", file=sys.stderr)
         return first
     warnings.warn(HostStalled(f"{what}: {seen[0].summary()} during the run, which failed; "
                               "run once more, and that run is judged"), stacklevel=2)

@@ -63,6 +63,48 @@ def _stream(n: int, *, stall_at: int | None = None, stall_s: float = 0.0,
     return out
 
 
+def _late_tick_stream(n: int, late_at: int, late_s: float) -> list[can.Message]:
+    """``n`` ticks of a READY controller on the 2 ms grid; tick ``late_at`` runs
+    ``late_s`` late (the deadlines passed meanwhile skipped, the grid kept after it), and
+    the scheduler then runs the overdue status task first: the status frame, then the
+    tick's commands 0.4 ms later (as a fresh-clone CI's process run showed it, 7.5 ms
+    late)."""
+    late_t = late_at * T_S + late_s
+    out: list[can.Message] = [_status(late_t)]
+    for k in range(n):
+        t = k * T_S
+        if k == late_at:
+            t = late_t + 0.4e-3
+        elif late_at < k and t < late_t + T_S / 2:
+            continue   # a deadline passed while late: skipped
+        out += [_vel(0, t), _vel(1, t + 50e-6)]
+        if k % STATUS_EVERY == 0 and k != late_at:
+            out.append(_status(t + 70e-6))
+    return sorted(out, key=lambda m: m.timestamp)
+
+
+def test_a_late_programs_status_frame_before_its_tick_is_that_ticks() -> None:
+    """The status frame a late program sends before its tick's commands belongs to that
+    tick: not a row of its own without commands (cycle.frames failed on one such, in
+    state READY, in a fresh-clone CI); a status frame no command follows is still one."""
+    frames = _late_tick_stream(200, 95, 0.0075)
+    res = _judge(frames)
+    assert res["cycle.frames"].passed, res["cycle.frames"].detail
+    obs = BusObserver(V, GAP_S, split_on_repeat=True, status_rows=True)
+    for m in frames:
+        obs.on_frame(m)
+    ticks = obs.finish()
+    assert all(o.frames_left == o.frames_right == 1 for o in ticks)
+    late = next(o for o in ticks if o.t_s > 95 * T_S - 1e-9)
+    assert late.status_fresh and abs(late.t_s - (95 * T_S + 0.0075 + 0.4e-3)) < 1e-9
+    # commands that stop (drives idle): the status frames after them are rows of their own
+    idle = BusObserver(V, GAP_S, split_on_repeat=True, status_rows=True)
+    for m in [*frames, _status(1.0), _status(1.02)]:
+        idle.on_frame(m)
+    tail = idle.finish()[-2:]
+    assert [(o.t_s, o.frames_left, o.frames_right) for o in tail] == [(1.0, 0, 0), (1.02, 0, 0)]
+
+
 def _judge(frames: list[can.Message]) -> dict[str, CheckResult]:
     stim = SimpleNamespace(values=np.zeros((1, len(V.channels))))
     judged, _full, spread = observed_signals(
