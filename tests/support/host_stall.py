@@ -38,10 +38,13 @@ from tests.support import processes
 WITNESS_PRIORITY = 90
 #: how often (s) the witness wakes
 WAKE_S = 0.001
-#: the gap (s) between two wake-ups that counts as a stall of the host: five motion
-#: periods, and above the worst wake-up lateness measured here at SCHED_FIFO (2.9 ms
-#: quiet, 6.4 ms beside busy loops: docs/development.md)
-STALL_S = 0.010
+#: the gap (s) between two wake-ups that counts as a stall of the host: more than process
+#: mode's delivery tolerance (observation.delivery_tolerance_s, 4 ms: a stall longer than
+#: it can fail a check that allows for it), and above the wake-up lateness measured here
+#: at SCHED_FIFO (quiet: 2.1 ms in 5 s, 2.9 ms in 10 s; docs/development.md). A
+#: fresh-clone CI's process run through the DAC chain failed stop.fault by 1.4 ms with
+#: the witness's largest gap 8.2 ms (10 ms then)
+STALL_S = 0.005
 #: how long (s) the witness has to start, and to report once asked to stop
 REPLY_S = 10.0
 
