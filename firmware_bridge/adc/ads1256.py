@@ -191,7 +191,9 @@ class Ads1256Adc(ProgramAdcSource):
         end = self._now_ns() + self._timeout_ns
         while not self._drdy_low():
             if self._now_ns() >= end:
-                return False
+                # one last look: this thread may have been descheduled across the
+                # deadline while DRDY fell (a dead board's never falls)
+                return self._drdy_low()
             time.sleep(0)   # let the program's other threads have the interpreter
         return True
 

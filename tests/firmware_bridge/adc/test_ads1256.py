@@ -158,6 +158,27 @@ def test_full_scale_codes_are_a_saturation_or_range_fault(mv: float, kind: Fault
     assert cause is not None and cause.kind is kind and cause.subject == "fsr3"
 
 
+@pytest.mark.parametrize("falls", [True, False])
+def test_a_wait_descheduled_past_its_deadline_looks_once_more(falls: bool) -> None:
+    """The driver's thread descheduled across the DRDY deadline while DRDY fell: one last
+    look finds it (a fresh-clone CI's calibration through the emulated chain failed
+    "self-calibration did not end within 0.005 s" under load); a DRDY that never falls
+    still times out."""
+    class Lines:
+        reads = 0
+
+        def get_value(self, line: int) -> Value:
+            self.reads += 1
+            return Value.INACTIVE if falls and self.reads > 1 else Value.ACTIVE   # low: ready
+
+    clock = iter([0, CFG.drdy_timeout_s * 2e9])   # the deadline, then well past it
+    lines = Lines()
+    adc = Ads1256Adc(CFG, VEHICLE.channels, FakeSpiDev(Ads1256Model()), lines,
+                     Value.INACTIVE, Value.ACTIVE, lambda: int(next(clock)), lambda ns: None)
+    assert adc.wait_drdy() is falls
+    assert lines.reads == 2
+
+
 def test_registers_that_do_not_read_back_fail_at_start() -> None:
     class Deaf(FakeSpiDev):
         def readbytes(self, n: int) -> list[int]:
