@@ -184,9 +184,16 @@ class StopsRule(Rule):
             fault = CheckResult("stop.fault", "fail", msg, t, mag, 0.0)
         out = [self.release.result(), fault]
         if self.clock is not None and self.clock.lost_ticks:
-            note = (f" (timed on the ticks that ran: {self.clock.lost_ticks} motion tick(s) "
-                    "lost by the host in the run, judged by cycle.jitter)")
-            out = [replace(r, detail=r.detail + note) for r in out]
+            lost = self.clock.lost_ticks
+            # a run knows its ticks; a capture only sees ticks without any frame (the
+            # loop's skipped ones, and a start-up's that sent nothing)
+            note = (f" (timed on the ticks that ran: {lost} motion tick(s) lost by the "
+                    "host in the run, judged by cycle.jitter)" if self.ctx.realtime else
+                    f" (timed on the ticks that ran: {lost} motion tick(s) without a frame "
+                    "in the capture taken as skipped by the loop)")
+            # only where a latency was timed
+            out = [replace(r, detail=r.detail + note) if lat.n else r
+                   for r, lat in zip(out, (self.release, self.fault), strict=True)]
         return out
 
 

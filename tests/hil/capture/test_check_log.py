@@ -338,6 +338,9 @@ def test_a_wall_clock_loops_capture_times_a_stop_on_the_ticks_that_ran(
     _, report = _check_log(stalled, tmp_path / "filled")
     assert _verdicts(report)["stop.release"] == "fail", report
 
+    def report_checks(out: Path) -> list[dict]:
+        return json.loads((out / "report.json").read_text())["scenarios"][0]["checks"]
+
     def release_check(capture: Path, out: Path) -> dict:
         _, report = _check_log(capture, out, "--wall-clock")
         return next(c for c in report["scenarios"][0]["checks"] if c["name"] == "stop.release")
@@ -346,7 +349,9 @@ def test_a_wall_clock_loops_capture_times_a_stop_on_the_ticks_that_ran(
     assert rel["verdict"] == "pass", rel
     # the lost ticks taken out exactly: the latency of the capture without the stall
     # (the count also has the start-up's ticks without frames: a difference of two
-    # times on the ticks-run clock does not)
+    # times on the ticks-run clock does not); the note only where a latency was timed
     assert rel["value"] == pytest.approx(release_check(bench_run / "can.blf",
                                                        tmp_path / "plain")["value"], abs=1e-9)
-    assert "motion tick(s) lost" in rel["detail"], rel
+    assert "motion tick(s) without a frame in the capture taken as skipped" in rel["detail"], rel
+    fault = next(c for c in report_checks(tmp_path / "wall") if c["name"] == "stop.fault")
+    assert fault["detail"] == "no fault latch in the run", fault
