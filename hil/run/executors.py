@@ -150,6 +150,11 @@ class InlineExecutor(Executor):
         return {"executor": self.name, "jobs": 1}
 
 
+def _orphaned(parent_pid: int | None) -> bool:
+    """Whether this worker's parent is no longer ``parent_pid`` (None: not watched)."""
+    return parent_pid is not None and os.getppid() != parent_pid
+
+
 def _worker(tasks: Any, results: Any, opts: RunOptions, parent_pid: int | None = None) -> None:
     """A worker process: run tasks from ``tasks`` until the sentinel None.
 
@@ -167,10 +172,14 @@ def _worker(tasks: Any, results: Any, opts: RunOptions, parent_pid: int | None =
         while (task := tasks.get()) is not None:
             results.put((task.index, run_task(task, opts)))
             task = None
-            if parent_pid is not None and os.getppid() != parent_pid:
-                return  # the parent is gone: take no new scenario
+            if _orphaned(parent_pid):
+                # the parent is gone: take no new scenario, and do not wait at exit for
+                # the result to reach a pipe nobody reads (the other workers hold its read
+                # end open, so once it is full the write blocks for ever)
+                results.cancel_join_thread()
+                return
     except KeyboardInterrupt as exc:
-        if parent_pid is not None and os.getppid() != parent_pid:
+        if _orphaned(parent_pid):
             os._exit(128 + signal.SIGTERM)  # orphaned: outputs written, nobody to report to
         if task is not None:
             results.put((task.index, cut_short(task, exc)))

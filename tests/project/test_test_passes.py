@@ -40,8 +40,8 @@ def test_wallclock_only_and_none_split_the_tests() -> None:
 
 def test_realtime_and_rest_split_the_wallclock_tests() -> None:
     """scripts/test's passes 2 and 3: the marked tests that may start SCHED_FIFO
-    processes, then those marked ``wallclock(realtime=False)`` (the VM lane's real-time
-    test runs beside the latter); together exactly the marked ones, none twice."""
+    processes, then those marked ``wallclock(realtime=False)``; together exactly the
+    marked ones, none twice."""
     files = ["tests/firmware_bridge/test_scheduler.py", "tests/hil/cli/test_cli_run.py",
              "tests/firmware_bridge/test_intent.py"]
     only = _collect("--wallclock", "only", *files)

@@ -639,12 +639,11 @@ def test_canplayer_replay_is_read_by_our_link(tmp_path: Path) -> None:
                                                rel=1e-6)
 
 # -- 5. the program as its own process, after the host's tests ---------------------------------
-#: CI's gate (.ci/run): a host file that appears when the host's real-time tests have ended
-#: (scripts/test's pass 2; its pass 3 starts no real-time process); the lane
-#: runs beside the host's wall-clock pass, whose real-time processes left the guest short of
-#: CPU, and this test's three real-time processes in the guest (program, drive simulator,
-#: the bench's loop) starved in turn: four failures in six fresh-clone runs, each a
-#: different process (docs/vm_lane.md)
+#: CI's gate (.ci/run): a host file that appears when the host's tests have ended; the lane
+#: runs beside the host's wall-clock passes, whose processes left the guest short of CPU,
+#: and this test's three real-time processes in the guest (program, drive simulator, the
+#: bench's loop) starved in turn: four failures in six fresh-clone runs, each a different
+#: process, and one more beside the last pass alone (docs/vm_lane.md)
 QUIET_GATE_ENV = "QOLO_VM_QUIET_GATE"
 #: how long the test waits for the gate: the host's wall-clock pass and more
 QUIET_GATE_TIMEOUT_S = 900.0
