@@ -59,6 +59,7 @@ from tests.support import forked
 from tests.support.can_env import vcan0_unusable
 from tests.support.candump import Candump, Capture, compare
 from tests.support.processes import end
+from tests.support.timing_checks import BENCH_LOOP_TIMING
 
 ROOT = Path(__file__).resolve().parents[2]
 VM = ROOT / "tests" / "vm"
@@ -71,8 +72,6 @@ A_EMERGENCY_MPS2 = 3.0       # kept unscaled by the bench
 A_MAX_MPS2 = 1.5             # qolo_vm.yaml limits, restated (scaled by the bench)
 T_S = 1 / 50                 # qolo_vm motion period
 INTENT_TICKS = 1             # qolo_vm intent period (50 Hz) in motion ticks
-TIMING_CHECKS = {"cycle.jitter", "bench.loop.overruns", "bench.loop.sample_to_frame",
-                 "latency.sample_to_command"}
 HOST_CMDS = (oc.CMD_SET_INPUT_VEL, oc.CMD_SET_AXIS_STATE)
 START_TIMEOUT_S = 180.0      # a process's first line (its set-up under emulation)
 BENCH_TIMEOUT_S = 300.0      # one hil bench process, start-up included
@@ -339,7 +338,7 @@ def assert_stopped(last_two: list[object], what: str) -> None:
 
 def assert_safety_checks_pass(scn: dict, stderr: str) -> None:
     failed = {n for n, c in checks(scn).items() if c["verdict"] != "pass"}
-    assert failed <= TIMING_CHECKS, (scn["name"], failed, stderr[-2000:])
+    assert failed <= BENCH_LOOP_TIMING, (scn["name"], failed, stderr[-2000:])
 
 
 def assert_safe_stop_after_fault(scn: dict, side: str, stderr: str) -> None:
@@ -404,7 +403,8 @@ def assert_release_ramp_in_ticks(folder: Path) -> None:
 #: host slower by a third (2026-12-24, parallel pass 394 s) it tracked 86.8 % of the
 #: steady rows; the host's tests/hil/run/test_process_bench.py requires them. Reported,
 #: not pass criteria.
-PROCESS_TIMING_CHECKS = TIMING_CHECKS | {"cycle.frames", "cycle.send_spread", "stop.release"} | {
+PROCESS_TIMING_CHECKS = BENCH_LOOP_TIMING | {
+    "cycle.frames", "cycle.send_spread", "stop.release"} | {
     f"bench.{what}.{side}" for what in ("tracking", "latency") for side in ("left", "right")}
 
 

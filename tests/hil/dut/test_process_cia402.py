@@ -16,6 +16,7 @@ import pytest
 from tests.support.can_env import udp_multicast_unusable, unique_udp_group
 from tests.support.host_stall import rerun_if_stalled
 from tests.support.processes import run
+from tests.support.timing_checks import PROCESS_TIMING
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
 #: never beside other tests (conftest.py, --wallclock)
@@ -24,8 +25,6 @@ pytestmark = pytest.mark.wallclock
 REPO = Path(__file__).resolve().parents[3]
 #: one short scenario that drives, faults and stops (6 s): commands, feedback, status
 SCENARIO = REPO / "scenarios" / "cia402" / "faults" / "drive_emcy_mid_run.yaml"
-#: judged from the bus, machine-dependent (hil/checks/observed_cycle.py): reported, not required
-TIMING = {"cycle.jitter", "cycle.send_spread", "latency.sample_to_command"}
 
 
 class ProcessRun(NamedTuple):
@@ -58,7 +57,7 @@ def _run_process(scenario: Path, out: Path, group_tag: int) -> ProcessRun:
                            if c["verdict"] == "fail"},
                           to / s["name"])
 
-    return rerun_if_stalled(attempt, lambda p: set(p.failed) <= TIMING,
+    return rerun_if_stalled(attempt, lambda p: set(p.failed) <= PROCESS_TIMING,
                             f"hil run --dut process {scenario.name}")
 
 
@@ -67,7 +66,7 @@ def test_a_cia402_scenario_runs_and_passes_in_process_mode(tmp_path: Path) -> No
     p = _run_process(SCENARIO, tmp_path / "out", 0x26)
     report, s, verdicts, failed = p.report, p.scenario, p.verdicts, p.failed
     # the loop's timing as the bus shows it depends on this machine's load: reported
-    assert set(failed) <= TIMING, (failed, p.stderr[-2000:])
+    assert set(failed) <= PROCESS_TIMING, (failed, p.stderr[-2000:])
     assert p.returncode == (1 if failed else 0), p.stderr[-2000:]
     assert report["meta"]["dut"] == "process" and s["metrics"]["dut"]["exit_code"] == 0
     # the integer rpm on the wire is within the limits' rounding; every tick has its RPDOs
@@ -90,7 +89,7 @@ def test_a_silent_drive_stops_the_pose_as_its_simulated_wheel_does(tmp_path: Pat
     # in-process) and the controlled stop's distance is judged on where the vehicle went
     p = _run_process(REPO / "scenarios" / "cia402" / "faults" / "drive_silent.yaml",
                      tmp_path / "out", 0x27)
-    assert set(p.failed) <= TIMING, (p.failed, p.stderr[-2000:])
+    assert set(p.failed) <= PROCESS_TIMING, (p.failed, p.stderr[-2000:])
     assert p.verdicts["stop.distance"] == "pass"
     with (p.folder / "signals.csv").open() as fh:
         rows = [{k: float(x[k]) for k in ("t_s", "x_m", "wheel_right_meas_radps")}

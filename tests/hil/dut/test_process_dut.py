@@ -18,6 +18,7 @@ import pytest
 from tests.support.can_env import udp_multicast_unusable, unique_udp_group
 from tests.support.host_stall import rerun_if_stalled
 from tests.support.processes import run
+from tests.support.timing_checks import PROCESS_TIMING
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
 #: never beside other tests (conftest.py, --wallclock)
@@ -25,8 +26,6 @@ pytestmark = pytest.mark.wallclock
 
 REPO = Path(__file__).resolve().parents[3]
 PROCESS_DIR = REPO / "scenarios" / "process"
-#: judged from the bus, machine-dependent (hil/checks/observed_cycle.py): reported, not required
-TIMING = {"cycle.jitter", "cycle.send_spread", "latency.sample_to_command"}
 
 
 def _hil(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
@@ -57,11 +56,11 @@ def process_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, Pat
 
 def _timing(scenario: dict) -> set[str]:
     """The checks of ``scenario`` that this machine's load may fail: the loop's timing as
-    the bus shows it (:data:`TIMING`). ``cycle.frames`` is not one of them: a tick without
+    the bus shows it (:data:`PROCESS_TIMING`). ``cycle.frames`` is not one of them: a tick without
     its frames was the flight recorder's writer thread holding the interpreter while the
     real-time loop waited for it (the writer now runs in a process of its own,
     firmware_bridge/recorder/host.py), and it is required again."""
-    return set(TIMING)
+    return set(PROCESS_TIMING)
 
 
 def _failed(report: dict) -> dict[str, object]:

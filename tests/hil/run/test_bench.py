@@ -46,6 +46,7 @@ from tests.support.can_env import (
     udp_multicast_unusable,
 )
 from tests.support.processes import end, rerun_binary, start
+from tests.support.timing_checks import BENCH_LOOP_TIMING
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
 #: never beside other tests (conftest.py, --wallclock)
@@ -54,8 +55,6 @@ pytestmark = pytest.mark.wallclock
 ROOT = Path(__file__).resolve().parents[3]
 V_MAX_MPS = 1.5          # qolo.yaml limits.v_max_mps, restated
 SCALE = 0.25             # the bench's default limits scale, restated
-TIMING_CHECKS = {"cycle.jitter", "bench.loop.overruns", "bench.loop.sample_to_frame",
-                 "latency.sample_to_command"}
 RT_PRIORITY = 20         # SCHED_FIFO for the bench and the simulators, where permitted
 
 
@@ -175,7 +174,7 @@ def test_emulated_bench_end_to_end(group: str, listener: FrameListener, tmp_path
     assert b.returncode in (0, 1), stderr
     scn = _report(out)["scenarios"][0]
     failed = {n for n, c in _checks(scn).items() if c["verdict"] != "pass"}
-    assert failed <= TIMING_CHECKS, (failed, stderr)
+    assert failed <= BENCH_LOOP_TIMING, (failed, stderr)
     assert b.returncode == (1 if failed else 0)
     for name in ("speed.v_max", "gate.v_ref", "interlock.start", "bench.completed",
                  "bench.tracking.left", "bench.tracking.right", "bench.latency.left",

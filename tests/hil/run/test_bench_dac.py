@@ -23,11 +23,11 @@ from hil.cli.main import main as hil_main
 from hil.sim.pins.emulated import EmulatedPins
 from tests.support.can_env import DRIVE_SIM_LAUNCH, udp_bus_or_skip
 from tests.support.processes import run, start
+from tests.support.timing_checks import PROCESS_TIMING
 
 ROOT = Path(__file__).resolve().parents[3]
 VEHICLE = ROOT / "scenarios" / "process" / "vehicles" / "qolo_process.yaml"
 SCENARIO = ROOT / "scenarios" / "process" / "forward.yaml"
-TIMING = {"cycle.jitter", "cycle.send_spread", "latency.sample_to_command"}   # machine-dependent: reported
 #: the drive simulators' and the program's real-time priorities, where permitted (as a
 #: user starts the program on the vehicle, and as hil run --dut process does)
 RT_PRIORITY, DUT_RT_PRIORITY = 20, 30
@@ -77,7 +77,8 @@ def test_bench_drives_an_external_program_through_the_dac(
     report = json.loads((out / "report.json").read_text())
     (scn,) = report["scenarios"]
     checks = {c["name"]: c for c in scn["checks"]}
-    bad = {n: c["detail"] for n, c in checks.items() if c["verdict"] == "fail" and n not in TIMING}
+    bad = {n: c["detail"] for n, c in checks.items()
+           if c["verdict"] == "fail" and n not in PROCESS_TIMING}
     assert not bad, (bad, r.stderr[-2000:], log.read_text()[-2000:])
     assert r.returncode in (0, 1) and (r.returncode == 0) == (scn["verdict"] == "pass")
     assert report["meta"]["stimulus"] == "dac" and "external" in scn["bench"]["program"]

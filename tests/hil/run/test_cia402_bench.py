@@ -19,6 +19,7 @@ import yaml
 
 from tests.support.can_env import udp_multicast_unusable
 from tests.support.processes import end, start
+from tests.support.timing_checks import BENCH_LOOP_TIMING
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
 #: never beside other tests (conftest.py, --wallclock)
@@ -26,11 +27,10 @@ pytestmark = pytest.mark.wallclock
 
 ROOT = Path(__file__).resolve().parents[3]
 #: timing checks a loaded, shared machine may fail (not what is under test here)
-TIMING = {"cycle.jitter", "bench.loop.overruns", "bench.loop.sample_to_frame",
-          "latency.sample_to_command",
-          "bench.latency.left", "bench.latency.right", "bench.tracking.left", "stop.release",
-          "bench.tracking.right", *(f"bench.{w}_rate.{s}" for w in ("heartbeat", "feedback")
-                                    for s in ("left", "right"))}
+TIMING = BENCH_LOOP_TIMING | {
+    "bench.latency.left", "bench.latency.right", "bench.tracking.left", "bench.tracking.right",
+    "stop.release",
+    *(f"bench.{w}_rate.{s}" for w in ("heartbeat", "feedback") for s in ("left", "right"))}
 
 
 def _relaxed_vehicle(tmp: Path) -> Path:

@@ -27,6 +27,7 @@ from tests.support.can_env import (
     udp_bus_or_skip,
 )
 from tests.support.processes import run, start
+from tests.support.timing_checks import PROCESS_TIMING
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
 #: never beside other tests (conftest.py, --wallclock)
@@ -40,7 +41,6 @@ CIA402 = TrafficWords(vel="RPDO1 target velocity", unit="rpm", run="Operation en
                       keep_alive=True)
 V_MAX_MPS, SCALE = 1.5, 0.25     # qolo limits.v_max_mps and the bench's default scale, restated
 RT_PRIORITY = 20                 # the simulators, where permitted (as tests/hil/run/test_bench.py)
-TIMING = {"cycle.jitter", "cycle.send_spread", "latency.sample_to_command"}   # judged from the bus, machine-dependent: reported, not required
 
 
 @pytest.fixture
@@ -115,7 +115,7 @@ def _session(bus: tuple[str, int], tmp: Path, procs: list[subprocess.Popen[str]]
     (scn,) = report["scenarios"]
     checks = {c["name"]: c for c in scn["checks"]}
     bad = {n: c["detail"] for n, c in checks.items()
-           if c["verdict"] == "fail" and n not in TIMING}
+           if c["verdict"] == "fail" and n not in PROCESS_TIMING}
     assert not bad, (bad, r.stderr[-2000:])
     return BenchSession(r, report, scn, checks, out, lis)
 

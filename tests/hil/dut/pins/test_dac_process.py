@@ -14,12 +14,11 @@ import pytest
 from tests.support.can_env import udp_multicast_unusable, unique_udp_group
 from tests.support.host_stall import rerun_if_stalled
 from tests.support.processes import run
+from tests.support.timing_checks import PROCESS_TIMING
 
 pytestmark = pytest.mark.wallclock
 
 REPO = Path(__file__).resolve().parents[4]
-#: judged from the bus, machine-dependent: reported, not required (as test_process_dut)
-TIMING = {"cycle.jitter", "cycle.send_spread", "latency.sample_to_command"}
 #: scripted and read agree this closely on a settled, unfaulted conversion (mV): the
 #: DAC's LSB, its zero-code error, the path's noise
 AGREE_MV = 2.0
@@ -39,7 +38,8 @@ def test_scenarios_through_the_electrical_chain(tmp_path: Path) -> None:
         return out, r.stderr, json.loads((out / "report.json").read_text())
 
     def untimed_failures(report: dict) -> dict[str, set[str]]:
-        return {s["name"]: {c["name"] for c in s["checks"] if c["verdict"] == "fail"} - TIMING
+        return {s["name"]: ({c["name"] for c in s["checks"] if c["verdict"] == "fail"}
+                            - PROCESS_TIMING)
                 for s in report["scenarios"]}
 
     # a run that fails other than on timing while the host stalled is run once more
