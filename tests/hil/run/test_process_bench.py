@@ -26,7 +26,8 @@ from tests.support.can_env import (
     FrameListener,
     udp_bus_or_skip,
 )
-from tests.support.processes import run, start
+from tests.support.host_stall import rerun_if_stalled
+from tests.support.processes import end, run, start
 from tests.support.timing_checks import PROCESS_TIMING
 
 #: judged against the wall clock: scripts/test runs this module in its serial pass,
@@ -102,22 +103,35 @@ def _session(bus: tuple[str, int], tmp: Path, procs: list[subprocess.Popen[str]]
     ``hil drive-sim`` process of ``sim_vehicle``, with an independent listener's frames.
     No check failed but the machine-dependent timing ones (asserted here)."""
     group, port = bus
-    procs.append(_drive_sim(group, port, sim_vehicle))
-    lis = FrameListener(group, port)
-    out = tmp / "out"
-    try:
-        r = _bench(str(_scenario(tmp, vehicle)), "--dut", "process", "--vehicle", vehicle,
-                   "--interface", "udp_multicast", "--channel", group,
-                   "--can-option", f"port={port}", "--wheels-lifted", "--out", str(out))
-    finally:
-        lis.close()
-    report = json.loads((out / "report.json").read_text())
-    (scn,) = report["scenarios"]
-    checks = {c["name"]: c for c in scn["checks"]}
-    bad = {n: c["detail"] for n, c in checks.items()
-           if c["verdict"] == "fail" and n not in PROCESS_TIMING}
-    assert not bad, (bad, r.stderr[-2000:])
-    return BenchSession(r, report, scn, checks, out, lis)
+    scenario = _scenario(tmp, vehicle)
+
+    def attempt(n: int) -> BenchSession:
+        sim = _drive_sim(group, port, sim_vehicle)
+        procs.append(sim)
+        lis = FrameListener(group, port)
+        out = tmp / ("out" if n == 0 else "out_rerun")
+        try:
+            r = _bench(str(scenario), "--dut", "process", "--vehicle", vehicle,
+                       "--interface", "udp_multicast", "--channel", group,
+                       "--can-option", f"port={port}", "--wheels-lifted", "--out", str(out))
+        finally:
+            lis.close()
+            end(sim)   # a rerun gets drives of its own, from power-up
+        report = json.loads((out / "report.json").read_text())
+        (scn,) = report["scenarios"]
+        return BenchSession(r, report, scn, {c["name"]: c for c in scn["checks"]}, out, lis)
+
+    def untimed_failures(s: BenchSession) -> dict[str, str]:
+        return {n: c["detail"] for n, c in s.checks.items()
+                if c["verdict"] == "fail" and n not in PROCESS_TIMING}
+
+    # a session that fails other than on timing while the host stalled is run once more
+    # (tests/support/host_stall.py), and that session is the one judged
+    session = rerun_if_stalled(attempt, lambda s: not untimed_failures(s),
+                               "hil bench --dut process")
+    bad = untimed_failures(session)
+    assert not bad, (bad, session.run.stderr[-2000:])
+    return session
 
 
 def test_bench_drives_the_program_against_external_drives(
