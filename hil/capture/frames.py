@@ -36,7 +36,8 @@ def read_capture(path: str | Path) -> Frames:
     """Every frame of a capture, with python-can's reader for its format.
 
     Raises:
-        ConfigError: the file is missing, its format unknown, or python-can cannot read it.
+        ConfigError: the file is missing, its format unknown, python-can cannot read it,
+            or it is a BLF cut short (shorter than the size its header records).
     """
     p = Path(path)
     if not p.is_file():
@@ -62,31 +63,37 @@ def read_capture(path: str | Path) -> Frames:
                 data.append(bytes(msg.data))
                 remote.append(bool(msg.is_remote_frame))
     except Exception as err:
+        if cut := _blf_cut(p, blf_file_size):   # a BLF cut short fails mid-object: say so
+            raise ConfigError(str(p), "CAPTURE", cut) from err
         what = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise ConfigError(str(p), "CAPTURE", f"python-can cannot read it as a CAN log "
                           f"({what})") from err
+    cut = _blf_cut(p, blf_file_size)
     if not ids:
-        raise ConfigError(str(p), "CAPTURE", "no CAN frames in the capture")
-    if blf_file_size is not None:
-        _refuse_a_cut_blf(p, blf_file_size)
+        raise ConfigError(str(p), "CAPTURE", "no CAN frames in the capture"
+                          + (f" ({cut})" if cut else ""))
+    if cut:
+        raise ConfigError(str(p), "CAPTURE", cut)
     ta = np.asarray(t, dtype=np.float64)
     return Frames(ta - ta[0], np.asarray(ids, dtype=np.int64), np.asarray(dlc, dtype=np.int64),
                   data, np.asarray(remote, dtype=bool), errors)
 
 
-def _refuse_a_cut_blf(path: Path, header_file_size: int) -> None:
-    """A BLF whose writer closed it records its size in its header; a file shorter than
-    that was cut after it was written (a copy or download cut off) and would be judged on
-    part of its run. A BLF its writer never closed (a run killed mid-way) keeps the
-    placeholder size of a bare header, and is read as far as it goes.
+def _blf_cut(path: Path, header_file_size: int | None) -> str | None:
+    """Why a BLF is refused as cut short, or None (not a BLF, or whole).
 
-    Raises:
-        ConfigError: the file is shorter than its header's size.
+    A BLF whose writer closed it records its size in its header; a file shorter than
+    that was cut after it was written (a copy or download cut off), and its checks would
+    judge part of a run as the whole. A BLF its writer never closed (a run killed
+    mid-way) keeps the size of a bare header, and is read as far as it goes.
     """
+    if header_file_size is None or header_file_size <= BLF_BARE_HEADER_BYTES:
+        return None
     actual = path.stat().st_size
-    if header_file_size > BLF_BARE_HEADER_BYTES and actual < header_file_size:
-        raise ConfigError(str(path), "CAPTURE", f"a BLF cut short: {actual} bytes of the "
-                          f"{header_file_size} its header records (a copy cut off?)")
+    if actual >= header_file_size:
+        return None
+    return (f"a BLF cut short: {actual} bytes of the {header_file_size} its header records "
+            "(a copy cut off?)")
 
 
 __all__ = ["Frames", "read_capture"]

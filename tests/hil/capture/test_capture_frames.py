@@ -9,13 +9,15 @@ import can
 import pytest
 
 from firmware_bridge.errors import ConfigError
-from hil.capture.frames import read_capture
+from hil.capture.frames import BLF_BARE_HEADER_BYTES, read_capture
 from hil.cli.main import main
 
 #: frames in the test's log: several of python-can's containers at the size below
 N_FRAMES = 600
 #: a container size small enough that the writer flushes containers as it goes
 CONTAINER_BYTES = 2048
+#: the step between the cuts tried (a prime: the cuts fall at every offset in a container)
+CUT_STEP_BYTES = 13
 
 
 def _frames(n: int) -> list[can.Message]:
@@ -42,20 +44,22 @@ def test_a_closed_blf_is_read_whole(tmp_path: Path) -> None:
     assert frames.data[-1] == bytes([(N_FRAMES - 1) % 256] * 8)
 
 
-@pytest.mark.parametrize("keep_fraction", [0.5, 0.9, 0.999])
-def test_a_blf_cut_after_it_was_closed_is_refused(tmp_path: Path, keep_fraction: float) -> None:
+def test_a_blf_cut_after_it_was_closed_is_refused_wherever_it_was_cut(tmp_path: Path) -> None:
     """Its header records the size its writer closed it at: a shorter file is part of a
-    run, and judging it would judge a run that was not the one recorded."""
+    run, and judging it would judge a run that was not the one recorded. Every cut past
+    the header, whether it ends between objects (python-can reads on to the cut) or
+    inside one (python-can's reader fails there), is refused as cut short."""
     log = tmp_path / "run.blf"
     _write_blf(log, close=True)
     whole = log.read_bytes()
     cut = tmp_path / "cut.blf"
-    cut.write_bytes(whole[:int(len(whole) * keep_fraction)])
-    with pytest.raises(ConfigError) as err:
-        read_capture(cut)
-    msg = str(err.value)
-    assert "cut short" in msg and str(len(whole)) in msg and str(cut.stat().st_size) in msg
-    assert str(cut) in msg
+    for size in range(BLF_BARE_HEADER_BYTES, len(whole), CUT_STEP_BYTES):
+        cut.write_bytes(whole[:size])
+        with pytest.raises(ConfigError) as err:
+            read_capture(cut)
+        msg = str(err.value)
+        assert msg.startswith(str(cut)), msg
+        assert f"a BLF cut short: {size} bytes of the {len(whole)}" in msg, msg
 
 
 def test_a_blf_its_writer_never_closed_is_read_as_far_as_it_goes(tmp_path: Path) -> None:
