@@ -18,6 +18,13 @@ it rolled, not its time; one still rolling when the run ends passes if its time
 bound had not passed yet ("run ended"). The result's value is the longest stopping
 distance (m) with its bound; on a fail the first worst violation.
 Streaming (:mod:`hil.checks.rules.base`): the distance is carried as a running sum.
+
+In a wall-clock run, and in its capture (``CheckContext.ticks_run_clock``), a stop is
+judged on the motion ticks that ran, as ``stop.release`` is (:class:`TickClock`): the
+controller's ramp steps once per tick run, so while the host has lost the loop's ticks
+the drives roll on at the last command. That distance (each row's share of its interval
+that was lost periods) and that time are the host's timing failure, judged by
+``cycle.jitter`` and the overrun checks, and are not counted; the result names them.
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hil.checks.base import NS_PER_S, TIME_EPS, CheckContext
+from hil.checks.base import NS_PER_S, TIME_EPS, CheckContext, TickClock
 from hil.checks.base import fmt as _f
 from hil.checks.rules.base import Chunk, Rule, column, with_prev
 from hil.checks.stopping import coasting_bounds, controlled_bounds
@@ -59,6 +66,9 @@ class Stop:
     bound_m: float = math.inf
     bound_s: float = math.inf
     coast: bool = False           # judged as coasting (the drives out of the controller's hands)
+    t0_ran_s: float = 0.0         # its start on the ticks-run clock (s)
+    d0_lost_m: float = 0.0        # the running distance rolled in lost ticks, at its start
+    lost_m: float = 0.0           # rolled in lost ticks during the stop (m; not counted)
 
     @property
     def failed(self) -> bool:
@@ -74,8 +84,13 @@ class StopDistanceRule(Rule):
     def __init__(self, ctx: CheckContext) -> None:
         super().__init__(ctx)
         self.n = 0
-        self.prev: tuple[float, ...] | None = None  # t, |v_p|, v_c, w_c, unactive, latched
-        self.dist_m = 0.0      # running distance at the previous row
+        # t, x, y, heading, v_c, w_c, unactive, latched, periods lost up to it (s)
+        self.prev: tuple[float, ...] | None = None
+        self.dist_m = 0.0      # running distance at the previous row (the ticks that ran)
+        self.lost_m = 0.0      # running distance rolled in lost ticks at the previous row
+        # a wall-clock loop's stops are judged on the ticks that ran (TickClock)
+        self.clock = TickClock(ctx.motion_period_ns) if ctx.ticks_run_clock else None
+        self.ran_end: float | None = None
         self.open: Stop | None = None
         self.done: list[Stop] = []
         self.t_end: float | None = None
@@ -89,15 +104,24 @@ class StopDistanceRule(Rule):
         if n == 0:
             return
         x, y, h = column(c, "x_m"), column(c, "y_m"), column(c, "heading_rad")
-        pt, px, py, ph, pvc, pwc, pu, pl = (None,) * 8 if self.prev is None else self.prev
+        pt, px, py, ph, pvc, pwc, pu, pl, plost = (None,) * 9 if self.prev is None else self.prev
+        ran = t if self.clock is None else self.clock.ticks_run_time(t)
+        lost_up_to = t - ran  # periods lost up to each row (s)
         dt = t - with_prev(pt, t, t[0])
         ds = np.hypot(x - with_prev(px, x, x[0]), y - with_prev(py, y, y[0]))
         dh = np.abs(np.remainder(h - with_prev(ph, h, h[0]) + math.pi, 2.0 * math.pi) - math.pi)
         with np.errstate(divide="ignore", invalid="ignore"):
             v_p = np.where(dt > 0, ds / dt, 0.0)  # the plant's speed over the row before
             w_p = np.where(dt > 0, dh / dt, 0.0)
+            # the share of each row's interval that was periods the loop lost
+            lost_frac = np.where(
+                dt > 0, np.clip((lost_up_to - with_prev(plost, lost_up_to, 0.0)) / dt, 0.0, 1.0),
+                0.0)
         still = (v_p < self._vs) & (w_p < self._ws)
-        dist = np.cumsum(np.concatenate(([self.dist_m], ds)))[1:]  # as one running sum
+        ds_lost = ds * lost_frac
+        # as running sums: the distance on the ticks that ran, and that rolled in lost ones
+        dist = np.cumsum(np.concatenate(([self.dist_m], ds - ds_lost)))[1:]
+        lost = np.cumsum(np.concatenate(([self.lost_m], ds_lost)))[1:]
         v_c, w_c = column(c, "v_cmd_mps"), column(c, "omega_cmd_radps")
         latched = column(c, "fault_latched") > 0.5
         unactive = (1.0 - column(c, "intent_active")) > 0.5
@@ -111,36 +135,43 @@ class StopDistanceRule(Rule):
         i = 0
         for s in [*starts.tolist(), n]:
             if self.open is not None:
-                self._advance(t, dist, still, reset, resume, i, s)
+                self._advance(ran, dist, lost, still, reset, resume, i, s)
             if s == n:
                 break
             if self.open is not None:  # a fault overtakes a release still rolling
-                self._close(self.open, float(dist[s]), None, "overtaken by a fault")
+                self._close(self.open, float(dist[s]), float(lost[s]), None,
+                            "overtaken by a fault")
             self.open = Stop("fault" if rise[s] else "release", float(t[s]), float(dist[s]),
-                             float(v_p[s]), float(w_p[s]), float(vc_prev[s]), float(wc_prev[s]))
+                             float(v_p[s]), float(w_p[s]), float(vc_prev[s]), float(wc_prev[s]),
+                             t0_ran_s=float(ran[s]), d0_lost_m=float(lost[s]))
             i = s
         self.n += n
-        self.t_end = float(t[-1])
-        self.dist_m = float(dist[-1])
+        self.t_end, self.ran_end = float(t[-1]), float(ran[-1])
+        self.dist_m, self.lost_m = float(dist[-1]), float(lost[-1])
         self.prev = (float(t[-1]), float(x[-1]), float(y[-1]), float(h[-1]), float(v_c[-1]),
-                     float(w_c[-1]), bool(unactive[-1]), bool(latched[-1]))
+                     float(w_c[-1]), bool(unactive[-1]), bool(latched[-1]),
+                     float(lost_up_to[-1]))
 
-    def _advance(self, t: np.ndarray, dist: np.ndarray, still: np.ndarray, reset: np.ndarray,
-                 resume: np.ndarray, lo: int, hi: int) -> None:
-        """Close the open stop on its first standstill (or early end) in rows [lo, hi)."""
+    def _advance(self, ran: np.ndarray, dist: np.ndarray, lost: np.ndarray, still: np.ndarray,
+                 reset: np.ndarray, resume: np.ndarray, lo: int, hi: int) -> None:
+        """Close the open stop on its first standstill (or early end) in rows [lo, hi);
+        ``ran``: the rows' times on the ticks that ran."""
         stop = self.open
         assert stop is not None
         early = reset if stop.why == "fault" else resume
         s_i = _first(still, lo, hi)
         e_i = _first(early, lo, hi)
         if s_i is not None and (e_i is None or s_i <= e_i):
-            self._close(stop, float(dist[s_i]), float(t[s_i]) - stop.t0_s, "")
+            self._close(stop, float(dist[s_i]), float(lost[s_i]),
+                        float(ran[s_i]) - stop.t0_ran_s, "")
         elif e_i is not None:
             why = "the fault was reset" if stop.why == "fault" else "the rider pressed again"
-            self._close(stop, float(dist[e_i]), None, why)
+            self._close(stop, float(dist[e_i]), float(lost[e_i]), None, why)
 
-    def _close(self, stop: Stop, d_m: float, time_s: float | None, ended: str) -> None:
+    def _close(self, stop: Stop, d_m: float, lost_m: float, time_s: float | None,
+               ended: str) -> None:
         stop.distance_m, stop.time_s, stop.ended = d_m - stop.d0_m, time_s, ended
+        stop.lost_m = lost_m - stop.d0_lost_m
         self.done.append(stop)
         self.open = None
 
@@ -178,14 +209,19 @@ class StopDistanceRule(Rule):
         note = ""
         if self.open is not None:
             o = self.open
-            assert self.t_end is not None
+            assert self.ran_end is not None
             o.distance_m = self.dist_m - o.d0_m
-            if self.t_end - o.t0_s > o.bound_s + TIME_EPS:
+            o.lost_m = self.lost_m - o.d0_lost_m
+            if self.ran_end - o.t0_ran_s > o.bound_s + TIME_EPS:
                 o.time_s = math.inf  # not at standstill within its bound
             else:
                 o.ended, note = "run ended", " (the last still rolling when the run ended)"
         if not stops:
             return [CheckResult(NAME, "pass", "no stop in the run")]
+        lost_m = sum(st.lost_m for st in stops)
+        ran_note = (f" (on the ticks that ran: {_f(lost_m)} m rolled in motion ticks lost by "
+                    "the host during the stops not counted, judged by cycle.jitter)"
+                    if lost_m > 0.0 else "")
         bad = [s for s in stops if s.failed]
         if bad:
             w = max(bad, key=lambda s: (s.distance_m or 0.0) - s.bound_m)
@@ -195,7 +231,7 @@ class StopDistanceRule(Rule):
             msg = (f"{w.why} at t = {_f(w.t0_s)} s: rolled {_f(w.distance_m)} m (bound "
                    f"{_f(w.bound_m)} m){', ' + took if took else ''} (time bound "
                    f"{_f(w.bound_s)} s; {len(bad)} of {len(stops)} stop(s))")
-            return [CheckResult(NAME, "fail", msg, w.t0_s, w.distance_m, w.bound_m)]
+            return [CheckResult(NAME, "fail", msg + ran_note, w.t0_s, w.distance_m, w.bound_m)]
         far = max(stops, key=lambda s: s.distance_m or 0.0)
         timed = [s for s in stops if s.time_s is not None]
         slow = max(timed, key=lambda s: s.time_s or 0.0) if timed else None
@@ -206,7 +242,8 @@ class StopDistanceRule(Rule):
             assert slow.time_s is not None
             msg += (f"; slowest to standstill {_f(slow.time_s)} s of {_f(slow.bound_s)} s "
                     f"({slow.why} at t = {_f(slow.t0_s)} s)")
-        return [CheckResult(NAME, "pass", msg + note, far.t0_s, far.distance_m, far.bound_m)]
+        return [CheckResult(NAME, "pass", msg + note + ran_note, far.t0_s, far.distance_m,
+                            far.bound_m)]
 
 
 def _first(mask: np.ndarray, lo: int, hi: int) -> int | None:

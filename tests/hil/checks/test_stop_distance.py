@@ -77,10 +77,24 @@ def stop_run(v0: float, decel: float, lag_s: float, *, fault: bool = True,
     return Signals(columns=cols, adc_channels=())
 
 
-def judged(sig: Signals, kind: FaultKind = FaultKind.SENSOR_NAN) -> CheckResult:
+def judged(sig: Signals, kind: FaultKind = FaultKind.SENSOR_NAN, *,
+           ticks_run_clock: bool = False) -> CheckResult:
     sig.events.append(Event(FAULT_AT, EventKind.STATE, "ERROR", "fault", FaultCause(kind)))
-    ctx = CheckContext.from_vehicle(VEHICLE)
+    ctx = CheckContext.from_vehicle(VEHICLE, ticks_run_clock=ticks_run_clock)
     return next(r for r in run_checks(sig, ctx) if r.name == "stop.distance")
+
+
+def with_lost_ticks(sig: Signals, at_s: float, k: int) -> Signals:
+    """``sig`` as a wall-clock loop that lost ``k`` motion ticks at ``at_s``: the rows
+    from there on come ``k`` periods later, and the plant rolled on meanwhile at its
+    speed over the row before (the controller's ramp paused: no tick ran)."""
+    cols = {c: np.array(sig[c], dtype=float) for c in sig.columns}
+    t, x = cols["t_s"], cols["x_m"]
+    j = int(np.searchsorted(t, at_s))
+    v_then = (x[j - 1] - x[j - 2]) / T
+    t[j:] += k * T
+    x[j:] += v_then * k * T
+    return Signals(columns=cols, adc_channels=())
 
 
 def rolled_m(sig: Signals) -> float:
@@ -162,3 +176,49 @@ def test_a_bench_config_sets_the_bounds_and_refuses_a_bad_key(tmp_path) -> None:
     f.write_text("stopping: {drive_lag_s: -1}\n")
     with pytest.raises(ConfigError, match="drive_lag_s"):
         load_bench_params(f)
+
+
+#: ticks a stop may lose to the host in the tests below, and the moment (s after the stop)
+LOST_TICKS, LOST_AFTER_S = 60, 0.1
+
+
+def test_a_stop_is_judged_on_the_ticks_that_ran_in_a_wall_clock_run() -> None:
+    """The loop lost ticks during a release's ramp: the drives rolled on at the last
+    command, 0.12 s of the host's. A wall-clock run's check does not count that distance
+    (the host's failure, cycle.jitter's) and names it; in simulated time, where no tick
+    is ever lost, the same rows fail, as they must."""
+    whole = stop_run(1.0, A_MAX, 0.03, fault=False)
+    lost = with_lost_ticks(whole, FAULT_AT + LOST_AFTER_S, LOST_TICKS)
+    base = judged(whole)
+    assert base.verdict == "pass"
+    raw = judged(with_lost_ticks(whole, FAULT_AT + LOST_AFTER_S, LOST_TICKS))
+    assert raw.verdict == "fail", raw   # 0.1 m more than the ramp allows
+    assert "not counted" not in raw.detail
+    rolled_meanwhile_m = float(lost["x_m"][-1] - whole["x_m"][-1])
+    assert rolled_meanwhile_m > 0.1
+    assert raw.value == pytest.approx(base.value + rolled_meanwhile_m, abs=1e-9)
+    ran = judged(lost, ticks_run_clock=True)
+    assert ran.verdict == "pass", ran
+    assert ran.value == pytest.approx(base.value, abs=1e-3)
+    assert ran.bound == pytest.approx(base.bound)
+    assert "m rolled in motion ticks lost by the host during the stops not counted" in ran.detail
+
+
+def test_a_stop_too_slow_on_the_ticks_that_ran_still_fails() -> None:
+    """Lost ticks are taken out, nothing else: a ramp at a quarter of a_max fails on the
+    ticks-run clock too, and its detail names what was taken out."""
+    slow = with_lost_ticks(stop_run(1.0, A_MAX / 4, 0.03, fault=False),
+                           FAULT_AT + LOST_AFTER_S, LOST_TICKS)
+    r = judged(slow, ticks_run_clock=True)
+    assert r.verdict == "fail" and r.detail.startswith("release at t = 2 s"), r
+    assert "not counted" in r.detail
+
+
+@given(v0=st.floats(0.05, 1.5), decel=st.floats(A_EM / 4, A_EM), lag_s=st.floats(0.002, LAG_S),
+       fault=st.booleans())
+def test_without_lost_ticks_the_ticks_run_clock_changes_nothing(
+        v0: float, decel: float, lag_s: float, fault: bool) -> None:
+    sig = stop_run(v0, decel, lag_s, fault=fault)
+    a, b = judged(sig), judged(stop_run(v0, decel, lag_s, fault=fault), ticks_run_clock=True)
+    assert (a.verdict, a.detail, a.value, a.bound, a.t_s) == (
+        b.verdict, b.detail, b.value, b.bound, b.t_s)
