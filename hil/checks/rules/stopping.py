@@ -90,10 +90,9 @@ class StopDistanceRule(Rule):
         self.lost_m = 0.0      # running distance rolled in lost ticks at the previous row
         # a wall-clock loop's stops are judged on the ticks that ran (TickClock)
         self.clock = TickClock(ctx.motion_period_ns) if ctx.ticks_run_clock else None
-        self.ran_end: float | None = None
+        self.ran_end: float | None = None  # the last row's time on the ticks-run clock
         self.open: Stop | None = None
         self.done: list[Stop] = []
-        self.t_end: float | None = None
         geo, saf = ctx.vehicle.geometry, ctx.vehicle.safety
         self._r, self._track = geo.wheel_radius_m, geo.track_m
         self._vs, self._ws = saf.standstill_v_mps, saf.standstill_omega_radps
@@ -146,7 +145,7 @@ class StopDistanceRule(Rule):
                              t0_ran_s=float(ran[s]), d0_lost_m=float(lost[s]))
             i = s
         self.n += n
-        self.t_end, self.ran_end = float(t[-1]), float(ran[-1])
+        self.ran_end = float(ran[-1])
         self.dist_m, self.lost_m = float(dist[-1]), float(lost[-1])
         self.prev = (float(t[-1]), float(x[-1]), float(y[-1]), float(h[-1]), float(v_c[-1]),
                      float(w_c[-1]), bool(unactive[-1]), bool(latched[-1]),
