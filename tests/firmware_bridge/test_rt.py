@@ -48,10 +48,14 @@ def test_threads_started_before_get_the_priority_below_the_loop_and_the_caller_d
     r = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True,
                        timeout=60, check=True)
     out = json.loads(r.stdout)
-    assert out["before"] == os.SCHED_OTHER
+    # born with this test's policy (SCHED_OTHER, or SCHED_IDLE in scripts/test's
+    # parallel pass, which runs at idle priority), not real-time
+    born = os.sched_getscheduler(0)
+    assert born in (os.SCHED_OTHER, os.SCHED_IDLE, os.SCHED_BATCH)
+    assert out["before"] == born
     assert out["said"] == "1 at priority 7", out
     assert out["after"] == os.SCHED_FIFO and out["prio"] == 7
-    assert out["me"] == os.SCHED_OTHER            # the caller's own policy untouched
+    assert out["me"] == born                      # the caller's own policy untouched
     assert out["again"] == "0 at priority 7"      # once is enough
     # born real-time at a lower priority (inherited from the program's parent): raised
     assert out["raised"] == "1 at priority 7" and out["prio_raised"] == 7

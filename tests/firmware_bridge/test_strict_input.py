@@ -74,9 +74,9 @@ def test_alias_bomb_refused_fast(tmp_path: Path) -> None:
         lines.append(f"a{i}: &a{i} [{', '.join([prev] * 10)}]")
     text = SCENARIO + "rider:\n  " + "\n  ".join(lines) + "\n"
     path = _write(tmp_path, "bomb.yaml", text)
-    t0 = time.perf_counter()
+    t0 = time.process_time()   # CPU time, however loaded the machine is
     err = _refused(load_scenario, path)
-    assert time.perf_counter() - t0 < 5.0  # generous sanity bound: 10^12 leaves if expanded
+    assert time.process_time() - t0 < 5.0  # generous sanity bound: 10^12 leaves if expanded
     assert "alias" in err.expected or "anchor" in err.expected
 
 

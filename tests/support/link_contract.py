@@ -37,6 +37,7 @@ from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState as S
 from hil.riders.contact import RiderModel, load_rider
 from hil.scenario.replay_adc import ReplayAdc, sample_times_ns
+from tests.support.host_stall import rerun_if_stalled
 from tests.support.processes import end, make_realtime, realtime_here, start
 
 VEHICLE, PROFILE = load_vehicle_and_profile("qolo")
@@ -101,6 +102,27 @@ class LinkContract:
                 and drives.axis_state(side) == IDLE)  # type: ignore[attr-defined]
 
     def test_startup_driving_feedback_shutdown(self) -> None:
+        if not self.REALTIME:
+            self._session()
+            return
+
+        def attempt(_: int) -> AssertionError | None:
+            try:
+                self._session()
+            except AssertionError as e:
+                return e
+            return None
+
+        # a real-time run: a failure while the host stalled the witness is run once more,
+        # from new drives (under load a stall of the host stops the loop past a bound)
+        failure = rerun_if_stalled(attempt, lambda e: e is None,
+                                   f"the link contract on {self.INTERFACE}")
+        if failure is not None:
+            raise failure
+
+    def _session(self) -> None:
+        """One session: drives started, the contract run on a bus of its own, the drives
+        and the bus ended."""
         can_cfg = CanConfig(interface=self.INTERFACE, channel=self.channel(), bitrate=500_000,
                             options=self.options())
         clock = WallClock(self.VEHICLE.motion.wall_spin_ns) if self.REALTIME else SimClock()

@@ -9,6 +9,8 @@ import sys
 import threading
 import time
 
+import pytest
+
 from firmware_bridge.adc.ads1256 import Ads1256Adc
 from firmware_bridge.config import load_vehicle
 from tests.support.ads1256_model import Ads1256Model, FakeLineRequest, FakeSpiDev, Value
@@ -25,6 +27,7 @@ WAKE_S = 0.001
 LATE_MAX_S = 0.02
 
 
+@pytest.mark.wallclock(realtime=False)   # the other thread's lateness is wall-clock time
 def test_drdy_wait_yields_to_other_threads() -> None:
     chip = Ads1256Model()
     chip.drdy_stuck_high = True                 # the wait polls until its timeout

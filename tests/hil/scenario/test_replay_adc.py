@@ -97,10 +97,10 @@ def test_read_is_cheap() -> None:
     n = 60_000
     adc = ReplayAdc(CH, sample_times_ns(1000, n * 1_000_000), np.zeros((n, 3)))
     reads = [(k * 10**9) // 150 for k in range(9000)]
-    t0 = time.perf_counter()
+    t0 = time.process_time()   # CPU time: what the reads cost, however loaded the machine is
     for now in reads:
         adc.read(now)
-    per_read_us = (time.perf_counter() - t0) / len(reads) * 1e6
+    per_read_us = (time.process_time() - t0) / len(reads) * 1e6
     assert per_read_us < 50  # generous: a smoke test, not a benchmark (~1-2 us here)
 
 
