@@ -6,6 +6,7 @@ for drives simulated in another process) and sets only class attributes."""
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
 import signal
 import subprocess
@@ -102,7 +103,9 @@ class LinkContract:
                 and drives.axis_state(side) == IDLE)  # type: ignore[attr-defined]
 
     def test_startup_driving_feedback_shutdown(self) -> None:
-        if not self.REALTIME:
+        # simulated time, or the VM lane's emulated guest: one session (under emulation the
+        # witness would see a stall in every gap and be load on the guest itself)
+        if not self.REALTIME or os.environ.get("QOLO_VM_LANE") == "1":
             self._session()
             return
 
