@@ -1,6 +1,7 @@
-"""Shared pytest setup: hypothesis profiles (CI runs >= 500 examples per property,
-nightly 10,000), the VM lane's hooks, and the check that no test leaves a process
-behind (``tests/support/leak_check.py``)."""
+"""Shared pytest setup: hypothesis profiles (CI runs 500 examples per property, 100 for
+the few whose example costs tens of milliseconds, nightly 10,000:
+``tests/support/hypothesis_profiles.py``), the VM lane's hooks, and the check that no
+test leaves a process behind (``tests/support/leak_check.py``)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ from collections.abc import Generator
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, Phase, settings
+
+# the Hypothesis profiles (dev, ci, nightly, mutation), loaded from HYPOTHESIS_PROFILE
+from tests.support.hypothesis_profiles import register_and_load
 
 # the session's end fails while a process started by a test is still running
 from tests.support.leak_check import (  # noqa: F401 (a fixture and a hook, found by name)
@@ -20,23 +23,7 @@ from tests.support.leak_check import (  # noqa: F401 (a fixture and a hook, foun
 # ``procs``: the processes a test starts, ended (SIGKILL, with their groups) after it
 from tests.support.processes import procs  # noqa: F401 (a fixture, found by name)
 
-settings.register_profile(
-    "ci", max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow]
-)
-settings.register_profile(  # a nightly job: HYPOTHESIS_PROFILE=nightly scripts/test ...
-    "nightly", max_examples=10_000, deadline=None,
-    suppress_health_check=[HealthCheck.too_slow]
-)
-settings.register_profile(  # scripts/mutation: few, reproducible examples per mutant, and
-    # no shrinking (a mutant is killed by the first failing example; shrinking only costs time)
-    "mutation", max_examples=25, deadline=None, derandomize=True, database=None,
-    phases=(Phase.explicit, Phase.generate), report_multiple_bugs=False,
-    suppress_health_check=[HealthCheck.too_slow]
-)
-settings.register_profile(
-    "dev", max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow]
-)
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+register_and_load()
 
 
 #: set by scripts/vm-socketcan inside its VM: there a socketcan test must run, not skip

@@ -22,6 +22,7 @@ from firmware_bridge.config import VehicleConfig, load_profile, load_vehicle
 from firmware_bridge.errors import CalibrationError, ConfigError
 from firmware_bridge.recording import Recording, read_recording_csv, write_recording_csv
 from hil.cli.main import main
+from tests.support.hypothesis_profiles import costly
 
 P_MAX = 3000.0  # qolo.yaml calibration.p_max, restated
 SWEEP_ORDER = (0, 1, 2, 3, 4, 4, 3, 2, 1, 0)  # posture index of each of the 10 segments
@@ -178,6 +179,7 @@ def beta_tolerance(rider: SynthRider) -> float:
 
 
 @given(riders())
+@costly()
 def test_recovers_beta_and_alpha(rider: SynthRider) -> None:
     prof = run_calibration(rider)
     np.testing.assert_allclose(prof.alpha, rider.true_alpha(), rtol=0.05)

@@ -102,6 +102,7 @@ from tests.support.controller_spec import (
     riding_cases,
     run_case,
 )
+from tests.support.hypothesis_profiles import costly
 
 
 def test_vehicle_file_agrees_with_the_restated_limits() -> None:
@@ -141,8 +142,8 @@ def test_the_sweep_is_wider_than_the_limits() -> None:
 # -- the property -----------------------------------------------------------------------
 # One @given test checks every invariant on every example (each example costs a whole
 # simulated controller run: ~2 s of simulated time), so each property above is judged on
-# all 500 examples of the CI profile: random riding from power-up, and early faults with
-# random reset requests.
+# every example: random riding from power-up, and early faults with random reset
+# requests (a costly property: 100 examples in CI, 10,000 nightly).
 @given(st.one_of(riding_cases(), fault_reset_cases()))
 # found by CI: an estop latched, then cleared 4 ms later by an accepted reset request
 @example(Case(segments=(Segment(dur_ms=1, pressure=0.0, cop=0.0, thumb_l=0.0, thumb_r=0.0),
@@ -150,6 +151,7 @@ def test_the_sweep_is_wider_than_the_limits() -> None:
               duration_ms=1800, fault=Fault(kind="estop", t0_ms=246, t1_ms=None, side="left",
                                             channel=0),
               resets_ms=(10, 250), seed=0))
+@costly()
 def test_every_invariant_holds_for_random_riding_faults_and_resets(case: Case) -> None:
     check_all(run_case(case))
 

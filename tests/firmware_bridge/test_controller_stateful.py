@@ -20,7 +20,8 @@ Invariants:
   and drives IDLE, fault detection bounds, start interlock, latch and resets,
   transitions with causes), on the trace of the whole sequence.
 
-Examples: the ``ci`` hypothesis profile runs 500 sequences, ``nightly`` 10,000
+Examples: the ``ci`` hypothesis profile runs 100 sequences (a costly property:
+``tests/support/hypothesis_profiles.py``), ``nightly`` 10,000
 (``HYPOTHESIS_PROFILE=nightly scripts/test tests/firmware_bridge/test_controller_stateful.py``).
 """
 
@@ -74,6 +75,7 @@ from tests.support.controller_spec import (
     check_all,
     intent_times,
 )
+from tests.support.hypothesis_profiles import costly
 
 MS = 1_000_000
 #: simulated ms the teardown runs on (x2, see advance) before judging the sequence
@@ -307,9 +309,8 @@ class ControllerMachine(RuleBasedStateMachine):
                      np.asarray(self.adc.rows), src, intent_times(t, src, end))
 
 
-# examples from the active profile (ci 200: slow per example; nightly 10,000); up to 20
-# rules a sequence
-ControllerMachine.TestCase.settings = settings(stateful_step_count=20)
+# a costly property (ci 100 examples, nightly 10,000); up to 20 rules a sequence
+ControllerMachine.TestCase.settings = settings(costly(), stateful_step_count=20)
 TestControllerStateful = ControllerMachine.TestCase
 
 

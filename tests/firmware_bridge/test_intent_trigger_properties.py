@@ -34,6 +34,7 @@ from firmware_bridge.states import ControllerState as S
 from hil.dut.rig import Rig
 from hil.riders.contact import RiderModel, load_rider
 from hil.scenario.replay_adc import ReplayAdc
+from tests.support.hypothesis_profiles import costly
 
 VEHICLE, PROFILE = load_vehicle_and_profile("qolo")
 NS = 1_000_000_000
@@ -105,6 +106,7 @@ def _run(t: np.ndarray) -> tuple[Steps, Ticks, int | None]:
 
 
 @given(streams())
+@costly()
 def test_no_stale_sample_is_used_and_a_flood_never_runs_intent_more_often_than_the_adc(
         t: np.ndarray) -> None:
     steps, ticks, boot_left_ns = _run(t)

@@ -37,6 +37,7 @@ from firmware_bridge.scheduler import Scheduler
 from firmware_bridge.states import ControllerState as S
 from hil.dut.rig import Rig
 from hil.scenario.replay_adc import ReplayAdc, sample_times_ns
+from tests.support.hypothesis_profiles import costly
 
 # -- the second specification (restated from qolo_joystick.yaml) -------------------------
 CENTRE_MV = 2500.0
@@ -176,6 +177,7 @@ deflection = st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)).filter(
 
 @given(deflection, st.floats(0.3, 2.0), st.floats(0.2, 2.0), deflection)
 @example((0.0, 1.0), 0.68, 2.0, (0.0, 1.0))   # arming at a row that is arm_s in floats
+@costly()
 def test_no_motion_at_power_up_with_the_stick_deflected(
         d0: tuple[float, float], release_s: float, centred_s: float,
         d1: tuple[float, float]) -> None:
@@ -205,6 +207,7 @@ stick_segment = st.tuples(st.floats(0.05, 0.8), st.floats(-1.0, 1.0), st.floats(
 
 
 @given(st.lists(stick_segment, min_size=1, max_size=6))
+@costly()
 def test_reverse_only_from_standstill(segs: list[tuple[float, float, float]]) -> None:
     t0 = 1.4  # centred first: the start interlock arms
     timeline, t = [(0.0, 0.0, 0.0)], t0

@@ -22,6 +22,7 @@ from firmware_bridge.can.odrive import OdriveCanSimple
 from firmware_bridge.can.protocol import ECHO_MEMORY_FRAMES, DriveProtocol
 from firmware_bridge.config import load_vehicle
 from firmware_bridge.faults import FaultKind
+from tests.support.hypothesis_profiles import costly
 
 ODRIVE = load_vehicle("qolo")       # nodes 0, 1
 CIA402 = load_vehicle("qolo_cia402")  # nodes 1, 2
@@ -54,6 +55,7 @@ def test_restated_host_ids_are_the_protocols_own() -> None:
 
 @pytest.mark.parametrize("name", sorted(PROTOCOLS))
 @given(data=st.data())
+@costly()
 def test_any_frame_on_our_command_ids_not_sent_by_us_is_foreign(name: str,
                                                                  data: st.DataObject) -> None:
     proto, bus = make(name)
@@ -79,6 +81,7 @@ def test_any_frame_on_our_command_ids_not_sent_by_us_is_foreign(name: str,
 @pytest.mark.parametrize("name", sorted(PROTOCOLS))
 @given(steps=st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20)), min_size=1,
                       max_size=ECHO_MEMORY_FRAMES // 2))
+@costly()
 def test_echoes_of_our_own_frames_are_never_foreign(name: str,
                                                     steps: list[tuple[float, float]]) -> None:
     # udp_multicast hands a sender its own frames back, unmarked: each is an echo, once

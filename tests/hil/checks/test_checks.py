@@ -20,6 +20,7 @@ from hil.checks.always_on import run_checks
 from hil.checks.base import CheckContext
 from hil.record.results import CheckResult, InjectedFault
 from hil.record.signals import BASE_COLUMNS, Signals
+from tests.support.hypothesis_profiles import costly
 
 V_MAX, V_BACK, W_MAX = 1.5, 0.7, 1.178
 A_MAX, ALPHA_MAX, A_EM, ALPHA_EM = 1.5, 4.5, 3.0, 9.0
@@ -313,6 +314,7 @@ def test_nan_command_fails() -> None:
     frac=st.floats(-1.0, 1.0),
     until=st.floats(2.8, 5.0),
 )
+@costly()
 def test_any_legal_drive_passes(v: float, frac: float, until: float) -> None:
     w_cap = min(W_MAX, (WHEEL_MAX * R_WHEEL - v) / HALF_TRACK)
     sig = clean_drive(cruise_v=v, cruise_w=frac * max(w_cap, 0.0), cruise_until=until)
