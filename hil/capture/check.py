@@ -28,7 +28,6 @@ from hil.checks.always_on import run_checks
 from hil.checks.base import CheckContext, reaction_bound_s
 from hil.checks.expectations import evaluate
 from hil.outputs.report import ScenarioResult
-from hil.outputs.trace import TraceWriter
 from hil.record.results import CheckResult, InjectedFault
 from hil.record.signals import BASE_COLUMNS, violation_event
 from hil.scenario.expect import Expectation, expectation_signals
@@ -185,6 +184,8 @@ def run_check(prep: PreparedCheck, out_dir: Path | None, *, trace: bool = True
     events = list(sig.events)
     events += [violation_event(c) for c in checks if c.failed and c.t_s is not None]
     if trace and out_dir is not None:
+        from hil.outputs.trace import TraceWriter  # the Rerun SDK only when tracing (~0.4 s)
+
         with TraceWriter(out_dir / "trace.rrd", scenario_name=f"capture {prep.name}",
                          vehicle=prep.vehicle, profile=prep.profile, adc_channels=(),
                          recording_id=None) as tw:

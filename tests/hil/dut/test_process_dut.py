@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -232,7 +233,6 @@ def test_a_program_still_running_past_the_stop_bound_is_killed_and_fails_dut_sto
     vehicle's recorder.close_timeout_s for the program's exit; past it the bench kills it,
     and dut.stopped fails saying so (exit code -9 in metrics.dut). A vehicle without its
     recorder and a 1 ms bound: no Python program exits that fast."""
-    import shutil
 
     shutil.copytree(PROCESS_DIR / "vehicles", tmp_path / "vehicles")
     vfile = tmp_path / "vehicles" / "qolo_process.yaml"
@@ -308,15 +308,20 @@ def test_an_expectation_on_a_signal_the_bus_cannot_show_is_refused_up_front() ->
 
 def test_skip_unsupported_runs_the_others_and_lists_the_skipped(tmp_path: Path) -> None:
     """--skip-unsupported: a scenario the mode cannot run is named with its reason and
-    listed in report.json; the others run (their verdicts are the wall clock's)."""
+    listed in report.json; the others run (their verdicts are the wall clock's): here a
+    2 s scenario of the process suite's vehicle."""
+    shutil.copytree(PROCESS_DIR / "vehicles", tmp_path / "vehicles")
+    scn = tmp_path / "short.yaml"
+    scn.write_text("description: neutral for 2 s\n"
+                   "vehicle: vehicles/qolo_process.yaml\nduration_s: 2\nseed: 1\n"
+                   "input:\n  - {t_s: 0, posture: neutral}\n")
     out = tmp_path / "x"
     r = _hil("--dut", "process", "--skip-unsupported", "--no-trace", "-q",
-             str(PROCESS_DIR / "forward.yaml"), "scenarios/faults/sensor_nan.yaml",
-             "--out", str(out))
+             str(scn), "scenarios/faults/sensor_nan.yaml", "--out", str(out))
     assert r.returncode in (0, 1), r.stderr
     assert "skipped scenarios/faults/sensor_nan.yaml: faults: sensor_nan" in r.stderr
     rep = json.loads((out / "report.json").read_text())
-    assert [s["name"] for s in rep["scenarios"]] == ["forward"]
+    assert [s["name"] for s in rep["scenarios"]] == ["short"]
     assert [k["file"] for k in rep["meta"]["skipped"]] == ["scenarios/faults/sensor_nan.yaml"]
 
 
