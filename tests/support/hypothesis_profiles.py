@@ -7,8 +7,8 @@ A property whose single example costs tens of milliseconds of CPU (a closed-loop
 of the controller for seconds of simulated time, a CiA 402 link built from its EDS)
 takes :func:`costly`: in CI it runs :data:`COSTLY_CI_EXAMPLES`, Hypothesis's own
 default count, and in every other profile the profile's count (10,000 nightly). At
-500, those eight properties were a third of the parallel pass's CPU
-(docs/development.md, "Property tests").
+500, those eight properties took 230 s of the parallel pass's 537 s of CPU
+(docs/development.md, "The tests").
 """
 
 from __future__ import annotations
