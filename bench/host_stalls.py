@@ -22,7 +22,9 @@ from pathlib import Path
 from typing import Any
 
 #: the witness's wake-up period (s) and the lateness that counts as a stall (s): the
-#: tests' witness (tests/support/host_stall.py) uses the same
+#: values of the tests' witness (tests/support/host_stall.py, not imported: it needs
+#: pytest), which counts the gap between two wake-ups instead (period plus lateness), so
+#: a stall here is 1 ms longer than one there
 WAKE_S = 0.001
 STALL_S = 0.005
 WITNESS_PRIORITY = 90

@@ -23,7 +23,11 @@ from tests.support.leak_check import (  # noqa: F401 (a fixture and a hook, foun
 # ``procs``: the processes a test starts, ended (SIGKILL, with their groups) after it
 from tests.support.processes import procs  # noqa: F401 (a fixture, found by name)
 
-register_and_load()
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Load the Hypothesis profile before any test module is imported (their settings
+    decorators read it)."""
+    register_and_load()
 
 
 #: set by scripts/vm-socketcan inside its VM: there a socketcan test must run, not skip

@@ -2,7 +2,7 @@
 every property runs the profile's count; the costly ones (an example costs tens of
 milliseconds: closed-loop runs, CiA 402 links) run 100 in ``ci`` and the profile's count in
 every other profile. Each profile is loaded in a new interpreter, as ``HYPOTHESIS_PROFILE``
-selects it for a session."""
+selects it for a session; an unknown one ends the session in one line, exit 2."""
 
 from __future__ import annotations
 
@@ -71,9 +71,13 @@ def test_costly_properties_run_100_in_ci_and_the_profiles_count_elsewhere(
     assert set(got["costly"].values()) == {costly}, got["costly"]
 
 
-def test_an_unknown_profile_is_refused_naming_it() -> None:
+def test_an_unknown_profile_is_refused_in_one_line_with_exit_2() -> None:
     env = {**os.environ, "HYPOTHESIS_PROFILE": "nightlyy"}
-    code = "from tests.support.hypothesis_profiles import register_and_load; register_and_load()"
-    out = subprocess.run([sys.executable, "-c", code], check=False, cwd=ROOT, env=env,
-                         capture_output=True, text=True, timeout=60)
-    assert out.returncode != 0 and "nightlyy" in out.stderr
+    out = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
+                          "-p", "no:cacheprovider", "tests/project/test_hypothesis_profiles.py"],
+                         check=False, cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2, out.stdout + out.stderr
+    said = [ln for ln in (out.stdout + out.stderr).splitlines() if ln.strip()]
+    want = "Exit: HYPOTHESIS_PROFILE='nightlyy': expected one of dev, ci, nightly, mutation"
+    assert said == [want], said

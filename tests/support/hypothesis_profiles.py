@@ -15,17 +15,20 @@ from __future__ import annotations
 
 import os
 
+import pytest
 from hypothesis import HealthCheck, Phase, settings
 
 #: the profile this session runs (conftest.py loads it)
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "dev")
+#: the profiles :func:`register_and_load` registers
+PROFILES = ("dev", "ci", "nightly", "mutation")
 #: the examples a costly property runs in the ``ci`` profile
 COSTLY_CI_EXAMPLES = 100
 
 
 def register_and_load() -> None:
-    """Register the four profiles and load :data:`PROFILE` (an unknown name raises
-    Hypothesis's own error, naming it)."""
+    """Register the four profiles and load :data:`PROFILE`; an unknown name ends the
+    session in one line naming it and the known ones (exit status 2)."""
     quiet = [HealthCheck.too_slow]
     settings.register_profile("ci", max_examples=500, deadline=None,
                               suppress_health_check=quiet)
@@ -38,6 +41,9 @@ def register_and_load() -> None:
                               report_multiple_bugs=False, suppress_health_check=quiet)
     settings.register_profile("dev", max_examples=100, deadline=None,
                               suppress_health_check=quiet)
+    if PROFILE not in PROFILES:
+        pytest.exit(f"HYPOTHESIS_PROFILE={PROFILE!r}: expected one of "
+                    f"{', '.join(PROFILES)}", returncode=2)
     settings.load_profile(PROFILE)
 
 

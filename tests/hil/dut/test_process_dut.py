@@ -227,21 +227,27 @@ def test_a_program_that_does_not_come_up_in_time_fails_dut_started_first(
     assert scn["metrics"]["dut"]["start_s"] is None
 
 
+def _short_scenario(folder: Path) -> Path:
+    """``folder/short.yaml``: 2 s at neutral (then the end's SIGTERM) on a copy of the
+    process suite's vehicles in ``folder/vehicles``."""
+    shutil.copytree(PROCESS_DIR / "vehicles", folder / "vehicles")
+    scn = folder / "short.yaml"
+    scn.write_text("description: neutral for 2 s, then the end's SIGTERM\n"
+                   "vehicle: vehicles/qolo_process.yaml\nduration_s: 2\nseed: 1\n"
+                   "input:\n  - {t_s: 0, posture: neutral}\n")
+    return scn
+
+
 def test_a_program_still_running_past_the_stop_bound_is_killed_and_fails_dut_stopped(
         tmp_path: Path) -> None:
     """After the end's SIGTERM the bench waits observation.program_stop_timeout_s plus the
     vehicle's recorder.close_timeout_s for the program's exit; past it the bench kills it,
     and dut.stopped fails saying so (exit code -9 in metrics.dut). A vehicle without its
     recorder and a 1 ms bound: no Python program exits that fast."""
-
-    shutil.copytree(PROCESS_DIR / "vehicles", tmp_path / "vehicles")
+    scn = _short_scenario(tmp_path)
     vfile = tmp_path / "vehicles" / "qolo_process.yaml"
     assert "\nrecorder:" not in vfile.read_text()
     vfile.write_text(vfile.read_text() + "recorder:\n  enabled: false\n")
-    scn = tmp_path / "short.yaml"
-    scn.write_text("description: neutral, then the end's SIGTERM\n"
-                   "vehicle: vehicles/qolo_process.yaml\nduration_s: 2\nseed: 1\n"
-                   "input:\n  - {t_s: 0, posture: neutral}\n")
     bench = tmp_path / "bench.yaml"
     bench.write_text("observation:\n  program_stop_timeout_s: 0.001\n")
     out = tmp_path / "out"
@@ -310,11 +316,7 @@ def test_skip_unsupported_runs_the_others_and_lists_the_skipped(tmp_path: Path) 
     """--skip-unsupported: a scenario the mode cannot run is named with its reason and
     listed in report.json; the others run (their verdicts are the wall clock's): here a
     2 s scenario of the process suite's vehicle."""
-    shutil.copytree(PROCESS_DIR / "vehicles", tmp_path / "vehicles")
-    scn = tmp_path / "short.yaml"
-    scn.write_text("description: neutral for 2 s\n"
-                   "vehicle: vehicles/qolo_process.yaml\nduration_s: 2\nseed: 1\n"
-                   "input:\n  - {t_s: 0, posture: neutral}\n")
+    scn = _short_scenario(tmp_path)
     out = tmp_path / "x"
     r = _hil("--dut", "process", "--skip-unsupported", "--no-trace", "-q",
              str(scn), "scenarios/faults/sensor_nan.yaml", "--out", str(out))
